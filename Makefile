@@ -1,0 +1,32 @@
+# The README's two commands: `make demo` (main job) and `make test`.
+# Both create the virtual environment from nothing when needed.
+PYTHON ?= python3
+VENV   := .venv
+STAMP  := $(VENV)/.installed
+OUT    ?= out/demo
+
+# discovery stays on this machine; every run gets its own domain and log dir
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_LOG_DIR ?= $(CURDIR)/out/ros_log
+
+.PHONY: demo test venv clean bench
+
+venv: $(STAMP)
+
+$(STAMP): setup.py setup.cfg package.xml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install -q --disable-pip-version-check -e '.[ros,test]' 2>&1 | grep -v '^WARNING: Location' || true
+	$(VENV)/bin/python -c "import sdbm_ros, numpy, scipy, yaml, rosbags, mcap, rclpy"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(VENV)/bin/sdbm demo --out $(OUT)
+
+test: $(STAMP)
+	$(VENV)/bin/python -m pytest -q test
+
+bench: $(STAMP)
+	$(VENV)/bin/python bench/run_all.py
+
+clean:
+	rm -rf $(VENV) out build install log *.egg-info

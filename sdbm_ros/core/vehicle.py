@@ -1,0 +1,321 @@
+"""The n-th part vehicle model of one SDBM, eqs. (1)-(11), and its stiff integrator.
+
+State is the vehicle velocity ``v`` [m/s] and the wheel angular velocity
+``omega`` [rad/s].  Inputs are the actual driving torque ``T_D`` and brake
+torque ``T_B`` [N m], both >= 0 (the SR drive only drives, the brake only
+brakes, section 3.3).
+
+Equations
+---------
+* eq. (1): dv/dt = -f_x g
+* eq. (2): domega/dt = (R f_x k M g / n + T_D - T_B) / I_C
+* eq. (3): v_s = v - R omega;  eq. (4): s = v_s / v
+* eq. (9): lambda = 1 + I_C n / (M R^2)
+
+Creepage near v = 0
+-------------------
+Eq. (4) is undefined at v = 0 (the paper: "s is only defined for v > 0").
+The model uses the regularised creepage ``s = v_s / sqrt(v^2 + v_reg^2)``
+with ``v_reg`` = 0.01 m/s by default.  For v >> v_reg this is eq. (4) to a
+relative error of (v_reg/v)^2 / 2 (5e-5 at v = 1 m/s); at v = 0 it turns the
+creep force into a very stiff but finite viscous law in v_s, so a wheel
+spinning at standstill pushes the vehicle forward and a stopped, braked
+vehicle has f_x = 0.  The price is stiffness: the stable creep pole at
+standstill is about -g (1 + k/(lambda-1)) f_x'(0) / v_reg (~ -2e5 rad/s
+for the paper's vehicle), which is why :func:`integrate` is L-stable.
+
+Physical limits
+---------------
+* The brake is friction: it can hold the wheel, never turn it backwards.
+  When omega = 0 and the brake torque exceeds what drive and creep force
+  apply, the wheel is held (domega/dt = 0) and the transmitted brake torque
+  is the static friction value.
+* The vehicle stops at v = 0 and stays stopped under braking: with omega >= 0
+  and v = 0 the creep force cannot pull backwards; v is clamped at 0.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Mapping
+
+from .creep import PolachParams, creep_force_partials
+from .errors import ConfigError
+
+G = 9.81  # m/s^2, acceleration of gravity
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Parameters of the n-th part vehicle model (Fig. 3).
+
+    Attributes
+    ----------
+    M : vehicle mass [kg]
+    n : number of SDBMs [-]
+    R : nominal wheel radius [m]
+    lam : rotation factor lambda [-], eq. (9), > 1
+    k : normal-force factor [-] (pitching during braking changes the load)
+    g : acceleration of gravity [m/s^2]
+    v_reg : creepage regularisation speed [m/s] (see module docstring)
+    """
+
+    M: float = 30000.0
+    n: int = 4
+    R: float = 0.46
+    lam: float = 1.1
+    k: float = 1.0
+    g: float = G
+    v_reg: float = 0.01
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            val = getattr(self, f.name)
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+                raise ConfigError(f"vehicle parameter {f.name!r} must be a finite number, got {val!r}")
+        checks = [
+            (self.M > 0, "M (vehicle mass, kg) must be > 0"),
+            (self.n >= 1 and float(self.n).is_integer(), "n (number of SDBMs) must be a whole number >= 1"),
+            (self.R > 0, "R (wheel radius, m) must be > 0"),
+            (self.lam > 1.0, "lam (rotation factor, eq. 9) must be > 1: I_C > 0"),
+            (self.k > 0, "k (normal-force factor) must be > 0"),
+            (self.g > 0, "g must be > 0"),
+            (self.v_reg > 0, "v_reg (creepage regularisation, m/s) must be > 0"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise ConfigError(f"vehicle: {msg}, got {self}")
+
+    @classmethod
+    def from_inertia(cls, I_C: float, **kw) -> "VehicleParams":
+        """Build from the SDBM's moment of inertia I_C [kg m^2] instead of lambda (eq. 9)."""
+        M = kw.get("M", cls.M)
+        n = kw.get("n", cls.n)
+        R = kw.get("R", cls.R)
+        if I_C <= 0:
+            raise ConfigError(f"vehicle: I_C (moment of inertia, kg m^2) must be > 0, got {I_C}")
+        return cls(lam=1.0 + I_C * n / (M * R * R), **kw)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping, *, where: str = "vehicle") -> "VehicleParams":
+        """From a YAML mapping; accepts ``I_C`` in place of ``lam``."""
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+        data = dict(data)
+        known = {f.name for f in fields(cls)} | {"I_C"}
+        unknown = set(data) - known
+        if unknown:
+            raise ConfigError(f"{where}: unknown vehicle parameter(s) {sorted(unknown)}; known: {sorted(known)}")
+        try:
+            if "I_C" in data:
+                if "lam" in data:
+                    raise ConfigError("give either I_C or lam, not both (they are tied by eq. 9)")
+                return cls.from_inertia(data.pop("I_C"), **data)
+            return cls(**data)
+        except (ConfigError, TypeError) as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+
+    @property
+    def I_C(self) -> float:
+        """SDBM moment of inertia [kg m^2] from eq. (9): (lambda - 1) M R^2 / n."""
+        return (self.lam - 1.0) * self.M * self.R ** 2 / self.n
+
+    @property
+    def eta(self) -> float:
+        """eta = n / (M R (lambda - 1)) [1/(kg m)], eq. (34)."""
+        return self.n / (self.M * self.R * (self.lam - 1.0))
+
+    @property
+    def creep_torque_gain(self) -> float:
+        """R k M g / n [N m]: wheel torque per unit f_x, eq. (2)."""
+        return self.R * self.k * self.M * self.g / self.n
+
+    def with_(self, **kw) -> "VehicleParams":
+        return replace(self, **kw)
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """v: vehicle velocity [m/s]; omega: wheel angular velocity [rad/s]."""
+
+    v: float
+    omega: float
+
+    @classmethod
+    def rolling(cls, v: float, vp: VehicleParams) -> "VehicleState":
+        """Pure rolling at speed v (v_s = 0)."""
+        return cls(v=float(v), omega=float(v) / vp.R)
+
+    @classmethod
+    def from_creep_velocity(cls, v: float, v_s: float, vp: VehicleParams) -> "VehicleState":
+        return cls(v=float(v), omega=(float(v) - float(v_s)) / vp.R)
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Derived quantities of a state: creep velocity v_s [m/s] (3), creepage s [-] (4), f_x [-] (12)."""
+
+    v_s: float
+    s: float
+    f_x: float
+
+
+def creepage(v: float, v_s: float, v_reg: float) -> float:
+    """Regularised creepage, eq. (4): v_s / sqrt(v^2 + v_reg^2)."""
+    return v_s / math.sqrt(v * v + v_reg * v_reg)
+
+
+def kinematics(x: VehicleState, vp: VehicleParams, cp: PolachParams) -> Kinematics:
+    v_s = x.v - vp.R * x.omega  # eq. (3)
+    s = creepage(x.v, v_s, vp.v_reg)  # eq. (4), regularised
+    f, _, _ = creep_force_partials(s, v_s, cp)
+    return Kinematics(v_s=v_s, s=s, f_x=f)
+
+
+def _rhs(v: float, w: float, T_D: float, T_B: float, vp: VehicleParams, cp: PolachParams,
+         held: bool | None, jac: bool):
+    """Right-hand side of eqs. (1)-(2); optional 2x2 Jacobian (row-major tuple).
+
+    ``held`` fixes the brake's friction mode: True means the wheel is held at
+    omega = 0 (domega/dt = 0), False means it turns and eq. (2) applies as is
+    (also, smoothly, just past omega = 0, which the integrator needs inside a
+    substep); None decides from the state.  Returns (dv, domega, J, held).
+    """
+    R = vp.R
+    v_s = v - R * w
+    nu = math.sqrt(v * v + vp.v_reg * vp.v_reg)
+    s = v_s / nu
+    f, df_ds, df_dvs = creep_force_partials(s, v_s, cp)
+    c = vp.creep_torque_gain
+    net = c * f + T_D - T_B
+    if held is None:
+        held = w <= 0.0 and net <= 0.0  # static friction: the brake holds the wheel
+    dv = -vp.g * f  # eq. (1)
+    dw = 0.0 if held else net / vp.I_C  # eq. (2)
+    if not jac:
+        return dv, dw, None, held
+    ds_dv = 1.0 / nu - v_s * v / (nu * nu * nu)
+    fv = df_ds * ds_dv + df_dvs
+    fw = -R * (df_ds / nu + df_dvs)
+    if held:
+        J = (-vp.g * fv, -vp.g * fw, 0.0, 0.0)
+    else:
+        J = (-vp.g * fv, -vp.g * fw, c * fv / vp.I_C, c * fw / vp.I_C)
+    return dv, dw, J, held
+
+
+def derivatives(x: VehicleState, T_D: float, T_B: float, vp: VehicleParams, cp: PolachParams) -> tuple[float, float]:
+    """(dv/dt [m/s^2], domega/dt [rad/s^2]) of eqs. (1)-(2) with the friction limits."""
+    dv, dw, _, _ = _rhs(x.v, x.omega, max(T_D, 0.0), max(T_B, 0.0), vp, cp, None, False)
+    return dv, dw
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What :func:`integrate` did: accepted/rejected substeps and a step-size hint [s]."""
+
+    steps: int
+    rejected: int
+    h_next: float
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Local error tolerances of the adaptive integrator.
+
+    rtol [-]; atol_v [m/s]; atol_omega [rad/s].  The defaults keep the
+    global error on the paper's cases below 1e-4 relative (test_vehicle).
+    """
+
+    rtol: float = 1e-6
+    atol_v: float = 1e-6
+    atol_omega: float = 1e-6
+    h_min: float = 1e-9
+
+
+_D = 1.0 / (2.0 + math.sqrt(2.0))
+_E32 = 6.0 + math.sqrt(2.0)
+
+
+def integrate(x: VehicleState, T_D: float, T_B: float, dt: float, vp: VehicleParams, cp: PolachParams,
+              *, h0: float | None = None, tol: Tolerances = Tolerances()) -> tuple[VehicleState, StepInfo]:
+    """Advance the state by ``dt`` [s] with torques held constant (zero-order hold).
+
+    Method: the L-stable Rosenbrock pair of order 2(3) by Shampine and
+    Reichelt (MATLAB's ode23s) with the analytic 2x2 Jacobian and adaptive
+    substeps.  L-stability keeps it stable at any step for the stiff creep
+    pole (thousands of rad/s at low speed, see the module docstring); the
+    error control keeps it accurate through the fast transients of a wheel
+    that becomes unstable.  The substeps always end exactly at ``dt``.
+
+    Parameters
+    ----------
+    x : state at the start of the interval
+    T_D, T_B : actual drive and brake torque [N m], clipped at 0
+    dt : interval [s], > 0
+    h0 : first substep to try [s]; pass the previous call's ``h_next``
+
+    Returns
+    -------
+    (state at t + dt, StepInfo)
+    """
+    if not dt > 0.0:
+        raise ValueError(f"integrate: dt must be > 0 s, got {dt}")
+    T_D = max(float(T_D), 0.0)
+    T_B = max(float(T_B), 0.0)
+    v, w = float(x.v), float(x.omega)
+    t = 0.0
+    h = min(h0 if h0 else dt, dt)
+    steps = rejected = 0
+    h_next = h
+    rtol, atv, atw = tol.rtol, tol.atol_v, tol.atol_omega
+    while t < dt:
+        h_try = h
+        last = t + h >= dt * (1.0 - 1e-12)
+        if last:
+            h = dt - t
+        # the friction mode is fixed for the whole substep, so the stages see smooth dynamics
+        f0v, f0w, J, held = _rhs(v, w, T_D, T_B, vp, cp, None, True)
+        # W = I - h d J, inverted in closed form (2x2)
+        hd = h * _D
+        a, b, c, d = 1.0 - hd * J[0], -hd * J[1], -hd * J[2], 1.0 - hd * J[3]
+        det = a * d - b * c
+        ia, ib, ic, id_ = d / det, -b / det, -c / det, a / det
+        k1v = ia * f0v + ib * f0w
+        k1w = ic * f0v + id_ * f0w
+        f1v, f1w, _, _ = _rhs(v + 0.5 * h * k1v, w + 0.5 * h * k1w, T_D, T_B, vp, cp, held, False)
+        rv, rw = f1v - k1v, f1w - k1w
+        k2v = ia * rv + ib * rw + k1v
+        k2w = ic * rv + id_ * rw + k1w
+        vn, wn = v + h * k2v, w + h * k2w
+        f2v, f2w, _, _ = _rhs(vn, wn, T_D, T_B, vp, cp, held, False)
+        rv = f2v - _E32 * (k2v - f1v) - 2.0 * (k1v - f0v)
+        rw = f2w - _E32 * (k2w - f1w) - 2.0 * (k1w - f0w)
+        k3v = ia * rv + ib * rw
+        k3w = ic * rv + id_ * rw
+        ev = h / 6.0 * (k1v - 2.0 * k2v + k3v)
+        ew = h / 6.0 * (k1w - 2.0 * k2w + k3w)
+        err = max(abs(ev) / (atv + rtol * max(abs(v), abs(vn))),
+                  abs(ew) / (atw + rtol * max(abs(w), abs(wn))))
+        if (err <= 1.0 or h <= tol.h_min) and wn < 0.0 and w > atw:
+            # the wheel would turn backwards inside this step: the brake locks it
+            # at omega = 0 first.  Redo the step up to the (secant) crossing
+            # time, so the next substep starts held; no Zeno chain of tiny steps.
+            rejected += 1
+            h = max(h * w / (w - wn), tol.h_min)
+            continue
+        if err <= 1.0 or h <= tol.h_min:
+            if wn <= atw and not held and T_B > 0.0:
+                wn = 0.0  # landed on the lock within tolerance
+            t = dt if last else t + h
+            # friction limits: projection onto v >= 0, omega >= 0 (see module docstring)
+            v = vn if vn > 0.0 else 0.0
+            w = wn if wn > 0.0 else 0.0
+            steps += 1
+            fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.8 * err ** (-1.0 / 3.0)))
+            h_next = max(h * fac, h_try) if last else h * fac
+            h = h_next
+        else:
+            rejected += 1
+            h = max(h * max(0.2, 0.8 * err ** (-1.0 / 3.0)), tol.h_min)
+    return VehicleState(v=v, omega=w), StepInfo(steps=steps, rejected=rejected, h_next=min(h_next, dt))

@@ -1,0 +1,166 @@
+"""``sdbm analyze ...``: the paper's analysis as command-line tools.
+
+Thin layer: argument parsing, printing and plotting over ``sdbm_ros.core``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from ..core import creep as cr
+from ..core.config import resolve_creep
+from ..core.phase import FIG5_BRAKE_TORQUES, FIG5_DRIVE_TORQUES, FIG5_VEHICLE, run_constant_torque
+from ..core.vehicle import VehicleParams
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _ensure_parent(path: str | os.PathLike) -> Path:
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+# ---------------------------------------------------------------- creep-curve
+def add_creep_curve(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("creep-curve", help="Fig. 4: creep force f_x vs creepage s (eqs. 12-15)",
+                       description="Draw the Polach creep-force curve f_x(s) at fixed vehicle speed "
+                                   "(eqs. 12-13) with the approximation (15), for the dry set of "
+                                   "Fig. 4 and any set or YAML file given.")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME|FILE",
+                   help=f"creep set ({', '.join(cr.NAMED_SETS)}) or YAML file; repeatable (default: dry)")
+    p.add_argument("--speed", type=float, action="append", default=[], metavar="V",
+                   help="vehicle speed v [m/s] of the curve (v_s = s v); repeatable (default: 20)")
+    p.add_argument("--s-max", type=float, default=1.0, help="creepage range [-s_max, s_max] (default 1)")
+    p.add_argument("-o", "--output", default="creep_curve.png", help="PNG file to write")
+    p.add_argument("--json", action="store_true", help="print the curve peaks as JSON")
+    p.set_defaults(func=cmd_creep_curve)
+
+
+def cmd_creep_curve(args: argparse.Namespace) -> int:
+    sets: dict[str, cr.PolachParams] = {}
+    for spec in args.sets or ["dry"]:
+        sets.update(resolve_creep(spec))
+    speeds = args.speed or [20.0]
+    if not args.s_max > 0:
+        raise SystemExit("sdbm analyze creep-curve: --s-max must be > 0")
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 5))
+    s = np.linspace(-args.s_max, args.s_max, 4001)
+    peaks = []
+    for name, p in sets.items():
+        for v in speeds:
+            line, = ax.plot(s, cr.creep_force_curve(s, v, p), label=f"{name}, v = {v:g} m/s (12)-(13)")
+            mask = np.abs(s) > 0.1
+            approx = np.where(mask, cr.creep_force_approx(s, v, p), np.nan)
+            ax.plot(s, approx, "--", color=line.get_color(), lw=1, label=f"{name}, approximation (15)")
+            for sign in (1.0, -1.0):
+                s_pk, f_pk = cr.peak(v, p, sign=sign)
+                peaks.append({"set": name, "v_mps": v, "branch": "braking" if sign > 0 else "driving",
+                              "s_peak": s_pk, "f_peak": f_pk, **p.as_dict()})
+    ax.axhline(0, color="k", lw=0.5)
+    ax.axvline(0, color="k", lw=0.5)
+    ax.set_xlabel("longitudinal creepage s [-]")
+    ax.set_ylabel("non-dimensional creep force f_x [-]")
+    ax.set_title("Polach creep force (Fig. 4)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    out = _ensure_parent(args.output)
+    fig.savefig(out, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    if args.json:
+        print(json.dumps({"output": str(out), "peaks": peaks}, indent=2))
+    else:
+        print(f"{'set':>8} {'v [m/s]':>8} {'branch':>8} {'s_peak':>9} {'f_peak':>8}")
+        for r in peaks:
+            print(f"{r['set']:>8} {r['v_mps']:8.2f} {r['branch']:>8} {r['s_peak']:9.4f} {r['f_peak']:8.4f}")
+        print(f"wrote {out}")
+    return 0
+
+
+# ------------------------------------------------------------- phase-portrait
+def add_phase_portrait(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("phase-portrait", help="Fig. 5: v_s vs v for constant brake/drive torques",
+                       description="Integrate the second-order system (1), (10) with constant torque "
+                                   "from v = 20 m/s, v_s = 0 (the paper's Fig. 5 case by default), "
+                                   "draw v_s against v and say per torque whether the run stayed "
+                                   "stable, became unstable, or became unstable only later.")
+    p.add_argument("--brake", type=float, nargs="*", default=list(FIG5_BRAKE_TORQUES), metavar="T_B",
+                   help="brake torques [N m] (default: %(default)s)")
+    p.add_argument("--drive", type=float, nargs="*", default=list(FIG5_DRIVE_TORQUES), metavar="T_D",
+                   help="drive torques [N m] (default: %(default)s)")
+    p.add_argument("--set", default="fig5", metavar="NAME|FILE", help="creep set or YAML (default fig5)")
+    p.add_argument("--v0", type=float, default=20.0, help="initial speed [m/s] (default 20)")
+    p.add_argument("--horizon", type=float, default=200.0, help="longest run [s] (default 200)")
+    p.add_argument("--v-max", type=float, default=100.0, help="stop driving runs at this speed [m/s]")
+    p.add_argument("--dt", type=float, default=0.01, help="sample interval [s] (default 0.01)")
+    p.add_argument("-o", "--output", default="phase_portrait.png", help="PNG file to write")
+    p.add_argument("--json", action="store_true", help="print the stability table as JSON")
+    p.set_defaults(func=cmd_phase_portrait)
+
+
+def cmd_phase_portrait(args: argparse.Namespace) -> int:
+    sets = resolve_creep(args.set)
+    if len(sets) != 1:
+        raise SystemExit(f"sdbm analyze phase-portrait: --set must name one creep set, {args.set} has {len(sets)}")
+    (name, cp), = sets.items()
+    for label, vals in (("--brake", args.brake), ("--drive", args.drive)):
+        bad = [x for x in vals if not x > 0]
+        if bad:
+            raise SystemExit(f"sdbm analyze phase-portrait: {label} torques must be > 0 N m, got {bad}")
+    if not (args.dt > 0 and args.horizon > 0 and args.v0 > 0):
+        raise SystemExit("sdbm analyze phase-portrait: --dt, --horizon and --v0 must be > 0")
+    vp: VehicleParams = FIG5_VEHICLE
+    kw = dict(v0=args.v0, dt=args.dt, horizon=args.horizon, v_max=args.v_max)
+    runs = [run_constant_torque(0.0, tb, vp, cp, **kw) for tb in args.brake]
+    runs += [run_constant_torque(td, 0.0, vp, cp, **kw) for td in args.drive]
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 6))
+    for r in runs:
+        sty = "-" if r.mode == "braking" else "--"
+        ln, = ax.plot(r.v, r.v_s, sty, label=f"{'T_B' if r.mode == 'braking' else 'T_D'} = {r.torque:g} N m ({r.outcome})")
+        if r.onset_time is not None:
+            i = int(np.searchsorted(r.t, r.onset_time))
+            ax.plot(r.v[i], r.v_s[i], "o", color=ln.get_color(), ms=4)
+    ax.set_xlabel("vehicle velocity v [m/s]")
+    ax.set_ylabel("creep velocity v_s [m/s]")
+    ax.set_title(f"Phase portrait, creep set {name} (Fig. 5); dots: onset of instability")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    out = _ensure_parent(args.output)
+    fig.savefig(out, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    table = [r.summary() for r in runs]
+    if args.json:
+        print(json.dumps({"creep_set": name, "creep": cp.as_dict(), "vehicle": asdict(vp),
+                          "output": str(out), "runs": table}, indent=2, default=float))
+    else:
+        print(f"creep set {name}: mu0={cp.mu0} A={cp.A} B={cp.B} KA={cp.KA} KS={cp.KS}; from v0 = {args.v0} m/s, v_s = 0")
+        print(f"{'mode':>8} {'torque':>7} {'outcome':>15} {'onset [s]':>9} {'at v':>7} {'end':>12} {'t_end':>7}")
+        for r in table:
+            on = "-" if r["onset_time_s"] is None else f"{r['onset_time_s']:.2f}"
+            ov = "-" if r["onset_v_mps"] is None else f"{r['onset_v_mps']:.1f}"
+            print(f"{r['mode']:>8} {r['torque_Nm']:7.0f} {r['outcome']:>15} {on:>9} {ov:>7} {r['end']:>12} {r['end_time_s']:7.1f}")
+        print(f"wrote {out}")
+    return 0
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    """Register ``analyze`` and its subcommands."""
+    p = sub.add_parser("analyze", help="the paper's analysis: creep curves, phase portraits, poles, design",
+                       description="Offline analysis tools (no ROS needed).")
+    s = p.add_subparsers(dest="analysis", metavar="TOOL", required=True)
+    add_creep_curve(s)
+    add_phase_portrait(s)

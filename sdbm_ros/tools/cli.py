@@ -1,0 +1,40 @@
+"""The ``sdbm`` command: one entry point with subcommands.
+
+``sdbm analyze ...`` works without ROS; subcommands that talk to a running
+graph import rclpy only when they run.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..core.errors import SdbmError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import analyze, demo
+
+    parser = argparse.ArgumentParser(
+        prog="sdbm",
+        description="sdbm_ros: simulation, analysis and wheelslide/wheelskid protection "
+                    "of a single-wheel drive and brake module (SDBM).")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    analyze.add_parsers(sub)
+    demo.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except SdbmError as exc:
+        print(f"sdbm {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

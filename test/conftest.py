@@ -1,0 +1,23 @@
+"""Test-wide settings: discovery on localhost only, a domain and log dir of our own."""
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+# a domain of our own per test session, so parallel runs on one machine do not mix
+os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="sdbm_ros_log_"))
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+@pytest.fixture
+def sdbm_cmd():
+    """The installed ``sdbm`` console script."""
+    exe = BIN / "sdbm"
+    assert exe.exists(), f"{exe} missing: run the README's set-up (make test)"
+    return str(exe)
