@@ -164,3 +164,6 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     s = p.add_subparsers(dest="analysis", metavar="TOOL", required=True)
     add_creep_curve(s)
     add_phase_portrait(s)
+    from . import design_cli
+
+    design_cli.add_parsers(s)

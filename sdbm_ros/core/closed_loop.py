@@ -1,0 +1,96 @@
+"""The whole SDBM in one loop, offline: plant, actuators, controller, driver.
+
+This is the same core code the nodes run, in the same order and with the
+same sample rate; the topic pipeline is represented by ``loop_delay``
+samples of delay between the controller's torque reference and the
+actuators (the worst case of the node graph, where each of the hops plant ->
+controller -> actuator -> plant adds up to one sample).
+Used by the design tool (steady-state error of the nonlinear loop), by
+sweeps, and by tests as the reference for what the nodes must show.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from .actuators import ActuatorParams, lag_step
+from .controller import ControllerParams, ControllerState, controller_step
+from .creep import PolachParams
+from .scenario import Scenario
+from .vehicle import VehicleParams, VehicleState, integrate, kinematics
+
+
+@dataclass(frozen=True)
+class SdbmSetup:
+    """Everything that defines one SDBM apart from the scenario."""
+
+    vehicle: VehicleParams
+    drive: ActuatorParams
+    brake: ActuatorParams
+    controller: ControllerParams
+    loop_delay: int = 3  # samples between controller output and actuator input
+
+
+@dataclass
+class Trace:
+    """Sampled signals of a closed-loop run (one row per controller sample)."""
+
+    t: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    v_s: np.ndarray
+    s: np.ndarray
+    f_x: np.ndarray
+    demand: np.ndarray
+    T_D_ref: np.ndarray
+    T_B_ref: np.ndarray
+    T_D: np.ndarray
+    T_B: np.ndarray
+    mode: np.ndarray  # str
+
+
+def simulate(setup: SdbmSetup, creep: PolachParams, demand, *, v0: float, duration: float,
+             scenario: Scenario | None = None) -> Trace:
+    """Run the closed loop for ``duration`` s with ``demand(t)`` [N m].
+
+    With a ``scenario`` the run also stops as the scenario says (standstill hold).
+    """
+    p = setup.controller
+    dt = p.Ts
+    vp = setup.vehicle
+    x = VehicleState.rolling(v0, vp)
+    cst = ControllerState()
+    fifo = deque([(0.0, 0.0)] * setup.loop_delay)
+    T_D = T_B = 0.0
+    h = None
+    rows, modes = [], []
+    n = int(round(duration / dt))
+    stopped_since = None
+    for i in range(n + 1):
+        t = i * dt
+        k = kinematics(x, vp, creep)
+        dem = demand(t)
+        out, cst = controller_step(cst, dem, x.v, k.s, k.v_s, p)
+        fifo.append((out.T_D_ref, out.T_B_ref))
+        ref_d, ref_b = fifo.popleft()
+        T_D = lag_step(T_D, ref_d, dt, setup.drive)  # eq. (19)
+        T_B = lag_step(T_B, ref_b, dt, setup.brake)  # eq. (20)
+        rows.append((t, x.v, x.omega, k.v_s, k.s, k.f_x, dem, out.T_D_ref, out.T_B_ref, T_D, T_B))
+        modes.append(out.mode)
+        if scenario is not None:
+            if x.v <= scenario.v_stop:
+                stopped_since = t if stopped_since is None else stopped_since
+            else:
+                stopped_since = None
+            if scenario.is_finished(t, x.v, stopped_since):
+                break
+        x, info = integrate(x, T_D, T_B, dt, vp, creep, h0=h)
+        h = info.h_next
+    a = np.asarray(rows)
+    return Trace(*(a[:, j] for j in range(a.shape[1])), mode=np.asarray(modes))
+
+
+def simulate_scenario(setup: SdbmSetup, sc: Scenario) -> Trace:
+    return simulate(setup, sc.creep, sc.demand_at, v0=sc.v0, duration=sc.max_duration, scenario=sc)

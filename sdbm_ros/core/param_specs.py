@@ -1,0 +1,206 @@
+"""Every node parameter, declared once: name, default, unit, range, description.
+
+The nodes turn these into ROS parameter descriptors (with real
+FloatingPointRange / IntegerRange); the offline tools use the same table to
+read a ROS parameter YAML file, so a file means the same thing to both.
+Builders turn a flat ``{dotted.name: value}`` dict into the core's
+dataclasses, which carry the cross-parameter rules (T < T_V, lambda > 1,
+...); a node's on-set callback calls the same builder to validate.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from .actuators import ActuatorParams
+from .controller import ControllerParams, LoopParams
+from .creep import PolachParams
+from .errors import ConfigError
+from .vehicle import VehicleParams
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: Any
+    description: str
+    unit: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    read_only: bool = False
+    choices: tuple = ()
+
+    @property
+    def type(self) -> type:
+        return type(self.default)
+
+    def check(self, value: Any, where: str) -> Any:
+        t = self.type
+        if t is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)  # a YAML file may say 3 for 3.0; ROS itself would refuse it
+        if not isinstance(value, t) or (t is not bool and isinstance(value, bool)):
+            raise ConfigError(f"{where}: parameter {self.name!r} must be {t.__name__}, got {value!r}")
+        if t in (int, float):
+            if not math.isfinite(value):
+                raise ConfigError(f"{where}: parameter {self.name!r} must be finite, got {value!r}")
+            if (self.lo is not None and value < self.lo) or (self.hi is not None and value > self.hi):
+                raise ConfigError(f"{where}: parameter {self.name!r} = {value} is outside [{self.lo}, {self.hi}] {self.unit}")
+        if self.choices and value not in self.choices:
+            raise ConfigError(f"{where}: parameter {self.name!r} must be one of {list(self.choices)}, got {value!r}")
+        return value
+
+    def doc(self) -> str:
+        rng = f" [{self.lo}, {self.hi}]" if self.lo is not None or self.hi is not None else ""
+        return f"{self.description} ({self.unit}{rng})" if self.unit or rng else self.description
+
+
+def _rate(default: float = 200.0) -> ParamSpec:
+    return ParamSpec("rate_hz", default, "loop rate of the node's timer", "Hz", 1.0, 2000.0, read_only=True)
+
+
+def _loop(prefix: str, K_R: float, T_V: float, T: float, T_I: float, schedule: str, what: str) -> list[ParamSpec]:
+    return [
+        ParamSpec(f"{prefix}.K_R", K_R, f"{what}: lead compensator gain K_R, eq. (54) (at v_ref if scheduled)",
+                  "N m per unit error", 1.0, 1e7),
+        ParamSpec(f"{prefix}.T_V", T_V, f"{what}: lead time constant T_V, eq. (54); must be > T", "s", 1e-4, 10.0),
+        ParamSpec(f"{prefix}.T", T, f"{what}: lag time constant T, eq. (54); 0 < T < T_V", "s", 1e-4, 10.0),
+        ParamSpec(f"{prefix}.T_I", T_I, f"{what}: integral time (0 = lead only, the paper's structure)", "s", 0.0, 100.0),
+        ParamSpec(f"{prefix}.schedule", schedule, f"{what}: gain schedule: 'none' or 'speed' (K_R v / v_ref)",
+                  choices=("none", "speed")),
+        ParamSpec(f"{prefix}.v_ref", 10.0, f"{what}: speed at which K_R applies when scheduled", "m/s", 0.1, 100.0),
+        ParamSpec(f"{prefix}.v_sched_min", 0.5, f"{what}: lowest speed used by the schedule", "m/s", 0.01, 100.0),
+    ]
+
+
+NODE_PARAMS: dict[str, list[ParamSpec]] = {
+    "plant": [
+        _rate(),
+        ParamSpec("vehicle.M", 30000.0, "vehicle mass M, eq. (1)", "kg", 100.0, 1e6),
+        ParamSpec("vehicle.n", 4, "number of SDBMs n of the vehicle, eq. (1)", "", 1, 64),
+        ParamSpec("vehicle.R", 0.46, "nominal wheel radius R, eq. (2)", "m", 0.1, 2.0),
+        ParamSpec("vehicle.lam", 1.1, "rotation factor lambda, eq. (9); > 1", "", 1.0001, 5.0),
+        ParamSpec("vehicle.k", 1.0, "normal-force factor k, eq. (2)", "", 0.1, 3.0),
+        ParamSpec("vehicle.v_reg", 0.01, "creepage regularisation speed near v = 0", "m/s", 1e-4, 1.0),
+        ParamSpec("creep.mu0", 0.1, "Polach mu0: friction at zero creep velocity, eq. (13)", "", 0.001, 2.0),
+        ParamSpec("creep.A", 0.4, "Polach A = mu_inf/mu0, eq. (14)", "", 0.0, 1.0),
+        ParamSpec("creep.B", 0.6, "Polach B: friction decrease with creep velocity, eq. (13)", "s/m", 0.0, 20.0),
+        ParamSpec("creep.KA", 250.0, "Polach K_A, eq. (12)", "", 0.1, 1e5),
+        ParamSpec("creep.KS", 100.0, "Polach K_S, eq. (12)", "", 0.1, 1e5),
+        ParamSpec("initial_v", 0.0, "initial vehicle speed (wheel rolling)", "m/s", 0.0, 150.0),
+        ParamSpec("publish_clock", False, "publish /clock from the plant's simulated time (use with use_sim_time)",
+                  read_only=True),
+        ParamSpec("real_time_factor", 1.0, "simulated seconds per wall second when publishing /clock (0 = as fast as possible)",
+                  "", 0.0, 1000.0, read_only=True),
+    ],
+    "brake": [
+        _rate(),
+        ParamSpec("tau", 0.07, "hydraulic brake time constant T_Brake, eq. (20)", "s", 0.0, 5.0),
+        ParamSpec("T_max", 8000.0, "largest brake torque", "N m", 1.0, 1e6),
+        ParamSpec("rate_limit", 0.0, "largest torque rate (0 = none)", "N m/s", 0.0, 1e8),
+    ],
+    "drive": [
+        _rate(),
+        ParamSpec("tau", 0.008, "SR drive time constant T_Drive, eq. (19)", "s", 0.0, 5.0),
+        ParamSpec("T_max", 6000.0, "largest drive torque", "N m", 1.0, 1e6),
+        ParamSpec("rate_limit", 0.0, "largest torque rate (0 = none)", "N m/s", 0.0, 1e8),
+    ],
+    "controller": [
+        _rate(),
+        ParamSpec("s_ref", 0.3, "creepage reference s_R for wheelslide protection", "", 0.01, 0.99),
+        ParamSpec("v_s_ref", -3.0, "creep velocity reference v_s,R for wheelskid protection (< 0)", "m/s", -50.0, -0.01),
+        ParamSpec("v_cutoff", 3.0 / 3.6, "below this speed braking gets the full demand (UIC 541-05: 3 km/h)", "m/s", 0.0, 10.0),
+        ParamSpec("v_cutoff_hyst", 0.5 / 3.6, "hysteresis of the cut-off speed", "m/s", 0.0, 5.0),
+        ParamSpec("stale_timeout", 0.1, "measurements older than this select the fault mode", "s", 0.001, 10.0),
+        *_loop("wsp", 62000.0, 0.13, 0.0065, 0.5, "speed", "wheelslide protection (creepage loop)"),
+        *_loop("wkp", 9100.0, 0.021, 0.005, 0.5, "none", "wheelskid protection (creep-velocity loop)"),
+    ],
+    "driver": [
+        _rate(),
+        ParamSpec("scenario", "fig6", "scenario name (shipped) or scenario YAML file", read_only=True),
+        ParamSpec("start_delay", 0.0, "wait this long after the graph is connected before t = 0", "s", 0.0, 60.0,
+                  read_only=True),
+    ],
+}
+
+
+def defaults(node: str) -> dict[str, Any]:
+    return {p.name: p.default for p in NODE_PARAMS[node]}
+
+
+def flatten(d: Mapping, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def node_values(node: str, overrides: Mapping[str, Any], *, where: str) -> dict[str, Any]:
+    """Defaults of ``node`` updated with (flat) overrides, each checked against its spec."""
+    specs = {p.name: p for p in NODE_PARAMS[node]}
+    vals = defaults(node)
+    for k, v in overrides.items():
+        if k == "use_sim_time":
+            continue
+        if k not in specs:
+            raise ConfigError(f"{where}: {node} has no parameter {k!r}; known: {', '.join(sorted(specs))}")
+        vals[k] = specs[k].check(v, where)
+    return vals
+
+
+def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
+    """A ROS 2 parameter YAML file -> {node: checked flat values}.
+
+    Sections ``/**/node``, ``node``, ``/ns/node`` are all mapped by the node's
+    base name; later sections override earlier ones (as rcl does for ``/**``).
+    """
+    from .config import load_yaml
+
+    data = load_yaml(path)
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: expected a ROS 2 parameter file (node: ros__parameters: ...)")
+    raw: dict[str, dict] = {}
+    for sect, body in data.items():
+        node = str(sect).rstrip("/").split("/")[-1]
+        if not isinstance(body, Mapping) or "ros__parameters" not in body:
+            raise ConfigError(f"{path}: section {sect!r} needs a 'ros__parameters' mapping")
+        if node not in NODE_PARAMS:
+            raise ConfigError(f"{path}: section {sect!r} is for an unknown node {node!r}; nodes: {', '.join(NODE_PARAMS)}")
+        raw.setdefault(node, {}).update(flatten(body["ros__parameters"]))
+    return {node: node_values(node, raw.get(node, {}), where=f"{path}: {node}") for node in NODE_PARAMS}
+
+
+# ------------------------------------------------------------------ builders
+def _sub(vals: Mapping[str, Any], prefix: str) -> dict[str, Any]:
+    n = len(prefix) + 1
+    return {k[n:]: v for k, v in vals.items() if k.startswith(prefix + ".")}
+
+
+def vehicle_from(vals: Mapping[str, Any]) -> VehicleParams:
+    return VehicleParams.from_mapping(_sub(vals, "vehicle"), where="vehicle")
+
+
+def creep_from(vals: Mapping[str, Any]) -> PolachParams:
+    return PolachParams.from_mapping(_sub(vals, "creep"), where="creep")
+
+
+def actuator_from(vals: Mapping[str, Any], *, where: str) -> ActuatorParams:
+    return ActuatorParams.from_mapping({k: vals[k] for k in ("tau", "T_max", "rate_limit")}, where=where)
+
+
+def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
+    try:
+        return ControllerParams(
+            wsp=LoopParams.from_mapping(_sub(vals, "wsp"), where="wsp"),
+            wkp=LoopParams.from_mapping(_sub(vals, "wkp"), where="wkp"),
+            s_ref=vals["s_ref"], v_s_ref=vals["v_s_ref"], v_cutoff=vals["v_cutoff"],
+            v_cutoff_hyst=vals["v_cutoff_hyst"], rate_hz=vals["rate_hz"])
+    except ConfigError:
+        raise
+    except (TypeError, KeyError) as exc:
+        raise ConfigError(f"controller: {exc}") from None

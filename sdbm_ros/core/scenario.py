@@ -1,0 +1,150 @@
+"""Driver scenarios: rail condition, initial speed and the torque demand over time.
+
+A scenario file (YAML)::
+
+    name: fig6
+    creep: {mu0: 0.1, A: 0.4, B: 0.6, KA: 250.0, KS: 100.0}
+    initial: {v: 0.0}
+    demand:            # T_des = T_D,des - T_B,des [N m], from time t [s]
+      - {t: 0.0, torque: 4000.0}
+      - {t: 10.0, torque: -4000.0}
+      - {t: 20.0, torque: -2000.0, ramp: 1.0}   # optional: reach it linearly within 1 s
+    end: {standstill_hold: 2.0, max_duration: 60.0}
+
+``creep`` may also be the name of a shipped set (``creep: fig6``).  The run
+ends ``standstill_hold`` seconds after the vehicle stopped under a braking
+demand, or at ``max_duration``.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping
+
+from .config import load_yaml, package_share
+from .creep import NAMED_SETS, PolachParams
+from .errors import ConfigError
+
+
+@dataclass(frozen=True)
+class DemandStep:
+    t: float  # s, start of the step
+    torque: float  # N m, T_D,des - T_B,des
+    ramp: float = 0.0  # s, linear ramp from the previous value (0 = step)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    creep: PolachParams
+    v0: float  # m/s, initial vehicle speed (wheel rolling)
+    demand: tuple[DemandStep, ...]
+    standstill_hold: float = 2.0  # s
+    max_duration: float = 60.0  # s
+    v_stop: float = 0.01  # m/s, counts as standstill
+
+    def demand_at(self, t: float) -> float:
+        """T_des(t) [N m]: piecewise constant, with optional linear ramps."""
+        prev = 0.0
+        val = 0.0
+        for st in self.demand:
+            if t < st.t:
+                break
+            if st.ramp > 0.0 and t < st.t + st.ramp:
+                return prev + (st.torque - prev) * (t - st.t) / st.ramp
+            val = prev = st.torque
+        return val
+
+    def braking_from(self) -> float | None:
+        """Time of the first braking demand [s], or None."""
+        for st in self.demand:
+            if st.torque < 0.0:
+                return st.t
+        return None
+
+    def is_finished(self, t: float, v: float, stopped_since: float | None) -> bool:
+        if t >= self.max_duration:
+            return True
+        return stopped_since is not None and self.demand_at(t) < 0.0 and t - stopped_since >= self.standstill_hold
+
+
+def _num(d: Mapping, key: str, where: str, *, default=None, lo=None, positive=False) -> float:
+    if key not in d:
+        if default is None:
+            raise ConfigError(f"{where}: missing field {key!r}")
+        return default
+    val = d[key]
+    if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+        raise ConfigError(f"{where}.{key}: expected a number, got {val!r}")
+    if positive and not val > 0:
+        raise ConfigError(f"{where}.{key}: must be > 0, got {val}")
+    if lo is not None and val < lo:
+        raise ConfigError(f"{where}.{key}: must be >= {lo}, got {val}")
+    return float(val)
+
+
+def scenario_from_mapping(data, *, where: str) -> Scenario:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{where}: a scenario must be a mapping with name, creep, initial, demand, end")
+    unknown = set(data) - {"name", "creep", "initial", "demand", "end", "description"}
+    if unknown:
+        raise ConfigError(f"{where}: unknown field(s) {sorted(unknown)}")
+    name = str(data.get("name", Path(where).stem))
+    if "creep" not in data:
+        raise ConfigError(f"{where}: missing field 'creep'")
+    creep = data["creep"]
+    if isinstance(creep, str):
+        if creep not in NAMED_SETS:
+            raise ConfigError(f"{where}.creep: unknown set {creep!r}; known: {sorted(NAMED_SETS)}")
+        cp = NAMED_SETS[creep]
+    else:
+        cp = PolachParams.from_mapping(creep, where=f"{where}.creep")
+    init = data.get("initial", {})
+    if not isinstance(init, Mapping):
+        raise ConfigError(f"{where}.initial: expected a mapping like {{v: 0.0}}")
+    v0 = _num(init, "v", f"{where}.initial", default=0.0, lo=0.0)
+    dem = data.get("demand")
+    if not isinstance(dem, list) or not dem:
+        raise ConfigError(f"{where}.demand: expected a non-empty list of {{t: .., torque: ..}} steps")
+    steps = []
+    for i, st in enumerate(dem):
+        w = f"{where}.demand[{i}]"
+        if not isinstance(st, Mapping):
+            raise ConfigError(f"{w}: expected a mapping {{t: .., torque: ..[, ramp: ..]}}")
+        bad = set(st) - {"t", "torque", "ramp"}
+        if bad:
+            raise ConfigError(f"{w}: unknown field(s) {sorted(bad)}")
+        steps.append(DemandStep(t=_num(st, "t", w, lo=0.0), torque=_num(st, "torque", w),
+                                ramp=_num(st, "ramp", w, default=0.0, lo=0.0)))
+        if i and steps[-1].t <= steps[-2].t:
+            raise ConfigError(f"{w}.t: step times must increase, {steps[-1].t} <= {steps[-2].t}")
+    end = data.get("end", {})
+    if not isinstance(end, Mapping):
+        raise ConfigError(f"{where}.end: expected a mapping like {{standstill_hold: 2.0, max_duration: 60.0}}")
+    bad = set(end) - {"standstill_hold", "max_duration", "v_stop"}
+    if bad:
+        raise ConfigError(f"{where}.end: unknown field(s) {sorted(bad)}")
+    return Scenario(name=name, creep=cp, v0=v0, demand=tuple(steps),
+                    standstill_hold=_num(end, "standstill_hold", f"{where}.end", default=2.0, lo=0.0),
+                    max_duration=_num(end, "max_duration", f"{where}.end", default=60.0, positive=True),
+                    v_stop=_num(end, "v_stop", f"{where}.end", default=0.01, positive=True))
+
+
+def scenario_dir() -> Path:
+    return package_share() / "config" / "scenarios"
+
+
+def shipped_scenarios() -> list[str]:
+    return sorted(p.stem for p in scenario_dir().glob("*.yaml"))
+
+
+def load_scenario(spec: str | os.PathLike) -> Scenario:
+    """A shipped scenario by name (``fig6``) or any scenario file."""
+    p = Path(spec)
+    if not p.suffix and not p.exists():
+        p = scenario_dir() / f"{spec}.yaml"
+        if not p.exists():
+            raise ConfigError(f"unknown scenario {str(spec)!r}; shipped: {', '.join(shipped_scenarios())}, or give a file")
+    return scenario_from_mapping(load_yaml(p), where=str(p))

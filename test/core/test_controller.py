@@ -1,0 +1,88 @@
+"""Tier (a): the lead compensator (54), its discretisation and the WSP/WKP supervisor."""
+import numpy as np
+import pytest
+from scipy import signal
+
+from sdbm_ros.core.controller import (ControllerParams, ControllerState, LoopParams, LoopState, controller_step,
+                                      controller_tf_z, lead_tustin, loop_step)
+from sdbm_ros.core.errors import ConfigError
+
+
+@pytest.mark.parametrize("TV,T,Ts", [(0.13, 0.0065, 0.005), (0.021, 0.005, 0.005), (0.5, 0.05, 0.001)])
+def test_tustin_lead_matches_scipy_bilinear(TV, T, Ts):
+    numd, dend, _ = signal.cont2discrete(([TV, 1.0], [T, 1.0]), Ts, method="bilinear")
+    numd = np.ravel(numd) / dend[0]
+    dend = np.ravel(dend) / dend[0]
+    b0, b1, a1 = lead_tustin(TV, T, Ts)
+    np.testing.assert_allclose([b0, b1], numd, rtol=1e-12)
+    np.testing.assert_allclose([1.0, a1], dend, rtol=1e-12)
+
+
+def test_implemented_loop_equals_its_transfer_function():
+    """loop_step while limiting (unclipped) is the LTI system controller_tf_z the design tool analyses."""
+    lp = LoopParams(K_R=5000.0, T_V=0.1, T=0.01, T_I=0.4, schedule="speed", v_ref=5.0)
+    Ts, v, offset = 0.005, 10.0, 1e6
+    num, den = controller_tf_z(lp, v, Ts)
+    rng = np.random.default_rng(3)
+    e = 0.01 * rng.standard_normal(400)
+    st = LoopState(e_prev=0.0, l_prev=0.0, integ=offset, limiting=True, started=True)
+    u = []
+    for ek in e:
+        out, st = loop_step(st, ek, 1e9, v, lp, Ts)
+        u.append(out)
+    np.testing.assert_allclose(np.array(u) - offset, signal.lfilter(num, den, e), rtol=1e-8, atol=1e-6)
+    b0, b1, a1 = lead_tustin(lp.T_V, lp.T, Ts)
+    np.testing.assert_allclose(np.roots(den), sorted([1.0, -a1], reverse=True))  # integrator pole at z = 1
+
+
+def test_lead_compensator_rules_are_enforced():
+    with pytest.raises(ConfigError, match="T_V > T"):
+        LoopParams(K_R=1.0, T_V=0.01, T=0.02)
+    with pytest.raises(ConfigError, match="T > 0"):
+        LoopParams(K_R=1.0, T_V=0.01, T=0.0)
+    with pytest.raises(ConfigError, match="schedule"):
+        LoopParams(K_R=1.0, T_V=0.1, T=0.01, schedule="fast")
+    lp = LoopParams(K_R=1000.0, T_V=0.1, T=0.01, schedule="speed", v_ref=10.0)
+    assert lp.gain(20.0) == pytest.approx(2000.0) and lp.gain(0.0) == pytest.approx(50.0)
+
+
+CP = ControllerParams(wsp=LoopParams(K_R=62000.0, T_V=0.13, T=0.0065, T_I=0.5, schedule="speed"),
+                      wkp=LoopParams(K_R=9100.0, T_V=0.021, T=0.005, T_I=0.5))
+
+
+def test_good_adhesion_gets_exactly_the_demand():
+    st = ControllerState()
+    for _ in range(200):
+        out, st = controller_step(st, -1500.0, 15.0, 0.01, 0.15, CP)
+    assert out.T_B_ref == 1500.0 and out.T_D_ref == 0.0 and out.mode == "braking"
+    for _ in range(200):
+        out, st = controller_step(st, 2000.0, 15.0, -0.005, -0.075, CP)
+    assert out.T_D_ref == 2000.0 and out.T_B_ref == 0.0 and out.mode == "traction"
+
+
+def test_takeover_is_bumpless_and_never_exceeds_the_demand():
+    st = ControllerState()
+    us = []
+    for k in range(2000):
+        s = min(0.02 + 0.0005 * k, 0.6)  # creepage runs up through s_R (0.1 per second)
+        out, st = controller_step(st, -4000.0, 15.0, s, s * 15.0, CP)
+        us.append(out.T_B_ref)
+    us = np.array(us)
+    assert us.max() <= 4000.0 and us.min() >= 0.0
+    first = int(np.argmax(us < 4000.0))
+    steps = np.abs(np.diff(us))
+    # no jump at the takeover: the first limited sample moves no more than the loop moves later
+    assert 4000.0 - us[first] <= 1.5 * steps[first:first + 20].max() and 4000.0 - us[first] < 100.0
+    assert us[-1] < 1000.0 and st.mode == "slide_protection"
+
+
+def test_low_speed_gets_full_brake_demand_and_fault_is_fail_safe():
+    st = ControllerState()
+    out, st = controller_step(st, -4000.0, 0.5, 0.9, 0.45, CP)
+    assert out.T_B_ref == 4000.0 and out.mode == "low_speed"
+    out, st = controller_step(ControllerState(), -3000.0, 10.0, float("nan"), 0.0, CP)
+    assert out.mode == "fault" and out.T_B_ref == 3000.0
+    out, st = controller_step(ControllerState(), 3000.0, 10.0, 0.0, 0.0, CP, valid=False)
+    assert out.mode == "fault" and out.T_D_ref == 0.0
+    out, st = controller_step(ControllerState(), 0.0, 10.0, 0.0, 0.0, CP)
+    assert out.mode == "idle" and out.T_B_ref == 0.0 == out.T_D_ref
