@@ -223,6 +223,9 @@ def _print_report(report: dict, cfg) -> None:
             print(f"  worst case at {where}: s_P = {w['pole']:.3g} rad/s, phase margin {w['phase_margin_deg']:.1f} deg, "
                   f"gain margin +{w['gain_margin_up_db']:.1f}/-{w['gain_margin_down_db']:.1f} dB (min {gm:.1f}), "
                   f"crossover {w['crossover_rad_s']:.3g} rad/s, closed-loop bandwidth {w['bandwidth_rad_s']:.3g} rad/s")
+            cl = sorted(w["closed_loop_poles_s"], key=lambda z: -z[0])[:4]
+            print("  dominant closed-loop poles there [rad/s]: " + ", ".join(
+                f"{re:.3g}{im:+.3g}j" if abs(im) > 1e-9 else f"{re:.3g}" for re, im in cl))
             print(f"  bandwidth above the worst pole g/(lambda-1) sigma_max(v_min) = {s['worst_pole_rad_s']:.3g} rad/s: "
                   f"{'yes' if s['bandwidth_above_worst_pole'] else 'NO'}")
         for set_name, t in s.get("steady_state", {}).items():
