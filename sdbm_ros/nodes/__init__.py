@@ -5,4 +5,11 @@ point; setup.py installs them into ``lib/sdbm_ros``.  This module imports
 nothing, so setup.py can read it.
 """
 
-EXECUTABLES: dict[str, str] = {}
+EXECUTABLES: dict[str, str] = {
+    "plant": "sdbm_ros.nodes.plant:main",
+    "brake": "sdbm_ros.nodes.actuator:main_brake",
+    "drive": "sdbm_ros.nodes.actuator:main_drive",
+    "controller": "sdbm_ros.nodes.controller:main",
+    "driver": "sdbm_ros.nodes.driver:main",
+    "sdbm_graph": "sdbm_ros.nodes.composed:main",
+}

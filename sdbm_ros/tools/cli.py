@@ -12,7 +12,7 @@ from ..core.errors import SdbmError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import analyze, demo
+    from . import analyze, demo, launch, param
 
     parser = argparse.ArgumentParser(
         prog="sdbm",
@@ -20,6 +20,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "of a single-wheel drive and brake module (SDBM).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     analyze.add_parsers(sub)
+    launch.add_parser(sub)
+    param.add_parser(sub)
     demo.add_parser(sub)
     return parser
 

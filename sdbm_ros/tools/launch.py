@@ -1,0 +1,219 @@
+"""``sdbm launch``: bring up N SDBMs (what ``ros2 launch`` would do, without launch_ros).
+
+Each node runs as its own process (or, with ``--composed``, the nodes of one
+SDBM in one process on the EventsExecutor), in the namespace ``/sdbmI``,
+with the shipped parameter file, the user's ``--params`` file, and the
+scenario's rail condition and initial speed on top.  The drivers start their
+scenarios once their loops are connected; the launcher ends the run when
+every driver reports ``finished`` (or at ``--duration``, or on Ctrl-C/SIGTERM)
+by sending SIGINT to every process.  Exit code: 0 on a clean run, 1 if a
+process died or failed to stop, 2 for bad input, 130 on Ctrl-C.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from ..core.config import config_path
+from ..core.errors import ConfigError
+from ..core.param_specs import read_params_file
+from ..core.scenario import load_scenario
+
+NODES = ("plant", "brake", "drive", "controller", "driver")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("launch", help="start the SDBM graph: every node of N SDBMs, with a scenario",
+                       description="Start plant, brake, drive, controller and driver for each of N SDBMs "
+                                   "(namespaces /sdbm1 ... /sdbmN), run a scenario and shut down cleanly.")
+    p.add_argument("--sdbms", type=int, default=1, help="number of SDBMs (default 1)")
+    p.add_argument("--scenario", default="fig6", help="shipped scenario name or scenario YAML (default fig6)")
+    p.add_argument("--params", default=None, help="parameter YAML on top of config/sdbm.yaml")
+    p.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
+    p.add_argument("--composed", action="store_true", help="one process per SDBM (EventsExecutor)")
+    p.add_argument("--sim-time", action="store_true",
+                   help="simulated time: each plant owns its SDBM's /clock, runs are reproducible")
+    p.add_argument("--real-time-factor", type=float, default=0.0,
+                   help="with --sim-time: simulated s per wall s (0 = as fast as possible, default)")
+    p.add_argument("--record", metavar="DIR", default=None, help="record every topic to a rosbag2 MCAP bag in DIR")
+    p.add_argument("--log-dir", default=None, help="where node output goes (default: a temp dir; kept on failure)")
+    p.add_argument("--quiet", action="store_true", help="less output")
+    p.set_defaults(func=cmd_launch)
+
+
+@dataclass
+class Proc:
+    name: str
+    popen: subprocess.Popen
+    log: Path
+
+
+def _node_cmd(name: str) -> list[str]:
+    return [sys.executable, "-m", "sdbm_ros.nodes", name]
+
+
+def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
+    """Validate the inputs and return (label, argv) of every process to start."""
+    if args.sdbms < 1 or args.sdbms > 64:
+        raise ConfigError(f"--sdbms must be between 1 and 64, got {args.sdbms}")
+    sc = load_scenario(args.scenario)
+    base = config_path("sdbm.yaml")
+    files = [base]
+    if args.params:
+        if not Path(args.params).exists():
+            raise ConfigError(f"--params: {args.params}: no such file")
+        files.append(Path(args.params).resolve())
+    for f in files:
+        read_params_file(f)  # fail here, with the field named, not in six processes
+    scenario_file = Path(args.scenario).resolve() if Path(args.scenario).exists() else args.scenario
+    over = {
+        "/**/plant": {"ros__parameters": {
+            "creep": sc.creep.as_dict(), "initial_v": float(sc.v0),
+            "publish_clock": bool(args.sim_time), "real_time_factor": float(args.real_time_factor)}},
+        "/**/driver": {"ros__parameters": {"scenario": str(scenario_file)}},
+    }
+    if args.sim_time:
+        for n in ("brake", "drive", "controller", "driver"):
+            over.setdefault(f"/**/{n}", {"ros__parameters": {}})["ros__parameters"]["use_sim_time"] = True
+    over_file = run_dir / "launch_overrides.yaml"
+    over_file.write_text(yaml.safe_dump(over, sort_keys=False))
+    files.append(over_file)
+    params = [a for f in files for a in ("--params-file", str(f))]
+    cmds = []
+    for i in range(1, args.sdbms + 1):
+        ns = f"/sdbm{i}"
+        ros = ["--ros-args", "-r", f"__ns:={ns}", *params]
+        if args.sim_time:
+            ros += ["-r", f"/clock:={ns}/clock"]  # one simulated clock per SDBM
+        if args.composed:
+            cmds.append((f"{ns}/sdbm_graph", _node_cmd("sdbm_graph") + ros))
+        else:
+            cmds.extend((f"{ns}/{n}", _node_cmd(n) + ros) for n in NODES)
+    return cmds
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # discovery stays on this machine
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+def cmd_launch(args) -> int:
+    if args.real_time_factor < 0:
+        raise ConfigError("--real-time-factor must be >= 0")
+    run_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="sdbm_launch_"))
+    run_dir.mkdir(parents=True, exist_ok=True)
+    cmds = build_commands(args, run_dir)
+    env = _env()
+    env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR")})
+    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    recorder = None
+    if args.record:
+        from .record_launch import recorder_command
+
+        cmds.append(("recorder", recorder_command(args.record, args.sdbms)))
+    procs: list[Proc] = []
+    stop = {"why": None}
+
+    def on_signal(signum, _frame):
+        stop["why"] = "interrupted" if signum == signal.SIGINT else "terminated"
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    rc = 0
+    try:
+        for label, argv in cmds:
+            log = run_dir / (label.strip("/").replace("/", "_") + ".log")
+            fh = open(log, "w")
+            # own process group: Ctrl-C in the terminal reaches the launcher only, which stops the rest in order
+            procs.append(Proc(label, subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT, env=env,
+                                                      start_new_session=True), log))
+        say(f"sdbm launch: {len(procs)} processes for {args.sdbms} SDBM(s), scenario {args.scenario}, "
+            f"{'sim time' if args.sim_time else 'wall time'}; logs in {run_dir}")
+        rc = _supervise(args, procs, stop, say)
+    finally:
+        rc = max(rc, _shutdown(procs, say))
+        for s, h in old.items():
+            signal.signal(s, h)
+    if rc == 0 and stop["why"] in ("interrupted",):
+        return 130
+    if rc:
+        for p in procs:
+            if p.popen.returncode not in (0, None):
+                tail = p.log.read_text().strip().splitlines()[-5:]
+                print(f"sdbm launch: {p.name} exited with {p.popen.returncode}:\n  " + "\n  ".join(tail), file=sys.stderr)
+    return rc
+
+
+def _supervise(args, procs: list[Proc], stop: dict, say) -> int:
+    """Watch the drivers' status and the processes; return 1 if a process died."""
+    import rclpy
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from ..nodes.base import GRAPH_QOS
+
+    from rclpy.signals import SignalHandlerOptions
+
+    # keep the launcher's own SIGINT/SIGTERM handling: it must stop the nodes in order
+    rclpy.init(args=["--ros-args", "--disable-rosout-logs"], signal_handler_options=SignalHandlerOptions.NO)
+    node = Node("sdbm_launch", enable_rosout=False, start_parameter_services=False)
+    status: dict[int, str] = {}
+    for i in range(1, args.sdbms + 1):
+        node.create_subscription(String, f"/sdbm{i}/driver/status", lambda m, i=i: status.__setitem__(i, m.data), GRAPH_QOS)
+    t_start = time.monotonic()
+    announced = set()
+    try:
+        while stop["why"] is None:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            for p in procs:
+                if p.popen.poll() is not None:
+                    say(f"sdbm launch: {p.name} died (exit code {p.popen.returncode}); stopping the graph")
+                    return 1
+            for i, st in status.items():
+                if st != "waiting" and i not in announced:
+                    announced.add(i)
+                    say(f"sdbm launch: /sdbm{i} connected, scenario running")
+            if len(status) == args.sdbms and all(s == "finished" for s in status.values()):
+                say("sdbm launch: every scenario finished")
+                stop["why"] = "finished"
+            elif args.duration is not None and time.monotonic() - t_start >= args.duration:
+                say(f"sdbm launch: --duration {args.duration:g} s reached")
+                stop["why"] = "duration"
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _shutdown(procs: list[Proc], say, timeout: float = 15.0) -> int:
+    """SIGINT everything (recorder last, so it sees the final samples), wait, escalate."""
+    rc = 0
+    order = [p for p in procs if p.name != "recorder"] + [p for p in procs if p.name == "recorder"]
+    for group in (order[:-1] if order and order[-1].name == "recorder" else order,
+                  [order[-1]] if order and order[-1].name == "recorder" else []):
+        for p in group:
+            if p.popen.poll() is None:
+                p.popen.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        for p in group:
+            try:
+                p.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                say(f"sdbm launch: {p.name} did not stop on SIGINT; killing it")
+                p.popen.kill()
+                p.popen.wait()
+                rc = 1
+            if p.popen.returncode not in (0, -signal.SIGINT, 130):
+                rc = 1
+    return rc
