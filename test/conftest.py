@@ -21,3 +21,13 @@ def sdbm_cmd():
     exe = BIN / "sdbm"
     assert exe.exists(), f"{exe} missing: run the README's set-up (make test)"
     return str(exe)
+
+
+_next_domain = [int(os.environ["ROS_DOMAIN_ID"])]
+
+
+@pytest.fixture
+def domain_id():
+    """A ROS domain of this test's own (graphs of different tests never see each other)."""
+    _next_domain[0] = 100 + (_next_domain[0] - 100 + 7) % 130
+    return _next_domain[0]

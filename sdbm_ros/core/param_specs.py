@@ -153,12 +153,7 @@ def node_values(node: str, overrides: Mapping[str, Any], *, where: str) -> dict[
     return vals
 
 
-def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
-    """A ROS 2 parameter YAML file -> {node: checked flat values}.
-
-    Sections ``/**/node``, ``node``, ``/ns/node`` are all mapped by the node's
-    base name; later sections override earlier ones (as rcl does for ``/**``).
-    """
+def _raw_sections(path: str | Path) -> dict[str, dict]:
     from .config import load_yaml
 
     data = load_yaml(path)
@@ -172,7 +167,35 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
         if node not in NODE_PARAMS:
             raise ConfigError(f"{path}: section {sect!r} is for an unknown node {node!r}; nodes: {', '.join(NODE_PARAMS)}")
         raw.setdefault(node, {}).update(flatten(body["ros__parameters"]))
-    return {node: node_values(node, raw.get(node, {}), where=f"{path}: {node}") for node in NODE_PARAMS}
+    return raw
+
+
+def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
+    """A ROS 2 parameter YAML file -> {node: checked flat values}.
+
+    Sections ``/**/node``, ``node``, ``/ns/node`` are all mapped by the node's
+    base name; later sections override earlier ones (as rcl does for ``/**``).
+    """
+    return read_params_files([path])
+
+
+def read_params_files(paths) -> dict[str, dict[str, Any]]:
+    """Several parameter files applied in order (later ones win), checked value by value."""
+    raw: dict[str, dict] = {}
+    for path in paths:
+        for node, vals in _raw_sections(path).items():
+            raw.setdefault(node, {}).update(vals)
+    where = ", ".join(str(p) for p in paths)
+    return {node: node_values(node, raw.get(node, {}), where=f"{where}: {node}") for node in NODE_PARAMS}
+
+
+def check_node_configs(vals: Mapping[str, Mapping[str, Any]]) -> None:
+    """Run every node's builder, so cross-parameter rules fail before any node starts."""
+    vehicle_from(vals["plant"])
+    creep_from(vals["plant"])
+    actuator_from(vals["brake"], where="brake")
+    actuator_from(vals["drive"], where="drive")
+    controller_from(vals["controller"])
 
 
 # ------------------------------------------------------------------ builders

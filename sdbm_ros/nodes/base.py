@@ -229,11 +229,21 @@ class SdbmNode(Node):
 def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
     """Start rclpy, spin the node(s) with the EventsExecutor, shut down cleanly.
 
-    SIGINT and SIGTERM end the spin; a ConfigError at start-up is printed as
-    one line naming the parameter, with exit code 2.
+    SIGINT and SIGTERM end the spin (exit code 0); a ConfigError at start-up is
+    printed as one line naming the parameter (exit code 2); a callback that
+    raised stops the process with exit code 1.
     """
-    rclpy.init(args=args if args is not None else sys.argv)
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    stopping = []
+
+    def on_signal(signum, _frame):
+        stopping.append(signum)
+        rclpy.try_shutdown()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     from rclpy.experimental import EventsExecutor
 
     try:
@@ -250,22 +260,16 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
     try:
         # EventsExecutor.spin() of rclpy 9.1.2 (the PyPI wheels) never runs a timer and
         # never returns here; a spin_once loop runs every callback and sees shutdown.
-        while rclpy.ok():
-            try:
-                ex.spin_once(timeout_sec=0.1)
-            except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-                raise
-            except Exception:  # noqa: BLE001
-                if rclpy.ok():
-                    raise  # a real failure: the process dies and its launcher sees it
-                break  # shutting down: a callback met the already invalid context
+        while rclpy.ok() and not stopping:
+            ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     except Exception:  # noqa: BLE001
-        import traceback
+        if not stopping and rclpy.ok():
+            import traceback
 
-        traceback.print_exc()
-        rc = 1
+            traceback.print_exc()
+            rc = 1
     finally:
         for n in nodes:
             try:

@@ -32,8 +32,6 @@ class ControllerNode(SdbmNode):
 
     def tick(self, k, now_ns):
         p, stale_timeout = self.cfg
-        if p.rate_hz != self.rate_hz:  # rate_hz is read-only; keep the sample time the node runs at
-            p = p.with_(rate_hz=self.rate_hz)
         demand = self.value("demand", k)
         v = self.value("v", k)
         creep = self.value("creep", k)

@@ -25,7 +25,7 @@ import yaml
 
 from ..core.config import config_path
 from ..core.errors import ConfigError
-from ..core.param_specs import read_params_file
+from ..core.param_specs import check_node_configs, read_params_files
 from ..core.scenario import load_scenario
 
 NODES = ("plant", "brake", "drive", "controller", "driver")
@@ -72,8 +72,8 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
         if not Path(args.params).exists():
             raise ConfigError(f"--params: {args.params}: no such file")
         files.append(Path(args.params).resolve())
-    for f in files:
-        read_params_file(f)  # fail here, with the field named, not in six processes
+    # fail here, with the field named, not in six processes
+    check_node_configs(read_params_files(files))
     scenario_file = Path(args.scenario).resolve() if Path(args.scenario).exists() else args.scenario
     over = {
         "/**/plant": {"ros__parameters": {

@@ -1,0 +1,58 @@
+"""ROS 2 launch file: the SDBM graph for N SDBMs, like `sdbm launch` (for machines with launch_ros).
+
+    ros2 launch sdbm_ros sdbm.launch.py sdbms:=2 scenario:=fig6 [params:=my.yaml] [composed:=true] [sim_time:=true]
+
+Recording (`--record` of `sdbm launch`) is the `recorder` executable: add
+`record:=DIR`.
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch_ros.actions import Node
+
+NODES = ("plant", "brake", "drive", "controller", "driver")
+
+
+def _nodes(context):
+    share = get_package_share_directory("sdbm_ros")
+    n = int(context.launch_configurations["sdbms"])
+    scenario = context.launch_configurations["scenario"]
+    composed = context.launch_configurations["composed"].lower() == "true"
+    sim = context.launch_configurations["sim_time"].lower() == "true"
+    files = [os.path.join(share, "config", "sdbm.yaml")]
+    if context.launch_configurations["params"]:
+        files.append(context.launch_configurations["params"])
+    from sdbm_ros.core.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    over = {"creep." + k: float(v) for k, v in sc.creep.as_dict().items()}
+    over.update({"initial_v": float(sc.v0), "publish_clock": sim, "scenario": scenario})
+    actions = []
+    for i in range(1, n + 1):
+        ns = f"sdbm{i}"
+        remaps = [("/clock", f"/{ns}/clock")] if sim else []
+        for name in (["sdbm_graph"] if composed else NODES):
+            params = files + [{k: v for k, v in over.items()
+                               if name in ("sdbm_graph", "plant") or k == "scenario" and name == "driver"}]
+            if sim and name != "plant":
+                params.append({"use_sim_time": True})
+            actions.append(Node(package="sdbm_ros", executable=name, namespace=ns, parameters=params,
+                                remappings=remaps, output="screen"))
+    record = context.launch_configurations["record"]
+    if record:
+        actions.append(Node(package="sdbm_ros", executable="recorder", parameters=[{"output": record}], output="screen"))
+    return actions
+
+
+def generate_launch_description():
+    return LaunchDescription([
+        DeclareLaunchArgument("sdbms", default_value="1", description="number of SDBMs"),
+        DeclareLaunchArgument("scenario", default_value="fig6", description="scenario name or file"),
+        DeclareLaunchArgument("params", default_value="", description="parameter file on top of config/sdbm.yaml"),
+        DeclareLaunchArgument("composed", default_value="false", description="one process per SDBM"),
+        DeclareLaunchArgument("sim_time", default_value="false", description="simulated time, per-SDBM clock"),
+        DeclareLaunchArgument("record", default_value="", description="record to this bag directory"),
+        OpaqueFunction(function=_nodes),
+    ])

@@ -1,0 +1,113 @@
+"""Test helpers for tier (c): run the real graph as a user does and watch it from outside over DDS."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+BIN = Path(sys.executable).parent
+
+TOPICS = {  # relative name -> (type, fields to keep)
+    "vehicle/velocity": ("geometry_msgs/msg/TwistStamped", lambda m: (m.twist.linear.x,)),
+    "wheel/velocity": ("geometry_msgs/msg/TwistStamped", lambda m: (m.twist.angular.y, m.twist.linear.x)),
+    "wheel/creep": ("geometry_msgs/msg/Vector3Stamped", lambda m: (m.vector.x, m.vector.y, m.vector.z)),
+    "driver/torque_demand": ("geometry_msgs/msg/WrenchStamped", lambda m: (m.wrench.torque.y,)),
+    "drive/torque_ref": ("geometry_msgs/msg/WrenchStamped", lambda m: (m.wrench.torque.y,)),
+    "brake/torque_ref": ("geometry_msgs/msg/WrenchStamped", lambda m: (m.wrench.torque.y,)),
+    "drive/torque": ("geometry_msgs/msg/WrenchStamped", lambda m: (m.wrench.torque.y,)),
+    "brake/torque": ("geometry_msgs/msg/WrenchStamped", lambda m: (m.wrench.torque.y,)),
+}
+
+
+class Observer:
+    """An rclpy node in the test process that records the graph's topics (stamp, values) and modes."""
+
+    def __init__(self, namespaces, domain_id: int):
+        import rclpy
+        from rclpy.node import Node
+
+        from sdbm_ros.nodes.base import GRAPH_QOS
+
+        from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
+        from std_msgs.msg import String
+        types = {"geometry_msgs/msg/TwistStamped": TwistStamped, "geometry_msgs/msg/Vector3Stamped": Vector3Stamped,
+                 "geometry_msgs/msg/WrenchStamped": WrenchStamped}
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id)
+        self.node = Node("test_observer", context=self.ctx)
+        self.data = defaultdict(list)  # (ns, topic) -> [(stamp_s, *values)]
+        self.modes = defaultdict(list)  # ns -> [(rx_time, mode)]
+        self.status = {}
+        self.lock = threading.Lock()
+        for ns in namespaces:
+            for topic, (tname, conv) in TOPICS.items():
+                def cb(m, key=(ns, topic), conv=conv):
+                    st = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                    with self.lock:
+                        self.data[key].append((st, *conv(m)))
+                self.node.create_subscription(types[tname], f"{ns}/{topic}", cb, GRAPH_QOS)
+            self.node.create_subscription(String, f"{ns}/controller/mode",
+                                          lambda m, ns=ns: self.modes[ns].append((time.monotonic(), m.data)), GRAPH_QOS)
+            self.node.create_subscription(String, f"{ns}/driver/status",
+                                          lambda m, ns=ns: self.status.__setitem__(ns, m.data), GRAPH_QOS)
+        from rclpy.experimental import EventsExecutor
+        self.ex = EventsExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self._run = True
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while self._run and self.ctx.ok():
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def wait_for(self, cond, timeout: float, what: str):
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            if cond():
+                return
+            time.sleep(0.05)
+        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+    def array(self, ns, topic) -> np.ndarray:
+        with self.lock:
+            rows = sorted(set(self.data[(ns, topic)]))  # transient-local history can repeat samples
+        return np.array(rows) if rows else np.zeros((0, 2))
+
+    def close(self):
+        self._run = False
+        self.thread.join(timeout=2)
+        self.node.destroy_node()
+        self.ctx.try_shutdown()
+
+
+def env_for(domain_id: int, tmp: Path) -> dict:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_LOG_DIR=str(tmp / "ros_log"), PYTHONUNBUFFERED="1")
+    return env
+
+
+def launch(args, domain_id: int, tmp: Path, **kw) -> subprocess.Popen:
+    return subprocess.Popen([str(BIN / "sdbm"), "launch", "--log-dir", str(tmp / "launch"), *args],
+                            env=env_for(domain_id, tmp), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
+
+
+def aligned(obs: Observer, ns: str, topics: list[str]) -> dict[str, np.ndarray]:
+    """Join topics on their stamps (the samples of one tick carry one stamp per node)."""
+    arrs = {t: obs.array(ns, t) for t in topics}
+    out = {}
+    base = arrs[topics[0]]
+    for t, a in arrs.items():
+        if a.shape[0] == 0:
+            out[t] = np.full((base.shape[0], 2), np.nan)
+            continue
+        # nearest earlier sample of each topic (zero-order hold) at the base topic's stamps
+        idx = np.clip(np.searchsorted(a[:, 0], base[:, 0], side="right") - 1, 0, a.shape[0] - 1)
+        out[t] = a[idx]
+    return out
