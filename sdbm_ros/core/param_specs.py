@@ -116,6 +116,17 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         *_loop("wsp", 62000.0, 0.13, 0.0065, 0.5, "speed", "wheelslide protection (creepage loop)"),
         *_loop("wkp", 9100.0, 0.021, 0.005, 0.5, "none", "wheelskid protection (creep-velocity loop)"),
     ],
+    "recorder": [
+        ParamSpec("output", "", "bag directory to write (must not exist or be empty)", read_only=True),
+        ParamSpec("topics", [], "record only these topics (exact names; empty = all)", read_only=True),
+        ParamSpec("regex", "", "record only topics matching this regular expression (empty = all)", read_only=True),
+        ParamSpec("discovery_period", 0.2, "how often to look for new topics", "s", 0.01, 10.0, read_only=True),
+        ParamSpec("flush_period", 0.5, "write buffered messages to disk at least this often (SIGKILL loses at most this)",
+                  "s", 0.01, 10.0, read_only=True),
+        ParamSpec("split_duration", 0.0, "start a new file after this long (0 = never)", "s", 0.0, 1e6, read_only=True),
+        ParamSpec("split_size_mib", 0.0, "start a new file after this size (0 = never)", "MiB", 0.0, 1e6, read_only=True),
+        ParamSpec("compression", "none", "MCAP chunk compression", choices=("none", "zstd", "lz4"), read_only=True),
+    ],
     "driver": [
         _rate(),
         ParamSpec("scenario", "fig6", "scenario name (shipped) or scenario YAML file", read_only=True),

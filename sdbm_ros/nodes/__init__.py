@@ -12,4 +12,5 @@ EXECUTABLES: dict[str, str] = {
     "controller": "sdbm_ros.nodes.controller:main",
     "driver": "sdbm_ros.nodes.driver:main",
     "sdbm_graph": "sdbm_ros.nodes.composed:main",
+    "recorder": "sdbm_ros.nodes.recorder:main",
 }

@@ -37,12 +37,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from ..core.errors import ConfigError
+from ..core.errors import ConfigError, SdbmError
 from ..core.param_specs import NODE_PARAMS, ParamSpec
 
 #: QoS of every graph topic: reliable, and transient-local so that a late
-#: subscriber (a recorder, a node restarting) gets the last samples.
-GRAPH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20, reliability=ReliabilityPolicy.RELIABLE,
+#: subscriber (a recorder, a node restarting) gets the last samples; 100
+#: samples (0.5 s at 200 Hz) of history let a busy recorder catch up.
+GRAPH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -248,7 +249,7 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
 
     try:
         nodes = node_factory()
-    except ConfigError as exc:
+    except SdbmError as exc:
         print(f"error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2

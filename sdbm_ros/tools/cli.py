@@ -12,7 +12,7 @@ from ..core.errors import SdbmError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import analyze, demo, launch, param
+    from . import analyze, bag_cli, demo, launch, param
 
     parser = argparse.ArgumentParser(
         prog="sdbm",
@@ -22,6 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_parsers(sub)
     launch.add_parser(sub)
     param.add_parser(sub)
+    bag_cli.add_parser(sub)
     demo.add_parser(sub)
     return parser
 

@@ -42,8 +42,9 @@ def add_parser(sub) -> None:
     p.add_argument("--composed", action="store_true", help="one process per SDBM (EventsExecutor)")
     p.add_argument("--sim-time", action="store_true",
                    help="simulated time: each plant owns its SDBM's /clock, runs are reproducible")
-    p.add_argument("--real-time-factor", type=float, default=0.0,
-                   help="with --sim-time: simulated s per wall s (0 = as fast as possible, default)")
+    p.add_argument("--real-time-factor", type=float, default=1.0,
+                   help="with --sim-time: simulated s per wall s (default 1; 0 = as fast as the graph answers, "
+                        "which a recorder or observer on a 2-core machine cannot follow without losses)")
     p.add_argument("--record", metavar="DIR", default=None, help="record every topic to a rosbag2 MCAP bag in DIR")
     p.add_argument("--log-dir", default=None, help="where node output goes (default: a temp dir; kept on failure)")
     p.add_argument("--quiet", action="store_true", help="less output")
@@ -120,9 +121,11 @@ def cmd_launch(args) -> int:
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     recorder = None
     if args.record:
-        from .record_launch import recorder_command
-
-        cmds.append(("recorder", recorder_command(args.record, args.sdbms)))
+        bag = Path(args.record)
+        if bag.exists() and any(bag.iterdir()):
+            raise ConfigError(f"--record {bag}: exists and is not empty; give a new bag directory")
+        # started first, so it subscribes while the nodes come up; stopped last
+        cmds.insert(0, ("recorder", _node_cmd("recorder") + ["--ros-args", "-p", f"output:={bag.resolve()}"]))
     procs: list[Proc] = []
     stop = {"why": None}
 

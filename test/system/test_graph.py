@@ -62,9 +62,9 @@ def test_sim_time_is_reproducible_and_equals_the_offline_closed_loop(tmp_path, d
         assert p.returncode == 0, out
         time.sleep(0.3)
         c1, c2 = obs.array("/sdbm1", "wheel/creep"), obs.array("/sdbm2", "wheel/creep")
-        # the observer may miss samples of a run faster than real time; compare what both saw
+        # compare the samples both runs delivered to the observer
         common, i1, i2 = np.intersect1d(c1[:, 0], c2[:, 0], return_indices=True)
-        assert len(common) > 1000 and common[-1] > 15.0
+        assert len(common) > 2000 and common[-1] > 15.0
         np.testing.assert_array_equal(c1[i1], c2[i2])  # same stamps, same values: reproducible
         assert np.allclose(np.round(common / 0.005) * 0.005, common, atol=1e-9)  # stamps on the 5 ms grid
     finally:

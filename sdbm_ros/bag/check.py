@@ -1,0 +1,271 @@
+"""``sdbm bag check``: acceptance checks of a wheelslide/wheelskid protection run.
+
+Judged per SDBM from the interface topics alone (mode, demand, speeds,
+creep, torques), so any implementation of the interface is checked the same
+way.  Definitions (all on the plant's sample times, other topics held):
+
+* braking: demand < 0; driving: demand > 0; above cut-off: v > v_cutoff.
+* lock-up event: a contiguous interval, while braking above the cut-off
+  speed, with the wheel stopped (omega < ``lock_omega``) or s > ``lock_s``.
+* runaway skid event: a contiguous interval, while driving, with
+  v_s < ``skid_v_s`` (far beyond the reference v_s,R).
+* slide protection statistics: creepage over the samples in mode
+  ``slide_protection`` (from ``settle`` s after it starts, above the cut-off
+  speed): mean, p5, p95, mean |s - s_R| and RMS error.
+* UIC 541-05 share: of the braking time above the cut-off speed during
+  which slide protection was active (the adhesion-limited braking; good
+  adhesion needs no s > 0.1), the share with s > 0.1.  The share over all
+  braking time above the cut-off is reported too.
+* skid protection: v_s over the samples in mode ``skid_protection`` (after
+  ``settle``): mean, mean |v_s - v_s,R|, RMS error.
+* stopping: from brake onset (first braking sample) to the first sample
+  with v < ``v_stop``: time and distance (trapezoidal integral of v).
+* adhesion utilisation: mean over the slide-protection samples of
+  f_x / f_x,peak(v), where f_x,peak(v) is the peak of the Polach curve of the
+  rail condition at that speed when the criteria name one (``creep``), and
+  otherwise the largest f_x measured in that braking within +-``peak_window``
+  m/s of the speed (then the report says "measured peak").
+* brake release: the longest continuous interval, braking above the
+  cut-off, with the actual brake torque below ``release_fraction`` of the
+  demanded brake torque ("released"); the longest interval below the demand
+  at all is reported too.
+* completeness: per interface topic, samples missing against the nominal
+  rate over the recorded span of sample times (1 - count / (span rate_hz + 1)),
+  and the longest gap; sample times are the stamps (the mode's are mapped),
+  so a sim-time run is judged on its simulated clock.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from ..core.config import load_yaml
+from ..core.creep import PolachParams, named_set, peak
+from ..core.errors import ConfigError
+from .errors import BagError
+from .reader import INTERFACE, BagData, SdbmRun, missing_topics, resample
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """Thresholds (documented defaults). Units: m/s, rad/s, s, N m, fractions."""
+
+    s_ref: float = 0.3  # creepage reference of slide protection
+    v_s_ref: float = -3.0  # creep velocity reference of skid protection [m/s]
+    v_cutoff: float = 3.0 / 3.6  # [m/s]
+    lock_omega: float = 0.5  # wheel counts as stopped below this [rad/s]
+    lock_s: float = 0.9
+    skid_v_s: float = -8.0  # runaway skid beyond this creep velocity [m/s]
+    settle: float = 1.0  # s after a protection mode starts before statistics count
+    v_stop: float = 0.05  # m/s
+    peak_window: float = 1.0  # m/s
+    release_fraction: float = 0.25
+    rate_hz: float = 200.0  # nominal sample rate of the graph
+    creep: str | dict | None = None  # rail condition for the adhesion peak (set name or parameters)
+    # pass/fail limits
+    max_lockups: int = 0
+    max_runaway_skids: int = 0
+    max_slide_tracking_error: float = 0.05  # |mean s - s_R|
+    min_uic_share: float = 0.5  # of adhesion-limited braking above cut-off with s > 0.1
+    max_skid_tracking_error: float = 0.5  # |mean v_s - v_s,R| [m/s]
+    max_brake_release_s: float = 10.0
+    max_missing_fraction: float = 0.02
+    max_stopping_distance_m: float | None = None
+    max_stopping_time_s: float | None = None
+    min_adhesion_utilisation: float | None = None
+
+    @classmethod
+    def from_file(cls, path) -> "Criteria":
+        data = load_yaml(path) or {}
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{path}: expected a mapping of criteria")
+        known = {f.name: f for f in fields(cls)}
+        unknown = set(data) - set(known)
+        if unknown:
+            raise ConfigError(f"{path}: unknown criteria {sorted(unknown)}; known: {sorted(known)}")
+        kw = {}
+        for k, v in data.items():
+            if k == "creep":
+                kw[k] = v
+                continue
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+                raise ConfigError(f"{path}: {k} must be a number, got {v!r}")
+            kw[k] = v
+        c = cls(**kw)
+        c.creep_params()  # validate
+        return c
+
+    def creep_params(self) -> PolachParams | None:
+        if self.creep is None:
+            return None
+        if isinstance(self.creep, str):
+            return named_set(self.creep)
+        return PolachParams.from_mapping(self.creep, where="criteria: creep")
+
+
+def _intervals(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
+    if not mask.any():
+        return []
+    m = np.r_[False, mask, False].astype(int)
+    starts = np.nonzero(np.diff(m) == 1)[0]
+    ends = np.nonzero(np.diff(m) == -1)[0] - 1
+    return [(float(t[a]), float(t[b])) for a, b in zip(starts, ends)]
+
+
+def _longest(mask, t, dt) -> float:
+    iv = _intervals(mask, t)
+    return max((b - a + dt for a, b in iv), default=0.0)
+
+
+def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
+    miss = missing_topics(run)
+    if miss:
+        raise BagError(f"{run.ns}: missing topic(s) {', '.join(run.ns.rstrip('/') + '/' + m for m in miss)}")
+    d = resample(run)
+    t = d["t"]
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0 / crit.rate_hz
+    v, omega, s, v_s, f_x = d["v"], d["omega"], d["s"], d["v_s"], d["f_x"]
+    dem, T_B = d["demand"], d["T_B"]
+    mode = d["mode"]
+    braking, driving = dem < 0, dem > 0
+    above = v > crit.v_cutoff
+    res: dict = {"namespace": run.ns, "samples": int(t.size), "duration_s": float(t[-1] - t[0]) if t.size else 0.0}
+    # lock-ups and runaway skids
+    locked = braking & above & ((omega < crit.lock_omega) | (s > crit.lock_s))
+    res["lockups"] = [{"start_s": a, "end_s": b} for a, b in _intervals(locked, t)]
+    runaway = driving & (v_s < crit.skid_v_s)
+    res["runaway_skids"] = [{"start_s": a, "end_s": b} for a, b in _intervals(runaway, t)]
+
+    def settled(active):
+        iv = _intervals(active, t)
+        keep = np.zeros_like(active)
+        for a, _ in iv:
+            keep |= active & (t >= a + crit.settle)
+        return keep
+
+    slide = settled((mode == "slide_protection") & above)
+    if slide.any():
+        e = s[slide] - crit.s_ref
+        res["slide_protection"] = {"samples": int(slide.sum()), "mean_s": float(s[slide].mean()),
+                                   "p5_s": float(np.percentile(s[slide], 5)), "p95_s": float(np.percentile(s[slide], 95)),
+                                   "mean_error": float(e.mean()), "mean_abs_error": float(np.abs(e).mean()),
+                                   "rms_error": float(np.sqrt((e ** 2).mean()))}
+    else:
+        res["slide_protection"] = None
+    limited = braking & above & np.isin(mode, ["slide_protection"])
+    all_brake = braking & above
+    res["uic_share_s_above_0p1"] = {
+        "adhesion_limited": float((s[limited] > 0.1).mean()) if limited.any() else None,
+        "all_braking": float((s[all_brake] > 0.1).mean()) if all_brake.any() else None,
+        "adhesion_limited_time_s": float(limited.sum() * dt)}
+    skid = settled(mode == "skid_protection")
+    if skid.any():
+        e = v_s[skid] - crit.v_s_ref
+        res["skid_protection"] = {"samples": int(skid.sum()), "mean_v_s": float(v_s[skid].mean()),
+                                  "mean_error": float(e.mean()), "mean_abs_error": float(np.abs(e).mean()),
+                                  "rms_error": float(np.sqrt((e ** 2).mean()))}
+    else:
+        res["skid_protection"] = None
+    # stopping from brake onset
+    if braking.any():
+        i0 = int(np.argmax(braking))
+        stop = np.nonzero((v < crit.v_stop) & (np.arange(t.size) >= i0))[0]
+        if stop.size:
+            i1 = int(stop[0])
+            res["stopping"] = {"brake_onset_s": float(t[i0]), "v_onset_mps": float(v[i0]),
+                               "time_s": float(t[i1] - t[i0]), "distance_m": float(np.trapezoid(v[i0:i1 + 1], t[i0:i1 + 1]))}
+        else:
+            res["stopping"] = {"brake_onset_s": float(t[i0]), "v_onset_mps": float(v[i0]), "time_s": None,
+                               "distance_m": None, "note": "did not stop in the recording"}
+    else:
+        res["stopping"] = None
+    # adhesion utilisation
+    cp = crit.creep_params()
+    slide_all = (mode == "slide_protection") & above
+    if slide_all.any():
+        if cp is not None:
+            vs = v[slide_all]
+            grid = np.linspace(vs.min(), vs.max(), 40) if vs.max() > vs.min() else np.array([vs.min()])
+            pk = np.array([peak(float(x), cp)[1] for x in grid])
+            f_pk = np.interp(vs, grid, pk)
+            how = "Polach peak of the given rail condition"
+        else:
+            bv, bf = v[braking & above], f_x[braking & above]
+            order = np.argsort(bv)
+            bv, bf = bv[order], bf[order]
+            f_pk = np.array([bf[(bv >= x - crit.peak_window) & (bv <= x + crit.peak_window)].max() for x in v[slide_all]])
+            how = f"measured peak: largest f_x while braking within +-{crit.peak_window} m/s"
+        res["adhesion_utilisation"] = {"mean": float(np.mean(f_x[slide_all] / f_pk)), "definition": how}
+    else:
+        res["adhesion_utilisation"] = None
+    # brake release
+    want = -dem
+    rel = braking & above & (T_B < crit.release_fraction * want)
+    below = braking & above & (T_B < want - max(1.0, 0.01 * float(np.abs(want).max() if want.size else 0)))
+    res["brake_release"] = {"longest_released_s": _longest(rel, t, dt), "longest_below_demand_s": _longest(below, t, dt)}
+    # completeness, on the sample times (the nodes' clock: wall or simulated)
+    comp = {}
+    for rel_topic in INTERFACE:
+        ser = run.series.get(rel_topic)
+        if ser is None or ser.t.size < 2:
+            comp[rel_topic] = {"count": 0 if ser is None else int(ser.t.size), "missing_fraction": 1.0,
+                               "longest_gap_s": None}
+            continue
+        ts = np.sort(ser.t)
+        expected = (ts[-1] - ts[0]) * crit.rate_hz + 1
+        comp[rel_topic] = {"count": int(ts.size), "missing_fraction": float(max(0.0, 1.0 - ts.size / expected)),
+                           "longest_gap_s": float(np.diff(ts).max())}
+    res["completeness"] = comp
+    res["verdicts"] = _verdicts(res, crit)
+    return res
+
+
+def _verdicts(r: dict, c: Criteria) -> list[dict]:
+    out = []
+
+    def add(name, value, limit, ok, unit=""):
+        out.append({"criterion": name, "value": value, "limit": limit, "passed": bool(ok), "unit": unit})
+
+    add("lock-up events", len(r["lockups"]), f"<= {c.max_lockups}", len(r["lockups"]) <= c.max_lockups)
+    add("runaway skid events", len(r["runaway_skids"]), f"<= {c.max_runaway_skids}",
+        len(r["runaway_skids"]) <= c.max_runaway_skids)
+    if r["slide_protection"]:
+        e = r["slide_protection"]["mean_error"]
+        add("slide protection |mean s - s_R|", abs(e), f"<= {c.max_slide_tracking_error}",
+            abs(e) <= c.max_slide_tracking_error)
+    share = r["uic_share_s_above_0p1"]["adhesion_limited"]
+    if share is not None:
+        add("UIC 541-05 share of adhesion-limited braking with s > 0.1", share, f">= {c.min_uic_share}",
+            share >= c.min_uic_share)
+    if r["skid_protection"]:
+        e = r["skid_protection"]["mean_error"]
+        add("skid protection |mean v_s - v_s,R|", abs(e), f"<= {c.max_skid_tracking_error}",
+            abs(e) <= c.max_skid_tracking_error, "m/s")
+    add("longest brake release", r["brake_release"]["longest_released_s"], f"<= {c.max_brake_release_s}",
+        r["brake_release"]["longest_released_s"] <= c.max_brake_release_s, "s")
+    worst = max(r["completeness"].items(), key=lambda kv: kv[1]["missing_fraction"])
+    add(f"samples missing ({worst[0]})", worst[1]["missing_fraction"], f"<= {c.max_missing_fraction}",
+        worst[1]["missing_fraction"] <= c.max_missing_fraction)
+    st = r["stopping"]
+    if c.max_stopping_distance_m is not None and st:
+        d = st["distance_m"]
+        add("stopping distance", d, f"<= {c.max_stopping_distance_m}", d is not None and d <= c.max_stopping_distance_m, "m")
+    if c.max_stopping_time_s is not None and st:
+        d = st["time_s"]
+        add("stopping time", d, f"<= {c.max_stopping_time_s}", d is not None and d <= c.max_stopping_time_s, "s")
+    if c.min_adhesion_utilisation is not None and r["adhesion_utilisation"]:
+        u = r["adhesion_utilisation"]["mean"]
+        add("adhesion utilisation", u, f">= {c.min_adhesion_utilisation}", u >= c.min_adhesion_utilisation)
+    return out
+
+
+def check_bag(bag: BagData, crit: Criteria) -> dict:
+    if not bag.runs:
+        raise BagError(f"{bag.path}: no SDBM topics (…/wheel/creep, …/controller/mode, ...) in this bag")
+    runs = [check_run(r, crit, bag.topics) for _, r in sorted(bag.runs.items())]
+    return {"bag": str(bag.path), "criteria": asdict(crit), "sdbms": runs,
+            "passed": all(v["passed"] for r in runs for v in r["verdicts"])}

@@ -1,0 +1,179 @@
+"""Reading a recorded run: any rosbag2 bag that follows the topic interface (docs/interface.md).
+
+Uses rosbags' AnyReader, so bags written by rosbag2 itself or another
+implementation of the interface are read the same way.  Every failure is a
+:class:`BagError` that names the file, topic or type.
+"""
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .errors import BagError
+
+# relative topic -> (type, [(column, attribute path)])
+INTERFACE = {
+    "vehicle/velocity": ("geometry_msgs/msg/TwistStamped", [("v", "twist.linear.x")]),
+    "wheel/velocity": ("geometry_msgs/msg/TwistStamped", [("omega", "twist.angular.y"), ("R_omega", "twist.linear.x")]),
+    "wheel/creep": ("geometry_msgs/msg/Vector3Stamped", [("s", "vector.x"), ("v_s", "vector.y"), ("f_x", "vector.z")]),
+    "driver/torque_demand": ("geometry_msgs/msg/WrenchStamped", [("demand", "wrench.torque.y")]),
+    "drive/torque_ref": ("geometry_msgs/msg/WrenchStamped", [("T_D_ref", "wrench.torque.y")]),
+    "brake/torque_ref": ("geometry_msgs/msg/WrenchStamped", [("T_B_ref", "wrench.torque.y")]),
+    "drive/torque": ("geometry_msgs/msg/WrenchStamped", [("T_D", "wrench.torque.y")]),
+    "brake/torque": ("geometry_msgs/msg/WrenchStamped", [("T_B", "wrench.torque.y")]),
+    "controller/mode": ("std_msgs/msg/String", [("mode", "data")]),
+}
+REQUIRED = ("vehicle/velocity", "wheel/velocity", "wheel/creep", "driver/torque_demand", "brake/torque",
+            "drive/torque", "controller/mode")
+
+
+def _get(msg, path: str):
+    for part in path.split("."):
+        msg = getattr(msg, part)
+    return msg
+
+
+@dataclass
+class TopicStats:
+    name: str
+    msgtype: str
+    count: int
+    log_times: np.ndarray  # ns
+
+
+@dataclass
+class Series:
+    """One topic of one SDBM: sample time t [s] (stamp, or mapped log time) and columns."""
+
+    t: np.ndarray
+    cols: dict[str, np.ndarray]
+    log_t: np.ndarray  # receive time [s]
+
+
+@dataclass
+class SdbmRun:
+    ns: str
+    series: dict[str, Series] = field(default_factory=dict)
+
+    def has(self, topic: str) -> bool:
+        return topic in self.series and self.series[topic].t.size > 0
+
+
+@dataclass
+class BagData:
+    path: Path
+    metadata: dict
+    topics: dict[str, TopicStats]
+    runs: dict[str, SdbmRun]
+
+
+def read_metadata(directory: Path) -> dict:
+    meta = directory / "metadata.yaml"
+    if not directory.is_dir():
+        raise BagError(f"{directory}: no such bag directory")
+    if not meta.exists():
+        raise BagError(f"{directory}: no metadata.yaml (a crashed recording?): run `sdbm bag repair {directory}`")
+    try:
+        data = yaml.safe_load(meta.read_text())
+        info = data["rosbag2_bagfile_information"]
+    except Exception as exc:  # noqa: BLE001
+        raise BagError(f"{meta}: not a rosbag2 metadata file: {exc}") from None
+    for rel in info.get("relative_file_paths", []):
+        p = directory / rel
+        if not p.exists():
+            raise BagError(f"{directory}: metadata.yaml lists {rel}, which is missing")
+    return info
+
+
+def read_bag(directory, *, decode: bool = True) -> BagData:
+    """Read a bag; ``decode`` the interface topics into per-SDBM series."""
+    d = Path(directory)
+    info = read_metadata(d)
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    topics: dict[str, TopicStats] = {}
+    raw: dict[str, list] = defaultdict(list)
+    try:
+        with AnyReader([d], default_typestore=get_typestore(Stores.ROS2_KILTED)) as reader:
+            conns = {}
+            for c in reader.connections:
+                rel = next((r for r in INTERFACE if c.topic.endswith("/" + r)), None)
+                if rel is not None and c.msgtype != INTERFACE[rel][0]:
+                    raise BagError(f"{d}: topic {c.topic} has type {c.msgtype}, the interface expects {INTERFACE[rel][0]}")
+                conns[c.id] = (c, rel)
+            times = defaultdict(list)
+            for conn, ts, data in reader.messages():
+                times[conn.topic].append(ts)
+                c, rel = conns[conn.id]
+                if decode and rel is not None:
+                    msg = reader.deserialize(data, conn.msgtype)
+                    st = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 if hasattr(msg, "header") else None
+                    raw[conn.topic].append((ts * 1e-9, st, *(_get(msg, a) for _, a in INTERFACE[rel][1])))
+            for c, _ in conns.values():
+                prev = topics.get(c.topic)
+                lt = np.asarray(times.get(c.topic, []), dtype=np.int64)
+                topics[c.topic] = TopicStats(c.topic, c.msgtype, (prev.count if prev else 0) + lt.size, lt)
+    except BagError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - rosbags' reader errors, truncated or corrupt files
+        raise BagError(f"{d}: cannot read the bag: {exc} (if it was cut off by a crash, try `sdbm bag repair {d}`)") from None
+    runs: dict[str, SdbmRun] = {}
+    if decode:
+        for topic, rows in raw.items():
+            rel = next(r for r in INTERFACE if topic.endswith("/" + r))
+            ns = topic[: -len(rel) - 1] or "/"
+            run = runs.setdefault(ns, SdbmRun(ns))
+            names = [n for n, _ in INTERFACE[rel][1]]
+            log_t = np.array([r[0] for r in rows])
+            if rel == "controller/mode":
+                run.series[rel] = Series(t=log_t, cols={"mode": np.array([r[2] for r in rows])}, log_t=log_t)
+            else:
+                arr = np.array([(r[1], *r[2:]) for r in rows], dtype=float)
+                order = np.argsort(arr[:, 0], kind="stable")
+                arr, lt = arr[order], log_t[order]
+                _, uniq = np.unique(arr[:, 0], return_index=True)  # a late subscriber's history may repeat samples
+                arr, lt = arr[uniq], lt[uniq]
+                run.series[rel] = Series(t=arr[:, 0], cols={n: arr[:, j + 1] for j, n in enumerate(names)}, log_t=lt)
+        for run in runs.values():
+            _map_mode_time(run)
+    return BagData(path=d, metadata=info, topics=topics, runs=runs)
+
+
+def _map_mode_time(run: SdbmRun) -> None:
+    """Give the (unstamped) mode samples the controller's sample time.
+
+    The controller publishes its mode in the same tick as the stamped torque
+    references, so their receive times map receive time -> sample time; in
+    wall time this is nearly the identity, in sim time it recovers the
+    simulated time.
+    """
+    if "controller/mode" not in run.series:
+        return
+    ref = next((run.series[t] for t in ("brake/torque_ref", "drive/torque_ref") if t in run.series), None)
+    m = run.series["controller/mode"]
+    if ref is None or ref.t.size < 2:
+        return
+    order = np.argsort(ref.log_t)
+    m.t = np.interp(m.log_t, ref.log_t[order], ref.t[order])
+
+
+def missing_topics(run: SdbmRun) -> list[str]:
+    return [t for t in REQUIRED if not run.has(t)]
+
+
+def resample(run: SdbmRun, base: str = "wheel/creep") -> dict[str, np.ndarray]:
+    """Every column on the base topic's sample times (zero-order hold of the latest earlier sample)."""
+    b = run.series[base]
+    out = {"t": b.t}
+    for topic, s in run.series.items():
+        if s.t.size == 0:
+            continue
+        idx = np.clip(np.searchsorted(s.t, b.t, side="right") - 1, 0, s.t.size - 1)
+        for name, col in s.cols.items():
+            out[name] = col[idx]
+    return out

@@ -1,0 +1,256 @@
+"""``sdbm bag info|plot|export|check|repair``: recorded runs, offline (no rclpy needed).
+
+Exit codes: 0 fine (check: every criterion holds), 1 a check criterion
+fails (named), 2 the bag cannot be read (the message says why).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..bag.errors import BagError
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("bag", help="inspect, plot, export, check or repair a recorded run",
+                       description="Offline tools for rosbag2 MCAP bags of the SDBM graph.")
+    s = p.add_subparsers(dest="verb", metavar="VERB", required=True)
+    q = s.add_parser("info", help="duration, topics, types, counts, rates, gaps")
+    q.add_argument("bag", metavar="DIR")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_info)
+    q = s.add_parser("plot", help="the paper's Fig. 6/7 layout, one figure per SDBM")
+    q.add_argument("bag", metavar="DIR")
+    q.add_argument("--sdbm", type=int, default=None, help="only this SDBM (number, e.g. 1)")
+    q.add_argument("-o", "--output", default=None, help="PNG file (several SDBMs: _sdbmN is added); default DIR/plot.png")
+    q.add_argument("--s-ref", type=float, default=0.3, help="creepage reference drawn (default 0.3)")
+    q.add_argument("--v-s-ref", type=float, default=-3.0, help="creep velocity reference drawn (default -3)")
+    q.set_defaults(func=cmd_plot)
+    q = s.add_parser("export", help="CSV, one table per SDBM, aligned on the plant's sample times")
+    q.add_argument("bag", metavar="DIR")
+    q.add_argument("--csv", required=True, metavar="OUT", help="output file (several SDBMs: _sdbmN is added)")
+    q.set_defaults(func=cmd_export)
+    q = s.add_parser("check", help="acceptance checks of a wheelslide/wheelskid protection run")
+    q.add_argument("bag", metavar="DIR")
+    q.add_argument("--criteria", default=None, help="criteria YAML (defaults: docs/bag_checks.md)")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_check)
+    q = s.add_parser("repair", help="rebuild metadata.yaml and a readable file after a crash")
+    q.add_argument("bag", metavar="DIR")
+    q.set_defaults(func=cmd_repair)
+
+
+def _fail(exc: Exception) -> int:
+    print(f"sdbm bag: error: {exc}", file=sys.stderr)
+    return 2
+
+
+def _clean(x):
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+# ---------------------------------------------------------------- info
+def cmd_info(args) -> int:
+    from ..bag.reader import read_bag
+
+    try:
+        bag = read_bag(args.bag, decode=False)
+    except BagError as exc:
+        return _fail(exc)
+    m = bag.metadata
+    rows = []
+    for name, st in sorted(bag.topics.items()):
+        lt = np.sort(st.log_times) * 1e-9
+        span = lt[-1] - lt[0] if lt.size > 1 else 0.0
+        gaps = np.diff(lt) if lt.size > 1 else np.array([0.0])
+        rows.append({"topic": name, "type": st.msgtype, "count": st.count,
+                     "rate_hz": (lt.size - 1) / span if span > 0 else None,
+                     "max_gap_s": float(gaps.max()), "gaps_over_3_periods": int((gaps > 3 * np.median(gaps)).sum())
+                     if lt.size > 2 else 0})
+    info = {"bag": str(bag.path), "storage": m.get("storage_identifier"), "version": m.get("version"),
+            "files": m.get("relative_file_paths"), "duration_s": m["duration"]["nanoseconds"] * 1e-9,
+            "start_s": m["starting_time"]["nanoseconds_since_epoch"] * 1e-9, "messages": m.get("message_count"),
+            "topics": rows}
+    if args.json:
+        print(json.dumps(_clean(info), indent=2))
+        return 0
+    print(f"bag {info['bag']}: {info['storage']} v{info['version']}, files {', '.join(info['files'])}")
+    print(f"duration {info['duration_s']:.3f} s, {info['messages']} messages, {len(rows)} topics")
+    print(f"{'topic':<34} {'type':<34} {'count':>7} {'rate Hz':>8} {'max gap s':>9} {'gaps':>5}")
+    for r in rows:
+        rate = "-" if r["rate_hz"] is None else f"{r['rate_hz']:.1f}"
+        print(f"{r['topic']:<34} {r['type']:<34} {r['count']:>7} {rate:>8} {r['max_gap_s']:>9.3f} {r['gaps_over_3_periods']:>5}")
+    return 0
+
+
+def _runs(bag, sdbm):
+    runs = sorted(bag.runs.items())
+    if sdbm is not None:
+        runs = [(ns, r) for ns, r in runs if ns.rstrip("/").endswith(f"sdbm{sdbm}")]
+        if not runs:
+            raise BagError(f"{bag.path}: no /sdbm{sdbm} topics; namespaces in the bag: "
+                           f"{', '.join(sorted(bag.runs)) or 'none'}")
+    if not runs:
+        raise BagError(f"{bag.path}: no SDBM topics (…/wheel/creep, …) in this bag")
+    return runs
+
+
+def _out(base: str, ns: str, many: bool) -> Path:
+    p = Path(base)
+    if many:
+        p = p.with_name(f"{p.stem}_{ns.strip('/').replace('/', '_')}{p.suffix}")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+# ---------------------------------------------------------------- plot
+def cmd_plot(args) -> int:
+    from ..bag.reader import missing_topics, read_bag, resample
+
+    try:
+        bag = read_bag(args.bag)
+        runs = _runs(bag, args.sdbm)
+        for ns, r in runs:
+            miss = missing_topics(r)
+            if miss:
+                raise BagError(f"{ns}: missing topic(s) {', '.join(miss)}")
+    except BagError as exc:
+        return _fail(exc)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    base = args.output or str(Path(args.bag) / "plot.png")
+    for ns, run in runs:
+        d = resample(run)
+        t = d["t"] - d["t"][0]
+        fig, ax = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+        ax[0].plot(t, d["v"], label="v (vehicle)")
+        ax[0].plot(t, d["R_omega"], "--", label="R omega (wheel)")
+        ax[0].set_ylabel("velocity [m/s]")
+        driving, braking = d["demand"] > 0, d["demand"] < 0
+        ax1 = ax[1]
+        ax1.plot(t, np.where(driving, d["v_s"], np.nan), "C0", label="v_s (driving)")
+        ax1.axhline(args.v_s_ref, color="C0", ls=":", label=f"v_s,R = {args.v_s_ref:g} m/s")
+        ax1.set_ylabel("creep velocity v_s [m/s]")
+        ax2 = ax1.twinx()
+        ax2.plot(t, np.where(braking, d["s"], np.nan), "C3", label="s (braking)")
+        ax2.axhline(args.s_ref, color="C3", ls=":", label=f"s_R = {args.s_ref:g}")
+        ax2.set_ylabel("creepage s [-]", color="C3")
+        h1, l1 = ax1.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax1.legend(h1 + h2, l1 + l2, fontsize=8, loc="best")
+        ax[2].plot(t, d["demand"], "k--", label="desired T_D,des - T_B,des")
+        ax[2].plot(t, d["T_D"] - d["T_B"], "C2", label="actual T_D - T_B")
+        ax[2].set_ylabel("torque [N m]")
+        ax[2].set_xlabel("time [s]")
+        for a in (ax[0], ax[2]):
+            a.legend(fontsize=8)
+        for a in ax:
+            a.grid(True, alpha=0.3)
+        ax[0].set_title(f"{ns}: creep velocity and creepage control (the paper's Fig. 6/7 layout)")
+        out = _out(base, ns, len(runs) > 1)
+        fig.savefig(out, dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        print(f"wrote {out}")
+    return 0
+
+
+# ---------------------------------------------------------------- export
+COLUMNS = ["t", "v", "omega", "R_omega", "s", "v_s", "f_x", "demand", "T_D_ref", "T_B_ref", "T_D", "T_B", "mode"]
+
+
+def cmd_export(args) -> int:
+    from ..bag.reader import read_bag, resample
+
+    try:
+        bag = read_bag(args.bag)
+        runs = _runs(bag, None)
+    except BagError as exc:
+        return _fail(exc)
+    for ns, run in runs:
+        if "wheel/creep" not in run.series:
+            return _fail(BagError(f"{ns}: missing topic wheel/creep (the table's time base)"))
+        d = resample(run)
+        out = _out(args.csv, ns, len(runs) > 1)
+        cols = [c for c in COLUMNS if c in d]
+        with open(out, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            for i in range(d["t"].size):
+                w.writerow([d[c][i] if c == "mode" else f"{d[c][i]:.6f}" if c == "t" else f"{d[c][i]:.9g}"
+                            for c in cols])
+        print(f"wrote {out} ({d['t'].size} rows: {', '.join(cols)})")
+    return 0
+
+
+# ---------------------------------------------------------------- check
+def cmd_check(args) -> int:
+    from ..bag.check import Criteria, check_bag
+    from ..bag.reader import read_bag
+    from ..core.errors import ConfigError
+
+    try:
+        crit = Criteria.from_file(args.criteria) if args.criteria else Criteria()
+    except ConfigError as exc:
+        return _fail(exc)
+    try:
+        report = check_bag(read_bag(args.bag), crit)
+    except BagError as exc:
+        return _fail(exc)
+    if args.json:
+        print(json.dumps(_clean(report), indent=2))
+    else:
+        for r in report["sdbms"]:
+            print(f"{r['namespace']}: {r['duration_s']:.2f} s, {r['samples']} samples")
+            sp, kp, st = r["slide_protection"], r["skid_protection"], r["stopping"]
+            if sp:
+                print(f"  slide protection: s mean {sp['mean_s']:.3f} (p5 {sp['p5_s']:.3f}, p95 {sp['p95_s']:.3f}), "
+                      f"|s - s_R| mean {sp['mean_abs_error']:.4f}, rms {sp['rms_error']:.4f}")
+            if kp:
+                print(f"  skid protection: v_s mean {kp['mean_v_s']:.3f} m/s, |v_s - v_s,R| mean {kp['mean_abs_error']:.4f} m/s")
+            if st and st.get("time_s") is not None:
+                print(f"  stop from {st['v_onset_mps']:.2f} m/s: {st['time_s']:.2f} s, {st['distance_m']:.1f} m")
+            if r["adhesion_utilisation"]:
+                au = r["adhesion_utilisation"]
+                print(f"  adhesion utilisation {au['mean']:.3f} ({au['definition']})")
+            u = r["uic_share_s_above_0p1"]
+            if u["all_braking"] is not None:
+                print(f"  braking above cut-off with s > 0.1: {u['all_braking']:.2%} of all, "
+                      + (f"{u['adhesion_limited']:.2%} of adhesion-limited" if u["adhesion_limited"] is not None else "none adhesion-limited"))
+            for v in r["verdicts"]:
+                val = v["value"]
+                val = f"{val:.4g}" if isinstance(val, float) else str(val)
+                print(f"  [{'PASS' if v['passed'] else 'FAIL'}] {v['criterion']}: {val} {v['unit']} (limit {v['limit']})")
+        failed = [f"{r['namespace']}: {v['criterion']}" for r in report["sdbms"] for v in r["verdicts"] if not v["passed"]]
+        print("PASSED" if not failed else "FAILED: " + "; ".join(failed))
+    return 0 if report["passed"] else 1
+
+
+# ---------------------------------------------------------------- repair
+def cmd_repair(args) -> int:
+    from ..bag.repair import repair
+
+    try:
+        rep = repair(args.bag)
+    except BagError as exc:
+        return _fail(exc)
+    for f in rep["files"]:
+        print(f"{f['file']}: {f['messages']} messages recovered"
+              + ("" if f.get("complete", True) else " (cut off: kept everything up to the damage)"))
+    print(f"wrote {Path(args.bag) / 'metadata.yaml'}: {rep['messages']} messages on {len(rep['topics'])} topics")
+    return 0
