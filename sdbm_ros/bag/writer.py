@@ -89,6 +89,7 @@ class _File:
     end: int = 0
     count: int = 0
     size: int = 0
+    bytes: int = 0  # message bytes written (the file grows by chunks)
 
 
 @dataclass
@@ -171,7 +172,7 @@ class BagWriter:
             publish_time = (stamp_from_cdr(data) if t.header else None) or log_time
         f = self.files[-1]
         if self.split_duration > 0 and f.start is not None and log_time - f.start >= self.split_duration * 1e9 \
-                or self.split_size > 0 and self._stream.tell() >= self.split_size:
+                or self.split_size > 0 and f.bytes >= self.split_size:
             self._finish_file()
             self._open_file()
             f = self.files[-1]
@@ -179,6 +180,7 @@ class BagWriter:
                                  publish_time=publish_time, sequence=t.count)
         t.count += 1
         f.count += 1
+        f.bytes += len(data) + 31  # + the message record's header
         f.start = log_time if f.start is None else min(f.start, log_time)
         f.end = max(f.end, log_time)
         now = time.monotonic()

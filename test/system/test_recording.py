@@ -1,0 +1,167 @@
+"""Tier (c): recording the real graph; clean stop, SIGKILL + repair, and the full-rate count."""
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from graph_helpers import BIN, Observer, env_for, launch
+from test_graph import _children
+
+
+def sdbm(env, *args, timeout=300):
+    return subprocess.run([str(BIN / "sdbm"), *args], capture_output=True, text=True, timeout=timeout, env=env)
+
+
+def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_id):
+    bag = tmp_path / "run"
+    p = launch(["--sdbms", "2", "--scenario", "fig6", "--composed", "--sim-time", "--record", str(bag)], domain_id, tmp_path)
+    out, _ = p.communicate(timeout=300)
+    assert p.returncode == 0, out
+    env = env_for(domain_id, tmp_path)
+    r = sdbm(env, "bag", "check", str(bag), "--json")
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr
+    rep = json.loads(r.stdout)
+    assert [s["namespace"] for s in rep["sdbms"]] == ["/sdbm1", "/sdbm2"]
+    for s in rep["sdbms"]:
+        assert s["lockups"] == [] and s["slide_protection"] and s["skid_protection"]
+    r = sdbm(env, "bag", "plot", str(bag), "-o", str(tmp_path / "fig.png"))
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "fig_sdbm1.png").stat().st_size > 20000 and (tmp_path / "fig_sdbm2.png").exists()
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    for f in ("version", "storage_identifier", "duration", "starting_time", "message_count",
+              "topics_with_message_count", "relative_file_paths", "files"):
+        assert f in info
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    creep = topics["/sdbm1/wheel/creep"]["topic_metadata"]
+    assert creep["type"] == "geometry_msgs/msg/Vector3Stamped" and creep["serialization_format"] == "cdr"
+    assert creep["offered_qos_profiles"][0]["reliability"] == "reliable"
+    assert creep["offered_qos_profiles"][0]["durability"] == "transient_local"
+    assert creep["type_description_hash"].startswith("RIHS01_")
+    # both readers
+    from rosbags.highlevel import AnyReader
+    with AnyReader([bag]) as rd:
+        n = sum(1 for c, _, d in rd.messages() if rd.deserialize(d, c.msgtype) is not None)
+    assert n == info["message_count"]
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    m = 0
+    for rel in info["relative_file_paths"]:
+        with open(bag / rel, "rb") as f:
+            for *_, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+                m += 1
+    assert m == info["message_count"]
+
+
+def test_clean_stop_on_sigint_loses_nothing_that_arrived(tmp_path, domain_id):
+    bag = tmp_path / "sigint"
+    p = launch(["--scenario", "fig6", "--composed", "--record", str(bag)], domain_id, tmp_path)
+    obs = Observer(["/sdbm1"], domain_id)
+    try:
+        obs.wait_for(lambda: obs.status.get("/sdbm1") == "running", 40, "the scenario to run")
+        time.sleep(2.0)
+        p.send_signal(signal.SIGINT)
+        out, _ = p.communicate(timeout=60)
+        assert p.returncode == 130, out
+    finally:
+        obs.close()
+    log = (tmp_path / "launch" / "recorder.log").read_text()
+    received = int(re.search(r"bag closed: (\d+) messages", log).group(1))
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["message_count"] == received > 1000
+
+
+def test_sigkill_of_the_recorder_then_repair(tmp_path, domain_id):
+    bag = tmp_path / "killed"
+    obs = Observer(["/sdbm1"], domain_id)
+    try:
+        p = launch(["--scenario", "fig6", "--composed", "--record", str(bag)], domain_id, tmp_path)
+        obs.wait_for(lambda: obs.status.get("/sdbm1") == "running", 40, "the scenario to run")
+        time.sleep(3.0)
+        rec = [pid for pid, cmd in _children(p.pid) if "sdbm_ros.nodes recorder" in cmd]
+        assert len(rec) == 1
+        seen = len(obs.array("/sdbm1", "wheel/creep"))
+        os.kill(rec[0], signal.SIGKILL)
+        out, _ = p.communicate(timeout=60)
+        assert p.returncode == 1 and "recorder died" in out
+    finally:
+        obs.close()
+    env = env_for(domain_id, tmp_path)
+    r = sdbm(env, "bag", "info", str(bag))
+    assert r.returncode == 2 and "repair" in r.stderr
+    r = sdbm(env, "bag", "repair", str(bag))
+    assert r.returncode == 0, r.stderr
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    creep = [t for t in info["topics_with_message_count"] if t["topic_metadata"]["name"] == "/sdbm1/wheel/creep"][0]
+    # at most the last second (flush period 0.5 s, 200 Hz) is lost
+    assert creep["message_count"] >= seen - 200
+    r = sdbm(env, "bag", "info", str(bag))
+    assert r.returncode == 0
+
+
+FULL_RATE_PUB = r"""
+import sys, time, rclpy
+from rclpy.node import Node
+from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
+from std_msgs.msg import String
+from sdbm_ros.nodes.base import GRAPH_QOS, set_stamp
+n_sdbm, seconds = int(sys.argv[1]), float(sys.argv[2])
+rclpy.init()
+node = Node("full_rate_publisher")
+topics = [("vehicle/velocity", TwistStamped), ("wheel/velocity", TwistStamped), ("wheel/creep", Vector3Stamped),
+          ("driver/torque_demand", WrenchStamped), ("drive/torque_ref", WrenchStamped), ("brake/torque_ref", WrenchStamped),
+          ("drive/torque", WrenchStamped), ("brake/torque", WrenchStamped), ("controller/mode", String),
+          ("driver/status", String)]
+pubs = [(node.create_publisher(cls, f"/sdbm{i}/{t}", GRAPH_QOS), cls) for i in range(1, n_sdbm + 1) for t, cls in topics]
+t0 = time.time()
+while any(p.get_subscription_count() == 0 for p, _ in pubs):  # wait for the recorder on every topic
+    rclpy.spin_once(node, timeout_sec=0.05)
+    if time.time() - t0 > 30:
+        sys.exit("recorder never subscribed")
+msgs = [cls() for _, cls in pubs]
+sent = [0]
+def tick():
+    ns = node.get_clock().now().nanoseconds
+    for (p, cls), m in zip(pubs, msgs):
+        if cls is String:
+            m.data = "running"
+        else:
+            set_stamp(m, ns)
+        p.publish(m)
+    sent[0] += 1
+node.create_timer(0.005, tick)
+from rclpy.experimental import EventsExecutor
+ex = EventsExecutor(); ex.add_node(node)
+t1 = time.time()
+while time.time() - t1 < seconds:
+    ex.spin_once(timeout_sec=0.05)
+time.sleep(1.0)  # let the recorder take the last samples
+print(sent[0], len(pubs), flush=True)
+"""
+
+
+@pytest.mark.parametrize("n_sdbm", [3])
+def test_recorder_keeps_up_with_the_full_rate_of_several_sdbms(tmp_path, domain_id, n_sdbm):
+    env = env_for(domain_id, tmp_path)
+    bag = tmp_path / "full"
+    rec = subprocess.Popen([sys.executable, "-m", "sdbm_ros.nodes", "recorder", "--ros-args", "-p", f"output:={bag}",
+                            "-p", "regex:=^/sdbm"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        pub = subprocess.run([sys.executable, "-c", FULL_RATE_PUB, str(n_sdbm), "5.0"], env=env, capture_output=True,
+                             text=True, timeout=120)
+        assert pub.returncode == 0, pub.stderr
+        ticks, n_topics = map(int, pub.stdout.split())
+    finally:
+        rec.send_signal(signal.SIGINT)
+        out, _ = rec.communicate(timeout=60)
+    assert rec.returncode == 0, out
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
+    assert len(counts) == n_topics == 10 * n_sdbm
+    assert ticks > 800  # ~200 Hz for 5 s
+    assert all(c == ticks for c in counts.values()), {k: v for k, v in counts.items() if v != ticks}
