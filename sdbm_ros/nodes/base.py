@@ -25,9 +25,13 @@ Every node runs on a timer at ``rate_hz``.
 """
 from __future__ import annotations
 
+import functools
+import inspect
 import math
 import signal
 import sys
+import time
+import types
 from collections import OrderedDict
 from typing import Any, Callable
 
@@ -47,6 +51,26 @@ GRAPH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=R
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _cache_timer_signatures() -> None:
+    """rclpy's executor inspects a timer callback's signature at every tick (~50 us here).
+
+    The nodes never change their callbacks, so the executor module gets an
+    ``inspect`` whose ``signature`` is cached; everything else is the real module.
+    """
+    import rclpy.executors as ex
+
+    if getattr(ex.inspect, "_sdbm_cached", False):
+        return
+    shim = types.ModuleType("inspect")
+    shim.__dict__.update(inspect.__dict__)
+    shim.signature = functools.lru_cache(maxsize=1024)(inspect.signature)
+    shim._sdbm_cached = True
+    ex.inspect = shim
+
+
+_cache_timer_signatures()
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -78,7 +102,7 @@ class Input:
         self._keep = keep
         self.latest: Any = None
         self.latest_stamp: int | None = None
-        self.latest_rx_ns: int | None = None  # receive time (node clock) of the latest
+        self.latest_rx_ns: int | None = None  # receive time (monotonic clock) of the latest
 
     def put(self, stamp: int, value: Any, rx_ns: int) -> None:
         self._by_stamp[stamp] = value
@@ -181,7 +205,7 @@ class SdbmNode(Node):
 
         @guarded
         def cb(self, msg, inp=inp):
-            inp.put(stamp_ns(msg), convert(msg), self.get_clock().now().nanoseconds)
+            inp.put(stamp_ns(msg), convert(msg), time.monotonic_ns())
             if self.sim:
                 self._advance()
 

@@ -6,6 +6,8 @@ All control logic is :func:`sdbm_ros.core.controller.controller_step`.
 """
 from __future__ import annotations
 
+import time
+
 from ..core.controller import ControllerOutput, ControllerState, controller_step
 from ..core.param_specs import controller_from
 from .base import GRAPH_QOS, SdbmNode, run
@@ -38,7 +40,8 @@ class ControllerNode(SdbmNode):
         valid = v is not None and creep is not None
         if valid and k is None:  # wall time: measurements must be fresh
             limit = stale_timeout * 1e9
-            valid = all(now_ns - self.inputs[n].latest_rx_ns <= limit for n in ("v", "creep"))
+            mono = time.monotonic_ns()
+            valid = all(mono - self.inputs[n].latest_rx_ns <= limit for n in ("v", "creep"))
         self.measured = self.measured or (v is not None and creep is not None)
         if not self.measured and not demand:
             # start-up: nothing measured and nothing asked; the loops' state starts with the first sample
@@ -47,9 +50,9 @@ class ControllerNode(SdbmNode):
             s, v_s = creep if creep is not None else (float("nan"), float("nan"))
             out, self.state = controller_step(self.state, demand if demand is not None else 0.0,
                                               v if v is not None else float("nan"), s, v_s, p, valid=valid)
-        self.pub_d.publish(torque_msg(out.T_D_ref, now_ns))
-        self.pub_b.publish(torque_msg(out.T_B_ref, now_ns))
-        self.pub_mode.publish(string_msg(out.mode))
+        self.pub_d.publish(torque_msg(out.T_D_ref, now_ns, key=self.pub_d))
+        self.pub_b.publish(torque_msg(out.T_B_ref, now_ns, key=self.pub_b))
+        self.pub_mode.publish(string_msg(out.mode, key=self.pub_mode))
         if out.mode != self._last_mode:
             self.get_logger().info(f"mode {self._last_mode} -> {out.mode}")
             self._last_mode = out.mode

@@ -32,6 +32,7 @@ class DriverNode(SdbmNode):
         self.t0_ns = None
         self.stopped_since = None
         self.status = "waiting"
+        self._last_status, self._last_status_ns = None, 0
         self.start_delay_ns = int(self._vals["start_delay"] * 1e9)
 
     def build(self, vals):
@@ -48,12 +49,12 @@ class DriverNode(SdbmNode):
                 self.destroy_subscription(sub)
             self._liveness = []
         if self.t0_ns is None or now_ns < self.t0_ns:
-            self.pub.publish(torque_msg(0.0, now_ns))
-            self.pub_status.publish(string_msg("waiting"))
+            self.pub.publish(torque_msg(0.0, now_ns, key=self.pub))
+            self._status("waiting", now_ns)
             return
         t = (now_ns - self.t0_ns) / 1e9
         demand = sc.demand_at(t)
-        self.pub.publish(torque_msg(demand, now_ns))
+        self.pub.publish(torque_msg(demand, now_ns, key=self.pub))
         v = self.value("v", k)
         if v is not None and v <= sc.v_stop:
             self.stopped_since = t if self.stopped_since is None else self.stopped_since
@@ -64,7 +65,13 @@ class DriverNode(SdbmNode):
             self.get_logger().info(f"scenario {sc.name!r} finished at t = {t:.2f} s")
         elif self.status == "waiting":
             self.status = "running"
-        self.pub_status.publish(string_msg(self.status))
+        self._status(self.status, now_ns)
+
+    def _status(self, text: str, now_ns: int) -> None:
+        # on change, and once a second (a latched topic: late subscribers get the last one)
+        if text != self._last_status or now_ns - self._last_status_ns >= 1_000_000_000:
+            self.pub_status.publish(string_msg(text))
+            self._last_status, self._last_status_ns = text, now_ns
 
 
 def main(args=None):

@@ -24,13 +24,14 @@ def _check_fig6(obs, ns):
     # driving: the wheel skids, then v_s is held near v_s,R = -3 m/s
     skid = (dem > 0) & (ref_d < dem - 1.0)
     assert skid.sum() > 200, "skid protection never limited the drive torque"
-    t_on = t[np.argmax(skid)]
+    # onset: limited while really skidding (the pipeline's first samples after a demand step lag it too)
+    t_on = t[np.argmax(skid & (v_s < -2.0))]
     held = skid & (t > t_on + 1.0)
     assert abs(v_s[held].mean() + 3.0) < 0.3 and np.percentile(v_s[held], 5) > -4.0 and np.percentile(v_s[held], 95) < -2.0
     # braking: slide protection holds s near s_R = 0.3, the wheel never locks, the train stops
     slide = (dem < 0) & (ref_b < -dem - 1.0) & (v > 2.0)
     assert slide.sum() > 100, "slide protection never limited the brake torque"
-    t_on = t[np.argmax(slide)]
+    t_on = t[np.argmax(slide & (s > 0.2))]
     held = slide & (t > t_on + 1.0)
     assert abs(s[held].mean() - 0.3) < 0.05
     braking_above_cut = (dem < 0) & (v > V_CUT + 0.2)

@@ -1,0 +1,106 @@
+"""Speed measurements of sdbm_ros (printed, never asserted). Run: make bench.
+
+* integrator: plant steps per second at 200 Hz and 1 kHz (fig6 braking to a stop)
+* offline closed loop: simulated seconds per wall second (fig6)
+* design check: seconds for the shipped config
+* bag writer: messages per second
+* node graph: per-process CPU of one SDBM at 200 Hz, separate vs composed (wall time, 8 s)
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("ROS_DOMAIN_ID", "61")
+os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="sdbm_bench_log_"))
+
+
+def bench_integrator():
+    from sdbm_ros.core.creep import NAMED_SETS
+    from sdbm_ros.core.vehicle import VehicleParams, VehicleState, integrate
+
+    vp, cp = VehicleParams(), NAMED_SETS["fig6"]
+    for rate in (200.0, 1000.0):
+        x, h, n = VehicleState.rolling(20.0, vp), None, 0
+        t0 = time.perf_counter()
+        while x.v > 0 and n < 100000:
+            x, info = integrate(x, 0.0, 3000.0, 1.0 / rate, vp, cp, h0=h)
+            h = info.h_next
+            n += 1
+        el = time.perf_counter() - t0
+        print(f"integrator at {rate:g} Hz: {n / el:,.0f} steps/s ({el / n * 1e6:.1f} us per node step)")
+
+
+def bench_closed_loop():
+    from sdbm_ros.core.closed_loop import simulate_scenario
+    from sdbm_ros.core.config import config_path
+    from sdbm_ros.core.design import load_design_config
+    from sdbm_ros.core.scenario import load_scenario
+
+    _, setup, _ = load_design_config(config_path("design.yaml"))
+    t0 = time.perf_counter()
+    tr = simulate_scenario(setup, load_scenario("fig6"))
+    el = time.perf_counter() - t0
+    print(f"offline closed loop fig6: {tr.t[-1]:.1f} s simulated in {el:.2f} s ({tr.t[-1] / el:.0f}x real time)")
+    from sdbm_ros.core.design import verify_loop
+
+    spec, _, _ = load_design_config(config_path("design.yaml"))
+    t0 = time.perf_counter()
+    verify_loop("wsp", spec)
+    verify_loop("wkp", spec)
+    print(f"design check, both loops, {spec.n_v} speeds x 33 box points: {time.perf_counter() - t0:.2f} s")
+
+
+def bench_writer():
+    from sdbm_ros.bag.writer import BagWriter, typestore
+
+    ts = typestore()
+    W = ts.types["geometry_msgs/msg/WrenchStamped"]
+    data = ts.serialize_cdr(W(header=ts.types["std_msgs/msg/Header"](stamp=ts.types["builtin_interfaces/msg/Time"](sec=1, nanosec=2), frame_id="wheel"),
+                              wrench=ts.types["geometry_msgs/msg/Wrench"](force=ts.types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                                                                          torque=ts.types["geometry_msgs/msg/Vector3"](x=0.0, y=1.0, z=0.0))),
+                            "geometry_msgs/msg/WrenchStamped")
+    with tempfile.TemporaryDirectory() as d:
+        w = BagWriter(Path(d) / "b")
+        w.add_topic("/t", "geometry_msgs/msg/WrenchStamped")
+        n = 200000
+        t0 = time.perf_counter()
+        for i in range(n):
+            w.write("/t", data, i)
+        w.close()
+        print(f"bag writer: {n / (time.perf_counter() - t0):,.0f} msg/s")
+
+
+def bench_graph():
+    exe = Path(sys.executable).parent / "sdbm"
+    for extra in ([], ["--composed"]):
+        with tempfile.TemporaryDirectory() as d:
+            p = subprocess.Popen([str(exe), "launch", "--scenario", "low_adhesion_stop", "--duration", "10", "--quiet",
+                                  "--log-dir", d, *extra])
+            time.sleep(8.0)
+            kids = []
+            for q in Path("/proc").iterdir():
+                if q.name.isdigit():
+                    try:
+                        st = (q / "stat").read_text().split()
+                        if int(st[3]) == p.pid:
+                            kids.append((int(st[13]) + int(st[14]), (q / "cmdline").read_bytes().split(b"\0")[3].decode()))
+                    except (OSError, IndexError):
+                        pass
+            p.wait()
+            hz = os.sysconf("SC_CLK_TCK")
+            total = sum(k for k, _ in kids) / hz
+            print(f"graph {'composed' if extra else 'separate processes'}: {total:.1f} CPU s in ~8 s "
+                  f"({total / 8:.2f} cores): " + ", ".join(f"{n} {k / hz:.1f}s" for k, n in kids))
+
+
+if __name__ == "__main__":
+    bench_integrator()
+    bench_closed_loop()
+    bench_writer()
+    bench_graph()
