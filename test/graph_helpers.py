@@ -93,8 +93,15 @@ def env_for(domain_id: int, tmp: Path) -> dict:
     return env
 
 
-def launch(args, domain_id: int, tmp: Path, **kw) -> subprocess.Popen:
-    return subprocess.Popen([str(BIN / "sdbm"), "launch", "--log-dir", str(tmp / "launch"), *args],
+def launch(args, domain_id: int, tmp: Path, *, start_delay: float = 2.0, **kw) -> subprocess.Popen:
+    """`sdbm launch` as a user runs it; the driver waits ``start_delay`` s after the graph is connected,
+    so that the test's observer (discovered a little later than the nodes) sees the scenario from t = 0."""
+    extra = []
+    if start_delay and "--params" not in args:
+        pf = tmp / "test_params.yaml"
+        pf.write_text(f"/**/driver:\n  ros__parameters:\n    start_delay: {float(start_delay)}\n")
+        extra = ["--params", str(pf)]
+    return subprocess.Popen([str(BIN / "sdbm"), "launch", "--log-dir", str(tmp / "launch"), *extra, *args],
                             env=env_for(domain_id, tmp), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
 
 
