@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import functools
 import inspect
-import math
 import signal
 import sys
 import time
@@ -308,6 +307,3 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
         rc = 1
     return rc
 
-
-def finite(x: float) -> bool:
-    return isinstance(x, float) and math.isfinite(x)

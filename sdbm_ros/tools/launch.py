@@ -205,9 +205,8 @@ def _supervise(args, procs: list[Proc], stop: dict, say) -> int:
 def _shutdown(procs: list[Proc], say, timeout: float = 15.0) -> int:
     """SIGINT everything (recorder last, so it sees the final samples), wait, escalate."""
     rc = 0
-    order = [p for p in procs if p.name != "recorder"] + [p for p in procs if p.name == "recorder"]
-    for group in (order[:-1] if order and order[-1].name == "recorder" else order,
-                  [order[-1]] if order and order[-1].name == "recorder" else []):
+    groups = ([p for p in procs if p.name != "recorder"], [p for p in procs if p.name == "recorder"])
+    for group in groups:
         for p in group:
             if p.popen.poll() is None:
                 p.popen.send_signal(signal.SIGINT)
