@@ -115,9 +115,16 @@ def cmd_launch(args) -> int:
     run_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="sdbm_launch_"))
     run_dir.mkdir(parents=True, exist_ok=True)
     cmds = build_commands(args, run_dir)
-    if not args.composed and args.sdbms > 1 and (os.cpu_count() or 1) < 2 * args.sdbms:
-        print(f"sdbm launch: warning: {args.sdbms} SDBMs as {5 * args.sdbms} processes need about 1.2 cores each at "
-              f"200 Hz and this machine has {os.cpu_count()}; nodes will miss ticks. Use --composed.", file=sys.stderr)
+    if not args.sim_time:
+        # measured here at 200 Hz (bench/run_all.py): 1.2 cores per SDBM as five processes, 0.6 composed,
+        # about 0.2 per SDBM for the recorder
+        need = args.sdbms * ((0.6 if args.composed else 1.2) + (0.2 if args.record else 0.0))
+        cores = os.cpu_count() or 1
+        if need > 0.75 * cores:
+            print(f"sdbm launch: warning: this run needs about {need:.1f} of {cores} cores in wall time; nodes will "
+                  f"miss ticks (`sdbm bag check` reports them). "
+                  + ("Use --composed, or " if not args.composed else "")
+                  + "--sim-time, which computes every tick.", file=sys.stderr)
     env = _env()
     env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR")})
