@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Mapping
 
-from .errors import ConfigError
+from .errors import ConfigError, check_keys
 
 
 @dataclass(frozen=True)
@@ -42,11 +42,7 @@ class ActuatorParams:
 
     @classmethod
     def from_mapping(cls, data: Mapping, *, where: str) -> "ActuatorParams":
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{where}: expected a mapping with tau[, T_max, rate_limit]")
-        unknown = set(data) - {"tau", "T_max", "rate_limit"}
-        if unknown:
-            raise ConfigError(f"{where}: unknown actuator parameter(s) {sorted(unknown)}")
+        check_keys(data, known=("tau", "T_max", "rate_limit"), required=("tau",), where=where, what="actuator parameter")
         try:
             return cls(**{k: float(v) for k, v in data.items()})
         except (TypeError, ValueError) as exc:

@@ -39,7 +39,7 @@ from typing import Mapping
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ConfigError, check_keys
 
 MODES = ("idle", "traction", "skid_protection", "braking", "slide_protection", "low_speed", "fault")
 
@@ -89,15 +89,8 @@ class LoopParams:
 
     @classmethod
     def from_mapping(cls, data: Mapping, *, where: str) -> "LoopParams":
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{where}: expected a mapping with K_R, T_V, T[, T_I, schedule, v_ref, v_sched_min]")
-        known = {"K_R", "T_V", "T", "T_I", "schedule", "v_ref", "v_sched_min"}
-        unknown = set(data) - known
-        if unknown:
-            raise ConfigError(f"{where}: unknown controller parameter(s) {sorted(unknown)}; known: {sorted(known)}")
-        missing = {"K_R", "T_V", "T"} - set(data)
-        if missing:
-            raise ConfigError(f"{where}: missing {sorted(missing)}")
+        check_keys(data, known=("K_R", "T_V", "T", "T_I", "schedule", "v_ref", "v_sched_min"),
+                   required=("K_R", "T_V", "T"), where=where, what="controller parameter")
         kw = {k: (float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v) for k, v in data.items()}
         try:
             return cls(**kw)

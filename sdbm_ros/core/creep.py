@@ -21,7 +21,7 @@ from typing import Mapping
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ConfigError, check_keys
 
 TWO_OVER_PI = 2.0 / math.pi
 
@@ -65,15 +65,8 @@ class PolachParams:
     @classmethod
     def from_mapping(cls, data: Mapping, *, where: str = "creep") -> "PolachParams":
         """Build from a mapping such as a YAML section; names the bad field."""
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{where}: expected a mapping with mu0, A, B[, KA, KS], got {type(data).__name__}")
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ConfigError(f"{where}: unknown creep parameter(s) {sorted(unknown)}; known: {sorted(known)}")
-        missing = {"mu0", "A", "B"} - set(data)
-        if missing:
-            raise ConfigError(f"{where}: missing creep parameter(s) {sorted(missing)}")
+        check_keys(data, known={f.name for f in fields(cls)}, required=("mu0", "A", "B"), where=where,
+                   what="creep parameter")
         try:
             return cls(**{k: float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
                           for k, v in data.items()})

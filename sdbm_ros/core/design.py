@@ -330,20 +330,13 @@ def load_design_config(path) -> tuple[DesignSpec, "object", NonlinearCheck]:
 
     from .closed_loop import SdbmSetup
     from .config import load_yaml
-    from .errors import ConfigError
+    from .errors import ConfigError, check_keys
     from .param_specs import actuator_from, controller_from, read_params_file, vehicle_from
 
     path = Path(path)
     data = load_yaml(path)
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping with params, box, loop_delay_samples, ...")
-    known = {"params", "box", "loop_delay_samples", "speed_points", "requirements", "nonlinear_check", "controller"}
-    unknown = set(data) - known
-    if unknown:
-        raise ConfigError(f"{path}: unknown field(s) {sorted(unknown)}; known: {sorted(known)}")
-    for key in ("params", "box"):
-        if key not in data:
-            raise ConfigError(f"{path}: missing field {key!r}")
+    check_keys(data, known=("params", "box", "loop_delay_samples", "speed_points", "requirements", "nonlinear_check",
+                            "controller"), required=("params", "box"), where=str(path))
     rel = lambda p: (path.parent / p) if not Path(p).is_absolute() else Path(p)  # noqa: E731
     vals = read_params_file(rel(data["params"]))
     if isinstance(data.get("controller"), dict):  # inline overrides of the controller's parameters

@@ -16,7 +16,7 @@ from typing import Iterator, Mapping
 import numpy as np
 
 from .creep import PolachParams, creep_force_approx_slope, creep_force_curve_slope
-from .errors import ConfigError
+from .errors import ConfigError, check_keys
 from .vehicle import VehicleParams
 
 TF = tuple[np.ndarray, np.ndarray]
@@ -117,14 +117,7 @@ class ParameterBox:
 
     @classmethod
     def from_mapping(cls, data: Mapping, *, where: str = "box") -> "ParameterBox":
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{where}: expected a mapping of intervals {list(_BOX_FIELDS)}")
-        unknown = set(data) - set(_BOX_FIELDS)
-        missing = set(_BOX_FIELDS) - set(data)
-        if unknown:
-            raise ConfigError(f"{where}: unknown field(s) {sorted(unknown)}; expected {list(_BOX_FIELDS)}")
-        if missing:
-            raise ConfigError(f"{where}: missing field(s) {sorted(missing)}")
+        check_keys(data, known=_BOX_FIELDS, required=_BOX_FIELDS, where=where)
         vals = {}
         for name in _BOX_FIELDS:
             iv = data[name]

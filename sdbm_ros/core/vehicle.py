@@ -40,7 +40,7 @@ from dataclasses import dataclass, fields, replace
 from typing import Mapping
 
 from .creep import PolachParams, creep_force_partials
-from .errors import ConfigError
+from .errors import ConfigError, check_keys
 
 G = 9.81  # m/s^2, acceleration of gravity
 
@@ -99,13 +99,8 @@ class VehicleParams:
     @classmethod
     def from_mapping(cls, data: Mapping, *, where: str = "vehicle") -> "VehicleParams":
         """From a YAML mapping; accepts ``I_C`` in place of ``lam``."""
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+        check_keys(data, known={f.name for f in fields(cls)} | {"I_C"}, where=where, what="vehicle parameter")
         data = dict(data)
-        known = {f.name for f in fields(cls)} | {"I_C"}
-        unknown = set(data) - known
-        if unknown:
-            raise ConfigError(f"{where}: unknown vehicle parameter(s) {sorted(unknown)}; known: {sorted(known)}")
         try:
             if "I_C" in data:
                 if "lam" in data:

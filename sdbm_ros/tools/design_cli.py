@@ -242,6 +242,13 @@ def _plots(spec: DesignSpec, reps: dict, out: Path) -> list[str]:
     plt = _plt()
     out.mkdir(parents=True, exist_ok=True)
     files = []
+
+    def save(fig, name):
+        f = out / name
+        fig.savefig(f, dpi=100, bbox_inches="tight")
+        plt.close(fig)
+        files.append(str(f))
+
     Ts = spec.Ts
     w = np.logspace(-1, math.log10(math.pi / Ts * 0.999), 800)
     z = np.exp(1j * w * Ts)
@@ -260,10 +267,7 @@ def _plots(spec: DesignSpec, reps: dict, out: Path) -> list[str]:
         ax[1, j].set_xlabel("omega [rad/s]")
         for a in ax[:, j]:
             a.grid(True, which="both", alpha=0.3)
-    f = out / "bode_worst_case.png"
-    fig.savefig(f, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    files.append(str(f))
+    save(fig, "bode_worst_case.png")
     fig, ax = plt.subplots(1, 2, figsize=(12, 5.5))
     for j, (kind, rep) in enumerate(reps.items()):
         wc = rep.worst
@@ -276,10 +280,7 @@ def _plots(spec: DesignSpec, reps: dict, out: Path) -> list[str]:
         ax[j].set_ylim(-3, 3)
         ax[j].set_title(f"Nyquist {kind.upper()} worst case (v={wc.v:.3g} m/s)")
         ax[j].grid(True, alpha=0.3)
-    f = out / "nyquist_worst_case.png"
-    fig.savefig(f, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    files.append(str(f))
+    save(fig, "nyquist_worst_case.png")
     fig, ax = plt.subplots(1, 2, figsize=(12, 5.5))
     th = np.linspace(0, 2 * np.pi, 400)
     for j, (kind, rep) in enumerate(reps.items()):
@@ -293,10 +294,7 @@ def _plots(spec: DesignSpec, reps: dict, out: Path) -> list[str]:
         ax[j].set_aspect("equal")
         ax[j].set_title(f"{kind.upper()} closed-loop poles (z) over the box; colour: speed")
         ax[j].grid(True, alpha=0.3)
-    f = out / "closed_loop_poles.png"
-    fig.savefig(f, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    files.append(str(f))
+    save(fig, "closed_loop_poles.png")
     return files
 
 

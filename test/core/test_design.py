@@ -71,5 +71,5 @@ def test_design_config_errors_name_the_field(tmp_path):
     with pytest.raises(ConfigError, match="T_V > T"):
         load_design_config(f)
     f.write_text("box: x.yaml\n")
-    with pytest.raises(ConfigError, match="missing field 'params'"):
+    with pytest.raises(ConfigError, match="missing field.*'params'"):
         load_design_config(f)
