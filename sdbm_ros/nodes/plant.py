@@ -2,6 +2,8 @@
 
 Subscribes ``drive/torque`` and ``brake/torque`` (actual torques); publishes
 ``vehicle/velocity``, ``wheel/velocity`` and ``wheel/creep`` every tick.
+In wall time each tick integrates the time that really passed since the
+last one (so a late tick on a loaded machine does not slow the physics).
 With ``publish_clock`` it owns ``/clock`` and paces the simulated time
 (``real_time_factor``; 0 = as fast as the graph answers), stepping only once
 the torques of the previous tick have arrived (see base: lockstep).
@@ -40,6 +42,7 @@ class PlantNode(SdbmNode):
         self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS) if self.master else None
         self.x = VehicleState.rolling(self.cfg.initial_v, self.cfg.vehicle)
         self.h = None
+        self._last_ns = None
         if self.master:
             self.sim = True  # the plant keeps the lockstep itself; its own timer is wall time
             self.destroy_timer(self.timer)
@@ -68,10 +71,18 @@ class PlantNode(SdbmNode):
 
     def tick(self, k, now_ns):
         cfg = self.cfg
+        if k is None:
+            # wall time: integrate over the time that really passed, so the physics keeps up with the
+            # stamps when a tick comes late (a loaded machine); bounded to 5 periods
+            dt = self.dt if self._last_ns is None else min(max((now_ns - self._last_ns) * 1e-9, 0.2 * self.dt),
+                                                             5.0 * self.dt)
+            self._last_ns = now_ns
+        else:
+            dt = self.dt  # sim time: exactly one period per tick
         if k != 0:  # tick 0 publishes the initial state
             T_D = self.value("T_D", k) or 0.0
             T_B = self.value("T_B", k) or 0.0
-            self.x, info = integrate(self.x, T_D, T_B, self.dt, cfg.vehicle, cfg.creep, h0=self.h)
+            self.x, info = integrate(self.x, T_D, T_B, dt, cfg.vehicle, cfg.creep, h0=self.h)
             self.h = info.h_next
         kin = kinematics(self.x, cfg.vehicle, cfg.creep)
         if self.pub_clock is not None:
