@@ -95,7 +95,7 @@ def bench_graph():
     hz = os.sysconf("SC_CLK_TCK")
     for extra in ([], ["--composed"]):
         with tempfile.TemporaryDirectory() as d:
-            p = subprocess.Popen([str(exe), "launch", "--scenario", "low_adhesion_stop", "--duration", "12", "--quiet",
+            p = subprocess.Popen([str(exe), "launch", "--scenario", "low_adhesion_stop", "--duration", "12", "--quiet", "--wall-time",
                                   "--log-dir", d, *extra])
             time.sleep(4.0)
             a = _cpu_of_children(p.pid)

@@ -1,6 +1,6 @@
 """ROS 2 launch file: the SDBM graph for N SDBMs, like `sdbm launch` (for machines with launch_ros).
 
-    ros2 launch sdbm_ros sdbm.launch.py sdbms:=2 scenario:=fig6 [params:=my.yaml] [composed:=true] [sim_time:=true]
+    ros2 launch sdbm_ros sdbm.launch.py sdbms:=2 scenario:=fig6 [params:=my.yaml] [composed:=true] [sim_time:=false]
 
 Recording (`--record` of `sdbm launch`) is the `recorder` executable: add
 `record:=DIR`.
@@ -28,7 +28,8 @@ def _nodes(context):
 
     sc = load_scenario(scenario)
     over = {"creep." + k: float(v) for k, v in sc.creep.as_dict().items()}
-    over.update({"initial_v": float(sc.v0), "publish_clock": sim, "scenario": scenario})
+    over.update({"initial_v": float(sc.v0), "publish_clock": sim, "scenario": scenario,
+                 "wait_for_recorder": sim and bool(context.launch_configurations["record"])})
     actions = []
     for i in range(1, n + 1):
         ns = f"sdbm{i}"
@@ -52,7 +53,8 @@ def generate_launch_description():
         DeclareLaunchArgument("scenario", default_value="fig6", description="scenario name or file"),
         DeclareLaunchArgument("params", default_value="", description="parameter file on top of config/sdbm.yaml"),
         DeclareLaunchArgument("composed", default_value="false", description="one process per SDBM"),
-        DeclareLaunchArgument("sim_time", default_value="false", description="simulated time, per-SDBM clock"),
+        DeclareLaunchArgument("sim_time", default_value="true",
+                              description="simulated time (default, as `sdbm launch`): per-SDBM clock, lockstep"),
         DeclareLaunchArgument("record", default_value="", description="record to this bag directory"),
         OpaqueFunction(function=_nodes),
     ])

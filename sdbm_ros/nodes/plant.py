@@ -34,6 +34,8 @@ class PlantNode(SdbmNode):
         super().__init__("plant", **kw)
         self.master = bool(self._vals["publish_clock"])
         self.rtf = float(self._vals["real_time_factor"])
+        self.wait_recorder = bool(self._vals["wait_for_recorder"])
+        self._recorder_seen = False
         self.add_input("T_D", WrenchStamped, "drive/torque", torque_of)
         self.add_input("T_B", WrenchStamped, "brake/torque", torque_of)
         self.pub_v = self.create_publisher(TwistStamped, "vehicle/velocity", GRAPH_QOS)
@@ -61,7 +63,19 @@ class PlantNode(SdbmNode):
         if self.master and self.rtf == 0:
             self._step_master(paced=False)
 
+    def _recorder_ready(self) -> bool:
+        if self._recorder_seen:
+            return True
+        for pub in (self.pub_v, self.pub_w, self.pub_c):
+            if not any(i.node_name == "recorder" for i in self.get_subscriptions_info_by_topic(pub.topic_name)):
+                return False
+        self._recorder_seen = True
+        self.get_logger().info("recorder subscribed: the clock starts")
+        return True
+
     def _step_master(self, paced: bool) -> None:
+        if self.k_next == 0 and self.wait_recorder and not self._recorder_ready():
+            return
         while self.ready(self.k_next):
             k = self.k_next
             self.tick(k, k * self.period_ns)

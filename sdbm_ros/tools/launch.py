@@ -1,5 +1,8 @@
 """``sdbm launch``: bring up N SDBMs (what ``ros2 launch`` would do, without launch_ros).
 
+Simulated time is the default: each plant owns its SDBM's clock and the
+nodes run in lockstep (docs/interface.md), so every tick is computed and a
+run is reproducible; ``--wall-time`` runs them against the wall clock.
 Each node runs as its own process (or, with ``--composed``, the nodes of one
 SDBM in one process on the EventsExecutor), in the namespace ``/sdbmI``,
 with the shipped parameter file, the user's ``--params`` file, and the
@@ -40,8 +43,13 @@ def add_parser(sub) -> None:
     p.add_argument("--params", default=None, help="parameter YAML on top of config/sdbm.yaml")
     p.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
     p.add_argument("--composed", action="store_true", help="one process per SDBM (EventsExecutor)")
-    p.add_argument("--sim-time", action="store_true",
-                   help="simulated time: each plant owns its SDBM's /clock, runs are reproducible")
+    clock = p.add_mutually_exclusive_group()
+    clock.add_argument("--sim-time", dest="sim_time", action="store_true", default=True,
+                       help="simulated time (the default): each plant owns its SDBM's /clock; every tick is "
+                            "computed, however loaded the machine, and runs are reproducible")
+    clock.add_argument("--wall-time", dest="sim_time", action="store_false",
+                       help="run against the wall clock (timing studies, hardware in the loop): a loaded "
+                            "machine makes nodes miss ticks")
     p.add_argument("--real-time-factor", type=float, default=1.0,
                    help="with --sim-time: simulated s per wall s (default 1; 0 = as fast as the graph answers, "
                         "which a recorder or observer on a 2-core machine cannot follow without losses)")
@@ -79,7 +87,8 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
     over = {
         "/**/plant": {"ros__parameters": {
             "creep": sc.creep.as_dict(), "initial_v": float(sc.v0),
-            "publish_clock": bool(args.sim_time), "real_time_factor": float(args.real_time_factor)}},
+            "publish_clock": bool(args.sim_time), "real_time_factor": float(args.real_time_factor),
+            "wait_for_recorder": bool(args.record and args.sim_time)}},
         "/**/driver": {"ros__parameters": {"scenario": str(scenario_file)}},
     }
     if args.sim_time:

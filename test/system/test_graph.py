@@ -44,7 +44,7 @@ def _check_fig6(obs, ns):
 def test_fig6_every_node_its_own_process(tmp_path, domain_id):
     obs = Observer(["/sdbm1"], domain_id)
     try:
-        p = launch(["--sdbms", "1", "--scenario", "fig6"], domain_id, tmp_path)
+        p = launch(["--sdbms", "1", "--scenario", "fig6", "--wall-time"], domain_id, tmp_path)
         out, _ = p.communicate(timeout=180)
         assert p.returncode == 0, out
         assert "every scenario finished" in out and "5 processes" in out
@@ -101,7 +101,7 @@ def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
     sc.write_text(SHORT_GOOD)
     obs = Observer(["/sdbm1"], domain_id)
     try:
-        p = launch(["--scenario", str(sc), "--composed"], domain_id, tmp_path)
+        p = launch(["--scenario", str(sc), "--composed", "--wall-time"], domain_id, tmp_path)
         out, _ = p.communicate(timeout=120)
         assert p.returncode == 0, out
         time.sleep(0.3)
@@ -136,7 +136,8 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
     env = env_for(domain_id, tmp_path)
     try:
         # two SDBMs side by side (one process each); only /sdbm1 is retuned
-        p = launch(["--scenario", str(sc), "--duration", "22", "--sdbms", "2", "--composed"], domain_id, tmp_path)
+        p = launch(["--scenario", str(sc), "--duration", "22", "--sdbms", "2", "--composed", "--wall-time"],
+                   domain_id, tmp_path)
         obs.wait_for(lambda: any(m == "slide_protection" for _, m in obs.modes["/sdbm1"]), 30, "slide protection")
         time.sleep(3.0)
         t_change = obs.array("/sdbm1", "wheel/creep")[-1, 0]

@@ -20,7 +20,8 @@ def sdbm(env, *args, timeout=300):
 
 def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_id):
     bag = tmp_path / "run"
-    p = launch(["--sdbms", "2", "--scenario", "fig6", "--composed", "--sim-time", "--record", str(bag)], domain_id, tmp_path)
+    # the command as it stands: two SDBMs, every node its own process, (default) simulated time
+    p = launch(["--sdbms", "2", "--scenario", "fig6", "--record", str(bag)], domain_id, tmp_path)
     out, _ = p.communicate(timeout=300)
     assert p.returncode == 0, out
     env = env_for(domain_id, tmp_path)
@@ -38,6 +39,10 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
               "topics_with_message_count", "relative_file_paths", "files"):
         assert f in info
     topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    for ns in ("/sdbm1", "/sdbm2"):  # the recorder was in before the clock started: the bag holds t = 0
+        from sdbm_ros.bag.reader import read_bag
+        run = read_bag(bag).runs[ns]
+        assert all(s.t[0] <= 0.005 for name, s in run.series.items() if name != "controller/mode")
     creep = topics["/sdbm1/wheel/creep"]["topic_metadata"]
     assert creep["type"] == "geometry_msgs/msg/Vector3Stamped" and creep["serialization_format"] == "cdr"
     assert creep["offered_qos_profiles"][0]["reliability"] == "reliable"
