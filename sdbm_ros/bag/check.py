@@ -36,9 +36,7 @@ way.  Definitions (all on the plant's sample times, other topics held):
 """
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields
-from pathlib import Path
 from typing import Mapping
 
 import numpy as np

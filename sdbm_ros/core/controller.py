@@ -34,7 +34,7 @@ prevent braking) and the drive gets none.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
@@ -199,9 +199,6 @@ class ControllerParams:
     @property
     def Ts(self) -> float:
         return 1.0 / self.rate_hz
-
-    def with_(self, **kw) -> "ControllerParams":
-        return replace(self, **kw)
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ negative slope is a positive sigma(v) in eq. (33), an unstable pole (36).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -48,7 +48,6 @@ class PhaseRun:
     onset_v: float | None = None  # m/s, vehicle speed at the crossing
     settle_time: float | None = None  # s, when |dv_s/dt| first fell below the threshold
     end: str = ""  # standstill | horizon | v_max | wheel_locked | skid
-    extra: dict = field(default_factory=dict)
 
     @property
     def mode(self) -> str:

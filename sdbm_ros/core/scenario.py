@@ -57,13 +57,6 @@ class Scenario:
             val = prev = st.torque
         return val
 
-    def braking_from(self) -> float | None:
-        """Time of the first braking demand [s], or None."""
-        for st in self.demand:
-            if st.torque < 0.0:
-                return st.t
-        return None
-
     def is_finished(self, t: float, v: float, stopped_since: float | None) -> bool:
         if t >= self.max_duration:
             return True

@@ -36,7 +36,7 @@ Physical limits
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from typing import Mapping
 
 from .creep import PolachParams, creep_force_partials
@@ -124,9 +124,6 @@ class VehicleParams:
     def creep_torque_gain(self) -> float:
         """R k M g / n [N m]: wheel torque per unit f_x, eq. (2)."""
         return self.R * self.k * self.M * self.g / self.n
-
-    def with_(self, **kw) -> "VehicleParams":
-        return replace(self, **kw)
 
 
 @dataclass(frozen=True)

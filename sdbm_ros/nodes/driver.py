@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from ..core.scenario import load_scenario
 from .base import GRAPH_QOS, SdbmNode, run
-from .msgs import String, TwistStamped, WrenchStamped, string_msg, torque_msg, torque_of
+from .msgs import String, TwistStamped, WrenchStamped, string_msg, torque_msg
 
 
 class DriverNode(SdbmNode):

@@ -1,7 +1,6 @@
 """``sdbm analyze poles`` and ``sdbm analyze design``: sections 4-5 as design tools."""
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from dataclasses import replace
@@ -12,7 +11,7 @@ import numpy as np
 from ..core import linear as lin
 from ..core.config import config_path, load_yaml
 from ..core.creep import PolachParams
-from ..core.design import (DesignSpec, analyse_point, load_design_config, nonlinear_tracking, open_loop,
+from ..core.design import (DesignSpec, load_design_config, nonlinear_tracking, open_loop,
                            suggest_loop, verify_loop)
 from ..core.creep import NAMED_SETS
 from ..core.param_specs import read_params_file, vehicle_from

@@ -14,7 +14,6 @@ process died or failed to stop, 2 for bad input, 130 on Ctrl-C.
 """
 from __future__ import annotations
 
-import argparse
 import os
 import signal
 import subprocess
@@ -138,7 +137,6 @@ def cmd_launch(args) -> int:
     env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR")})
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
-    recorder = None
     if args.record:
         bag = Path(args.record)
         if bag.exists() and any(bag.iterdir()):

@@ -6,7 +6,6 @@ Exit codes: 0 done, 1 the node refused the change (its reason is printed),
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
 import yaml

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from sdbm_ros.core.config import config_path
-from sdbm_ros.core.controller import LoopParams
 from sdbm_ros.core.design import analyse_point, load_design_config, nonlinear_tracking, open_loop, verify_loop
 from sdbm_ros.core.creep import NAMED_SETS
 from sdbm_ros.core.errors import ConfigError

@@ -6,9 +6,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
-from graph_helpers import BIN, Observer, aligned, env_for, launch
+from graph_helpers import Observer, aligned, env_for, launch
 
 V_CUT = 3.0 / 3.6
 
@@ -107,7 +106,7 @@ def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
         time.sleep(0.3)
         a = aligned(obs, "/sdbm1", ["brake/torque_ref", "driver/torque_demand", "drive/torque_ref", "vehicle/velocity"])
         dem = a["driver/torque_demand"][:, 1]
-        ref_b, ref_d, v = a["brake/torque_ref"][:, 1], a["drive/torque_ref"][:, 1], a["vehicle/velocity"][:, 1]
+        ref_b, ref_d = a["brake/torque_ref"][:, 1], a["drive/torque_ref"][:, 1]
         drive = dem == 800.0
         brake = dem == -1500.0
         assert drive.sum() > 100 and brake.sum() > 100
