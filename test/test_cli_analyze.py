@@ -15,7 +15,7 @@ def run(cmd, *args, check=True):
 @pytest.mark.parametrize("level", [[], ["analyze"], ["analyze", "creep-curve"], ["analyze", "phase-portrait"],
                                    ["analyze", "poles"], ["analyze", "design"], ["launch"], ["param"],
                                    ["param", "set"], ["param", "list"], ["bag"], ["bag", "check"], ["bag", "repair"],
-                                   ["bag", "plot"], ["bag", "export"], ["bag", "info"], ["demo"]])
+                                   ["bag", "plot"], ["bag", "export"], ["bag", "info"], ["sweep"], ["demo"]])
 def test_help_on_every_level(sdbm_cmd, level):
     res = run(sdbm_cmd, *level, "--help")
     assert "usage: sdbm" in res.stdout

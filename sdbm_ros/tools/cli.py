@@ -12,7 +12,7 @@ from ..core.errors import SdbmError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import analyze, bag_cli, demo, launch, param
+    from . import analyze, bag_cli, demo, launch, param, sweep
 
     parser = argparse.ArgumentParser(
         prog="sdbm",
@@ -23,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_parser(sub)
     param.add_parser(sub)
     bag_cli.add_parser(sub)
+    sweep.add_parser(sub)
     demo.add_parser(sub)
     return parser
 
