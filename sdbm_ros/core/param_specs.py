@@ -92,7 +92,7 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ParamSpec("publish_clock", False, "publish /clock from the plant's simulated time (use with use_sim_time)",
                   read_only=True),
         ParamSpec("wait_for_recorder", False, "with publish_clock: start the clock only once a node named "
-                  "'recorder' subscribes to the plant's topics (so a bag holds the run from t = 0)", read_only=True),
+                  "'recorder' subscribes to every topic of the SDBM (so a bag holds the run from t = 0)", read_only=True),
         ParamSpec("real_time_factor", 1.0, "simulated seconds per wall second when publishing /clock (0 = as fast as possible)",
                   "", 0.0, 1000.0, read_only=True),
     ],

@@ -63,11 +63,16 @@ class PlantNode(SdbmNode):
         if self.master and self.rtf == 0:
             self._step_master(paced=False)
 
+    #: every topic of the SDBM's graph; the clock waits until the recorder subscribes to all of them
+    GRAPH_TOPICS = ("vehicle/velocity", "wheel/velocity", "wheel/creep", "drive/torque", "brake/torque",
+                    "drive/torque_ref", "brake/torque_ref", "controller/mode", "driver/torque_demand", "driver/status")
+
     def _recorder_ready(self) -> bool:
         if self._recorder_seen:
             return True
-        for pub in (self.pub_v, self.pub_w, self.pub_c):
-            if not any(i.node_name == "recorder" for i in self.get_subscriptions_info_by_topic(pub.topic_name)):
+        ns = self.get_namespace().rstrip("/")
+        for rel in self.GRAPH_TOPICS:
+            if not any(i.node_name == "recorder" for i in self.get_subscriptions_info_by_topic(f"{ns}/{rel}")):
                 return False
         self._recorder_seen = True
         self.get_logger().info("recorder subscribed: the clock starts")
