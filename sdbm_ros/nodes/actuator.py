@@ -26,7 +26,7 @@ class ActuatorNode(SdbmNode):
     def tick(self, k, now_ns):
         ref = self.value("ref", k)
         self.T = lag_step(self.T, ref if ref is not None else 0.0, self.dt, self.cfg)
-        self.pub.publish(torque_msg(self.T, now_ns, key=self.pub))
+        self.pub.publish(torque_msg(self.pub, self.T, now_ns))
 
 
 class BrakeNode(ActuatorNode):

@@ -126,7 +126,6 @@ def guarded(fn):
     The EventsExecutor only logs what a callback raises and carries on; a node
     whose loop raised must instead stop, so its launcher sees it die.
     """
-    import functools
     import traceback
 
     @functools.wraps(fn)

@@ -50,9 +50,9 @@ class ControllerNode(SdbmNode):
             s, v_s = creep if creep is not None else (float("nan"), float("nan"))
             out, self.state = controller_step(self.state, demand if demand is not None else 0.0,
                                               v if v is not None else float("nan"), s, v_s, p, valid=valid)
-        self.pub_d.publish(torque_msg(out.T_D_ref, now_ns, key=self.pub_d))
-        self.pub_b.publish(torque_msg(out.T_B_ref, now_ns, key=self.pub_b))
-        self.pub_mode.publish(string_msg(out.mode, key=self.pub_mode))
+        self.pub_d.publish(torque_msg(self.pub_d, out.T_D_ref, now_ns))
+        self.pub_b.publish(torque_msg(self.pub_b, out.T_B_ref, now_ns))
+        self.pub_mode.publish(string_msg(self.pub_mode, out.mode))
         if out.mode != self._last_mode:
             self.get_logger().info(f"mode {self._last_mode} -> {out.mode}")
             self._last_mode = out.mode

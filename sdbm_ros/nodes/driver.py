@@ -49,12 +49,12 @@ class DriverNode(SdbmNode):
                 self.destroy_subscription(sub)
             self._liveness = []
         if self.t0_ns is None or now_ns < self.t0_ns:
-            self.pub.publish(torque_msg(0.0, now_ns, key=self.pub))
+            self.pub.publish(torque_msg(self.pub, 0.0, now_ns))
             self._status("waiting", now_ns)
             return
         t = (now_ns - self.t0_ns) / 1e9
         demand = sc.demand_at(t)
-        self.pub.publish(torque_msg(demand, now_ns, key=self.pub))
+        self.pub.publish(torque_msg(self.pub, demand, now_ns))
         v = self.value("v", k)
         if v is not None and v <= sc.v_stop:
             self.stopped_since = t if self.stopped_since is None else self.stopped_since
@@ -70,7 +70,7 @@ class DriverNode(SdbmNode):
     def _status(self, text: str, now_ns: int) -> None:
         # on change, and once a second (a latched topic: late subscribers get the last one)
         if text != self._last_status or now_ns - self._last_status_ns >= 1_000_000_000:
-            self.pub_status.publish(string_msg(text))
+            self.pub_status.publish(string_msg(self.pub_status, text))
             self._last_status, self._last_status_ns = text, now_ns
 
 

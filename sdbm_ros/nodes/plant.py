@@ -109,9 +109,9 @@ class PlantNode(SdbmNode):
             c.clock.sec, c.clock.nanosec = now_ns // 1_000_000_000, now_ns % 1_000_000_000
             self.pub_clock.publish(c)
         R = cfg.vehicle.R
-        self.pub_v.publish(twist_msg(now_ns, linear_x=self.x.v, key=self.pub_v))
-        self.pub_w.publish(twist_msg(now_ns, linear_x=R * self.x.omega, angular_y=self.x.omega, key=self.pub_w))
-        self.pub_c.publish(creep_msg(now_ns, kin.s, kin.v_s, kin.f_x, key=self.pub_c))
+        self.pub_v.publish(twist_msg(self.pub_v, now_ns, linear_x=self.x.v))
+        self.pub_w.publish(twist_msg(self.pub_w, now_ns, linear_x=R * self.x.omega, angular_y=self.x.omega))
+        self.pub_c.publish(creep_msg(self.pub_c, now_ns, kin.s, kin.v_s, kin.f_x))
 
 
 def main(args=None):

@@ -81,7 +81,11 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
             raise ConfigError(f"--params: {args.params}: no such file")
         files.append(Path(args.params).resolve())
     # fail here, with the field named, not in six processes
-    check_node_configs(read_params_files(files))
+    vals = read_params_files(files)
+    check_node_configs(vals)
+    rates = {n: vals[n]["rate_hz"] for n in NODES}
+    if args.sim_time and len(set(rates.values())) > 1:
+        raise ConfigError(f"simulated time runs the nodes in lockstep and needs one rate_hz for all of them, got {rates}")
     scenario_file = Path(args.scenario).resolve() if Path(args.scenario).exists() else args.scenario
     over = {
         "/**/plant": {"ros__parameters": {

@@ -208,3 +208,11 @@ def test_bad_scenario_and_params_are_refused_before_anything_starts(tmp_path, sd
     r = subprocess.run([sdbm_cmd, "launch", "--scenario", "nowhere"], env=env_for(domain_id, tmp_path),
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "fig6" in r.stderr  # lists the shipped scenarios
+
+
+def test_sim_time_refuses_unequal_rates(tmp_path, sdbm_cmd, domain_id):
+    params = tmp_path / "p.yaml"
+    params.write_text("/**/controller:\n  ros__parameters:\n    rate_hz: 100.0\n")
+    r = subprocess.run([sdbm_cmd, "launch", "--params", str(params)], env=env_for(domain_id, tmp_path),
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "one rate_hz" in r.stderr
