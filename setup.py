@@ -27,7 +27,7 @@ setup(
                       "rosbags>=0.11", "mcap>=1.1", "mcap-ros2-support>=0.5"],
     extras_require={
         # on a ROS machine these come from the distribution; on plain Python from PyPI
-        "ros": ["ros-rclpy", "ros-std-msgs", "ros-geometry-msgs", "ros-rmw-fastrtps-cpp"],
+        "ros": ["ros-rclpy", "ros-std-msgs", "ros-geometry-msgs", "ros-diagnostic-msgs", "ros-rmw-fastrtps-cpp"],
         "test": ["pytest", "colcon-core", "colcon-python-setup-py", "colcon-ros", "ros-ament-package",
                  "colcon-library-path", "colcon-package-information"],
     },

@@ -43,17 +43,53 @@ def config_path(name: str) -> Path:
     return p
 
 
+#: configuration files larger than this are refused before parsing [bytes]
+MAX_YAML_BYTES = 1 << 20
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, made to read numbers as rcl's (YAML 1.2) parser does, and without aliases.
+
+    * ``5.0e6`` and ``1e3`` are floats (YAML 1.1 wants ``5.0e+6``), so a file
+      means the same to the nodes and to the offline tools.
+    * Anchors and aliases are refused: no configuration needs them, and
+      nested aliases expand exponentially (a "YAML bomb").
+    """
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            ev = self.peek_event()
+            raise yaml.composer.ComposerError(None, None, "aliases (*name) are not allowed in sdbm_ros files",
+                                              ev.start_mark)
+        return super().compose_node(parent, index)
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    __import__("re").compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
 def load_yaml(path: str | os.PathLike) -> Any:
-    """Read a YAML file; a missing file or a syntax error becomes a ConfigError naming the file."""
+    """Read a YAML file; every failure is a ConfigError naming the file (missing, too big, not UTF-8, syntax)."""
     p = Path(path)
     try:
-        text = p.read_text()
+        if p.is_dir():
+            raise ConfigError(f"{p}: is a directory, not a YAML file")
+        size = p.stat().st_size
+        if size > MAX_YAML_BYTES:
+            raise ConfigError(f"{p}: {size} bytes is larger than the {MAX_YAML_BYTES} bytes a config file may have")
+        raw = p.read_bytes()
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read: {exc.strerror}") from None
     try:
-        return yaml.safe_load(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not UTF-8 text (byte {exc.start})") from None
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML: {exc}") from None
+        raise ConfigError(f"{p}: not valid YAML: {' '.join(str(exc).split())}") from None
 
 
 def creep_sets_from_yaml(path: str | os.PathLike) -> dict[str, PolachParams]:

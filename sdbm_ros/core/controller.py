@@ -27,9 +27,23 @@ when its output climbs back to the demand.  The output is always clipped to
 integrator is held there (anti-windup by tracking).
 
 Below the cut-off speed (default 3 km/h, UIC 541-05) braking gets the full
-demand.  Invalid measurements (NaN, or flagged stale by the node) select the
-``fault`` mode: the brake gets the full demand (a WSP fault must never
-prevent braking) and the drive gets none.
+demand.
+
+Fail-safe (a WSP must never make braking worse when something fails)
+---------------------------------------------------------------------
+* Invalid measurements (non-finite, implausible, or flagged stale by the
+  node) select ``fault``: the brake gets the full demand unprotected, the
+  drive none.
+* An invalid demand (non-finite, implausible, or flagged stale: the driver
+  is gone) is a fault too: the controller brakes with the last braking
+  demand it had, at least ``failsafe_brake`` [N m], and never releases; the
+  protection loops keep working on that demand while the measurements are
+  valid.  Leaving the fault is bumpless (the integrators track the demand).
+* Brake release supervision: the brake counts as *vented* while the
+  reference is below ``vent_fraction`` of the braking demand (above the
+  cut-off).  After ``max_vent_time`` of continuous venting (Open Rails: 7 s)
+  the brake gets the full demand (mode ``release_lockout``) until the driver
+  stops demanding braking.
 """
 from __future__ import annotations
 
@@ -41,7 +55,8 @@ import numpy as np
 
 from .errors import ConfigError, check_keys
 
-MODES = ("idle", "traction", "skid_protection", "braking", "slide_protection", "low_speed", "fault")
+MODES = ("idle", "traction", "skid_protection", "braking", "slide_protection", "low_speed", "release_lockout",
+         "fault")
 
 
 @dataclass(frozen=True)
@@ -185,6 +200,11 @@ class ControllerParams:
     v_cutoff: float = 3.0 / 3.6  # m/s: below this braking gets the full demand (UIC 541-05)
     v_cutoff_hyst: float = 0.5 / 3.6  # m/s: hysteresis of the cut-off
     rate_hz: float = 200.0  # controller sample rate [Hz]
+    failsafe_brake: float = 4000.0  # N m: brake torque when the demand is lost and none was braking
+    v_max: float = 150.0  # m/s: faster measured speeds are implausible
+    demand_max: float = 50000.0  # N m: larger |demand| is implausible
+    max_vent_time: float = 7.0  # s: longest continuous brake release while braking is demanded
+    vent_fraction: float = 0.2  # the brake is vented while T_B,ref < vent_fraction * braking demand
 
     def __post_init__(self) -> None:
         if not 0.0 < self.s_ref < 1.0:
@@ -195,6 +215,11 @@ class ControllerParams:
             raise ConfigError("v_cutoff and v_cutoff_hyst must be >= 0 m/s")
         if not self.rate_hz > 0:
             raise ConfigError(f"rate_hz must be > 0, got {self.rate_hz}")
+        if self.failsafe_brake < 0.0 or self.v_max <= 0.0 or self.demand_max <= 0.0:
+            raise ConfigError("failsafe_brake must be >= 0 N m, v_max > 0 m/s and demand_max > 0 N m")
+        if self.max_vent_time <= 0.0 or not 0.0 < self.vent_fraction < 1.0:
+            raise ConfigError(f"max_vent_time must be > 0 s and vent_fraction in (0, 1), got {self.max_vent_time}, "
+                              f"{self.vent_fraction}")
 
     @property
     def Ts(self) -> float:
@@ -207,6 +232,9 @@ class ControllerState:
     wkp: LoopState = field(default_factory=LoopState)
     low_speed: bool = False
     mode: str = "idle"
+    last_brake_demand: float = 0.0  # N m, the newest valid braking demand (fail-safe)
+    vent_time: float = 0.0  # s of continuous brake venting while braking is demanded
+    lockout: bool = False  # release supervision tripped: full demand until the driver releases
 
 
 @dataclass(frozen=True)
@@ -216,8 +244,19 @@ class ControllerOutput:
     mode: str
 
 
+def measurements_plausible(v: float, s: float, v_s: float, p: ControllerParams) -> bool:
+    """Finite and physically possible: -0.5 <= v <= v_max, |v_s| <= 2 v_max (s = v_s/v says nothing more)."""
+    return (math.isfinite(v) and math.isfinite(s) and math.isfinite(v_s) and -0.5 <= v <= p.v_max
+            and abs(v_s) <= 2.0 * p.v_max)
+
+
+def demand_plausible(demand: float, p: ControllerParams) -> bool:
+    return math.isfinite(demand) and abs(demand) <= p.demand_max
+
+
 def controller_step(st: ControllerState, demand: float, v: float, s: float, v_s: float,
-                    p: ControllerParams, *, valid: bool = True) -> tuple[ControllerOutput, ControllerState]:
+                    p: ControllerParams, *, valid: bool = True,
+                    demand_valid: bool = True) -> tuple[ControllerOutput, ControllerState]:
     """One sample of the WSP/WKP controller.
 
     Parameters
@@ -225,25 +264,44 @@ def controller_step(st: ControllerState, demand: float, v: float, s: float, v_s:
     demand : T_D,des - T_B,des [N m]; > 0 drive, < 0 brake
     v : vehicle velocity [m/s]; s : creepage [-]; v_s : creep velocity [m/s]
     valid : False when the node's measurements are stale
+    demand_valid : False when the node's demand is stale (driver lost)
     """
     Ts = p.Ts
-    ok = valid and all(math.isfinite(x) for x in (demand, v, s, v_s))
-    d = demand if math.isfinite(demand) else 0.0
+    ok = valid and measurements_plausible(v, s, v_s, p)
+    dem_ok = demand_valid and demand_plausible(demand, p)
+    last_brake = st.last_brake_demand
+    if dem_ok:
+        d = demand
+        if d < 0.0:
+            last_brake = -d
+    else:
+        d = -max(st.last_brake_demand, p.failsafe_brake)  # driver lost: brake, never release
     drive_dem, brake_dem = max(d, 0.0), max(-d, 0.0)
     low = st.low_speed
     if ok:
         low = v < p.v_cutoff if not low else v < p.v_cutoff + p.v_cutoff_hyst
+    lockout = st.lockout and brake_dem > 0.0  # ends when the driver releases the brake
     e_b = (p.s_ref - s) if ok else 0.0
     e_d = (v_s - p.v_s_ref) if ok else 0.0
     v_use = v if ok else 0.0
-    T_B, wsp = loop_step(st.wsp, e_b, brake_dem, v_use, p.wsp, Ts, allow_limit=ok and not low)
+    T_B, wsp = loop_step(st.wsp, e_b, brake_dem, v_use, p.wsp, Ts, allow_limit=ok and not low and not lockout)
     T_D, wkp = loop_step(st.wkp, e_d, drive_dem if ok else 0.0, v_use, p.wkp, Ts, allow_limit=ok)
-    if not ok:
-        mode, T_D = "fault", 0.0
+    vent = st.vent_time + Ts if (brake_dem > 0.0 and T_B < p.vent_fraction * brake_dem) else 0.0
+    if vent > p.max_vent_time and not lockout:
+        lockout = True  # the brake was vented too long: full demand from the next sample
+    if not ok or not dem_ok:
+        mode = "fault"
+        if not ok:
+            T_D = 0.0
     elif brake_dem > 0.0:
-        mode = "low_speed" if low else ("slide_protection" if wsp.limiting else "braking")
+        if lockout:
+            mode = "release_lockout"
+        else:
+            mode = "low_speed" if low else ("slide_protection" if wsp.limiting else "braking")
     elif drive_dem > 0.0:
         mode = "skid_protection" if wkp.limiting else "traction"
     else:
         mode = "idle"
-    return ControllerOutput(T_D_ref=T_D, T_B_ref=T_B, mode=mode), ControllerState(wsp=wsp, wkp=wkp, low_speed=low, mode=mode)
+    return (ControllerOutput(T_D_ref=T_D, T_B_ref=T_B, mode=mode),
+            ControllerState(wsp=wsp, wkp=wkp, low_speed=low, mode=mode, last_brake_demand=last_brake,
+                            vent_time=vent, lockout=lockout))

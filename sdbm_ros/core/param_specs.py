@@ -39,7 +39,8 @@ class ParamSpec:
     def check(self, value: Any, where: str) -> Any:
         t = self.type
         if t is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)  # a YAML file may say 3 for 3.0; ROS itself would refuse it
+            # rcl's parser makes `3` an integer and the node then refuses it: say so before anything starts
+            raise ConfigError(f"{where}: parameter {self.name!r} is a float: write {value}.0, not {value}")
         if not isinstance(value, t) or (t is not bool and isinstance(value, bool)):
             raise ConfigError(f"{where}: parameter {self.name!r} must be {t.__name__}, got {value!r}")
         if t in (int, float):
@@ -57,7 +58,34 @@ class ParamSpec:
 
 
 def _rate(default: float = 200.0) -> ParamSpec:
-    return ParamSpec("rate_hz", default, "loop rate of the node's timer", "Hz", 1.0, 2000.0, read_only=True)
+    return ParamSpec("rate_hz", default, "sample rate of the SDBM (the plant's tick; the other nodes answer it)",
+                     "Hz", 1.0, 2000.0, read_only=True)
+
+
+def _skew() -> ParamSpec:
+    return ParamSpec("max_stamp_skew", 0.5, "wall time: inputs stamped further than this from the node's clock "
+                     "are rejected (a sender in the future or far in the past)", "s", 0.001, 3600.0)
+
+
+def _lockstep() -> ParamSpec:
+    return ParamSpec("lockstep", False, "simulated time: compute tick k only once every input stamped t_k is in "
+                     "(reproducible runs); false: answer the newest samples (wall time)", read_only=True)
+
+
+def _actuator(kind: str, tau: float, T_max: float, failsafe: str, what: str) -> list[ParamSpec]:
+    return [
+        _rate(),
+        ParamSpec("tau", tau, f"{what} time constant, eq. ({'20' if kind == 'brake' else '19'})", "s", 0.0, 5.0),
+        ParamSpec("T_max", T_max, f"largest {kind} torque; larger references are clipped", "N m", 1.0, 1e6),
+        ParamSpec("rate_limit", 0.0, "largest torque rate (0 = none)", "N m/s", 0.0, 1e8),
+        ParamSpec("ref_timeout", 0.05, "watchdog: without a valid reference for this long the actuator goes to "
+                  "its fail-safe torque", "s", 0.001, 10.0),
+        ParamSpec("failsafe", failsafe, "fail-safe torque source: 'demand' (the driver's braking demand, as a "
+                  "brake whose WSP valves lose power) or 'fixed' (failsafe_torque)", choices=("demand", "fixed")),
+        ParamSpec("failsafe_torque", 0.0, "fail-safe torque with failsafe = fixed", "N m", 0.0, 1e6),
+        _skew(),
+        _lockstep(),
+    ]
 
 
 def _loop(prefix: str, K_R: float, T_V: float, T: float, T_I: float, schedule: str, what: str) -> list[ParamSpec]:
@@ -95,26 +123,35 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
                   "'recorder' subscribes to every topic of the SDBM (so a bag holds the run from t = 0)", read_only=True),
         ParamSpec("real_time_factor", 1.0, "simulated seconds per wall second when publishing /clock (0 = as fast as possible)",
                   "", 0.0, 1000.0, read_only=True),
+        ParamSpec("torque_max", 1e5, "torques above this are rejected as implausible (the last good one is kept)",
+                  "N m", 1.0, 1e7),
+        ParamSpec("torque_timeout", 0.05, "watchdog: without torques for this long the plant reports it "
+                  "(and keeps the last ones)", "s", 0.001, 10.0),
+        _skew(),
     ],
-    "brake": [
-        _rate(),
-        ParamSpec("tau", 0.07, "hydraulic brake time constant T_Brake, eq. (20)", "s", 0.0, 5.0),
-        ParamSpec("T_max", 8000.0, "largest brake torque", "N m", 1.0, 1e6),
-        ParamSpec("rate_limit", 0.0, "largest torque rate (0 = none)", "N m/s", 0.0, 1e8),
-    ],
-    "drive": [
-        _rate(),
-        ParamSpec("tau", 0.008, "SR drive time constant T_Drive, eq. (19)", "s", 0.0, 5.0),
-        ParamSpec("T_max", 6000.0, "largest drive torque", "N m", 1.0, 1e6),
-        ParamSpec("rate_limit", 0.0, "largest torque rate (0 = none)", "N m/s", 0.0, 1e8),
-    ],
+    "brake": _actuator("brake", 0.07, 8000.0, "demand", "hydraulic brake T_Brake"),
+    "drive": _actuator("drive", 0.008, 6000.0, "fixed", "SR drive T_Drive"),
     "controller": [
         _rate(),
         ParamSpec("s_ref", 0.3, "creepage reference s_R for wheelslide protection", "", 0.01, 0.99),
         ParamSpec("v_s_ref", -3.0, "creep velocity reference v_s,R for wheelskid protection (< 0)", "m/s", -50.0, -0.01),
         ParamSpec("v_cutoff", 3.0 / 3.6, "below this speed braking gets the full demand (UIC 541-05: 3 km/h)", "m/s", 0.0, 10.0),
         ParamSpec("v_cutoff_hyst", 0.5 / 3.6, "hysteresis of the cut-off speed", "m/s", 0.0, 5.0),
-        ParamSpec("stale_timeout", 0.1, "measurements older than this select the fault mode", "s", 0.001, 10.0),
+        ParamSpec("stale_timeout", 0.05, "watchdog: measurements older than this select the fault mode "
+                  "(full brake demand, no drive)", "s", 0.001, 10.0),
+        ParamSpec("demand_timeout", 0.1, "watchdog: without a valid demand for this long the controller brakes "
+                  "with the last braking demand (at least failsafe_brake)", "s", 0.001, 10.0),
+        ParamSpec("failsafe_brake", 4000.0, "brake torque when the demand is lost and none was braking", "N m",
+                  0.0, 1e6),
+        ParamSpec("v_max", 150.0, "measured speeds beyond this are implausible (fault)", "m/s", 1.0, 1000.0),
+        ParamSpec("demand_max", 50000.0, "demands beyond +-this are implausible (fault, fail-safe brake)", "N m",
+                  1.0, 1e7),
+        ParamSpec("max_vent_time", 7.0, "longest continuous brake release (reference below vent_fraction of the "
+                  "demand) before the full demand is given until the driver releases", "s", 0.1, 600.0),
+        ParamSpec("vent_fraction", 0.2, "the brake counts as vented below this share of the braking demand", "",
+                  0.01, 0.99),
+        _skew(),
+        _lockstep(),
         *_loop("wsp", 62000.0, 0.13, 0.0065, 0.5, "speed", "wheelslide protection (creepage loop)"),
         *_loop("wkp", 9100.0, 0.021, 0.005, 0.5, "none", "wheelskid protection (creep-velocity loop)"),
     ],
@@ -134,6 +171,8 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ParamSpec("scenario", "fig6", "scenario name (shipped) or scenario YAML file", read_only=True),
         ParamSpec("start_delay", 0.0, "wait this long after the graph is connected before t = 0", "s", 0.0, 60.0,
                   read_only=True),
+        _skew(),
+        _lockstep(),
     ],
 }
 
@@ -235,7 +274,9 @@ def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
             wsp=LoopParams.from_mapping(_sub(vals, "wsp"), where="wsp"),
             wkp=LoopParams.from_mapping(_sub(vals, "wkp"), where="wkp"),
             s_ref=vals["s_ref"], v_s_ref=vals["v_s_ref"], v_cutoff=vals["v_cutoff"],
-            v_cutoff_hyst=vals["v_cutoff_hyst"], rate_hz=vals["rate_hz"])
+            v_cutoff_hyst=vals["v_cutoff_hyst"], rate_hz=vals["rate_hz"],
+            **{k: vals[k] for k in ("failsafe_brake", "v_max", "demand_max", "max_vent_time", "vent_fraction")
+               if k in vals})
     except ConfigError:
         raise
     except (TypeError, KeyError) as exc:

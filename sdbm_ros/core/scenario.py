@@ -17,6 +17,8 @@ demand, or at ``max_duration``.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import math
 import os
 from dataclasses import dataclass
@@ -44,6 +46,7 @@ class Scenario:
     standstill_hold: float = 2.0  # s
     max_duration: float = 60.0  # s
     v_stop: float = 0.01  # m/s, counts as standstill
+    source: str = ""  # the file it came from
 
     def demand_at(self, t: float) -> float:
         """T_des(t) [N m]: piecewise constant, with optional linear ramps."""
@@ -136,8 +139,37 @@ def shipped_scenarios() -> list[str]:
 def load_scenario(spec: str | os.PathLike) -> Scenario:
     """A shipped scenario by name (``fig6``) or any scenario file."""
     p = Path(spec)
-    if not p.suffix and not p.exists():
+    # a name is a shipped scenario unless it looks like a path or is a file (a folder named fig6 does not shadow it)
+    looks_like_path = p.suffix in (".yaml", ".yml") or os.sep in str(spec) or p.is_file()
+    if not looks_like_path:
         p = scenario_dir() / f"{spec}.yaml"
         if not p.exists():
             raise ConfigError(f"unknown scenario {str(spec)!r}; shipped: {', '.join(shipped_scenarios())}, or give a file")
-    return scenario_from_mapping(load_yaml(p), where=str(p))
+    sc = scenario_from_mapping(load_yaml(p), where=str(p))
+    return dataclasses.replace(sc, source=str(p.resolve()))
+
+
+def node_overrides(sc: Scenario, scenario_ref: str, *, sim_time: bool, real_time_factor: float = 1.0,
+                   record: bool = False) -> dict[str, dict]:
+    """The node parameters a scenario run needs, as ``{node: {name: value}}`` (flat names).
+
+    The one place where a scenario reaches the nodes: the plant gets the
+    scenario's rail condition and initial speed, the driver the scenario
+    itself, and every node its timing mode (``publish_clock`` for the plant,
+    ``lockstep`` for the others in simulated time).  ``sdbm launch`` and
+    launch/sdbm.launch.py both use it.
+    """
+    creep = {f"creep.{k}": float(v) for k, v in sc.creep.as_dict().items()}
+    out = {
+        "plant": {**creep, "initial_v": float(sc.v0), "publish_clock": bool(sim_time),
+                  "real_time_factor": float(real_time_factor), "wait_for_recorder": bool(record and sim_time)},
+        "driver": {"scenario": str(scenario_ref), "lockstep": bool(sim_time)},
+    }
+    for n in ("brake", "drive", "controller"):
+        out[n] = {"lockstep": bool(sim_time)}
+    return out
+
+
+def ros_params_sections(over: dict[str, dict]) -> dict:
+    """``node_overrides`` as a ROS 2 parameter file body (``/**/node: ros__parameters:``)."""
+    return {f"/**/{n}": {"ros__parameters": dict(v)} for n, v in over.items()}

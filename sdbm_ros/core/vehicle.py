@@ -209,6 +209,7 @@ class StepInfo:
     steps: int
     rejected: int
     h_next: float
+    forced: bool = False  # the work bound was reached (see integrate)
 
 
 @dataclass(frozen=True)
@@ -223,6 +224,11 @@ class Tolerances:
     atol_v: float = 1e-6
     atol_omega: float = 1e-6
     h_min: float = 1e-9
+    max_substeps: int = 2000  # work bound per call (accepted + rejected); see integrate()
+
+
+#: torques beyond this are refused by :func:`integrate` [N m] (a plant node bounds its inputs far lower)
+TORQUE_LIMIT = 1e7
 
 
 _D = 1.0 / (2.0 + math.sqrt(2.0))
@@ -250,20 +256,36 @@ def integrate(x: VehicleState, T_D: float, T_B: float, dt: float, vp: VehiclePar
     Returns
     -------
     (state at t + dt, StepInfo)
+
+    Work bound: at most ``tol.max_substeps`` substeps.  Past the bound (never
+    seen on physical input; a guard against a pathological corner such as a
+    chain of lock crossings) the rest of the interval is done in one
+    L-stable step without error control (stable at any step, first-order
+    accurate), and ``StepInfo.forced`` says so.  Non-finite torques or state,
+    or torques beyond ``TORQUE_LIMIT``, raise ValueError: they are not a
+    physical input, and the caller (the plant node) refuses them.
     """
-    if not dt > 0.0:
+    if not dt > 0.0 or not math.isfinite(dt):
         raise ValueError(f"integrate: dt must be > 0 s, got {dt}")
     T_D = max(float(T_D), 0.0)
     T_B = max(float(T_B), 0.0)
+    if not (T_D <= TORQUE_LIMIT and T_B <= TORQUE_LIMIT):  # also catches NaN
+        raise ValueError(f"integrate: torques must be finite and <= {TORQUE_LIMIT:g} N m, got T_D={T_D}, T_B={T_B}")
+    if not (math.isfinite(x.v) and math.isfinite(x.omega)):
+        raise ValueError(f"integrate: state is not finite: {x}")
     v, w = float(x.v), float(x.omega)
     t = 0.0
     h = min(h0 if h0 else dt, dt)
     steps = rejected = 0
     h_next = h
     rtol, atv, atw = tol.rtol, tol.atol_v, tol.atol_omega
+    forced = False
     while t < dt:
+        if steps + rejected >= tol.max_substeps and not forced:
+            forced = True  # work bound reached: finish in one step, accepted whatever its error
+            h = dt - t
         h_try = h
-        last = t + h >= dt * (1.0 - 1e-12)
+        last = forced or t + h >= dt * (1.0 - 1e-12)
         if last:
             h = dt - t
         # the friction mode is fixed for the whole substep, so the stages see smooth dynamics
@@ -289,7 +311,9 @@ def integrate(x: VehicleState, T_D: float, T_B: float, dt: float, vp: VehiclePar
         ew = h / 6.0 * (k1w - 2.0 * k2w + k3w)
         err = max(abs(ev) / (atv + rtol * max(abs(v), abs(vn))),
                   abs(ew) / (atw + rtol * max(abs(w), abs(wn))))
-        if (err <= 1.0 or h <= tol.h_min) and wn < 0.0 and w > atw:
+        if forced:
+            err = 0.0
+        if (err <= 1.0 or h <= tol.h_min) and wn < 0.0 and w > atw and not forced and h > 10.0 * tol.h_min:
             # the wheel would turn backwards inside this step: the brake locks it
             # at omega = 0 first.  Redo the step up to the (secant) crossing
             # time, so the next substep starts held; no Zeno chain of tiny steps.
@@ -310,4 +334,4 @@ def integrate(x: VehicleState, T_D: float, T_B: float, dt: float, vp: VehiclePar
         else:
             rejected += 1
             h = max(h * max(0.2, 0.8 * err ** (-1.0 / 3.0)), tol.h_min)
-    return VehicleState(v=v, omega=w), StepInfo(steps=steps, rejected=rejected, h_next=min(h_next, dt))
+    return VehicleState(v=v, omega=w), StepInfo(steps=steps, rejected=rejected, h_next=min(h_next, dt), forced=forced)

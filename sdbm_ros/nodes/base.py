@@ -1,4 +1,4 @@
-"""What every sdbm_ros node shares: parameters from the spec table, QoS, timing.
+"""What every sdbm_ros node shares: parameters from the spec table, QoS, inputs, timing health.
 
 Parameters
 ----------
@@ -9,67 +9,61 @@ callback by the same core builder the node uses (``build``), which names the
 reason; an accepted change is committed in the post-set callback as a new
 immutable snapshot ``self.cfg`` that the next cycle reads (atomic).
 
-Timing
-------
-Every node runs on a timer at ``rate_hz``.
+Scheduling
+----------
+The chain is event driven (:mod:`sdbm_ros.core.schedule`): only the plant
+has a timer at the rate; every other node computes when the input that
+triggers it arrives.  Inputs are raw CDR (:mod:`sdbm_ros.core.interface`),
+checked by an :class:`~sdbm_ros.core.schedule.InputSlot` (non-finite,
+implausible and badly stamped samples are rejected and counted).  With
+``lockstep`` (simulated time) a node computes tick k only once every input
+stamped t_k is in, which makes a run reproducible bit for bit.  A slow
+steady-clock timer runs the watchdogs and publishes ``/diagnostics``.
 
-* Wall time: each tick uses the freshest input and stamps its outputs with
-  the node's clock.
-* Sim time (``use_sim_time``; the plant owns ``/clock``): a lockstep that
-  makes runs reproducible.  Tick k has the time t_k = k / rate_hz; a node
-  computes tick k once the clock has reached t_k *and* its inputs stamped
-  t_(k-1) have arrived (one sample per hop, as in the design's loop delay),
-  and stamps its outputs t_k.  The plant publishes t_k only after it has the
-  actuator torques of t_(k-1), so every output is a fixed function of
-  stamped inputs, whatever the scheduling.
+QoS (docs/interface.md): periodic topics are published reliable, volatile,
+keep last 100 (a recorder that falls behind catches up; a lossy link is not
+blocked: the newest sample always goes out); the nodes subscribe reliable and
+volatile, so any publisher (``ros2 topic pub`` offers reliable volatile)
+can feed a node.  State topics (mode, status) are transient-local, depth 1,
+so a late subscriber gets the current state.
 """
 from __future__ import annotations
 
 import functools
-import inspect
 import signal
 import sys
 import time
-import types
-from collections import OrderedDict
 from typing import Any, Callable
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock as RclClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
 
 from ..core.errors import ConfigError, SdbmError
+from ..core.interface import StampedCodec
 from ..core.param_specs import NODE_PARAMS, ParamSpec
+from ..core.schedule import InputSlot, TimingStats
 
-#: QoS of every graph topic: reliable, and transient-local so that a late
-#: subscriber (a recorder, a node restarting) gets the last samples; 100
-#: samples (0.5 s at 200 Hz) of history let a busy recorder catch up.
-GRAPH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+#: publishers of periodic topics
+PERIODIC_PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.VOLATILE)
+#: subscriptions of the nodes to periodic topics (and what tools should use)
+PERIODIC_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.VOLATILE)
+#: state topics (controller/mode, driver/status): the last value reaches late subscribers
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+DIAG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+#: kept for tools that subscribe to graph topics
+GRAPH_QOS = PERIODIC_SUB_QOS
 
-
-def _cache_timer_signatures() -> None:
-    """rclpy's executor inspects a timer callback's signature at every tick (~50 us here).
-
-    The nodes never change their callbacks, so the executor module gets an
-    ``inspect`` whose ``signature`` is cached; everything else is the real module.
-    """
-    import rclpy.executors as ex
-
-    if getattr(ex.inspect, "_sdbm_cached", False):
-        return
-    shim = types.ModuleType("inspect")
-    shim.__dict__.update(inspect.__dict__)
-    shim.signature = functools.lru_cache(maxsize=1024)(inspect.signature)
-    shim._sdbm_cached = True
-    ex.inspect = shim
-
-
-_cache_timer_signatures()
+STEADY = RclClock(clock_type=ClockType.STEADY_TIME)
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -93,37 +87,13 @@ def set_stamp(msg, ns: int) -> None:
     msg.header.stamp.nanosec = ns % 1_000_000_000
 
 
-class Input:
-    """Latest values of one input topic, kept by stamp for the sim-time lockstep."""
-
-    def __init__(self, keep: int = 64):
-        self._by_stamp: OrderedDict[int, Any] = OrderedDict()
-        self._keep = keep
-        self.latest: Any = None
-        self.latest_stamp: int | None = None
-        self.latest_rx_ns: int | None = None  # receive time (monotonic clock) of the latest
-
-    def put(self, stamp: int, value: Any, rx_ns: int) -> None:
-        self._by_stamp[stamp] = value
-        while len(self._by_stamp) > self._keep:
-            self._by_stamp.popitem(last=False)
-        if self.latest_stamp is None or stamp >= self.latest_stamp:
-            self.latest, self.latest_stamp, self.latest_rx_ns = value, stamp, rx_ns
-
-    def at(self, stamp: int) -> Any:
-        return self._by_stamp.get(stamp)
-
-    def has(self, stamp: int) -> bool:
-        return stamp in self._by_stamp
-
-
 FAILED = []  # (node name, traceback) of callbacks that raised; run() exits 1 then
 
 
 def guarded(fn):
     """Wrap a callback: quiet when the context is already shut down, fatal otherwise.
 
-    The EventsExecutor only logs what a callback raises and carries on; a node
+    An executor only logs what a callback raises and carries on; a node
     whose loop raised must instead stop, so its launcher sees it die.
     """
     import traceback
@@ -133,7 +103,7 @@ def guarded(fn):
         try:
             return fn(self, *a, **kw)
         except KeyboardInterrupt:
-            return None  # SIGINT: rclpy's handler shuts the context down; run() returns
+            return None
         except Exception:  # noqa: BLE001
             if not self.context.ok():
                 return None  # shutting down: the publishers' context is gone
@@ -148,6 +118,7 @@ class SdbmNode(Node):
     """Base of the plant, actuator, controller and driver nodes."""
 
     SPEC_KEY = ""  # key into NODE_PARAMS
+    WATCHDOG_PERIOD = 0.025  # s, steady clock: the watchdogs look at the inputs this often
 
     def __init__(self, name: str, **kw):
         super().__init__(name, **kw)
@@ -165,13 +136,24 @@ class SdbmNode(Node):
         self.rate_hz = float(self._vals["rate_hz"])
         self.period_ns = int(round(1e9 / self.rate_hz))
         self.dt = self.period_ns / 1e9
-        self.sim = bool(self.get_parameter("use_sim_time").value)
-        self.k_next = 0
-        self.clock_ns = -1
-        self.inputs: dict[str, Input] = {}
-        if self.sim:
-            self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
-        self.timer = self.create_timer(self.dt, self._on_timer)
+        self.lockstep = bool(self._vals.get("lockstep", False))
+        self.skew_ns = int(self._vals.get("max_stamp_skew", 0.5) * 1e9)
+        self.stats = TimingStats(self.period_ns)
+        self.slots: dict[str, InputSlot] = {}
+        self.faults: dict[str, str] = {}  # active fault -> reason (diagnostics, WARN logs)
+        self._warned: dict[str, int] = {}
+        self._diag = None
+        self._diag_t = time.monotonic_ns()
+        self._diag_ticks = 0
+
+    def start_supervision(self, watchdog: Callable[[], None] | None = None) -> None:
+        """Diagnostics at 1 Hz and (optionally) a watchdog, both on the steady clock (they run in sim time too)."""
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG_QOS)
+        self.create_timer(1.0, self._publish_diagnostics, clock=STEADY)
+        if watchdog is not None:
+            self.create_timer(self.WATCHDOG_PERIOD, guarded(lambda self_: watchdog()).__get__(self), clock=STEADY)
 
     # ------------------------------------------------------------ parameters
     def build(self, vals: dict[str, Any]) -> Any:
@@ -194,65 +176,104 @@ class SdbmNode(Node):
         if self._pending is not None:
             self._vals, self.cfg = self._pending  # one assignment: the next cycle sees all or nothing
             self._pending = None
+            self.skew_ns = int(self._vals.get("max_stamp_skew", 0.5) * 1e9)
+            for slot in self.slots.values():
+                slot.max_skew_ns = self.skew_ns
             self.get_logger().info("parameters changed: " + ", ".join(f"{p.name}={p.value}" for p in params))
 
     # ---------------------------------------------------------------- inputs
-    def add_input(self, name: str, msg_type, topic: str, convert: Callable[[Any], Any]) -> Input:
-        inp = Input()
-        self.inputs[name] = inp
+    def add_input(self, name: str, msgtype, topic: str, fields: tuple[str, ...], bounds,
+                  on_sample: Callable[[int], None] | None = None) -> InputSlot:
+        """A raw subscription whose samples (``fields`` of the message) go through an InputSlot.
 
-        @guarded
-        def cb(self, msg, inp=inp):
-            inp.put(stamp_ns(msg), convert(msg), time.monotonic_ns())
-            if self.sim:
-                self._advance()
+        ``on_sample(stamp_ns)`` runs after an accepted sample (the event-driven trigger).
+        """
+        slot = InputSlot(name, tuple(bounds), max_skew_ns=self.skew_ns)
+        self.slots[name] = slot
+        codec = StampedCodec(f"{msgtype.__module__.split('.')[0]}/msg/{msgtype.__name__}")
+        idx = tuple(codec.index(f) for f in fields)
+        unpack = codec.unpack
+        mono = time.monotonic_ns
+        wall = self.lockstep is False
+        clock = self.get_clock()
 
-        self.create_subscription(msg_type, topic, lambda m: cb(self, m), GRAPH_QOS)
-        return inp
+        def cb(data, self=self):
+            try:
+                stamp, dbl = unpack(data)
+            except ValueError:
+                slot.reject("malformed")
+                self._note_reject(slot)
+                return
+            now = clock.now().nanoseconds if wall else None
+            if slot.offer(stamp, tuple(dbl[i] for i in idx), mono(), now) is not None:
+                self._note_reject(slot)
+                return
+            if on_sample is not None:
+                on_sample(stamp)
 
-    # ---------------------------------------------------------------- timing
+        self.create_subscription(msgtype, topic, guarded(lambda self_, d: cb(d)).__get__(self), PERIODIC_SUB_QOS,
+                                 raw=True)
+        return slot
+
+    def _note_reject(self, slot: InputSlot) -> None:
+        self.warn_limited(f"reject:{slot.name}", f"{slot.name}: rejected a sample ({slot.last_reject}); "
+                          f"{slot.n_rejected} so far")
+
+    # ---------------------------------------------------------------- health
+    def warn_limited(self, key: str, text: str, every_s: float = 5.0) -> None:
+        """A WARN log at most every ``every_s`` per key (faults can repeat at the full rate)."""
+        now = time.monotonic_ns()
+        if now - self._warned.get(key, -10**18) >= every_s * 1e9:
+            self._warned[key] = now
+            self.get_logger().warning(text)
+
+    def set_fault(self, key: str, reason: str | None) -> None:
+        """Raise (reason) or clear (None) a named fault; changes are logged."""
+        if reason is None:
+            if self.faults.pop(key, None) is not None:
+                self.get_logger().info(f"fault cleared: {key}")
+        elif key not in self.faults:
+            self.faults[key] = reason
+            self.get_logger().warning(f"fault: {key}: {reason}")
+
+    def diagnostic_values(self) -> dict[str, Any]:
+        """Node-specific figures for /diagnostics (override)."""
+        return {}
+
     @guarded
-    def _on_clock(self, msg: Clock) -> None:
-        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        if ns > self.clock_ns:
-            self.clock_ns = ns
-            self._advance()
+    def _publish_diagnostics(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-    @guarded
-    def _on_timer(self) -> None:
-        if self.sim:
-            self._advance()
+        now = time.monotonic_ns()
+        w = self.stats.window()
+        rate = (w["ticks"] - self._diag_ticks) / max(1e-9, (now - self._diag_t) * 1e-9)
+        self._diag_t, self._diag_ticks = now, w["ticks"]
+        vals = {"rate_hz": rate, **w}
+        for name, slot in self.slots.items():
+            age = slot.age_ns(now)
+            vals[f"{name}.age_ms"] = float("nan") if age is None else age / 1e6
+            vals[f"{name}.rejected"] = slot.n_rejected
+        vals.update(self.diagnostic_values())
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus()
+        st.name = f"{self.get_fully_qualified_name()}: health"
+        st.hardware_id = self.get_namespace().strip("/") or "sdbm"
+        if self.faults:
+            st.level = DiagnosticStatus.WARN
+            st.message = "; ".join(f"{k}: {v}" for k, v in self.faults.items())
         else:
-            self.tick(None, self.get_clock().now().nanoseconds)
-
-    def _advance(self) -> None:
-        while self.k_next * self.period_ns <= self.clock_ns and self.ready(self.k_next):
-            k = self.k_next
-            self.tick(k, k * self.period_ns)
-            self.k_next = k + 1
-
-    def prev_stamp(self, k: int) -> int:
-        return (k - 1) * self.period_ns
-
-    def ready(self, k: int) -> bool:
-        """Sim time: are the inputs of tick k (stamped t_(k-1)) here?"""
-        return k == 0 or all(inp.has(self.prev_stamp(k)) for inp in self.inputs.values())
-
-    def value(self, name: str, k: int | None):
-        """The input for tick k (sim time) or the freshest one (wall time, k=None)."""
-        inp = self.inputs[name]
-        if k is None:
-            return inp.latest
-        return inp.at(self.prev_stamp(k)) if k > 0 else None
-
-    def tick(self, k: int | None, now_ns: int) -> None:
-        raise NotImplementedError
+            st.level = DiagnosticStatus.OK
+            st.message = "ok"
+        st.values = [KeyValue(key=k, value=(f"{v:.6g}" if isinstance(v, float) else str(v))) for k, v in vals.items()]
+        msg.status = [st]
+        self._diag.publish(msg)
 
 
 def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
-    """Start rclpy, spin the node(s) with the EventsExecutor, shut down cleanly.
+    """Start rclpy, spin the node(s) with the :class:`~.executor.LeanExecutor`, shut down cleanly.
 
-    SIGINT and SIGTERM end the spin (exit code 0); a ConfigError at start-up is
+    SIGINT, SIGTERM and SIGHUP end the spin (exit code 0); a ConfigError at start-up is
     printed as one line naming the parameter (exit code 2); a callback that
     raised stops the process with exit code 1.
     """
@@ -265,9 +286,9 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
         stopping.append(signum)
         rclpy.try_shutdown()
 
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    from rclpy.experimental import EventsExecutor
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, on_signal)
+    from .executor import LeanExecutor
 
     try:
         nodes = node_factory()
@@ -275,16 +296,17 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    except (rclpy.exceptions.ParameterException, rclpy.exceptions.InvalidParameterTypeException,
+            rclpy.exceptions.InvalidParameterValueException, TypeError, ValueError) as exc:
+        # e.g. an integer in a params file where a float goes: rclpy refuses it at declaration
+        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
     nodes = nodes if isinstance(nodes, list) else [nodes]
-    ex = EventsExecutor()
-    for n in nodes:
-        ex.add_node(n)
+    ex = LeanExecutor(nodes)
     rc = 0
     try:
-        # EventsExecutor.spin() of rclpy 9.1.2 (the PyPI wheels) never runs a timer and
-        # never returns here; a spin_once loop runs every callback and sees shutdown.
-        while rclpy.ok() and not stopping:
-            ex.spin_once(timeout_sec=0.1)
+        ex.spin_until(lambda: bool(stopping))
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     except Exception:  # noqa: BLE001

@@ -1,17 +1,28 @@
 """``controller``: wheelslide (WSP) and wheelskid (WKP) protection, thin over the core.
 
 Subscribes ``driver/torque_demand``, ``vehicle/velocity`` and ``wheel/creep``;
-publishes ``drive/torque_ref``, ``brake/torque_ref`` and ``controller/mode``.
-All control logic is :func:`sdbm_ros.core.controller.controller_step`.
+publishes ``drive/torque_ref``, ``brake/torque_ref`` (every tick) and
+``controller/mode`` (on change).  All control logic, the fail-safe rules
+included, is :func:`sdbm_ros.core.controller.controller_step`.
+
+Event driven (:mod:`sdbm_ros.core.schedule`): tick k runs when the plant's
+sample y_k (vehicle/velocity and wheel/creep stamped t_k) is in; with
+``lockstep`` it also waits for demand_k.  A steady-clock watchdog runs the
+loop in ``fault`` when the measurements stop (so the brake still gets the
+full demand), and flags the demand stale after ``demand_timeout``.
 """
 from __future__ import annotations
 
+import math
 import time
 
-from ..core.controller import ControllerOutput, ControllerState, controller_step
+from ..core.controller import ControllerState, controller_step
+from ..core.interface import WRENCH, StampedCodec, pack_string
 from ..core.param_specs import controller_from
-from .base import GRAPH_QOS, SdbmNode, run
-from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped, string_msg, torque_msg, torque_of
+from .base import PERIODIC_PUB_QOS, STATE_QOS, SdbmNode, run
+from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped
+
+BIG = 1e12  # slot bounds: only non-finite is rejected there; plausibility is the core's (a fault, not a drop)
 
 
 class ControllerNode(SdbmNode):
@@ -19,43 +30,124 @@ class ControllerNode(SdbmNode):
 
     def __init__(self, **kw):
         super().__init__("controller", **kw)
-        self.add_input("demand", WrenchStamped, "driver/torque_demand", torque_of)
-        self.add_input("v", TwistStamped, "vehicle/velocity", lambda m: m.twist.linear.x)
-        self.add_input("creep", Vector3Stamped, "wheel/creep", lambda m: (m.vector.x, m.vector.y))
-        self.pub_d = self.create_publisher(WrenchStamped, "drive/torque_ref", GRAPH_QOS)
-        self.pub_b = self.create_publisher(WrenchStamped, "brake/torque_ref", GRAPH_QOS)
-        self.pub_mode = self.create_publisher(String, "controller/mode", GRAPH_QOS)
+        dmax = self.cfg[0].demand_max
+        self.add_input("demand", WrenchStamped, "driver/torque_demand", ("wrench.torque.y",), [(-dmax, dmax)],
+                       self._on_demand)
+        self.add_input("v", TwistStamped, "vehicle/velocity", ("twist.linear.x",), [(-BIG, BIG)], self._on_sample)
+        self.add_input("creep", Vector3Stamped, "wheel/creep", ("vector.x", "vector.y"), [(-BIG, BIG)] * 2,
+                       self._on_sample)
+        self.pub_d = self.create_publisher(WrenchStamped, "drive/torque_ref", PERIODIC_PUB_QOS)
+        self.pub_b = self.create_publisher(WrenchStamped, "brake/torque_ref", PERIODIC_PUB_QOS)
+        self.pub_mode = self.create_publisher(String, "controller/mode", STATE_QOS)
+        self._codec = StampedCodec(WRENCH)
         self.state = ControllerState()
         self._last_mode = None
+        self._mode_log: list[int] = []
+        self.mode_changes = 0
+        self.last_t = None  # stamp of the last computed tick
+        self.k_next = 0
         self.measured = False
+        self.demand_bad = False  # the newest demand sample was rejected
+        self.start_supervision(self._watchdog)
 
     def build(self, vals):
-        return (controller_from(vals), float(vals["stale_timeout"]))
+        return (controller_from(vals), int(float(vals["stale_timeout"]) * 1e9),
+                int(float(vals["demand_timeout"]) * 1e9))
 
-    def tick(self, k, now_ns):
-        p, stale_timeout = self.cfg
-        demand = self.value("demand", k)
-        v = self.value("v", k)
-        creep = self.value("creep", k)
-        valid = v is not None and creep is not None
-        if valid and k is None:  # wall time: measurements must be fresh
-            limit = stale_timeout * 1e9
-            mono = time.monotonic_ns()
-            valid = all(mono - self.inputs[n].latest_rx_ns <= limit for n in ("v", "creep"))
-        self.measured = self.measured or (v is not None and creep is not None)
-        if not self.measured and not demand:
-            # start-up: nothing measured and nothing asked; the loops' state starts with the first sample
-            out = ControllerOutput(T_D_ref=0.0, T_B_ref=0.0, mode="idle")
+    # ------------------------------------------------------------- triggers
+    def _on_demand(self, stamp: int) -> None:
+        self.demand_bad = False
+        if self.lockstep:
+            self._advance()
+
+    def _on_sample(self, stamp: int) -> None:
+        if self.lockstep:
+            self._advance()
+            return
+        v, c = self.slots["v"], self.slots["creep"]
+        if v.latest_stamp == stamp and c.latest_stamp == stamp and (self.last_t is None or stamp != self.last_t):
+            if self.last_t is not None and stamp > self.last_t + self.period_ns:
+                self.stats.missed += (stamp - self.last_t) // self.period_ns - 1
+            self._tick(stamp, v.latest[0], c.latest)
+
+    def _advance(self) -> None:
+        sl = self.slots
+        nan = float("nan")
+        while True:
+            t = self.k_next * self.period_ns
+            if not (sl["v"].has(t) and sl["creep"].has(t) and sl["demand"].has(t)):
+                return
+            v, c, d = sl["v"].at(t), sl["creep"].at(t), sl["demand"].at(t)
+            self._tick(t, v[0] if v else nan, c if c else (nan, nan), demand=(d[0] if d else nan, d is not None))
+            self.k_next += 1
+
+    def _note_reject(self, slot) -> None:
+        if slot.name == "demand":
+            self.demand_bad = True  # until the next good demand: a bad demand is a fault, not a stale value
+        super()._note_reject(slot)
+
+    def _watchdog(self) -> None:
+        if self.lockstep or not self.measured:
+            return
+        _, stale_ns, _ = self.cfg
+        now = time.monotonic_ns()
+        if not (self.slots["v"].fresh(now, stale_ns) and self.slots["creep"].fresh(now, stale_ns)):
+            # the plant is silent: run the loop in fault (full brake demand) so the actuators keep a reference
+            self.set_fault("measurements", f"no valid vehicle/velocity and wheel/creep for more than "
+                                           f"{stale_ns / 1e6:.0f} ms")
+            nan = float("nan")
+            self._tick(self.get_clock().now().nanoseconds, nan, (nan, nan))
+
+    # ----------------------------------------------------------------- tick
+    def _tick(self, t_ns: int, v: float, creep, *, demand: tuple[float, bool] | None = None,
+              lateness: int = 0) -> None:
+        """One controller sample stamped ``t_ns``; ``demand`` = (value, valid) in lockstep, else the newest."""
+        t0 = time.monotonic_ns()
+        p, _stale_ns, demand_ns = self.cfg
+        dslot = self.slots["demand"]
+        if math.isfinite(v):
+            self.measured = True
+        if demand is None:  # wall time: the newest demand, if it is fresh and the newest sample was good
+            have = dslot.latest is not None
+            value = dslot.latest[0] if have else 0.0
+            # before the driver has ever spoken the controller idles (start-up); once heard, losing it is a fault
+            ok = not have or (not self.demand_bad and dslot.fresh(t0, demand_ns))
         else:
-            s, v_s = creep if creep is not None else (float("nan"), float("nan"))
-            out, self.state = controller_step(self.state, demand if demand is not None else 0.0,
-                                              v if v is not None else float("nan"), s, v_s, p, valid=valid)
-        self.pub_d.publish(torque_msg(self.pub_d, out.T_D_ref, now_ns))
-        self.pub_b.publish(torque_msg(self.pub_b, out.T_B_ref, now_ns))
-        self.pub_mode.publish(string_msg(self.pub_mode, out.mode))
-        if out.mode != self._last_mode:
-            self.get_logger().info(f"mode {self._last_mode} -> {out.mode}")
-            self._last_mode = out.mode
+            value, ok = demand
+        if not self.measured and dslot.latest is None:
+            T_D, T_B, mode = 0.0, 0.0, "idle"  # start-up: nothing measured and nothing asked
+        else:
+            s, v_s = creep
+            out, self.state = controller_step(self.state, value, v, s, v_s, p, demand_valid=ok)
+            T_D, T_B, mode = out.T_D_ref, out.T_B_ref, out.mode
+        if math.isfinite(v):
+            self.set_fault("measurements", None)
+        self.set_fault("demand", None if ok else
+                       f"driver/torque_demand invalid or older than {demand_ns / 1e6:.0f} ms: braking with "
+                       f"{max(self.state.last_brake_demand, p.failsafe_brake):.0f} N m")
+        self.pub_d.publish(self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_D, 0.0)))
+        self.pub_b.publish(self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_B, 0.0)))
+        if mode != self._last_mode:
+            self.pub_mode.publish(pack_string(mode))
+            self.mode_changes += 1
+            self._log_mode(self._last_mode, mode)
+            self._last_mode = mode
+        self.last_t = t_ns
+        self.stats.tick(lateness, time.monotonic_ns() - t0)
+
+    def _log_mode(self, old, new) -> None:
+        # rate-limited: a loop at its limit can switch label every few samples (see docs/interface.md)
+        now = time.monotonic_ns()
+        self._mode_log = [t for t in self._mode_log if now - t < 1_000_000_000]
+        if len(self._mode_log) < 5:
+            self.get_logger().info(f"mode {old} -> {new}")
+        elif len(self._mode_log) == 5:
+            self.get_logger().info("mode changes: more than 5 in 1 s; logging paused (the count is on /diagnostics)")
+        self._mode_log.append(now)
+
+    def diagnostic_values(self):
+        return {"mode": self._last_mode or "", "mode_changes": self.mode_changes,
+                "vent_time_s": self.state.vent_time}
 
 
 def main(args=None):

@@ -1,16 +1,24 @@
 """``driver``: plays a scenario as the torque demand ``driver/torque_demand``.
 
-Wall time: waits until the loop is alive (plant, controller and both
-actuators publish), then starts the scenario clock.  Sim time: the scenario
-starts at t = 0 of the simulated clock.  Publishes ``driver/status``
-(``waiting``, ``running``, ``finished``) so a launcher knows when the run is
-over (the scenario's ``end`` conditions: standstill hold or max duration).
+Event driven: it answers each plant sample ``vehicle/velocity`` (stamped t_k)
+with the demand of t_k, stamped t_k (:mod:`sdbm_ros.core.schedule`).
+
+Wall time: waits until the loop is connected (every hop of the loop has its
+publisher and subscriber on the graph) and the plant ticks, then starts the
+scenario clock.  Lockstep (simulated time):
+the scenario starts at t = 0 of the simulated clock.  Publishes
+``driver/status`` (``waiting``, ``running``, ``finished``; on change, latched)
+so a launcher knows when the run is over (the scenario's ``end``
+conditions: standstill hold or max duration).
 """
 from __future__ import annotations
 
+import time
+
+from ..core.interface import WRENCH, StampedCodec, pack_string
 from ..core.scenario import load_scenario
-from .base import GRAPH_QOS, SdbmNode, run
-from .msgs import String, TwistStamped, WrenchStamped, string_msg, torque_msg
+from .base import PERIODIC_PUB_QOS, STATE_QOS, SdbmNode, run
+from .msgs import String, TwistStamped, WrenchStamped
 
 
 class DriverNode(SdbmNode):
@@ -19,59 +27,73 @@ class DriverNode(SdbmNode):
     def __init__(self, **kw):
         super().__init__("driver", **kw)
         self.scenario = self.cfg
-        self.pub = self.create_publisher(WrenchStamped, "driver/torque_demand", GRAPH_QOS)
-        self.pub_status = self.create_publisher(String, "driver/status", GRAPH_QOS)
-        # liveness only (not lockstep inputs): what must be running before the scenario starts
-        self.alive = {}
-        self._liveness = [
-            self.create_subscription(typ, topic, lambda m, n=name: self.alive.__setitem__(n, True), GRAPH_QOS)
-            for name, typ, topic in (("controller", String, "controller/mode"),
-                                     ("drive", WrenchStamped, "drive/torque"), ("brake", WrenchStamped, "brake/torque"))]
-        # the speed decides the end of the run: a lockstep input, so sim-time runs end on the same tick
-        self.add_input("v", TwistStamped, "vehicle/velocity", lambda m: m.twist.linear.x)
-        self.t0_ns = None
+        self.pub = self.create_publisher(WrenchStamped, "driver/torque_demand", PERIODIC_PUB_QOS)
+        self.pub_status = self.create_publisher(String, "driver/status", STATE_QOS)
+        self._codec = StampedCodec(WRENCH)
+        self.add_input("v", TwistStamped, "vehicle/velocity", ("twist.linear.x",), [(-1e12, 1e12)], self._on_v)
+        self.t0_ns = 0 if self.lockstep else None
+        self.k_next = 0
+        self.last_t = None
         self.stopped_since = None
-        self.status = "waiting"
-        self._last_status, self._last_status_ns = None, 0
+        self.status = None
         self.start_delay_ns = int(self._vals["start_delay"] * 1e9)
+        self._status("waiting")
+        self.start_supervision()
 
     def build(self, vals):
         return load_scenario(vals["scenario"])
 
-    def tick(self, k, now_ns):
+    def _on_v(self, stamp: int) -> None:
+        slot = self.slots["v"]
+        if self.lockstep:
+            while slot.has(self.k_next * self.period_ns):
+                t = self.k_next * self.period_ns
+                v = slot.at(t)
+                self._tick(t, v[0] if v is not None else None)
+                self.k_next += 1
+        elif stamp != self.last_t:
+            self._tick(stamp, slot.latest[0])
+
+    def _tick(self, now_ns: int, v: float | None) -> None:
+        t_cpu = time.monotonic_ns()
         sc = self.scenario
-        if k is not None:  # sim time: the scenario runs on the simulated clock from t = 0
-            self.t0_ns = 0
-        elif self.t0_ns is None and len(self.alive) == 3 and self.inputs["v"].latest is not None:
+        self.last_t = now_ns
+        if self.t0_ns is None and self._loop_connected():
             self.t0_ns = now_ns + self.start_delay_ns
             self.get_logger().info(f"graph connected: scenario {sc.name!r} starts")
-            for sub in self._liveness:  # only needed until the start; they cost CPU at the full rate
-                self.destroy_subscription(sub)
-            self._liveness = []
         if self.t0_ns is None or now_ns < self.t0_ns:
-            self.pub.publish(torque_msg(self.pub, 0.0, now_ns))
-            self._status("waiting", now_ns)
+            self.pub.publish(self._codec.pack(now_ns, (0.0,) * 6))
+            self.stats.tick(0, time.monotonic_ns() - t_cpu)
             return
         t = (now_ns - self.t0_ns) / 1e9
         demand = sc.demand_at(t)
-        self.pub.publish(torque_msg(self.pub, demand, now_ns))
-        v = self.value("v", k)
+        self.pub.publish(self._codec.pack(now_ns, (0.0, 0.0, 0.0, 0.0, demand, 0.0)))
         if v is not None and v <= sc.v_stop:
             self.stopped_since = t if self.stopped_since is None else self.stopped_since
         else:
             self.stopped_since = None
-        if self.status != "finished" and sc.is_finished(t, v or 0.0, self.stopped_since):
-            self.status = "finished"
+        if self.status != "finished" and sc.is_finished(t, v if v is not None else 0.0, self.stopped_since):
             self.get_logger().info(f"scenario {sc.name!r} finished at t = {t:.2f} s")
+            self._status("finished")
         elif self.status == "waiting":
-            self.status = "running"
-        self._status(self.status, now_ns)
+            self._status("running")
+        self.stats.tick(0, time.monotonic_ns() - t_cpu)
 
-    def _status(self, text: str, now_ns: int) -> None:
-        # on change, and once a second (a latched topic: late subscribers get the last one)
-        if text != self._last_status or now_ns - self._last_status_ns >= 1_000_000_000:
-            self.pub_status.publish(string_msg(self.pub_status, text))
-            self._last_status, self._last_status_ns = text, now_ns
+    #: the loop is connected when these have publishers and subscribers (graph queries: no data traffic)
+    LOOP = (("drive/torque_ref", "drive"), ("brake/torque_ref", "brake"), ("drive/torque", "plant"),
+            ("brake/torque", "plant"), ("driver/torque_demand", "controller"))
+
+    def _loop_connected(self) -> bool:
+        return all(self.count_publishers(t) > 0 and self.count_subscribers(t) > 0 for t, _ in self.LOOP)
+
+    def _status(self, text: str) -> None:
+        if text != self.status:
+            self.status = text
+            self.pub_status.publish(pack_string(text))
+
+    def diagnostic_values(self):
+        return {"status": self.status or "", "scenario_t": 0.0 if self.t0_ns is None or self.last_t is None
+                else max(0.0, (self.last_t - self.t0_ns) / 1e9)}
 
 
 def main(args=None):

@@ -1,23 +1,37 @@
 """``plant``: the wheel-rail/vehicle model of one SDBM (eqs. 1-15), thin over the core.
 
 Subscribes ``drive/torque`` and ``brake/torque`` (actual torques); publishes
-``vehicle/velocity``, ``wheel/velocity`` and ``wheel/creep`` every tick.
-In wall time each tick integrates the time that really passed since the
-last one (so a late tick on a loaded machine does not slow the physics).
-With ``publish_clock`` it owns ``/clock`` and paces the simulated time
-(``real_time_factor``; 0 = as fast as the graph answers), stepping only once
-the torques of the previous tick have arrived (see base: lockstep).
+``vehicle/velocity``, ``wheel/velocity`` and ``wheel/creep`` every tick.  The
+plant owns the SDBM's rate (:mod:`sdbm_ros.core.schedule`): at tick k it
+integrates up to t_k with the torques latched at the previous tick, publishes
+the sample y_k stamped t_k, and latches the newest torques (the answer to
+y_(k-1)).
+
+* Wall time: a timer at the rate; slots that a late callback skipped are
+  counted and integrated (the physics keeps up with the wall clock).
+* ``publish_clock`` (simulated time): the plant is the lockstep's clock
+  master.  It publishes ``/clock`` and tick k as soon as the torques stamped
+  t_(k-1) are in (``real_time_factor`` paces it; 0 = as fast as the graph
+  answers).
+
+Torques that are non-finite, negative beyond rounding or above
+``torque_max`` are rejected (the last good ones stay); without torques for
+``torque_timeout`` the plant reports the fault on /diagnostics.
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
+from rclpy.timer import TimerInfo
 from rosgraph_msgs.msg import Clock
 
+from ..core.interface import PERIODIC, TWIST, VECTOR3, StampedCodec
 from ..core.param_specs import creep_from, vehicle_from
+from ..core.schedule import PeriodicSchedule
 from ..core.vehicle import VehicleState, integrate, kinematics
-from .base import CLOCK_QOS, GRAPH_QOS, SdbmNode, guarded, run
-from .msgs import TwistStamped, Vector3Stamped, WrenchStamped, creep_msg, torque_of, twist_msg
+from .base import CLOCK_QOS, PERIODIC_PUB_QOS, STEADY, SdbmNode, guarded, run
+from .msgs import TwistStamped, Vector3Stamped, WrenchStamped
 
 
 @dataclass(frozen=True)
@@ -25,6 +39,8 @@ class PlantConfig:
     vehicle: object
     creep: object
     initial_v: float
+    torque_max: float
+    torque_timeout_ns: int
 
 
 class PlantNode(SdbmNode):
@@ -33,39 +49,75 @@ class PlantNode(SdbmNode):
     def __init__(self, **kw):
         super().__init__("plant", **kw)
         self.master = bool(self._vals["publish_clock"])
+        self.lockstep = self.master
         self.rtf = float(self._vals["real_time_factor"])
         self.wait_recorder = bool(self._vals["wait_for_recorder"])
         self._recorder_seen = False
-        self.add_input("T_D", WrenchStamped, "drive/torque", torque_of)
-        self.add_input("T_B", WrenchStamped, "brake/torque", torque_of)
-        self.pub_v = self.create_publisher(TwistStamped, "vehicle/velocity", GRAPH_QOS)
-        self.pub_w = self.create_publisher(TwistStamped, "wheel/velocity", GRAPH_QOS)
-        self.pub_c = self.create_publisher(Vector3Stamped, "wheel/creep", GRAPH_QOS)
+        hi = self.cfg.torque_max
+        trig = self._on_torque if self.master else None
+        self.add_input("T_D", WrenchStamped, "drive/torque", ("wrench.torque.y",), [(-1e-6, hi)], trig)
+        self.add_input("T_B", WrenchStamped, "brake/torque", ("wrench.torque.y",), [(-1e-6, hi)], trig)
+        self.pub_v = self.create_publisher(TwistStamped, "vehicle/velocity", PERIODIC_PUB_QOS)
+        self.pub_w = self.create_publisher(TwistStamped, "wheel/velocity", PERIODIC_PUB_QOS)
+        self.pub_c = self.create_publisher(Vector3Stamped, "wheel/creep", PERIODIC_PUB_QOS)
         self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS) if self.master else None
+        self._twist = StampedCodec(TWIST)
+        self._vec = StampedCodec(VECTOR3)
         self.x = VehicleState.rolling(self.cfg.initial_v, self.cfg.vehicle)
+        self.t_x = None  # time of self.x [ns]
+        self.u = (0.0, 0.0)  # latched (T_D, T_B) [N m]
         self.h = None
-        self._last_ns = None
+        self.k_next = 0
+        self.sent: dict[int, int] = {}  # stamp -> monotonic publish time (latency)
+        self.integrations_forced = 0
+        self.schedule = None
         if self.master:
-            self.sim = True  # the plant keeps the lockstep itself; its own timer is wall time
-            self.destroy_timer(self.timer)
-            period = self.dt / self.rtf if self.rtf > 0 else 0.0005
-            self.timer = self.create_timer(period, self._master_timer)
+            period = self.dt / self.rtf if self.rtf > 0 else 0.05  # rtf 0: torques trigger; the timer only restarts
+            self.timer = self.create_timer(period, self._master_timer, clock=STEADY)
+        else:
+            self.timer = self.create_timer(self.dt, self._wall_timer)
+        self.start_supervision(self._watchdog)
 
     def build(self, vals):
-        return PlantConfig(vehicle=vehicle_from(vals), creep=creep_from(vals), initial_v=vals["initial_v"])
+        return PlantConfig(vehicle=vehicle_from(vals), creep=creep_from(vals), initial_v=vals["initial_v"],
+                           torque_max=float(vals["torque_max"]),
+                           torque_timeout_ns=int(vals["torque_timeout"] * 1e9))
 
-    # the clock master steps when the torques of the previous tick are in
+    # ------------------------------------------------------------ scheduling
+    def _wall_timer(self, info: TimerInfo = None) -> None:
+        self._wall_tick(info)
+
+    @guarded
+    def _wall_tick(self, info) -> None:
+        # the schedule is the timer's own grid (its expected call times), lateness the time past it
+        now = self.get_clock().now().nanoseconds
+        expected = info.expected_call_time if info is not None else now
+        if hasattr(expected, "nanoseconds"):
+            expected = expected.nanoseconds
+        if self.schedule is None:
+            self.schedule = PeriodicSchedule(expected, self.period_ns)
+        due = self.schedule.due(now)
+        if due is None:
+            return
+        k, skipped, lateness = due
+        t0 = time.monotonic_ns()
+        self.tick(k, self.schedule.slot_ns(k))
+        cb = time.monotonic_ns() - t0
+        self.stats.tick(lateness, cb, skipped)
+        if skipped or lateness > self.period_ns:
+            self.warn_limited("late", f"tick {k} ran {lateness / 1e6:.1f} ms late ({skipped} slots skipped, "
+                                      f"tick took {cb / 1e6:.2f} ms)")
+
     @guarded
     def _master_timer(self) -> None:
         self._step_master(paced=self.rtf > 0)
 
-    def _advance(self) -> None:
-        if self.master and self.rtf == 0:
+    def _on_torque(self, _stamp: int) -> None:
+        if self.rtf == 0:
             self._step_master(paced=False)
 
     #: every topic of the SDBM's graph; the clock waits until the recorder subscribes to all of them
-    GRAPH_TOPICS = ("vehicle/velocity", "wheel/velocity", "wheel/creep", "drive/torque", "brake/torque",
-                    "drive/torque_ref", "brake/torque_ref", "controller/mode", "driver/torque_demand", "driver/status")
+    GRAPH_TOPICS = PERIODIC + ("controller/mode",)
 
     def _recorder_ready(self) -> bool:
         if self._recorder_seen:
@@ -78,40 +130,81 @@ class PlantNode(SdbmNode):
         self.get_logger().info("recorder subscribed: the clock starts")
         return True
 
+    def _ready(self, k: int) -> bool:
+        """Lockstep: tick k latches the torques stamped t_(k-1); both must be in."""
+        if k == 0:
+            return True
+        st = (k - 1) * self.period_ns
+        return self.slots["T_D"].has(st) and self.slots["T_B"].has(st)
+
     def _step_master(self, paced: bool) -> None:
         if self.k_next == 0 and self.wait_recorder and not self._recorder_ready():
             return
-        while self.ready(self.k_next):
+        while self._ready(self.k_next):
             k = self.k_next
+            t0 = time.monotonic_ns()
             self.tick(k, k * self.period_ns)
+            self.stats.tick(0, time.monotonic_ns() - t0)
             self.k_next = k + 1
             if paced:
                 break
 
-    def tick(self, k, now_ns):
+    # ----------------------------------------------------------------- tick
+    def tick(self, k: int, t_ns: int) -> None:
         cfg = self.cfg
-        if k is None:
-            # wall time: integrate over the time that really passed, so the physics keeps up with the
-            # stamps when a tick comes late (a loaded machine); bounded to 5 periods
-            dt = self.dt if self._last_ns is None else min(max((now_ns - self._last_ns) * 1e-9, 0.2 * self.dt),
-                                                             5.0 * self.dt)
-            self._last_ns = now_ns
-        else:
-            dt = self.dt  # sim time: exactly one period per tick
-        if k != 0:  # tick 0 publishes the initial state
-            T_D = self.value("T_D", k) or 0.0
-            T_B = self.value("T_B", k) or 0.0
-            self.x, info = integrate(self.x, T_D, T_B, dt, cfg.vehicle, cfg.creep, h0=self.h)
-            self.h = info.h_next
+        if self.t_x is not None and t_ns > self.t_x:
+            dt = (t_ns - self.t_x) * 1e-9
+            try:
+                self.x, info = integrate(self.x, self.u[0], self.u[1], dt, cfg.vehicle, cfg.creep, h0=self.h)
+            except ValueError as exc:  # inputs are checked, so this is a model limit: keep the state, say so
+                self.set_fault("integration", str(exc))
+            else:
+                self.h = info.h_next
+                if info.forced:
+                    self.integrations_forced += 1
+                    self.warn_limited("forced", f"integrator work bound reached at t = {t_ns / 1e9:.3f} s")
+        self.t_x = t_ns
         kin = kinematics(self.x, cfg.vehicle, cfg.creep)
         if self.pub_clock is not None:
             c = Clock()
-            c.clock.sec, c.clock.nanosec = now_ns // 1_000_000_000, now_ns % 1_000_000_000
+            c.clock.sec, c.clock.nanosec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
             self.pub_clock.publish(c)
         R = cfg.vehicle.R
-        self.pub_v.publish(twist_msg(self.pub_v, now_ns, linear_x=self.x.v))
-        self.pub_w.publish(twist_msg(self.pub_w, now_ns, linear_x=R * self.x.omega, angular_y=self.x.omega))
-        self.pub_c.publish(creep_msg(self.pub_c, now_ns, kin.s, kin.v_s, kin.f_x))
+        v, w = self.x.v, self.x.omega
+        self.pub_v.publish(self._twist.pack(t_ns, (v, 0.0, 0.0, 0.0, 0.0, 0.0)))
+        self.pub_w.publish(self._twist.pack(t_ns, (R * w, 0.0, 0.0, 0.0, w, 0.0)))
+        self.pub_c.publish(self._vec.pack(t_ns, (kin.s, kin.v_s, kin.f_x)))
+        mono = time.monotonic_ns()
+        self.sent[t_ns] = mono
+        if len(self.sent) > 64:
+            self.sent.pop(next(iter(self.sent)))
+        # latch the torques that answer the previous sample (lockstep: exactly those)
+        sd, sb = self.slots["T_D"], self.slots["T_B"]
+        if self.lockstep:
+            prev = (k - 1) * self.period_ns
+            if k > 0:
+                self.u = (sd.at(prev)[0], sb.at(prev)[0])
+        else:
+            if sd.latest is not None and sb.latest is not None:
+                self.u = (sd.latest[0], sb.latest[0])
+                st = sd.latest_stamp
+                sent = self.sent.pop(st, None) if st == sb.latest_stamp else None
+                if sent is not None:
+                    # loop latency: from this plant's sample to both torques that answer it, back here
+                    self.stats.latency(max(sd.latest_rx_ns, sb.latest_rx_ns) - sent)
+
+    # -------------------------------------------------------------- watchdog
+    def _watchdog(self) -> None:
+        if self.lockstep:
+            return
+        now = time.monotonic_ns()
+        lim = self.cfg.torque_timeout_ns
+        stale = [n for n in ("T_D", "T_B") if self.t_x is not None and not self.slots[n].fresh(now, lim)]
+        self.set_fault("torques", f"no valid {' and '.join(stale)} for more than {lim / 1e6:.0f} ms; "
+                                  "holding the last ones" if stale else None)
+
+    def diagnostic_values(self):
+        return {"integrations_forced": self.integrations_forced, "t": (self.t_x or 0) / 1e9}
 
 
 def main(args=None):

@@ -28,7 +28,7 @@ import yaml
 from ..core.config import config_path
 from ..core.errors import ConfigError
 from ..core.param_specs import check_node_configs, read_params_files
-from ..core.scenario import load_scenario
+from ..core.scenario import load_scenario, node_overrides, ros_params_sections
 
 NODES = ("plant", "brake", "drive", "controller", "driver")
 
@@ -86,17 +86,10 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
     rates = {n: vals[n]["rate_hz"] for n in NODES}
     if args.sim_time and len(set(rates.values())) > 1:
         raise ConfigError(f"simulated time runs the nodes in lockstep and needs one rate_hz for all of them, got {rates}")
-    scenario_file = Path(args.scenario).resolve() if Path(args.scenario).exists() else args.scenario
-    over = {
-        "/**/plant": {"ros__parameters": {
-            "creep": sc.creep.as_dict(), "initial_v": float(sc.v0),
-            "publish_clock": bool(args.sim_time), "real_time_factor": float(args.real_time_factor),
-            "wait_for_recorder": bool(args.record and args.sim_time)}},
-        "/**/driver": {"ros__parameters": {"scenario": str(scenario_file)}},
-    }
-    if args.sim_time:
-        for n in ("brake", "drive", "controller", "driver"):
-            over.setdefault(f"/**/{n}", {"ros__parameters": {}})["ros__parameters"]["use_sim_time"] = True
+    scenario_file = sc.source if sc.source else args.scenario
+    over = ros_params_sections(node_overrides(sc, scenario_file, sim_time=args.sim_time,
+                                              real_time_factor=args.real_time_factor,
+                                              record=bool(args.record)))
     over_file = run_dir / "launch_overrides.yaml"
     over_file.write_text(yaml.safe_dump(over, sort_keys=False))
     files.append(over_file)
@@ -121,9 +114,35 @@ def _env() -> dict:
     return env
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the launcher dies, however it dies (Linux prctl)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass  # not Linux: the process group and the launcher's signal handlers remain
+
+
+def _check_args(args) -> None:
+    import math
+
+    if not (math.isfinite(args.real_time_factor) and args.real_time_factor >= 0):
+        raise ConfigError(f"--real-time-factor must be a number >= 0, got {args.real_time_factor}")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise ConfigError(f"--duration must be a number of seconds > 0, got {args.duration}")
+    if args.record:
+        bag = Path(args.record)
+        if bag.exists() and not bag.is_dir():
+            raise ConfigError(f"--record {bag}: exists and is a file; give a new bag directory")
+        if bag.is_dir() and any(bag.iterdir()):
+            raise ConfigError(f"--record {bag}: exists and is not empty; give a new bag directory")
+
+
 def cmd_launch(args) -> int:
-    if args.real_time_factor < 0:
-        raise ConfigError("--real-time-factor must be >= 0")
+    _check_args(args)
     run_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="sdbm_launch_"))
     run_dir.mkdir(parents=True, exist_ok=True)
     cmds = build_commands(args, run_dir)
@@ -143,34 +162,40 @@ def cmd_launch(args) -> int:
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     if args.record:
         bag = Path(args.record)
-        if bag.exists() and any(bag.iterdir()):
-            raise ConfigError(f"--record {bag}: exists and is not empty; give a new bag directory")
         # started first, so it subscribes while the nodes come up; stopped last
         cmds.insert(0, ("recorder", _node_cmd("recorder") + ["--ros-args", "-p", f"output:={bag.resolve()}"]))
     procs: list[Proc] = []
     stop = {"why": None}
 
     def on_signal(signum, _frame):
-        stop["why"] = "interrupted" if signum == signal.SIGINT else "terminated"
+        stop["why"] = "interrupted" if signum == signal.SIGINT else "terminated"  # SIGTERM, SIGHUP
 
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     rc = 0
+    graph = _Graph(args)
     try:
+        live = graph.live_namespaces([f"/sdbm{i}" for i in range(1, args.sdbms + 1)] + ["/"])
+        if live:
+            raise ConfigError(f"namespace(s) {', '.join(sorted(live))} already live on ROS_DOMAIN_ID="
+                              f"{os.environ.get('ROS_DOMAIN_ID', '0')} (nodes: {', '.join(sorted(live.values()))}); "
+                              "stop that run or use another ROS_DOMAIN_ID")
         for label, argv in cmds:
             log = run_dir / (label.strip("/").replace("/", "_") + ".log")
             fh = open(log, "w")
             # own process group: Ctrl-C in the terminal reaches the launcher only, which stops the rest in order
+            # and a parent-death signal: the children die with the launcher, even on SIGKILL
             procs.append(Proc(label, subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT, env=env,
-                                                      start_new_session=True), log))
+                                                      start_new_session=True, preexec_fn=_die_with_parent), log))
         say(f"sdbm launch: {len(procs)} processes for {args.sdbms} SDBM(s), scenario {args.scenario}, "
             f"{'sim time' if args.sim_time else 'wall time'}; logs in {run_dir}")
-        rc = _supervise(args, procs, stop, say)
+        rc = _supervise(args, procs, stop, say, graph)
     finally:
+        graph.close()
         rc = max(rc, _shutdown(procs, say))
         for s, h in old.items():
             signal.signal(s, h)
-    if rc == 0 and stop["why"] in ("interrupted",):
-        return 130
+    if rc == 0 and stop["why"] in ("interrupted", "terminated"):
+        return 130 if stop["why"] == "interrupted" else 143
     if rc:
         for p in procs:
             if p.popen.returncode not in (0, None):
@@ -179,48 +204,117 @@ def cmd_launch(args) -> int:
     return rc
 
 
-def _supervise(args, procs: list[Proc], stop: dict, say) -> int:
-    """Watch the drivers' status and the processes; return 1 if a process died."""
-    import rclpy
-    from rclpy.node import Node
+class _Graph:
+    """The launcher's own rclpy node: sees what is live on the domain, the drivers' status, /diagnostics."""
+
+    def __init__(self, args):
+        import rclpy
+        from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
+
+        # keep the launcher's own SIGINT/SIGTERM handling: it must stop the nodes in order
+        self.ctx = rclpy.Context()
+        rclpy.init(args=["--ros-args", "--disable-rosout-logs"], context=self.ctx,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node("sdbm_launch", context=self.ctx, enable_rosout=False, start_parameter_services=False)
+        self.t0 = time.monotonic()
+
+    def spin(self, timeout: float) -> None:
+        import rclpy
+
+        ex = getattr(self, "_ex", None)
+        if ex is None:
+            ex = self._ex = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
+            ex.add_node(self.node)
+        ex.spin_once(timeout_sec=timeout)
+
+    def live_namespaces(self, namespaces, wait: float = 1.5) -> dict[str, str]:
+        """Namespaces of ``namespaces`` that already have nodes on this domain (after a discovery wait)."""
+        end = time.monotonic() + wait
+        found: dict[str, str] = {}
+        while time.monotonic() < end:
+            self.spin(0.1)
+            for name, ns in self.node.get_node_names_and_namespaces():
+                if name == "sdbm_launch":
+                    continue
+                if ns in namespaces and (ns != "/" or name in ("recorder",)):
+                    found[ns] = f"{ns.rstrip('/')}/{name}"
+        return found
+
+    def close(self) -> None:
+        try:
+            self.node.destroy_node()
+        finally:
+            self.ctx.try_shutdown()
+
+
+#: a node whose /diagnostics stay away this long is taken as hung [s]
+LIVENESS_TIMEOUT = 6.0
+
+
+def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
+    """Watch the drivers' status, the nodes' /diagnostics and the processes; return 1 if one died or hung."""
+    from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import String
 
-    from ..nodes.base import GRAPH_QOS
+    from ..nodes.base import DIAG_QOS, STATE_QOS
 
-    from rclpy.signals import SignalHandlerOptions
-
-    # keep the launcher's own SIGINT/SIGTERM handling: it must stop the nodes in order
-    rclpy.init(args=["--ros-args", "--disable-rosout-logs"], signal_handler_options=SignalHandlerOptions.NO)
-    node = Node("sdbm_launch", enable_rosout=False, start_parameter_services=False)
+    node = graph.node
     status: dict[int, str] = {}
+    seen: dict[str, float] = {}  # node -> last /diagnostics (monotonic)
+    info: dict[str, dict] = {}
     for i in range(1, args.sdbms + 1):
-        node.create_subscription(String, f"/sdbm{i}/driver/status", lambda m, i=i: status.__setitem__(i, m.data), GRAPH_QOS)
+        node.create_subscription(String, f"/sdbm{i}/driver/status", lambda m, i=i: status.__setitem__(i, m.data),
+                                 STATE_QOS)
+
+    def on_diag(msg):
+        now = time.monotonic()
+        for st in msg.status:
+            who = st.name.split(":")[0]
+            if who.startswith("/sdbm"):
+                seen[who] = now
+                info[who] = {kv.key: kv.value for kv in st.values}
+                info[who]["_message"] = st.message
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, DIAG_QOS)
     t_start = time.monotonic()
     announced = set()
-    try:
-        while stop["why"] is None:
-            rclpy.spin_once(node, timeout_sec=0.05)
-            for p in procs:
-                if p.popen.poll() is not None:
-                    say(f"sdbm launch: {p.name} died (exit code {p.popen.returncode}); stopping the graph")
-                    return 1
-            for i, st in status.items():
-                if st != "waiting" and i not in announced:
-                    announced.add(i)
-                    say(f"sdbm launch: /sdbm{i} connected, scenario running")
-            if len(status) == args.sdbms and all(s == "finished" for s in status.values()):
-                say("sdbm launch: every scenario finished")
-                stop["why"] = "finished"
-            elif args.duration is not None and time.monotonic() - t_start >= args.duration:
-                say(f"sdbm launch: --duration {args.duration:g} s reached")
-                stop["why"] = "duration"
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    last_progress = time.monotonic()
+    while stop["why"] is None:
+        graph.spin(0.05)
+        now = time.monotonic()
+        for p in procs:
+            if p.popen.poll() is not None:
+                say(f"sdbm launch: {p.name} died (exit code {p.popen.returncode}); stopping the graph")
+                return 1
+        for who, t in seen.items():
+            if now - t > LIVENESS_TIMEOUT:
+                say(f"sdbm launch: {who} stopped reporting (no /diagnostics for {now - t:.0f} s: hung?); "
+                    "stopping the graph")
+                return 1
+        for i, st in status.items():
+            if st != "waiting" and i not in announced:
+                announced.add(i)
+                say(f"sdbm launch: /sdbm{i} connected, scenario running")
+        if now - last_progress >= 5.0 and not args.quiet:
+            last_progress = now
+            for i in range(1, args.sdbms + 1):
+                d = info.get(f"/sdbm{i}/driver", {})
+                pl = info.get(f"/sdbm{i}/plant", {})
+                c = info.get(f"/sdbm{i}/controller", {})
+                say(f"sdbm launch: /sdbm{i} {status.get(i, 'starting')}: scenario t = {d.get('scenario_t', '-')} s, "
+                    f"mode {c.get('mode', '-')}, plant {pl.get('rate_hz', '-')} Hz, late+missed ticks "
+                    f"{int(pl.get('late_ticks', 0)) + int(pl.get('missed_ticks', 0))}")
+        if len(status) == args.sdbms and all(s == "finished" for s in status.values()):
+            say("sdbm launch: every scenario finished")
+            stop["why"] = "finished"
+        elif args.duration is not None and now - t_start >= args.duration:
+            say(f"sdbm launch: --duration {args.duration:g} s reached")
+            stop["why"] = "duration"
     return 0
 
 
-def _shutdown(procs: list[Proc], say, timeout: float = 15.0) -> int:
+def _shutdown(procs: list[Proc], say, timeout: float = 4.0) -> int:
     """SIGINT everything (recorder last, so it sees the final samples), wait, escalate."""
     rc = 0
     groups = ([p for p in procs if p.name != "recorder"], [p for p in procs if p.name == "recorder"])

@@ -1,0 +1,165 @@
+"""The topic interface of one SDBM, written once (no ROS import).
+
+Every topic of an SDBM's namespace: its type, the fields it uses (with unit),
+who publishes it, and whether it is *periodic* (one sample per tick, stamped
+with the tick's time) or *state* (published on change; the last value holds).
+The nodes, the recorder, the bag reader and checks, the tests and
+docs/interface.md read this table.
+
+It also holds the CDR codec of these messages: the nodes publish and take raw
+CDR (``Publisher.publish(bytes)``, ``raw=True`` subscriptions), which costs a
+few microseconds in ``struct`` where rclpy's Python message objects cost tens
+(measured: ``bench/executors.py``).  The bytes are plain ROS 2 CDR (little
+endian, encapsulation ``00 01 00 00``), identical to what rclpy serialises,
+so any ROS tool reads and writes these topics; big-endian senders are read too.
+"""
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+TWIST = "geometry_msgs/msg/TwistStamped"
+VECTOR3 = "geometry_msgs/msg/Vector3Stamped"
+WRENCH = "geometry_msgs/msg/WrenchStamped"
+STRING = "std_msgs/msg/String"
+DIAGNOSTICS = "diagnostic_msgs/msg/DiagnosticArray"
+
+#: number of float64 after the header of each stamped type, and the field path of each
+DOUBLES = {
+    TWIST: ("twist.linear.x", "twist.linear.y", "twist.linear.z",
+            "twist.angular.x", "twist.angular.y", "twist.angular.z"),
+    VECTOR3: ("vector.x", "vector.y", "vector.z"),
+    WRENCH: ("wrench.force.x", "wrench.force.y", "wrench.force.z",
+             "wrench.torque.x", "wrench.torque.y", "wrench.torque.z"),
+}
+
+
+@dataclass(frozen=True)
+class Field:
+    column: str  # name in tables, CSVs and bag readers
+    path: str  # field path in the message
+    unit: str
+    meaning: str
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str  # relative to the SDBM's namespace
+    type: str
+    fields: tuple[Field, ...]
+    publisher: str  # node name
+    periodic: bool  # one sample per tick (True) or on change (False)
+    required: bool = True  # a run of the interface must have it
+
+    @property
+    def kind(self) -> str:
+        return "periodic" if self.periodic else "on change"
+
+
+FRAME = "wheel"
+
+TOPICS: tuple[Topic, ...] = (
+    Topic("vehicle/velocity", TWIST, (Field("v", "twist.linear.x", "m/s", "vehicle speed v"),), "plant", True),
+    Topic("wheel/velocity", TWIST, (Field("omega", "twist.angular.y", "rad/s", "wheel angular velocity omega"),
+                                    Field("R_omega", "twist.linear.x", "m/s", "wheel circumferential speed R omega")),
+          "plant", True),
+    Topic("wheel/creep", VECTOR3, (Field("s", "vector.x", "-", "creepage s, eq. (4)"),
+                                   Field("v_s", "vector.y", "m/s", "creep velocity v_s, eq. (3)"),
+                                   Field("f_x", "vector.z", "-", "creep force coefficient f_x, eq. (12)")),
+          "plant", True),
+    Topic("driver/torque_demand", WRENCH, (Field("demand", "wrench.torque.y", "N m",
+                                                 "driver's demand T_D,des - T_B,des (> 0 drive, < 0 brake)"),),
+          "driver", True),
+    Topic("drive/torque_ref", WRENCH, (Field("T_D_ref", "wrench.torque.y", "N m", "drive torque reference, >= 0"),),
+          "controller", True),
+    Topic("brake/torque_ref", WRENCH, (Field("T_B_ref", "wrench.torque.y", "N m", "brake torque reference, >= 0"),),
+          "controller", True),
+    Topic("drive/torque", WRENCH, (Field("T_D", "wrench.torque.y", "N m", "actual drive torque, eq. (19)"),),
+          "drive", True),
+    Topic("brake/torque", WRENCH, (Field("T_B", "wrench.torque.y", "N m", "actual brake torque, eq. (20)"),),
+          "brake", True),
+    Topic("controller/mode", STRING, (Field("mode", "data", "", "controller mode (docs/interface.md)"),),
+          "controller", False),
+    Topic("driver/status", STRING, (Field("status", "data", "", "waiting, running or finished"),),
+          "driver", False, required=False),
+)
+BY_NAME = {t.name: t for t in TOPICS}
+PERIODIC = tuple(t.name for t in TOPICS if t.periodic)
+
+
+def topic(name: str) -> Topic:
+    return BY_NAME[name]
+
+
+# ---------------------------------------------------------------- CDR codec
+_HDR = struct.Struct("<4siII")  # encapsulation, stamp.sec, stamp.nanosec, frame_id length (with NUL)
+_LE = b"\x00\x01\x00\x00"
+
+
+def _frame_bytes(frame: str) -> bytes:
+    b = frame.encode() + b"\x00"
+    return b
+
+
+def _stamped_prefix(frame: str) -> tuple[bytes, int]:
+    """Bytes of frame_id (length, text, NUL, padding) and the offset of the first double."""
+    fb = _frame_bytes(frame)
+    off = 12 + len(fb)  # CDR offsets count from after the 4-byte encapsulation
+    pad = (-off) % 8
+    return struct.pack("<I", len(fb)) + fb + b"\x00" * pad, off + pad
+
+
+class StampedCodec:
+    """Pack and unpack one stamped type (header + float64 fields) as CDR bytes."""
+
+    def __init__(self, msgtype: str, frame: str = FRAME):
+        self.msgtype = msgtype
+        self.paths = DOUBLES[msgtype]
+        self.n = len(self.paths)
+        prefix, _ = _stamped_prefix(frame)
+        self._prefix = prefix
+        self._body = struct.Struct(f"<{self.n}d")
+        self._ts = struct.Struct("<iI")
+
+    def index(self, path: str) -> int:
+        return self.paths.index(path)
+
+    def pack(self, stamp_ns: int, values) -> bytes:
+        """``values``: all n doubles in field order."""
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        return _LE + self._ts.pack(sec, nsec) + self._prefix + self._body.pack(*values)
+
+    def unpack(self, data: bytes) -> tuple[int, tuple[float, ...]]:
+        """(stamp [ns], doubles) of CDR bytes; raises ValueError if they are not this type."""
+        if len(data) < 16:
+            raise ValueError("CDR message too short")
+        end = "<" if data[1] == 1 else ">"
+        sec, nsec, ln = struct.unpack_from(end + "iII", data, 4)
+        off = 12 + ln
+        off += (-off) % 8
+        need = 4 + off + 8 * self.n
+        if ln > 4096 or len(data) < need:
+            raise ValueError(f"CDR message of {len(data)} bytes is not a {self.msgtype}")
+        return sec * 1_000_000_000 + nsec, struct.unpack_from(f"{end}{self.n}d", data, 4 + off)
+
+
+def pack_string(text: str) -> bytes:
+    b = text.encode() + b"\x00"
+    return _LE + struct.pack("<I", len(b)) + b
+
+
+def unpack_string(data: bytes, limit: int = 256) -> str:
+    end = "<" if data[1] == 1 else ">"
+    (ln,) = struct.unpack_from(end + "I", data, 4)
+    if ln == 0 or ln > limit or len(data) < 8 + ln:
+        raise ValueError("not a short std_msgs/String")
+    return data[8:8 + ln - 1].decode("utf-8", errors="replace")
+
+
+def markdown_table() -> str:
+    """The topic table of docs/interface.md (a test compares the two)."""
+    rows = ["| topic | type | field = meaning [unit] | publisher | when |", "|---|---|---|---|---|"]
+    for t in TOPICS:
+        fields = ", ".join(f"`{f.path}` = {f.meaning}" + (f" [{f.unit}]" if f.unit else "") for f in t.fields)
+        rows.append(f"| `{t.name}` | {t.type} | {fields} | {t.publisher} | {t.kind} |")
+    return "\n".join(rows)
