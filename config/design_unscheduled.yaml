@@ -5,7 +5,7 @@
 # worst-case pole falls more slowly: the check fails at a few m/s.
 params: sdbm.yaml
 box: box_slippery.yaml
-loop_delay_samples: 3
+loop_delay_samples: graph
 speed_points: 40
 requirements: {phase_margin_deg: 30.0, gain_margin_db: 3.0}
 controller:

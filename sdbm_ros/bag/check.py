@@ -26,10 +26,14 @@ way.  Definitions (all on the plant's sample times, other topics held):
   otherwise the largest f_x measured in that braking within +-``peak_window``
   m/s of the speed (then the report says "measured peak").
 * brake release: the longest continuous interval, braking above the
-  cut-off, with the actual brake torque below ``release_fraction`` of the
-  demanded brake torque ("released"); the longest interval below the demand
-  at all is reported too.
-* completeness: per interface topic, samples missing against the nominal
+  cut-off, with the brake reference below ``release_fraction`` of the
+  demanded brake torque ("vented"; the controller's ``vent_fraction``); the
+  limit is the controller's ``max_vent_time`` (7 s) plus half a second.  It
+  protects against a brake kept released for long while the driver brakes;
+  adhesion-limited braking, however long, is not a release.  The longest
+  interval with the actual torque below the demand at all is reported too.
+* completeness: per periodic interface topic (state topics such as
+  ``controller/mode`` may be published on change only), samples missing against the nominal
   rate over the recorded span of sample times (1 - count / (span rate_hz + 1)),
   and the longest gap; sample times are the stamps (the mode's are mapped),
   so a sim-time run is judged on its simulated clock.
@@ -45,7 +49,8 @@ from ..core.config import load_yaml
 from ..core.creep import PolachParams, named_set, peak
 from ..core.errors import ConfigError
 from .errors import BagError
-from .reader import INTERFACE, BagData, SdbmRun, missing_topics, resample
+from ..core.interface import PERIODIC
+from .reader import BagData, SdbmRun, missing_topics, resample
 
 
 @dataclass(frozen=True)
@@ -61,7 +66,7 @@ class Criteria:
     settle: float = 1.0  # s after a protection mode starts before statistics count
     v_stop: float = 0.05  # m/s
     peak_window: float = 1.0  # m/s
-    release_fraction: float = 0.25
+    release_fraction: float = 0.2
     rate_hz: float = 200.0  # nominal sample rate of the graph
     creep: str | dict | None = None  # rail condition for the adhesion peak (set name or parameters)
     # pass/fail limits
@@ -70,8 +75,9 @@ class Criteria:
     max_slide_tracking_error: float = 0.05  # |mean s - s_R|
     min_uic_share: float = 0.5  # of adhesion-limited braking above cut-off with s > 0.1
     max_skid_tracking_error: float = 0.5  # |mean v_s - v_s,R| [m/s]
-    max_brake_release_s: float = 10.0
+    max_brake_release_s: float = 7.5
     max_missing_fraction: float = 0.02
+    min_on_time: float = 0.999  # share of the plant's ticks within half a period of schedule
     max_stopping_distance_m: float | None = None
     max_stopping_time_s: float | None = None
     min_adhesion_utilisation: float | None = None
@@ -200,14 +206,15 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
         res["adhesion_utilisation"] = {"mean": float(np.mean(f_x[slide_all] / f_pk)), "definition": how}
     else:
         res["adhesion_utilisation"] = None
-    # brake release
+    # brake release: the controller's brake reference below release_fraction of the demand (vented), as
+    # the controller's own release supervision (max_vent_time, vent_fraction) defines it
     want = -dem
-    rel = braking & above & (T_B < crit.release_fraction * want)
+    rel = braking & above & (d["T_B_ref"] < crit.release_fraction * want)
     below = braking & above & (T_B < want - max(1.0, 0.01 * float(np.abs(want).max() if want.size else 0)))
     res["brake_release"] = {"longest_released_s": _longest(rel, t, dt), "longest_below_demand_s": _longest(below, t, dt)}
     # completeness, on the sample times (the nodes' clock: wall or simulated)
     comp = {}
-    for rel_topic in INTERFACE:
+    for rel_topic in PERIODIC:  # state topics (controller/mode) are published on change: judged as state
         ser = run.series.get(rel_topic)
         if ser is None or ser.t.size < 2:
             comp[rel_topic] = {"count": 0 if ser is None else int(ser.t.size), "missing_fraction": 1.0,
@@ -218,8 +225,28 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
         comp[rel_topic] = {"count": int(ts.size), "missing_fraction": float(max(0.0, 1.0 - ts.size / expected)),
                            "longest_gap_s": float(np.diff(ts).max())}
     res["completeness"] = comp
+    res["timing"] = _timing(run)
+    res["faults"] = {name: h.episodes() for name, h in sorted(run.health.items()) if h.episodes()}
     res["verdicts"] = _verdicts(res, crit)
     return res
+
+
+def _timing(run: SdbmRun) -> dict | None:
+    """The plant's timing health from the recorded /diagnostics: ticks on time, loop latency."""
+    h = run.health.get("plant")
+    if h is None or not h.reports:
+        return None
+    last = h.last
+    lat50 = [r[3].get("latency_p50_us") for r in h.reports]
+    lat99 = [r[3].get("latency_p99_us") for r in h.reports]
+    lat50 = [x for x in lat50 if isinstance(x, float) and np.isfinite(x)]
+    lat99 = [x for x in lat99 if isinstance(x, float) and np.isfinite(x)]
+    return {"ticks": int(last.get("ticks", 0)), "late_ticks": int(last.get("late_ticks", 0)),
+            "missed_ticks": int(last.get("missed_ticks", 0)), "on_time": float(last.get("on_time", 1.0)),
+            "loop_latency_p50_us": float(np.median(lat50)) if lat50 else None,
+            "loop_latency_p99_us": float(max(lat99)) if lat99 else None,
+            "note": "plant ticks of the closed loop (late: > half a period past schedule); latency: plant sample "
+                    "to both torques answering it, back at the plant (wall time only; windows of 1 s)"}
 
 
 def _verdicts(r: dict, c: Criteria) -> list[dict]:
@@ -248,6 +275,9 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
     worst = max(r["completeness"].items(), key=lambda kv: kv[1]["missing_fraction"])
     add(f"samples missing ({worst[0]})", worst[1]["missing_fraction"], f"<= {c.max_missing_fraction}",
         worst[1]["missing_fraction"] <= c.max_missing_fraction)
+    tm = r.get("timing")
+    if tm and tm["ticks"]:
+        add("plant ticks on time", tm["on_time"], f">= {c.min_on_time}", tm["on_time"] >= c.min_on_time)
     st = r["stopping"]
     if c.max_stopping_distance_m is not None and st:
         d = st["distance_m"]

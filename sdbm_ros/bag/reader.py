@@ -15,20 +15,21 @@ import yaml
 
 from .errors import BagError
 
-# relative topic -> (type, [(column, attribute path)])
-INTERFACE = {
-    "vehicle/velocity": ("geometry_msgs/msg/TwistStamped", [("v", "twist.linear.x")]),
-    "wheel/velocity": ("geometry_msgs/msg/TwistStamped", [("omega", "twist.angular.y"), ("R_omega", "twist.linear.x")]),
-    "wheel/creep": ("geometry_msgs/msg/Vector3Stamped", [("s", "vector.x"), ("v_s", "vector.y"), ("f_x", "vector.z")]),
-    "driver/torque_demand": ("geometry_msgs/msg/WrenchStamped", [("demand", "wrench.torque.y")]),
-    "drive/torque_ref": ("geometry_msgs/msg/WrenchStamped", [("T_D_ref", "wrench.torque.y")]),
-    "brake/torque_ref": ("geometry_msgs/msg/WrenchStamped", [("T_B_ref", "wrench.torque.y")]),
-    "drive/torque": ("geometry_msgs/msg/WrenchStamped", [("T_D", "wrench.torque.y")]),
-    "brake/torque": ("geometry_msgs/msg/WrenchStamped", [("T_B", "wrench.torque.y")]),
-    "controller/mode": ("std_msgs/msg/String", [("mode", "data")]),
-}
-REQUIRED = ("vehicle/velocity", "wheel/velocity", "wheel/creep", "driver/torque_demand", "brake/torque",
-            "drive/torque", "controller/mode")
+from ..core.interface import TOPICS
+
+# relative topic -> (type, [(column, attribute path)]), from the one interface table
+INTERFACE = {t.name: (t.type, [(f.column, f.path) for f in t.fields]) for t in TOPICS if t.name != "driver/status"}
+REQUIRED = tuple(t.name for t in TOPICS if t.required)
+
+
+DIAG_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+
+
+def _num(text: str):
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def _get(msg, path: str):
@@ -55,9 +56,37 @@ class Series:
 
 
 @dataclass
+class Health:
+    """One node's /diagnostics over a run: every report (receive time [s], level, message, values)."""
+
+    node: str
+    reports: list = field(default_factory=list)
+
+    @property
+    def last(self) -> dict:
+        return self.reports[-1][3] if self.reports else {}
+
+    def episodes(self) -> list[dict]:
+        """Intervals with a level above OK: start, end [s receive time], the first message."""
+        out, cur = [], None
+        for t, level, msg, _ in self.reports:
+            if level > 0 and cur is None:
+                cur = {"start_s": t, "end_s": t, "message": msg}
+            elif level > 0:
+                cur["end_s"] = t
+            elif cur is not None:
+                out.append(cur)
+                cur = None
+        if cur is not None:
+            out.append(cur)
+        return out
+
+
+@dataclass
 class SdbmRun:
     ns: str
     series: dict[str, Series] = field(default_factory=dict)
+    health: dict[str, Health] = field(default_factory=dict)  # node name -> its /diagnostics
 
     def has(self, topic: str) -> bool:
         return topic in self.series and self.series[topic].t.size > 0
@@ -107,9 +136,17 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
                     raise BagError(f"{d}: topic {c.topic} has type {c.msgtype}, the interface expects {INTERFACE[rel][0]}")
                 conns[c.id] = (c, rel)
             times = defaultdict(list)
+            diag: dict[str, Health] = {}
             for conn, ts, data in reader.messages():
                 times[conn.topic].append(ts)
                 c, rel = conns[conn.id]
+                if decode and conn.msgtype == DIAG_TYPE:
+                    for st in reader.deserialize(data, conn.msgtype).status:
+                        who = st.name.split(":")[0]
+                        h = diag.setdefault(who, Health(who))
+                        h.reports.append((ts * 1e-9, int(st.level), st.message,
+                                          {kv.key: _num(kv.value) for kv in st.values}))
+                    continue
                 if decode and rel is not None:
                     msg = reader.deserialize(data, conn.msgtype)
                     st = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 if hasattr(msg, "header") else None
@@ -141,6 +178,10 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
                 run.series[rel] = Series(t=arr[:, 0], cols={n: arr[:, j + 1] for j, n in enumerate(names)}, log_t=lt)
         for run in runs.values():
             _map_mode_time(run)
+        for who, h in diag.items():
+            ns, _, name = who.rpartition("/")
+            if ns in runs:
+                runs[ns].health[name] = h
     return BagData(path=d, metadata=info, topics=topics, runs=runs)
 
 

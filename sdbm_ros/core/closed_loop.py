@@ -3,8 +3,10 @@
 This is the same core code the nodes run, in the same order and with the
 same sample rate; the topic pipeline is represented by ``loop_delay``
 samples of delay between the controller's torque reference and the
-actuators (the worst case of the node graph, where each of the hops plant ->
-controller -> actuator -> plant adds up to one sample).
+actuators.  The node graph has exactly one
+(:data:`sdbm_ros.core.schedule.LOOP_DELAY_SAMPLES`: the plant latches the
+torques that answer its previous sample), and in simulated time a graph run
+equals this loop bit for bit.
 Used by the design tool (steady-state error of the nonlinear loop), by
 sweeps, and by tests as the reference for what the nodes must show.
 """
@@ -19,6 +21,7 @@ from .actuators import ActuatorParams, lag_step
 from .controller import ControllerParams, ControllerState, controller_step
 from .creep import PolachParams
 from .scenario import Scenario
+from .schedule import LOOP_DELAY_SAMPLES
 from .vehicle import VehicleParams, VehicleState, integrate, kinematics
 
 
@@ -30,7 +33,7 @@ class SdbmSetup:
     drive: ActuatorParams
     brake: ActuatorParams
     controller: ControllerParams
-    loop_delay: int = 3  # samples between controller output and actuator input
+    loop_delay: int = LOOP_DELAY_SAMPLES  # samples between controller output and actuator input
 
 
 @dataclass

@@ -44,7 +44,7 @@ class DesignSpec:
     brake: ActuatorParams
     controller: ControllerParams
     box: ParameterBox
-    loop_delay: int = 3  # samples
+    loop_delay: int = 1  # samples (sdbm_ros.core.schedule.LOOP_DELAY_SAMPLES)
     n_v: int = 40  # speed grid points (log-spaced over box.v)
     req: Requirements = field(default_factory=Requirements)
 
@@ -349,7 +349,12 @@ def load_design_config(path) -> tuple[DesignSpec, "object", NonlinearCheck]:
         raise ConfigError(f"{path}: the design assumes one rate for plant, actuators and controller, got {rates}")
     box_data = load_yaml(rel(data["box"]))
     box = ParameterBox.from_mapping(box_data, where=str(rel(data["box"])))
-    d = data.get("loop_delay_samples", 3)
+    # "graph": the delay of the node graph's scheduling (sdbm_ros.core.schedule), one sample
+    d = data.get("loop_delay_samples", "graph")
+    if d == "graph":
+        from .schedule import LOOP_DELAY_SAMPLES
+
+        d = LOOP_DELAY_SAMPLES
     if not isinstance(d, int) or isinstance(d, bool) or d < 0:
         raise ConfigError(f"{path}: loop_delay_samples must be a whole number >= 0, got {d!r}")
     n_v = data.get("speed_points", 40)

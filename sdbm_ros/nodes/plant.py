@@ -103,6 +103,8 @@ class PlantNode(SdbmNode):
         t0 = time.monotonic_ns()
         self.tick(k, self.schedule.slot_ns(k))
         cb = time.monotonic_ns() - t0
+        if self.slots["T_B"].latest is None:
+            return  # start-up: the loop is not closed yet; its ticks are not counted
         self.stats.tick(lateness, cb, skipped)
         if skipped or lateness > self.period_ns:
             self.warn_limited("late", f"tick {k} ran {lateness / 1e6:.1f} ms late ({skipped} slots skipped, "

@@ -63,7 +63,7 @@ def test_good_adhesion_gets_exactly_the_demand():
 def test_takeover_is_bumpless_and_never_exceeds_the_demand():
     st = ControllerState()
     us = []
-    for k in range(2000):
+    for k in range(1300):  # 6.5 s: shorter than the release supervision's 7 s
         s = min(0.02 + 0.0005 * k, 0.6)  # creepage runs up through s_R (0.1 per second)
         out, st = controller_step(st, -4000.0, 15.0, s, s * 15.0, CP)
         us.append(out.T_B_ref)

@@ -8,6 +8,7 @@ from sdbm_ros.core.config import config_path
 from sdbm_ros.core.design import analyse_point, load_design_config, nonlinear_tracking, open_loop, verify_loop
 from sdbm_ros.core.creep import NAMED_SETS
 from sdbm_ros.core.errors import ConfigError
+from sdbm_ros.core.schedule import LOOP_DELAY_SAMPLES
 
 SPEC, SETUP, CHECK = load_design_config(config_path("design.yaml"))
 
@@ -15,7 +16,7 @@ SPEC, SETUP, CHECK = load_design_config(config_path("design.yaml"))
 @pytest.mark.parametrize("kind", ["wsp", "wkp"])
 def test_shipped_config_passes_over_the_whole_box_and_speed_range(kind):
     rep = verify_loop(kind, SPEC)
-    assert SPEC.controller.rate_hz == 200.0 and SPEC.loop_delay == 3
+    assert SPEC.controller.rate_hz == 200.0 and SPEC.loop_delay == LOOP_DELAY_SAMPLES == 1  # the graph's delay
     assert len(rep.points) == SPEC.n_v * 33  # every corner plus the sigma_max point at every speed
     assert rep.passed, rep.worst.as_dict()
     assert rep.worst.bandwidth_rad_s > rep.worst_pole  # the paper's rule of thumb

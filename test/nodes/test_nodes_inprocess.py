@@ -59,7 +59,7 @@ def test_shipped_yaml_is_what_the_nodes_run_with(ctx):
     try:
         c, b, p = nodes
         assert c.cfg[0].wsp.K_R == 62000.0 and c.cfg[0].wsp.schedule == "speed"
-        assert b.cfg.tau == 0.07
+        assert b.cfg.lag.tau == 0.07 and b.cfg.failsafe == "demand"
         assert p.cfg.vehicle.lam == 1.1 and p.cfg.vehicle.n == 4
     finally:
         for n in nodes:

@@ -75,7 +75,7 @@ def test_sim_time_is_reproducible_and_equals_the_offline_closed_loop(tmp_path, d
     from sdbm_ros.core.scenario import load_scenario
     vals = read_params_file(config_path("sdbm.yaml"))
     setup = SdbmSetup(vehicle_from(vals["plant"]), actuator_from(vals["drive"], where="drive"),
-                      actuator_from(vals["brake"], where="brake"), controller_from(vals["controller"]), loop_delay=2)
+                      actuator_from(vals["brake"], where="brake"), controller_from(vals["controller"]), loop_delay=1)
     sc = load_scenario("fig6")
     tr = simulate(setup, sc.creep, sc.demand_at, v0=sc.v0, duration=c1[-1, 0] + 0.01)
     idx = np.round(c1[:, 0] / 0.005).astype(int)
@@ -146,13 +146,13 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         bad = subprocess.run([sdbm_cmd, "param", "set", "/sdbm1/controller", "wsp.T", "0.5", "--timeout", "15"], env=env,
                              capture_output=True, text=True, timeout=30)
         assert bad.returncode == 1 and "T_V > T" in bad.stderr
-        n_modes = len(obs.modes["/sdbm1"])
+        n_refs = len(obs.array("/sdbm1", "brake/torque_ref"))
         r = subprocess.run([sdbm_cmd, "param", "get", "/sdbm1/controller", "s_ref", "--timeout", "15"], env=env,
                            capture_output=True, text=True, timeout=30)
         assert r.stdout.strip() == "0.2"
         out, _ = p.communicate(timeout=60)
         assert p.returncode == 0, out
-        assert len(obs.modes["/sdbm1"]) > n_modes + 100  # the controller kept running after the refusal
+        assert len(obs.array("/sdbm1", "brake/torque_ref")) > n_refs + 100  # the controller kept running after the refusal
         c = obs.array("/sdbm1", "wheel/creep")
         before = c[(c[:, 0] > t_change - 2.0) & (c[:, 0] < t_change)]
         after = c[c[:, 0] > t_change + 2.0]
