@@ -32,7 +32,9 @@ class Observer:
         import rclpy
         from rclpy.node import Node
 
-        from sdbm_ros.nodes.base import GRAPH_QOS
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from sdbm_ros.nodes.base import DIAG_QOS, GRAPH_QOS, STATE_QOS
 
         from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
         from std_msgs.msg import String
@@ -53,9 +55,19 @@ class Observer:
                         self.data[key].append((st, *conv(m)))
                 self.node.create_subscription(types[tname], f"{ns}/{topic}", cb, GRAPH_QOS)
             self.node.create_subscription(String, f"{ns}/controller/mode",
-                                          lambda m, ns=ns: self.modes[ns].append((time.monotonic(), m.data)), GRAPH_QOS)
+                                          lambda m, ns=ns: self.modes[ns].append((time.monotonic(), m.data)), STATE_QOS)
             self.node.create_subscription(String, f"{ns}/driver/status",
-                                          lambda m, ns=ns: self.status.__setitem__(ns, m.data), GRAPH_QOS)
+                                          lambda m, ns=ns: self.status.__setitem__(ns, m.data), STATE_QOS)
+        self.diag = defaultdict(list)  # node -> [(rx time, level, message, {key: value})]
+
+        def on_diag(msg):
+            for st in msg.status:
+                with self.lock:
+                    self.diag[st.name.split(":")[0]].append(
+                        (time.monotonic(), int.from_bytes(st.level, "little") if isinstance(st.level, bytes)
+                         else int(st.level), st.message, {kv.key: kv.value for kv in st.values}))
+
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, DIAG_QOS)
         from rclpy.experimental import EventsExecutor
         self.ex = EventsExecutor(context=self.ctx)
         self.ex.add_node(self.node)
@@ -118,3 +130,96 @@ def aligned(obs: Observer, ns: str, topics: list[str]) -> dict[str, np.ndarray]:
         idx = np.clip(np.searchsorted(a[:, 0], base[:, 0], side="right") - 1, 0, a.shape[0] - 1)
         out[t] = a[idx]
     return out
+
+
+def start_nodes(tmp: Path, domain_id: int, scenario: str, *, nodes=("plant", "brake", "drive", "controller", "driver"),
+                params: str | None = None, sim_time: bool = False) -> dict[str, subprocess.Popen]:
+    """The nodes of /sdbm1 as separate processes, started as `sdbm launch` would (its own command lines),
+    but without the launcher, so a test can kill one node or be the driver itself."""
+    import argparse
+
+    from sdbm_ros.tools.launch import build_commands
+
+    args = argparse.Namespace(sdbms=1, scenario=scenario, params=params, sim_time=sim_time, real_time_factor=1.0,
+                              record=None, composed=False)
+    run_dir = tmp / "nodes"
+    run_dir.mkdir(exist_ok=True)
+    procs = {}
+    for label, argv in build_commands(args, run_dir):
+        name = label.rsplit("/", 1)[-1]
+        if name in nodes:
+            log = open(run_dir / f"{name}.log", "w")
+            procs[name] = subprocess.Popen(argv, env=env_for(domain_id, tmp), stdout=log, stderr=subprocess.STDOUT)
+    return procs
+
+
+def stop_nodes(procs: dict) -> None:
+    import signal as _signal
+
+    for p in procs.values():
+        if p.poll() is None:
+            p.send_signal(_signal.SIGINT)
+    for p in procs.values():
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+class Injector:
+    """Raw publishers of the interface types in the test process: plays a driver or a hostile sender."""
+
+    def __init__(self, obs: Observer):
+        from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
+
+        from sdbm_ros.core.interface import StampedCodec
+        from sdbm_ros.nodes.base import PERIODIC_PUB_QOS
+
+        self.obs = obs
+        self.types = {"geometry_msgs/msg/TwistStamped": TwistStamped, "geometry_msgs/msg/Vector3Stamped": Vector3Stamped,
+                      "geometry_msgs/msg/WrenchStamped": WrenchStamped}
+        self.codecs = {k: StampedCodec(k) for k in self.types}
+        self.pubs = {}
+        self.qos = PERIODIC_PUB_QOS
+        self.lock = threading.Lock()
+
+    def now_ns(self) -> int:
+        return self.obs.node.get_clock().now().nanoseconds
+
+    def publish(self, topic: str, typ: str, values, stamp_ns: int | None = None) -> None:
+        with self.lock:
+            if topic not in self.pubs:
+                self.pubs[topic] = self.obs.node.create_publisher(self.types[typ], topic, self.qos)
+            pub = self.pubs[topic]
+        pub.publish(self.codecs[typ].pack(self.now_ns() if stamp_ns is None else stamp_ns, values))
+
+    def torque(self, topic: str, value: float, stamp_ns: int | None = None) -> None:
+        self.publish(topic, "geometry_msgs/msg/WrenchStamped", (0.0, 0.0, 0.0, 0.0, value, 0.0), stamp_ns)
+
+    def wait_matched(self, topic: str, timeout: float = 20.0) -> None:
+        self.obs.wait_for(lambda: topic in self.pubs and self.pubs[topic].get_subscription_count() > 0, timeout,
+                          f"a subscriber of {topic}")
+
+
+class DemandLoop:
+    """The test as the driver: a demand at 200 Hz (wall-clock stamps) that the test can change at any time."""
+
+    def __init__(self, inj: Injector, topic: str = "/sdbm1/driver/torque_demand", rate: float = 200.0):
+        self.inj, self.topic, self.period = inj, topic, 1.0 / rate
+        self.value = 0.0
+        self.stamp_offset_ns = 0
+        self._run = True
+        inj.torque(topic, 0.0)
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+
+    def _loop(self):
+        nxt = time.monotonic()
+        while self._run:
+            self.inj.torque(self.topic, self.value, self.inj.now_ns() + self.stamp_offset_ns)
+            nxt += self.period
+            time.sleep(max(0.0, nxt - time.monotonic()))
+
+    def stop(self):
+        self._run = False
+        self.thread.join(timeout=2)

@@ -32,6 +32,11 @@ way.  Definitions (all on the plant's sample times, other topics held):
   protects against a brake kept released for long while the driver brakes;
   adhesion-limited braking, however long, is not a release.  The longest
   interval with the actual torque below the demand at all is reported too.
+* scenario end: when the driver's ``driver/status`` is recorded, the run
+  must have reached ``finished`` (a run cut off before its scenario's end,
+  e.g. before the braking phase, fails).
+* timing: the plant's ticks on time and the loop latency, from its
+  recorded ``/diagnostics``; fault episodes of every node from the same.
 * completeness: per periodic interface topic (state topics such as
   ``controller/mode`` may be published on change only), samples missing against the nominal
   rate over the recorded span of sample times (1 - count / (span rate_hz + 1)),
@@ -226,6 +231,8 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
                            "longest_gap_s": float(np.diff(ts).max())}
     res["completeness"] = comp
     res["timing"] = _timing(run)
+    st_ser = run.series.get("driver/status")
+    res["scenario_status"] = str(st_ser.cols["status"][-1]) if st_ser is not None and st_ser.t.size else None
     res["faults"] = {name: h.episodes() for name, h in sorted(run.health.items()) if h.episodes()}
     res["verdicts"] = _verdicts(res, crit)
     return res
@@ -275,6 +282,8 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
     worst = max(r["completeness"].items(), key=lambda kv: kv[1]["missing_fraction"])
     add(f"samples missing ({worst[0]})", worst[1]["missing_fraction"], f"<= {c.max_missing_fraction}",
         worst[1]["missing_fraction"] <= c.max_missing_fraction)
+    if r.get("scenario_status") is not None:
+        add("the run reached its scenario's end", r["scenario_status"], "finished", r["scenario_status"] == "finished")
     tm = r.get("timing")
     if tm and tm["ticks"]:
         add("plant ticks on time", tm["on_time"], f">= {c.min_on_time}", tm["on_time"] >= c.min_on_time)
@@ -295,5 +304,9 @@ def check_bag(bag: BagData, crit: Criteria) -> dict:
     if not bag.runs:
         raise BagError(f"{bag.path}: no SDBM topics (…/wheel/creep, …/controller/mode, ...) in this bag")
     runs = [check_run(r, crit, bag.topics) for _, r in sorted(bag.runs.items())]
+    for r in runs:  # what a damaged file lost cannot be judged: the run fails, and says why
+        if bag.skipped:
+            r["verdicts"].append({"criterion": "bag read without damage", "value": "; ".join(bag.skipped),
+                                  "limit": "no damaged or cut-off data", "passed": False, "unit": ""})
     return {"bag": str(bag.path), "criteria": asdict(crit), "sdbms": runs,
             "passed": all(v["passed"] for r in runs for v in r["verdicts"])}

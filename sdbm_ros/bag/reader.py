@@ -14,11 +14,13 @@ import numpy as np
 import yaml
 
 from .errors import BagError
+from .salvage import salvage
 
 from ..core.interface import TOPICS
 
 # relative topic -> (type, [(column, attribute path)]), from the one interface table
-INTERFACE = {t.name: (t.type, [(f.column, f.path) for f in t.fields]) for t in TOPICS if t.name != "driver/status"}
+INTERFACE = {t.name: (t.type, [(f.column, f.path) for f in t.fields]) for t in TOPICS}
+STATE = tuple(t.name for t in TOPICS if not t.periodic)
 REQUIRED = tuple(t.name for t in TOPICS if t.required)
 
 
@@ -98,6 +100,7 @@ class BagData:
     metadata: dict
     topics: dict[str, TopicStats]
     runs: dict[str, SdbmRun]
+    skipped: list[str] = field(default_factory=list)  # what a damaged file lost (read around)
 
 
 def read_metadata(directory: Path) -> dict:
@@ -118,6 +121,35 @@ def read_metadata(directory: Path) -> dict:
     return info
 
 
+def _consume(d: Path, conns, stream, deserialize, decode: bool, topics: dict, raw: dict, diag: dict) -> None:
+    """Messages (connection id, log time [ns], CDR) into topic statistics, interface rows and health."""
+    meta = {}
+    for cid, topic, msgtype in conns:
+        rel = next((r for r in INTERFACE if topic.endswith("/" + r)), None)
+        if rel is not None and msgtype != INTERFACE[rel][0]:
+            raise BagError(f"{d}: topic {topic} has type {msgtype}, the interface expects {INTERFACE[rel][0]}")
+        meta[cid] = (topic, msgtype, rel)
+    times = defaultdict(list)
+    for cid, ts, data in stream:
+        topic, msgtype, rel = meta[cid]
+        times[topic].append(ts)
+        if decode and msgtype == DIAG_TYPE:
+            for st in deserialize(data, msgtype).status:
+                who = st.name.split(":")[0]
+                h = diag.setdefault(who, Health(who))
+                h.reports.append((ts * 1e-9, int(st.level), st.message, {kv.key: _num(kv.value) for kv in st.values}))
+            continue
+        if decode and rel is not None:
+            msg = deserialize(data, msgtype)
+            st = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 if hasattr(msg, "header") else None
+            raw[topic].append((ts * 1e-9, st, *(_get(msg, a) for _, a in INTERFACE[rel][1])))
+    for topic, msgtype, _ in meta.values():
+        if topic in topics:
+            continue
+        lt = np.asarray(times.get(topic, []), dtype=np.int64)
+        topics[topic] = TopicStats(topic, msgtype, lt.size, lt)
+
+
 def read_bag(directory, *, decode: bool = True) -> BagData:
     """Read a bag; ``decode`` the interface topics into per-SDBM series."""
     d = Path(directory)
@@ -127,38 +159,40 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
 
     topics: dict[str, TopicStats] = {}
     raw: dict[str, list] = defaultdict(list)
+    skipped: list[str] = []
+    diag: dict[str, Health] = {}
     try:
         with AnyReader([d], default_typestore=get_typestore(Stores.ROS2_KILTED)) as reader:
-            conns = {}
-            for c in reader.connections:
-                rel = next((r for r in INTERFACE if c.topic.endswith("/" + r)), None)
-                if rel is not None and c.msgtype != INTERFACE[rel][0]:
-                    raise BagError(f"{d}: topic {c.topic} has type {c.msgtype}, the interface expects {INTERFACE[rel][0]}")
-                conns[c.id] = (c, rel)
-            times = defaultdict(list)
-            diag: dict[str, Health] = {}
-            for conn, ts, data in reader.messages():
-                times[conn.topic].append(ts)
-                c, rel = conns[conn.id]
-                if decode and conn.msgtype == DIAG_TYPE:
-                    for st in reader.deserialize(data, conn.msgtype).status:
-                        who = st.name.split(":")[0]
-                        h = diag.setdefault(who, Health(who))
-                        h.reports.append((ts * 1e-9, int(st.level), st.message,
-                                          {kv.key: _num(kv.value) for kv in st.values}))
-                    continue
-                if decode and rel is not None:
-                    msg = reader.deserialize(data, conn.msgtype)
-                    st = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 if hasattr(msg, "header") else None
-                    raw[conn.topic].append((ts * 1e-9, st, *(_get(msg, a) for _, a in INTERFACE[rel][1])))
-            for c, _ in conns.values():
-                prev = topics.get(c.topic)
-                lt = np.asarray(times.get(c.topic, []), dtype=np.int64)
-                topics[c.topic] = TopicStats(c.topic, c.msgtype, (prev.count if prev else 0) + lt.size, lt)
+            conns = [(c.id, c.topic, c.msgtype) for c in reader.connections]
+            stream = ((c.id, ts, data) for c, ts, data in reader.messages())
+            _consume(d, conns, stream, reader.deserialize, decode, topics, raw, diag)
     except BagError:
         raise
-    except Exception as exc:  # noqa: BLE001 - rosbags' reader errors, truncated or corrupt files
-        raise BagError(f"{d}: cannot read the bag: {exc} (if it was cut off by a crash, try `sdbm bag repair {d}`)") from None
+    except Exception as exc:  # noqa: BLE001 - rosbags' reader refuses damaged or truncated files
+        # read around the damage, record by record, and say what was skipped
+        topics.clear()
+        raw.clear()
+        diag.clear()
+        ts_ = get_typestore(Stores.ROS2_KILTED)
+        conns, msgs = [], []
+        for rel in info.get("relative_file_paths", []):
+            sv = salvage(d / rel)
+            if sv.chunks_skipped or sv.skipped_bytes or not sv.complete:
+                skipped.append(f"{rel}: {sv.note()}")
+            base = len(conns)
+            ids = {}
+            for cid, ch in sv.channels.items():
+                sch = sv.schemas.get(ch.schema_id)
+                if sch is None:
+                    continue
+                ids[cid] = base + len(ids)
+                conns.append((ids[cid], ch.topic, sch.name))
+            msgs += [(ids[m.channel_id], m.log_time, m.data) for m in sv.messages if m.channel_id in ids]
+        if not msgs:
+            raise BagError(f"{d}: cannot read the bag: {exc} (if it was cut off by a crash, try "
+                           f"`sdbm bag repair {d}`)") from None
+        msgs.sort(key=lambda r: r[1])
+        _consume(d, conns, iter(msgs), ts_.deserialize_cdr, decode, topics, raw, diag)
     runs: dict[str, SdbmRun] = {}
     if decode:
         for topic, rows in raw.items():
@@ -167,8 +201,8 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
             run = runs.setdefault(ns, SdbmRun(ns))
             names = [n for n, _ in INTERFACE[rel][1]]
             log_t = np.array([r[0] for r in rows])
-            if rel == "controller/mode":
-                run.series[rel] = Series(t=log_t, cols={"mode": np.array([r[2] for r in rows])}, log_t=log_t)
+            if rel in STATE:  # unstamped state topics: receive time, the mode's mapped below
+                run.series[rel] = Series(t=log_t, cols={names[0]: np.array([r[2] for r in rows])}, log_t=log_t)
             else:
                 arr = np.array([(r[1], *r[2:]) for r in rows], dtype=float)
                 order = np.argsort(arr[:, 0], kind="stable")
@@ -182,7 +216,7 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
             ns, _, name = who.rpartition("/")
             if ns in runs:
                 runs[ns].health[name] = h
-    return BagData(path=d, metadata=info, topics=topics, runs=runs)
+    return BagData(path=d, metadata=info, topics=topics, runs=runs, skipped=skipped)
 
 
 def _map_mode_time(run: SdbmRun) -> None:

@@ -1,11 +1,12 @@
-"""``sdbm bag repair DIR``: rebuild a readable bag from what a crash left on disk.
+"""``sdbm bag repair DIR``: rebuild a readable bag from what a crash or a damaged disk left.
 
-Each ``.mcap`` file is read as a stream, record by record, up to the first
-record that is cut off or damaged; schemas, channels and messages read up to
-there are written to a new, complete file (summary, indexes, statistics),
-the damaged original is kept as ``<file>.damaged``, and ``metadata.yaml`` is
+Each ``.mcap`` file is scanned record by record (:mod:`.salvage`): every
+intact chunk is kept, damaged chunks are skipped and counted, a cut-off end
+is dropped.  The recovered schemas, channels and messages are written to a
+new, complete file (summary, indexes, statistics) and ``metadata.yaml`` is
 written from the recovered contents (QoS and type hashes from the channel
-metadata).
+metadata).  The original is kept as ``<file>.damaged`` and never
+overwritten: a second repair reads from it again.
 """
 from __future__ import annotations
 
@@ -13,32 +14,11 @@ import os
 from pathlib import Path
 
 import yaml
-from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from .errors import BagError
+from .salvage import salvage
 from .writer import LIBRARY, write_metadata
-
-
-def _salvage(path: Path):
-    """(schemas, channels, messages, complete?) read from a possibly truncated MCAP file."""
-    schemas, channels, messages = {}, {}, []
-    complete = False
-    with open(path, "rb") as f:
-        try:
-            for rec in StreamReader(f, skip_magic=False, emit_chunks=False, validate_crcs=True).records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    channels[rec.id] = rec
-                elif isinstance(rec, Message):
-                    messages.append(rec)
-            complete = True
-        except (McapError, EOFError, ValueError, OSError, Exception):  # noqa: BLE001 - a cut-off file ends anywhere
-            pass
-    return schemas, channels, messages, complete
 
 
 def repair(directory: str | os.PathLike) -> dict:
@@ -46,16 +26,19 @@ def repair(directory: str | os.PathLike) -> dict:
     d = Path(directory)
     if not d.is_dir():
         raise BagError(f"{d}: not a directory")
-    files = sorted(p for p in d.glob("*.mcap"))
+    files = sorted(set(d.glob("*.mcap")) | {p.with_name(p.name[:-len(".damaged")]) for p in d.glob("*.mcap.damaged")})
     if not files:
         raise BagError(f"{d}: no .mcap file to repair")
     file_rows, topics, report = [], {}, {"files": []}
     for p in files:
-        if p.stat().st_size < 8:
+        original = p.with_name(p.name + ".damaged")
+        if not original.exists():
+            p.rename(original)  # keep the original as it was; it is never overwritten
+        if original.stat().st_size < 8:
             report["files"].append({"file": p.name, "messages": 0, "note": "empty: nothing was flushed"})
-            p.rename(p.with_name(p.name + ".damaged"))
             continue
-        schemas, channels, messages, complete = _salvage(p)
+        sv = salvage(original)
+        schemas, channels, messages, complete = sv.schemas, sv.channels, sv.messages, sv.complete
         tmp = p.with_name(p.name + ".repaired")
         with open(tmp, "wb") as out:
             w = Writer(out, compression=CompressionType.NONE)
@@ -79,8 +62,7 @@ def repair(directory: str | os.PathLike) -> dict:
                 topic = channels[m.channel_id].topic
                 counts[topic] = counts.get(topic, 0) + 1
             w.finish()
-        p.rename(p.with_name(p.name + ".damaged"))
-        tmp.rename(p)
+        tmp.replace(p)
         for c in channels.values():
             if c.schema_id in sid:
                 t = topics.setdefault(c.topic, {"type": schemas[c.schema_id].name, "count": 0,
@@ -88,7 +70,8 @@ def repair(directory: str | os.PathLike) -> dict:
                                                 "hash": c.metadata.get("topic_type_hash", "")})
                 t["count"] += counts.get(c.topic, 0)
         file_rows.append((p.name, start or 0, end, kept))
-        report["files"].append({"file": p.name, "messages": kept, "complete": complete})
+        report["files"].append({"file": p.name, "messages": kept, "complete": complete,
+                                "chunks_kept": sv.chunks_ok, "chunks_skipped": sv.chunks_skipped, "note": sv.note()})
     if not file_rows:
         raise BagError(f"{d}: nothing could be recovered (every .mcap file was empty)")
     write_metadata(d, file_rows, [(n, t["type"], t["qos"], t["hash"], t["count"]) for n, t in topics.items()])

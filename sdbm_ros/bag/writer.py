@@ -169,7 +169,8 @@ class BagWriter:
         """Write one serialized (CDR) message; times in ns since the epoch."""
         t = self.topics[topic]
         if publish_time is None:
-            publish_time = (stamp_from_cdr(data) if t.header else None) or log_time
+            stamp = stamp_from_cdr(data) if t.header else None
+            publish_time = log_time if stamp is None else stamp  # a stamp of 0 (tick 0 in sim time) is a stamp
         f = self.files[-1]
         if self.split_duration > 0 and f.start is not None and log_time - f.start >= self.split_duration * 1e9 \
                 or self.split_size > 0 and f.bytes >= self.split_size:

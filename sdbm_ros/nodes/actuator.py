@@ -75,7 +75,7 @@ class ActuatorNode(SdbmNode):
         if ref is None:  # lockstep: this tick's reference was rejected: hold the last torque's reference
             ref = self.T
         self.T = lag_step(self.T, ref, self.dt, self.cfg.lag)
-        self.pub.publish(self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, self.T, 0.0)))
+        self.emit(self.pub, self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, self.T, 0.0)))
         self.last_t = t_ns
         self.stats.tick(0, time.monotonic_ns() - t0)
 
@@ -101,7 +101,7 @@ class ActuatorNode(SdbmNode):
         dt = max((now - self._fs_last) * 1e-9, 1e-6)
         self._fs_last = now
         self.T = lag_step(self.T, target, dt, self.cfg.lag)
-        self.pub.publish(self._codec.pack(self.get_clock().now().nanoseconds, (0.0, 0.0, 0.0, 0.0, self.T, 0.0)))
+        self.emit(self.pub, self._codec.pack(self.get_clock().now().nanoseconds, (0.0, 0.0, 0.0, 0.0, self.T, 0.0)))
 
     def diagnostic_values(self):
         return {"torque": self.T, "failsafe": self.failsafe_since is not None}

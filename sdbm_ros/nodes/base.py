@@ -145,6 +145,27 @@ class SdbmNode(Node):
         self._diag = None
         self._diag_t = time.monotonic_ns()
         self._diag_ticks = 0
+        self._last_out: dict = {}  # publisher -> the bytes it sent last (the lockstep re-sends them)
+        self._progress_ns = time.monotonic_ns()
+
+    def emit(self, pub, data: bytes) -> None:
+        """Publish raw CDR; the lockstep keeps the last sample of each publisher to re-send it."""
+        pub.publish(data)
+        self._last_out[pub] = data
+        self._progress_ns = time.monotonic_ns()
+
+    #: lockstep: with no progress for this long, re-send the last outputs [ns]
+    RESEND_NS = 300_000_000
+
+    def _lockstep_resend(self) -> None:
+        """Volatile topics lose what was sent before a subscriber matched (start-up): in the lockstep a
+        lost sample would stop the clock for good, so a node that has not moved for a while re-sends its
+        last samples; receivers take a stamp once (duplicates are ignored), so the run stays bit-exact."""
+        now = time.monotonic_ns()
+        if self._last_out and now - self._progress_ns > self.RESEND_NS:
+            for pub, data in self._last_out.items():
+                pub.publish(data)
+            self._progress_ns = now
 
     def start_supervision(self, watchdog: Callable[[], None] | None = None) -> None:
         """Diagnostics at 1 Hz and (optionally) a watchdog, both on the steady clock (they run in sim time too)."""
@@ -152,8 +173,14 @@ class SdbmNode(Node):
 
         self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG_QOS)
         self.create_timer(1.0, self._publish_diagnostics, clock=STEADY)
-        if watchdog is not None:
-            self.create_timer(self.WATCHDOG_PERIOD, guarded(lambda self_: watchdog()).__get__(self), clock=STEADY)
+
+        def supervise(self_):
+            if self.lockstep:
+                self._lockstep_resend()
+            elif watchdog is not None:
+                watchdog()
+
+        self.create_timer(self.WATCHDOG_PERIOD, guarded(supervise).__get__(self), clock=STEADY)
 
     # ------------------------------------------------------------ parameters
     def build(self, vals: dict[str, Any]) -> Any:

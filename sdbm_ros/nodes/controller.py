@@ -125,10 +125,10 @@ class ControllerNode(SdbmNode):
         self.set_fault("demand", None if ok else
                        f"driver/torque_demand invalid or older than {demand_ns / 1e6:.0f} ms: braking with "
                        f"{max(self.state.last_brake_demand, p.failsafe_brake):.0f} N m")
-        self.pub_d.publish(self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_D, 0.0)))
-        self.pub_b.publish(self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_B, 0.0)))
+        self.emit(self.pub_d, self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_D, 0.0)))
+        self.emit(self.pub_b, self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_B, 0.0)))
         if mode != self._last_mode:
-            self.pub_mode.publish(pack_string(mode))
+            self.pub_mode.publish(pack_string(mode))  # state: latched, not re-sent
             self.mode_changes += 1
             self._log_mode(self._last_mode, mode)
             self._last_mode = mode

@@ -62,12 +62,12 @@ class DriverNode(SdbmNode):
             self.t0_ns = now_ns + self.start_delay_ns
             self.get_logger().info(f"graph connected: scenario {sc.name!r} starts")
         if self.t0_ns is None or now_ns < self.t0_ns:
-            self.pub.publish(self._codec.pack(now_ns, (0.0,) * 6))
+            self.emit(self.pub, self._codec.pack(now_ns, (0.0,) * 6))
             self.stats.tick(0, time.monotonic_ns() - t_cpu)
             return
         t = (now_ns - self.t0_ns) / 1e9
         demand = sc.demand_at(t)
-        self.pub.publish(self._codec.pack(now_ns, (0.0, 0.0, 0.0, 0.0, demand, 0.0)))
+        self.emit(self.pub, self._codec.pack(now_ns, (0.0, 0.0, 0.0, 0.0, demand, 0.0)))
         if v is not None and v <= sc.v_stop:
             self.stopped_since = t if self.stopped_since is None else self.stopped_since
         else:
@@ -89,7 +89,7 @@ class DriverNode(SdbmNode):
     def _status(self, text: str) -> None:
         if text != self.status:
             self.status = text
-            self.pub_status.publish(pack_string(text))
+            self.pub_status.publish(pack_string(text))  # state: latched, not re-sent
 
     def diagnostic_values(self):
         return {"status": self.status or "", "scenario_t": 0.0 if self.t0_ns is None or self.last_t is None

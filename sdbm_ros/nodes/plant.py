@@ -170,12 +170,12 @@ class PlantNode(SdbmNode):
         if self.pub_clock is not None:
             c = Clock()
             c.clock.sec, c.clock.nanosec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
-            self.pub_clock.publish(c)
+            self.emit(self.pub_clock, c)
         R = cfg.vehicle.R
         v, w = self.x.v, self.x.omega
-        self.pub_v.publish(self._twist.pack(t_ns, (v, 0.0, 0.0, 0.0, 0.0, 0.0)))
-        self.pub_w.publish(self._twist.pack(t_ns, (R * w, 0.0, 0.0, 0.0, w, 0.0)))
-        self.pub_c.publish(self._vec.pack(t_ns, (kin.s, kin.v_s, kin.f_x)))
+        self.emit(self.pub_v, self._twist.pack(t_ns, (v, 0.0, 0.0, 0.0, 0.0, 0.0)))
+        self.emit(self.pub_w, self._twist.pack(t_ns, (R * w, 0.0, 0.0, 0.0, w, 0.0)))
+        self.emit(self.pub_c, self._vec.pack(t_ns, (kin.s, kin.v_s, kin.f_x)))
         mono = time.monotonic_ns()
         self.sent[t_ns] = mono
         if len(self.sent) > 64:

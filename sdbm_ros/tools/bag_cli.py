@@ -62,6 +62,12 @@ def _clean(x):
     return x
 
 
+def _warn_skipped(bag) -> None:
+    for note in bag.skipped:
+        print(f"sdbm bag: warning: {bag.path}: read around damage: {note} (`sdbm bag repair` keeps the rest)",
+              file=sys.stderr)
+
+
 # ---------------------------------------------------------------- info
 def cmd_info(args) -> int:
     from ..bag.reader import read_bag
@@ -70,6 +76,7 @@ def cmd_info(args) -> int:
         bag = read_bag(args.bag, decode=False)
     except BagError as exc:
         return _fail(exc)
+    _warn_skipped(bag)
     m = bag.metadata
     rows = []
     for name, st in sorted(bag.topics.items()):
@@ -122,6 +129,7 @@ def cmd_plot(args) -> int:
 
     try:
         bag = read_bag(args.bag)
+        _warn_skipped(bag)
         runs = _runs(bag, args.sdbm)
         for ns, r in runs:
             miss = missing_topics(r)
@@ -179,6 +187,7 @@ def cmd_export(args) -> int:
 
     try:
         bag = read_bag(args.bag)
+        _warn_skipped(bag)
         runs = _runs(bag, None)
     except BagError as exc:
         return _fail(exc)
@@ -209,9 +218,11 @@ def cmd_check(args) -> int:
     except ConfigError as exc:
         return _fail(exc)
     try:
-        report = check_bag(read_bag(args.bag), crit)
+        bag = read_bag(args.bag)
+        report = check_bag(bag, crit)
     except BagError as exc:
         return _fail(exc)
+    _warn_skipped(bag)
     if args.json:
         print(json.dumps(_clean(report), indent=2))
     else:
@@ -232,6 +243,16 @@ def cmd_check(args) -> int:
             if u["all_braking"] is not None:
                 print(f"  braking above cut-off with s > 0.1: {u['all_braking']:.2%} of all, "
                       + (f"{u['adhesion_limited']:.2%} of adhesion-limited" if u["adhesion_limited"] is not None else "none adhesion-limited"))
+            tm = r.get("timing")
+            if tm:
+                lat = ("" if tm["loop_latency_p50_us"] is None else
+                       f", loop latency p50 {tm['loop_latency_p50_us']:.0f} us, p99 {tm['loop_latency_p99_us']:.0f} us")
+                print(f"  plant ticks: {tm['ticks']}, late {tm['late_ticks']}, missed {tm['missed_ticks']}{lat}")
+            for node, eps in (r.get("faults") or {}).items():
+                for e in eps[:5]:
+                    print(f"  fault episode {node}: {e['message']} ({e['end_s'] - e['start_s'] + 1:.0f} s)")
+                if len(eps) > 5:
+                    print(f"  ... {len(eps) - 5} more fault episodes of {node}")
             for v in r["verdicts"]:
                 val = v["value"]
                 val = f"{val:.4g}" if isinstance(val, float) else str(val)
@@ -250,7 +271,7 @@ def cmd_repair(args) -> int:
     except BagError as exc:
         return _fail(exc)
     for f in rep["files"]:
-        print(f"{f['file']}: {f['messages']} messages recovered"
-              + ("" if f.get("complete", True) else " (cut off: kept everything up to the damage)"))
+        print(f"{f['file']}: {f['messages']} messages recovered ({f.get('note', '')}); the original is kept as "
+              f"{f['file']}.damaged")
     print(f"wrote {Path(args.bag) / 'metadata.yaml'}: {rep['messages']} messages on {len(rep['topics'])} topics")
     return 0

@@ -1,4 +1,5 @@
 """Bags without ROS: writer format, both readers, repair after SIGKILL, checks, bad input."""
+import json
 import os
 import signal
 import subprocess
@@ -168,16 +169,19 @@ def test_corrupt_and_truncated_bags_give_a_clear_error(fig6_bag, tmp_path):
     data[len(data) // 3: len(data) // 3 + 4000] = os.urandom(4000)
     f.write_bytes(bytes(data))
     for verb in ("check", "info", "plot", "export"):
-        args = ["bag", verb, str(bag)] + (["--csv", str(tmp_path / "o.csv")] if verb == "export" else [])
+        # the readers read around the damaged chunk and say so; the check fails the run (data lost)
+        args = ["bag", verb, str(bag)] + (["--csv", str(tmp_path / "o.csv")] if verb == "export" else []) \
+            + (["-o", str(tmp_path / "p.png")] if verb == "plot" else [])
         r = sdbm(*args)
-        assert r.returncode == 2, (verb, r.stdout, r.stderr)
-        assert "Traceback" not in r.stderr and str(bag) in r.stderr
+        assert r.returncode == (1 if verb == "check" else 0), (verb, r.stdout, r.stderr)
+        assert "Traceback" not in r.stderr and str(bag) in r.stderr and "damaged chunk" in r.stderr
+    assert "[FAIL] bag read without damage" in sdbm("bag", "check", str(bag)).stdout
     cut = tmp_path / "cut"
     shutil.copytree(src, cut)
     g = cut / "fig6_0.mcap"
     g.write_bytes(g.read_bytes()[: g.stat().st_size // 2])
     r = sdbm("bag", "check", str(cut))
-    assert r.returncode == 2 and "repair" in r.stderr
+    assert r.returncode == 1 and "cut off" in r.stderr and "repair" in r.stderr
     r = sdbm("bag", "repair", str(cut))
     assert r.returncode == 0
     r = sdbm("bag", "info", str(cut))
@@ -221,3 +225,40 @@ def test_split_by_size_and_compression(tmp_path):
     from rosbags.highlevel import AnyReader
     with AnyReader([tmp_path / "split"]) as rd:
         assert [rd.deserialize(d, c.msgtype).data for c, _, d in rd.messages()] == [f"message {i}" for i in range(3000)]
+
+
+def _chunked_bag(path, n=11000, per_chunk=500):
+    ts = typestore()
+    S = ts.types["std_msgs/msg/String"]
+    with BagWriter(path) as w:
+        w.add_topic("/t", "std_msgs/msg/String")
+        for i in range(n):
+            w.write("/t", ts.serialize_cdr(S(data=f"m{i:05d}"), "std_msgs/msg/String"), 1_000_000_000 + i)
+            if (i + 1) % per_chunk == 0:
+                w.flush()  # ends the chunk
+    return path
+
+
+def test_repair_keeps_every_intact_chunk_and_never_overwrites_the_original(tmp_path):
+    """Issue #12, finding 8: one damaged chunk of 22 used to cost every chunk after it."""
+    import hashlib
+    bag = _chunked_bag(tmp_path / "b")
+    f = next(bag.glob("*.mcap"))
+    data = bytearray(f.read_bytes())
+    i = data.find(b"m05250")
+    data[i:i + 6] = b"XXXXXX"  # inside chunk 11 of 22: its CRC no longer matches
+    f.write_bytes(bytes(data))
+    digest = hashlib.sha256(bytes(data)).hexdigest()
+    # the reader reads around the damage and says what it skipped
+    r = sdbm("bag", "info", str(bag), "--json")
+    assert r.returncode == 0 and "read around damage" in r.stderr and "1 damaged chunk" in r.stderr, r.stderr
+    assert json.loads(r.stdout)["topics"][0]["count"] == 10500
+    for _ in range(2):  # a second repair reads the kept original again and never overwrites it
+        r = sdbm("bag", "repair", str(bag))
+        assert r.returncode == 0, r.stderr
+        assert "10500 messages" in r.stdout and "1 damaged chunk(s) skipped" in r.stdout
+        assert hashlib.sha256((bag / (f.name + ".damaged")).read_bytes()).hexdigest() == digest
+    from rosbags.highlevel import AnyReader
+    with AnyReader([bag]) as rd:
+        vals = [rd.deserialize(d, c.msgtype).data for c, _, d in rd.messages()]
+    assert vals == [f"m{i:05d}" for i in range(11000) if not 5000 <= i < 5500]

@@ -139,3 +139,47 @@ def test_stiff_standstill_is_stable_at_large_steps():
         x, info = integrate(x, 0.0, 100.0, 5e-3, VP, cp)
         assert math.isfinite(x.v) and 0.0 <= x.v <= 0.02
     assert info.steps <= 3
+
+
+def test_integrate_refuses_non_finite_and_absurd_torques_and_bounds_its_work():
+    """Issue #12, finding 5: a huge or non-finite torque used to hang the integrator."""
+    import math
+    import time as _time
+
+    import pytest as _pytest
+
+    from sdbm_ros.core.creep import NAMED_SETS as _SETS
+    from sdbm_ros.core.vehicle import TORQUE_LIMIT, Tolerances, VehicleParams as _VP, VehicleState as _VS, \
+        integrate as _integrate
+
+    vp, cp = _VP(), _SETS["fig6"]
+    x = _VS(v=0.3, omega=0.3 / vp.R * 0.999)
+    for bad in (math.nan, math.inf, 1e12):
+        with _pytest.raises(ValueError):
+            _integrate(x, 0.0, bad, 0.005, vp, cp)
+    t0 = _time.perf_counter()
+    y, info = _integrate(x, 0.0, TORQUE_LIMIT, 0.005, vp, cp)  # the largest accepted torque, near the lock
+    assert _time.perf_counter() - t0 < 1.0 and info.steps + info.rejected <= Tolerances().max_substeps + 1
+    assert y.omega == 0.0 and math.isfinite(y.v)
+    # a tight work bound still finishes the interval, and says it was forced
+    y, info = _integrate(_VS.rolling(20.0, vp), 4000.0, 0.0, 0.5, vp, cp, tol=Tolerances(max_substeps=3))
+    assert info.forced and math.isfinite(y.v) and math.isfinite(y.omega)
+
+
+def test_an_ordinary_stop_with_the_brake_applied_ends_in_bounded_work():
+    """Issue #12, finding 5: the offline loop at the moment the train stops, and standing after it."""
+    import time as _time
+
+    from sdbm_ros.core.closed_loop import SdbmSetup, simulate
+    from sdbm_ros.core.config import config_path
+    from sdbm_ros.core.creep import PolachParams
+    from sdbm_ros.core.param_specs import actuator_from, controller_from, read_params_file, vehicle_from
+
+    vals = read_params_file(config_path("sdbm.yaml"))
+    setup = SdbmSetup(vehicle_from(vals["plant"]), actuator_from(vals["drive"], where="drive"),
+                      actuator_from(vals["brake"], where="brake"), controller_from(vals["controller"]))
+    cp = PolachParams(mu0=0.24539, A=0.20200, B=0.37909, KA=250.0, KS=100.0)
+    t0 = _time.perf_counter()
+    tr = simulate(setup, cp, lambda t: -3059.287, v0=13.5718, duration=25.0)
+    assert _time.perf_counter() - t0 < 20.0
+    assert tr.v[-1] == 0.0 and tr.t[-1] == 25.0

@@ -42,11 +42,11 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
     for ns in ("/sdbm1", "/sdbm2"):  # the recorder was in before the clock started: the bag holds t = 0
         from sdbm_ros.bag.reader import read_bag
         run = read_bag(bag).runs[ns]
-        assert all(s.t[0] <= 0.005 for name, s in run.series.items() if name != "controller/mode")
+        assert all(s.t[0] <= 0.005 for name, s in run.series.items() if name not in ("controller/mode", "driver/status"))
     creep = topics["/sdbm1/wheel/creep"]["topic_metadata"]
     assert creep["type"] == "geometry_msgs/msg/Vector3Stamped" and creep["serialization_format"] == "cdr"
     assert creep["offered_qos_profiles"][0]["reliability"] == "reliable"
-    assert creep["offered_qos_profiles"][0]["durability"] == "transient_local"
+    assert creep["offered_qos_profiles"][0]["durability"] == "volatile"  # periodic topics (docs/interface.md)
     assert creep["type_description_hash"].startswith("RIHS01_")
     # both readers
     from rosbags.highlevel import AnyReader
