@@ -27,6 +27,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/python bench/run_all.py
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-71} $(VENV)/bin/python bench/graph.py --out out/bench
 
 clean:
 	rm -rf $(VENV) out build install log *.egg-info

@@ -109,6 +109,7 @@ def launch(args, domain_id: int, tmp: Path, *, start_delay: float = 2.0, **kw) -
     """`sdbm launch` as a user runs it; the driver waits ``start_delay`` s after the graph is connected,
     so that the test's observer (discovered a little later than the nodes) sees the scenario from t = 0."""
     extra = []
+    tmp.mkdir(parents=True, exist_ok=True)
     if start_delay and "--params" not in args:
         pf = tmp / "test_params.yaml"
         pf.write_text(f"/**/driver:\n  ros__parameters:\n    start_delay: {float(start_delay)}\n")
@@ -215,8 +216,11 @@ class DemandLoop:
 
     def _loop(self):
         nxt = time.monotonic()
-        while self._run:
-            self.inj.torque(self.topic, self.value, self.inj.now_ns() + self.stamp_offset_ns)
+        while self._run and self.inj.obs.ctx.ok():
+            try:
+                self.inj.torque(self.topic, self.value, self.inj.now_ns() + self.stamp_offset_ns)
+            except Exception:  # noqa: BLE001 - the observer is closing
+                return
             nxt += self.period
             time.sleep(max(0.0, nxt - time.monotonic()))
 

@@ -310,8 +310,9 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
     stopping = []
 
     def on_signal(signum, _frame):
+        # only a flag: rclpy calls here could re-enter rclpy's own shutdown (a second signal during the
+        # first one's clean-up deadlocked on its lock); the loop wakes at least every 50 ms and sees it
         stopping.append(signum)
-        rclpy.try_shutdown()
 
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, on_signal)

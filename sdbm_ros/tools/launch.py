@@ -228,8 +228,12 @@ class _Graph:
             ex.add_node(self.node)
         ex.spin_once(timeout_sec=timeout)
 
-    def live_namespaces(self, namespaces, wait: float = 1.5) -> dict[str, str]:
-        """Namespaces of ``namespaces`` that already have nodes on this domain (after a discovery wait)."""
+    def live_namespaces(self, namespaces, wait: float = 3.5) -> dict[str, str]:
+        """Namespaces of ``namespaces`` that already have nodes on this domain (after a discovery wait).
+
+        Fast DDS with localhost discovery finds a participant beyond the first few only at its
+        periodic announcement (every 3 s, measured), hence the wait; it ends early on a find.
+        """
         end = time.monotonic() + wait
         found: dict[str, str] = {}
         while time.monotonic() < end:
@@ -239,6 +243,8 @@ class _Graph:
                     continue
                 if ns in namespaces and (ns != "/" or name in ("recorder",)):
                     found[ns] = f"{ns.rstrip('/')}/{name}"
+            if found:
+                break
         return found
 
     def close(self) -> None:

@@ -86,3 +86,40 @@ def test_low_speed_gets_full_brake_demand_and_fault_is_fail_safe():
     assert out.mode == "fault" and out.T_D_ref == 0.0
     out, st = controller_step(ControllerState(), 0.0, 10.0, 0.0, 0.0, CP)
     assert out.mode == "idle" and out.T_B_ref == 0.0 == out.T_D_ref
+
+
+def test_a_brake_vented_too_long_gets_the_full_demand_until_the_driver_releases():
+    """Issue #12, finding 11: release supervision (max_vent_time, vent_fraction), not adhesion-limited braking."""
+    st = ControllerState()
+    refs, modes = [], []
+    for k in range(int(9.0 * CP.rate_hz)):  # a wheel that keeps sliding (s stuck far above s_R): the WSP vents
+        out, st = controller_step(st, -4000.0, 15.0, 0.8, 12.0, CP)
+        refs.append(out.T_B_ref)
+        modes.append(out.mode)
+    refs = np.array(refs)
+    t = np.arange(refs.size) / CP.rate_hz
+    vented = refs < CP.vent_fraction * 4000.0
+    first = int(np.argmax(vented))
+    trip = first + int(CP.max_vent_time * CP.rate_hz)
+    assert vented[first:trip].all() and "slide_protection" in modes[:trip]
+    assert np.all(refs[trip + 2:] == 4000.0) and modes[-1] == "release_lockout"
+    assert t[trip] - t[first] == pytest.approx(CP.max_vent_time, abs=2.0 / CP.rate_hz)
+    out, st = controller_step(st, 0.0, 15.0, 0.8, 12.0, CP)  # the driver releases: supervision resets
+    assert not st.lockout and st.vent_time == 0.0
+    out, st = controller_step(st, -4000.0, 15.0, 0.8, 12.0, CP)
+    assert out.mode != "release_lockout"
+
+
+def test_a_lost_or_invalid_demand_brakes_with_the_last_braking_demand_never_less():
+    st = ControllerState()
+    for _ in range(50):
+        out, st = controller_step(st, -2500.0, 15.0, 0.01, 0.15, CP)
+    for bad in (float("nan"), -float("inf"), -1e9, 1e9):
+        out, s2 = controller_step(st, bad, 15.0, 0.01, 0.15, CP)
+        assert out.mode == "fault" and out.T_B_ref == max(2500.0, CP.failsafe_brake) and out.T_D_ref == 0.0
+    out, s2 = controller_step(st, -2500.0, 15.0, 0.01, 0.15, CP, demand_valid=False)  # stale
+    assert out.mode == "fault" and out.T_B_ref == max(2500.0, CP.failsafe_brake)
+    out, s3 = controller_step(s2, -2500.0, 15.0, 0.01, 0.15, CP)  # back: bumpless to the demand
+    assert out.mode == "braking" and out.T_B_ref == 2500.0
+    out, _ = controller_step(ControllerState(), -2000.0, -1e9, 0.01, 0.15, CP)  # implausible speed: fault
+    assert out.mode == "fault" and out.T_B_ref == 2000.0

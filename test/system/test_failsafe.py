@@ -54,12 +54,15 @@ def test_future_stamps_and_a_clock_stepping_back_never_disable_braking(tmp_path,
         drv.stamp_offset_ns = -int(0.2e9)  # the driver's clock steps back 0.2 s: still heard
         time.sleep(1.5)
         ref = _after(obs.array("/sdbm1", "brake/torque_ref"), t_inj + 0.05)
+        ref = ref[ref[:, 0] < t_inj + 100.0]  # the observer also hears the injected samples themselves
         tb = _after(obs.array("/sdbm1", "brake/torque"), t_inj + 0.3)
         assert len(ref) > 100 and np.all(ref[:, 1] == 3000.0)  # the controller kept the real demand
         assert len(tb) > 100 and tb[:, 1].min() > 2950.0  # the brake never released
         drv.value = -2000.0  # a later good sample is always taken
         time.sleep(0.5)
-        assert obs.array("/sdbm1", "brake/torque_ref")[-1, 1] == 2000.0
+        ref = obs.array("/sdbm1", "brake/torque_ref")
+        assert ref[ref[:, 0] < t_inj + 100.0][-1, 1] == 2000.0
+        time.sleep(1.0)
         rejected = [float(v.get("demand.rejected", 0)) for _, _, _, v in obs.diag["/sdbm1/controller"]]
         assert rejected and max(rejected) >= 6  # counted and reported on /diagnostics
         drv.stop()
@@ -233,3 +236,39 @@ def test_the_shipped_low_adhesion_stop_passes_the_shipped_check(tmp_path, domain
                        text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "[PASS] longest brake release" in r.stdout
+
+
+def test_a_hung_node_is_noticed_by_the_launcher(tmp_path, domain_id):
+    """Finding 5: a node that stops ticking (here: stopped with SIGSTOP) while its process lives on."""
+    obs = Observer(["/sdbm1"], domain_id)
+    try:
+        p = launch(["--scenario", "fig6", "--wall-time", "--duration", "60"], domain_id, tmp_path)
+        obs.wait_for(lambda: obs.status.get("/sdbm1") == "running", 40, "the scenario to run")
+        plant = [k for k in _children(p.pid) if "sdbm_ros.nodes plant" in open(f"/proc/{k}/cmdline").read()
+                 .replace("\0", " ")]
+        assert len(plant) == 1
+        os.kill(plant[0], signal.SIGSTOP)
+        t0 = time.monotonic()
+        out, _ = p.communicate(timeout=60)
+        assert p.returncode == 1 and "/sdbm1/plant stopped reporting" in out, out
+        assert time.monotonic() - t0 < 20
+    finally:
+        obs.close()
+
+
+def test_a_silent_plant_leaves_the_controller_braking_with_the_full_demand(tmp_path, domain_id):
+    """The measurements' watchdog: the controller keeps its references going, in fault, full demand."""
+    obs = Observer(["/sdbm1"], domain_id)
+    procs = start_nodes(tmp_path, domain_id, _scenario(tmp_path, BRAKE_SLIDE))
+    try:
+        obs.wait_for(lambda: any(m == "slide_protection" for _, m in obs.modes["/sdbm1"]), 40, "slide protection")
+        procs["plant"].send_signal(signal.SIGKILL)
+        t_kill = time.time()
+        time.sleep(1.0)
+        ref = obs.array("/sdbm1", "brake/torque_ref")
+        late = ref[ref[:, 0] > t_kill + 0.2]
+        assert len(late) > 10 and np.all(late[:, 1] == 4000.0)  # references keep coming: the full demand
+        assert obs.modes["/sdbm1"][-1][1] == "fault"
+    finally:
+        stop_nodes(procs)
+        obs.close()
