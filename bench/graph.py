@@ -231,6 +231,37 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def case_cpu() -> dict:
+    """Steady CPU of one SDBM at 200 Hz in wall time (4 s to 10 s after start), per process."""
+    hz = os.sysconf("SC_CLK_TCK")
+    out = {}
+    for label, extra in (("processes", []), ("composed", ["--composed"])):
+        with tempfile.TemporaryDirectory() as d:
+            tmp = Path(d)
+            p = subprocess.Popen([SDBM, "launch", "--scenario", "low_adhesion_stop", "--duration", "12", "--quiet",
+                                  "--wall-time", "--log-dir", str(tmp / "l"), *extra], env=_env(tmp))
+            time.sleep(4.0)
+            a = _cpu_by_child(p.pid)
+            time.sleep(6.0)
+            b = _cpu_by_child(p.pid)
+            p.wait()
+            out[label] = {b[k][1]: (b[k][0] - a[k][0]) / hz / 6.0 for k in b if k in a}
+    return out
+
+
+def _cpu_by_child(pid: int) -> dict:
+    out = {}
+    for q in Path("/proc").iterdir():
+        if q.name.isdigit():
+            try:
+                st = (q / "stat").read_text().split()
+                if int(st[3]) == pid:
+                    out[int(q.name)] = (int(st[13]) + int(st[14]), (q / "cmdline").read_bytes().split(b"\0")[3].decode())
+            except (OSError, IndexError):
+                pass
+    return out
+
+
 def machine() -> dict:
     cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
                 if ln.startswith("model name")), platform.processor())
@@ -299,6 +330,13 @@ def report(res: dict) -> str:
     rows.append(("SIGINT to a 4-SDBM wall-time launch with recorder: every process gone after",
                  f"{s['stop_s']:.2f} s ({s['processes']} processes, {s['leftover']} left, exit {s['exit']}, "
                  f"bag {'readable' if s['bag_readable'] else 'UNREADABLE'})", BEFORE["shutdown_4"]))
+    cpu = res.get("cpu") or {}
+    if cpu:
+        pr, co = cpu.get("processes", {}), cpu.get("composed", {})
+        rows.append(("CPU of one SDBM at 200 Hz, wall time, 5 processes",
+                     f"{sum(pr.values()):.2f} cores (" + ", ".join(f"{k} {v:.2f}" for k, v in pr.items()) + ")",
+                     "0.89 cores"))
+        rows.append(("... composed (one process)", f"{sum(co.values()):.2f} cores", "0.51 cores"))
     head = (f"Measured {m['date']} on {m['cpus']} x {m['cpu']}, Linux {m['kernel']}, Python {m['python']}, "
             f"rclpy {m['rclpy']} (PyPI wheels).\n\n| figure | now | before (issue #8, main 8d10aef) |\n|---|---|---|\n")
     return head + "\n".join(f"| {a} | {b} | {c} |" for a, b, c in rows) + "\n"
@@ -316,7 +354,8 @@ def main() -> int:
              ("sim_1_processes", lambda: case_sim(1, False)),
              ("sim_4_processes", lambda: case_sim(4, False)),
              ("quality", lambda: case_quality(a.scenario)),
-             ("shutdown", lambda: case_shutdown(4))]
+             ("shutdown", lambda: case_shutdown(4)),
+             ("cpu", case_cpu)]
     for i, (key, fn) in enumerate(steps, 1):
         print(f"[{i}/{len(steps)}] {key} ...", flush=True)
         t0 = time.monotonic()

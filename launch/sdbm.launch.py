@@ -24,21 +24,22 @@ def _nodes(context):
     files = [os.path.join(share, "config", "sdbm.yaml")]
     if context.launch_configurations["params"]:
         files.append(context.launch_configurations["params"])
-    from sdbm_ros.core.scenario import load_scenario
+    from sdbm_ros.core.scenario import load_scenario, node_overrides
 
     sc = load_scenario(scenario)
-    over = {"creep." + k: float(v) for k, v in sc.creep.as_dict().items()}
-    over.update({"initial_v": float(sc.v0), "publish_clock": sim, "scenario": scenario,
-                 "wait_for_recorder": sim and bool(context.launch_configurations["record"])})
+    record = bool(context.launch_configurations["record"])
+    # the one function that maps a scenario to node parameters (also used by `sdbm launch`)
+    over = node_overrides(sc, sc.source or scenario, sim_time=sim, record=record)
     actions = []
     for i in range(1, n + 1):
         ns = f"sdbm{i}"
         remaps = [("/clock", f"/{ns}/clock")] if sim else []
         for name in (["sdbm_graph"] if composed else NODES):
-            params = files + [{k: v for k, v in over.items()
-                               if name in ("sdbm_graph", "plant") or k == "scenario" and name == "driver"}]
-            if sim and name != "plant":
-                params.append({"use_sim_time": True})
+            if name == "sdbm_graph":  # one process: each node reads its own section
+                params = files + [{k: v for sect in over.values() for k, v in sect.items()
+                                   if k != "lockstep"} | {"lockstep": sim}]
+            else:
+                params = files + [over[name]]
             actions.append(Node(package="sdbm_ros", executable=name, namespace=ns, parameters=params,
                                 remappings=remaps, output="screen"))
     record = context.launch_configurations["record"]

@@ -53,7 +53,7 @@ def test_suggest_prints_yaml_that_passes(sdbm_cmd, tmp_path):
     params = tmp_path / "p.yaml"
     params.write_text((REPO / "config/sdbm.yaml").read_text())
     cfg = tmp_path / "d.yaml"
-    cfg.write_text(f"params: {params}\nbox: {REPO / 'config/box_slippery.yaml'}\nloop_delay_samples: 3\n"
+    cfg.write_text(f"params: {params}\nbox: {REPO / 'config/box_slippery.yaml'}\nloop_delay_samples: graph\n"
                    f"controller: {json.dumps(data['/**/controller']['ros__parameters'])}\n")
     res = run(sdbm_cmd, "analyze", "design", "--config", str(cfg), "--no-nonlinear")
     assert res.returncode == 0, res.stdout

@@ -39,7 +39,8 @@ way.  Definitions (all on the plant's sample times, other topics held):
   recorded ``/diagnostics``; fault episodes of every node from the same.
 * completeness: per periodic interface topic (state topics such as
   ``controller/mode`` may be published on change only), samples missing against the nominal
-  rate over the recorded span of sample times (1 - count / (span rate_hz + 1)),
+  rate (``rate_hz``, by default the plant's: the median interval of its
+  stamps) over the recorded span of sample times (missing = span rate + 1 - count),
   and the longest gap; sample times are the stamps (the mode's are mapped),
   so a sim-time run is judged on its simulated clock.
 """
@@ -72,7 +73,7 @@ class Criteria:
     v_stop: float = 0.05  # m/s
     peak_window: float = 1.0  # m/s
     release_fraction: float = 0.2
-    rate_hz: float = 200.0  # nominal sample rate of the graph
+    rate_hz: float | None = None  # nominal sample rate; None: the plant's (median stamp interval of wheel/creep)
     creep: str | dict | None = None  # rail condition for the adhesion peak (set name or parameters)
     # pass/fail limits
     max_lockups: int = 0
@@ -136,7 +137,8 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
         raise BagError(f"{run.ns}: missing topic(s) {', '.join(run.ns.rstrip('/') + '/' + m for m in miss)}")
     d = resample(run)
     t = d["t"]
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0 / crit.rate_hz
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0 / (crit.rate_hz or 200.0)
+    rate_hz = crit.rate_hz or (1.0 / dt if dt > 0 else 200.0)
     v, omega, s, v_s, f_x = d["v"], d["omega"], d["s"], d["v_s"], d["f_x"]
     dem, T_B = d["demand"], d["T_B"]
     mode = d["mode"]
@@ -226,8 +228,9 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
                                "longest_gap_s": None}
             continue
         ts = np.sort(ser.t)
-        expected = (ts[-1] - ts[0]) * crit.rate_hz + 1
-        comp[rel_topic] = {"count": int(ts.size), "missing_fraction": float(max(0.0, 1.0 - ts.size / expected)),
+        expected = int(round((ts[-1] - ts[0]) * rate_hz)) + 1  # whole samples: no floating-point noise
+        comp[rel_topic] = {"count": int(ts.size), "missing": max(0, expected - int(ts.size)),
+                           "missing_fraction": max(0, expected - int(ts.size)) / expected,
                            "longest_gap_s": float(np.diff(ts).max())}
     res["completeness"] = comp
     res["timing"] = _timing(run)

@@ -101,6 +101,7 @@ class BagData:
     topics: dict[str, TopicStats]
     runs: dict[str, SdbmRun]
     skipped: list[str] = field(default_factory=list)  # what a damaged file lost (read around)
+    health: dict = field(default_factory=dict)  # node (fully qualified) -> Health, from /diagnostics
 
 
 def read_metadata(directory: Path) -> dict:
@@ -133,7 +134,7 @@ def _consume(d: Path, conns, stream, deserialize, decode: bool, topics: dict, ra
     for cid, ts, data in stream:
         topic, msgtype, rel = meta[cid]
         times[topic].append(ts)
-        if decode and msgtype == DIAG_TYPE:
+        if msgtype == DIAG_TYPE:  # small and 1 Hz: read even without decode (bag info reports it)
             for st in deserialize(data, msgtype).status:
                 who = st.name.split(":")[0]
                 h = diag.setdefault(who, Health(who))
@@ -216,7 +217,7 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
             ns, _, name = who.rpartition("/")
             if ns in runs:
                 runs[ns].health[name] = h
-    return BagData(path=d, metadata=info, topics=topics, runs=runs, skipped=skipped)
+    return BagData(path=d, metadata=info, topics=topics, runs=runs, skipped=skipped, health=diag)
 
 
 def _map_mode_time(run: SdbmRun) -> None:

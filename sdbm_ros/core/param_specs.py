@@ -281,3 +281,26 @@ def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
         raise
     except (TypeError, KeyError) as exc:
         raise ConfigError(f"controller: {exc}") from None
+
+
+def markdown() -> str:
+    """docs/parameters.md: every node's parameters from the table (a test compares the file with this)."""
+    out = ["# sdbm_ros node parameters", "",
+           "Generated from `sdbm_ros/core/param_specs.py` (the table the nodes declare from and the offline",
+           "tools read); a test checks that this page matches it. Set them in a ROS 2 parameter file",
+           "(`/**/node: ros__parameters:`, floats written as floats) or at runtime with",
+           "`sdbm param set /sdbm1/<node> <name> <value>`; read-only ones only at start-up.", ""]
+    for node, specs in NODE_PARAMS.items():
+        out += [f"## `{node}`", "", "| parameter | type | default | unit | range | description |",
+                "|---|---|---|---|---|---|"]
+        for sp in specs:
+            rng = "" if sp.lo is None and sp.hi is None else f"[{sp.lo:g}, {sp.hi:g}]"
+            if sp.choices:
+                rng = ", ".join(map(str, sp.choices))
+            default = f"{sp.default:g}" if isinstance(sp.default, float) else repr(sp.default) \
+                if isinstance(sp.default, str) else str(sp.default)
+            ro = " (read-only)" if sp.read_only else ""
+            out.append(f"| `{sp.name}` | {sp.type.__name__} | {default} | {sp.unit} | {rng} | "
+                       f"{sp.description}{ro} |")
+        out.append("")
+    return "\n".join(out)

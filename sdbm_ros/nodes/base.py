@@ -222,7 +222,9 @@ class SdbmNode(Node):
         unpack = codec.unpack
         mono = time.monotonic_ns
         wall = self.lockstep is False
-        clock = self.get_clock()
+        # the node's clock in wall time is the system clock (ROS time without use_sim_time): time.time_ns
+        # is the same reading without rclpy's Time object (a tenth of this callback's cost)
+        now_ns = time.time_ns
 
         def cb(data, self=self):
             try:
@@ -231,7 +233,7 @@ class SdbmNode(Node):
                 slot.reject("malformed")
                 self._note_reject(slot)
                 return
-            now = clock.now().nanoseconds if wall else None
+            now = now_ns() if wall else None
             if slot.offer(stamp, tuple(dbl[i] for i in idx), mono(), now) is not None:
                 self._note_reject(slot)
                 return

@@ -64,11 +64,16 @@ class ControllerNode(SdbmNode):
         if self.lockstep:
             self._advance()
             return
+        # wall time: every sample pair (vehicle/velocity and wheel/creep of one stamp) is computed once, in
+        # order, also when a burst brings two ticks at once: the loop's filters assume one sample per tick
         v, c = self.slots["v"], self.slots["creep"]
-        if v.latest_stamp == stamp and c.latest_stamp == stamp and (self.last_t is None or stamp != self.last_t):
-            if self.last_t is not None and stamp > self.last_t + self.period_ns:
-                self.stats.missed += (stamp - self.last_t) // self.period_ns - 1
-            self._tick(stamp, v.latest[0], c.latest)
+        if not (v.has(stamp) and c.has(stamp)) or (self.last_t is not None and stamp <= self.last_t):
+            return
+        if self.last_t is not None and stamp > self.last_t + self.period_ns:
+            self.stats.missed += (stamp - self.last_t) // self.period_ns - 1
+        vv, cc = v.at(stamp), c.at(stamp)
+        nan = float("nan")
+        self._tick(stamp, vv[0] if vv else nan, cc if cc else (nan, nan))
 
     def _advance(self) -> None:
         sl = self.slots

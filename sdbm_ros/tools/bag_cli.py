@@ -87,10 +87,19 @@ def cmd_info(args) -> int:
                      "rate_hz": (lt.size - 1) / span if span > 0 else None,
                      "max_gap_s": float(gaps.max()), "gaps_over_3_periods": int((gaps > 3 * np.median(gaps)).sum())
                      if lt.size > 2 else 0})
+    timing = {}
+    for who, h in sorted(bag.health.items()):
+        if who.endswith("/plant") and h.reports:
+            last = h.last
+            lat = [r[3].get("latency_p99_us") for r in h.reports]
+            lat = [x for x in lat if isinstance(x, float) and math.isfinite(x)]
+            timing[who.rsplit("/", 1)[0]] = {"ticks": last.get("ticks"), "late_ticks": last.get("late_ticks"),
+                                             "missed_ticks": last.get("missed_ticks"),
+                                             "loop_latency_p99_us": max(lat) if lat else None}
     info = {"bag": str(bag.path), "storage": m.get("storage_identifier"), "version": m.get("version"),
             "files": m.get("relative_file_paths"), "duration_s": m["duration"]["nanoseconds"] * 1e-9,
             "start_s": m["starting_time"]["nanoseconds_since_epoch"] * 1e-9, "messages": m.get("message_count"),
-            "topics": rows}
+            "topics": rows, "timing": timing}
     if args.json:
         print(json.dumps(_clean(info), indent=2))
         return 0
@@ -100,6 +109,10 @@ def cmd_info(args) -> int:
     for r in rows:
         rate = "-" if r["rate_hz"] is None else f"{r['rate_hz']:.1f}"
         print(f"{r['topic']:<34} {r['type']:<34} {r['count']:>7} {rate:>8} {r['max_gap_s']:>9.3f} {r['gaps_over_3_periods']:>5}")
+    for ns, t in timing.items():
+        lat = "-" if t["loop_latency_p99_us"] is None else f"{t['loop_latency_p99_us']:.0f} us"
+        print(f"{ns}: plant ticks {t['ticks']:.0f}, late {t['late_ticks']:.0f}, missed {t['missed_ticks']:.0f}, "
+              f"loop latency p99 {lat} (from /diagnostics)")
     return 0
 
 

@@ -147,9 +147,10 @@ def cmd_launch(args) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     cmds = build_commands(args, run_dir)
     if not args.sim_time:
-        # measured here at 200 Hz (bench/run_all.py): 1.2 cores per SDBM as five processes, 0.6 composed,
-        # about 0.2 per SDBM for the recorder
-        need = args.sdbms * ((0.6 if args.composed else 1.2) + (0.2 if args.record else 0.0))
+        # measured here at 200 Hz (make bench): 0.7 cores per SDBM as five processes, 0.3 composed,
+        # about 0.2 per SDBM for the recorder; linear in the rate
+        rate = 200.0  # the shipped rate; a --params file may change it (the nodes' own figures say)
+        need = args.sdbms * ((0.3 if args.composed else 0.7) + (0.2 if args.record else 0.0)) * rate / 200.0
         cores = os.cpu_count() or 1
         if need > 0.75 * cores:
             print(f"sdbm launch: warning: this run needs about {need:.1f} of {cores} cores in wall time; nodes will "

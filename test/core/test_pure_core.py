@@ -15,3 +15,12 @@ def test_core_imports_no_ros():
             "print(bad); sys.exit(1 if bad else 0)\n")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_docs_parameters_md_is_generated_from_the_table():
+    from pathlib import Path
+
+    from sdbm_ros.core.param_specs import markdown
+    doc = Path(__file__).resolve().parents[2] / "docs" / "parameters.md"
+    assert doc.read_text() == markdown(), "regenerate: python -c \"from sdbm_ros.core.param_specs import " \
+                                          "markdown; open('docs/parameters.md','w').write(markdown())\""

@@ -1,5 +1,6 @@
 """Tier (c): recording the real graph; clean stop, SIGKILL + repair, and the full-rate count."""
 import json
+from pathlib import Path
 import os
 import re
 import signal
@@ -170,3 +171,49 @@ def test_recorder_keeps_up_with_the_full_rate_of_several_sdbms(tmp_path, domain_
     assert len(counts) == n_topics == 10 * n_sdbm
     assert ticks > 800  # ~200 Hz for 5 s
     assert all(c == ticks for c in counts.values()), {k: v for k, v in counts.items() if v != ticks}
+
+
+def test_a_wall_time_run_as_processes_passes_the_check_on_time_and_complete(tmp_path, domain_id):
+    """Issue #8: the deployed shape (every node its own process) holds its rate; the bag shows it."""
+    bag = tmp_path / "wall"
+    p = launch(["--scenario", "fig6", "--wall-time", "--record", str(bag)], domain_id, tmp_path)
+    out, _ = p.communicate(timeout=180)
+    assert p.returncode == 0, out
+    env = env_for(domain_id, tmp_path)
+    r = sdbm(env, "bag", "check", str(bag), "--json")
+    rep = json.loads(r.stdout)
+    s = rep["sdbms"][0]
+    failed = [v for v in s["verdicts"] if not v["passed"]]
+    assert r.returncode == 0, failed
+    tm = s["timing"]
+    assert tm["ticks"] > 3000 and tm["on_time"] >= 0.999
+    assert tm["loop_latency_p99_us"] < 5000.0  # the answer is back within one period: one sample of delay
+    assert max(c["missing_fraction"] for c in s["completeness"].values()) == 0.0
+
+
+def test_sigint_stops_a_loaded_multi_sdbm_launch_quickly_with_the_bag_complete(tmp_path, domain_id):
+    """Issue #8, goal 5: Ctrl-C under full load; every process gone, the bag complete."""
+    bag = tmp_path / "busy"
+    p = launch(["--sdbms", "3", "--scenario", "low_adhesion_stop", "--wall-time", "--record", str(bag)], domain_id,
+               tmp_path)
+    time.sleep(12.0)
+    kids = [int(d.name) for d in Path("/proc").iterdir() if d.name.isdigit() and _ppid(d) == p.pid]
+    assert len(kids) == 16  # 15 nodes and the recorder
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=60)
+    dt = time.monotonic() - t0
+    assert p.returncode == 130, out
+    assert dt < 5.0, dt
+    assert not [k for k in kids if Path(f"/proc/{k}").exists() and _ppid(Path(f"/proc/{k}")) is not None]
+    r = sdbm(env_for(domain_id, tmp_path), "bag", "info", str(bag), "--json")
+    assert r.returncode == 0 and "warning" not in r.stderr
+    assert json.loads(r.stdout)["messages"] > 10000
+
+
+def _ppid(d: Path):
+    try:
+        st = (d / "stat").read_text().split()
+        return None if st[2] == "Z" else int(st[3])
+    except (OSError, IndexError):
+        return None
