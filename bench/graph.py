@@ -175,7 +175,10 @@ def case_quality(scenario: str) -> dict:
             steps = np.abs(np.diff(ref.cols["T_B_ref"]))
             sp = s.get("slide_protection") or {}
             st = s.get("stopping") or {}
-            out[mode] = {"exit": rc, "passed": rep.get("passed"),
+            tm = s.get("timing") or {}
+            out[mode] = {"exit": rc, "passed": rep.get("passed"), "on_time": tm.get("on_time"),
+                         "latency_p50_us": tm.get("loop_latency_p50_us"),
+                         "latency_p99_us": tm.get("loop_latency_p99_us"),
                          "slide_mean_error": sp.get("mean_error"), "slide_rms_error": sp.get("rms_error"),
                          "skid_mean_error": (s.get("skid_protection") or {}).get("mean_error"),
                          "stopping_time_s": st.get("time_s"), "stopping_distance_m": st.get("distance_m"),
@@ -309,9 +312,15 @@ def report(res: dict) -> str:
                      _f(r["real_time_factor"], "{:.1f}x") + f" ({_f(r['run_wall_s'], '{:.1f}')} s for "
                      f"{r['simulated_s']:.1f} s; {_f(r['total_wall_s'], '{:.1f}')} s with start-up; exit {r['exit']})",
                      BEFORE[key + "_x"]))
-    for key, label in (("wall_4x200", "4 SDBMs 200 Hz"), ("wall_1x1000", "1 SDBM 1 kHz")):
-        r = res[key]
-        period = 1e6 / (200.0 if key == "wall_4x200" else 1000.0)
+    qw = dict(res["quality"]["wall"])
+    for k in ("latency_p50_us", "latency_p99_us"):
+        qw[k] = float("nan") if qw.get(k) is None else qw[k]
+    rows.append((f"1 SDBM, 200 Hz, wall time, 5 processes + recorder ({res['quality_scenario']}): ticks on time",
+                 _f(qw.get("on_time"), "{:.4%}") + (" / `bag check` pass" if qw.get("passed") else " / `bag check` FAIL"),
+                 "1.4 % of the samples missed (low_adhesion_stop)"))
+    for key, label, r in (("quality", "1 SDBM 200 Hz", qw), ("wall_4x200", "4 SDBMs 200 Hz", res["wall_4x200"]),
+                          ("wall_1x1000", "1 SDBM 1 kHz", res["wall_1x1000"])):
+        period = 1e6 / (1000.0 if key == "wall_1x1000" else 200.0)
         d = loop_delay_from_latency(r["latency_p99_us"] * 1e3, period * 1e3) if np.isfinite(r["latency_p99_us"]) \
             else None
         rows.append((f"loop latency plant -> torques -> plant, {label}: p50 / p99 (period {period:.0f} us)",
@@ -346,8 +355,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="out/bench")
     ap.add_argument("--scenario", default="fig6", help="scenario of the wall-time and quality cases")
+    ap.add_argument("--only", nargs="*", default=None, help="run only these cases; the rest from DIR/graph.json")
     a = ap.parse_args()
     res = {"machine": machine(), "quality_scenario": a.scenario}
+    prev = Path(a.out) / "graph.json"
+    if a.only is not None and prev.exists():
+        res = {**json.loads(prev.read_text()), "machine": machine()}
     steps = [("wall_4x200", lambda: case_wall(4, 200.0, a.scenario)),
              ("wall_1x1000", lambda: case_wall(1, 1000.0, a.scenario)),
              ("sim_1_composed", lambda: case_sim(1, True)),
@@ -357,6 +370,8 @@ def main() -> int:
              ("shutdown", lambda: case_shutdown(4)),
              ("cpu", case_cpu)]
     for i, (key, fn) in enumerate(steps, 1):
+        if a.only is not None and key not in a.only:
+            continue
         print(f"[{i}/{len(steps)}] {key} ...", flush=True)
         t0 = time.monotonic()
         res[key] = fn()

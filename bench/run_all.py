@@ -4,13 +4,11 @@
 * offline closed loop: simulated seconds per wall second (fig6)
 * design check: seconds for the shipped config
 * bag writer: messages per second
-* node graph: per-process CPU of one SDBM at 200 Hz, separate vs composed (wall time, 8 s)
+* the node graph's figures (CPU per node included): bench/graph.py
 """
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -76,39 +74,8 @@ def bench_writer():
         print(f"bag writer: {n / (time.perf_counter() - t0):,.0f} msg/s")
 
 
-def _cpu_of_children(pid):
-    out = {}
-    for q in Path("/proc").iterdir():
-        if q.name.isdigit():
-            try:
-                st = (q / "stat").read_text().split()
-                if int(st[3]) == pid:
-                    out[int(q.name)] = (int(st[13]) + int(st[14]), (q / "cmdline").read_bytes().split(b"\0")[3].decode())
-            except (OSError, IndexError):
-                pass
-    return out
-
-
-def bench_graph():
-    """Steady-state CPU of one SDBM in wall time: CPU between 4 s and 10 s after start (imports excluded)."""
-    exe = Path(sys.executable).parent / "sdbm"
-    hz = os.sysconf("SC_CLK_TCK")
-    for extra in ([], ["--composed"]):
-        with tempfile.TemporaryDirectory() as d:
-            p = subprocess.Popen([str(exe), "launch", "--scenario", "low_adhesion_stop", "--duration", "12", "--quiet", "--wall-time",
-                                  "--log-dir", d, *extra])
-            time.sleep(4.0)
-            a = _cpu_of_children(p.pid)
-            time.sleep(6.0)
-            b = _cpu_of_children(p.pid)
-            p.wait()
-            per = {b[k][1]: (b[k][0] - a[k][0]) / hz / 6.0 for k in b if k in a}
-            print(f"graph {'composed' if extra else 'separate processes'}: {sum(per.values()):.2f} cores: "
-                  + ", ".join(f"{n} {c:.2f}" for n, c in per.items()))
-
-
 if __name__ == "__main__":
     bench_integrator()
     bench_closed_loop()
     bench_writer()
-    bench_graph()
+    print("the node graph: bench/graph.py (make bench runs it next)")

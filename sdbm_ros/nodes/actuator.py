@@ -45,7 +45,6 @@ class ActuatorNode(SdbmNode):
         self.pub = self.create_publisher(WrenchStamped, f"{kind}/torque", PERIODIC_PUB_QOS)
         self._codec = StampedCodec(WRENCH)
         self.T = 0.0
-        self.k_next = 0
         self.last_t = None
         self.failsafe_since = None
         self._fs_last = None
@@ -59,11 +58,7 @@ class ActuatorNode(SdbmNode):
     def _on_ref(self, stamp: int) -> None:
         slot = self.slots["ref"]
         if self.lockstep:
-            while slot.has(self.k_next * self.period_ns):
-                t = self.k_next * self.period_ns
-                r = slot.at(t)
-                self._answer(t, r[0] if r is not None else None)
-                self.k_next += 1
+            self.in_order(slot, lambda t, r: self._answer(t, r[0] if r is not None else None))
         elif self.last_t is None or stamp != self.last_t:
             self._answer(stamp, slot.latest[0])
 

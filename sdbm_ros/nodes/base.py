@@ -145,6 +145,7 @@ class SdbmNode(Node):
         self._diag = None
         self._diag_t = time.monotonic_ns()
         self._diag_ticks = 0
+        self.k_next = 0  # lockstep: the next tick to compute
         self._last_out: dict = {}  # publisher -> the bytes it sent last (the lockstep re-sends them)
         self._progress_ns = time.monotonic_ns()
 
@@ -243,6 +244,13 @@ class SdbmNode(Node):
         self.create_subscription(msgtype, topic, guarded(lambda self_, d: cb(d)).__get__(self), PERIODIC_SUB_QOS,
                                  raw=True)
         return slot
+
+    def in_order(self, slot: InputSlot, fn: Callable[[int, tuple | None], None]) -> None:
+        """Lockstep: ``fn(t_k, sample or None)`` for every next tick k that the slot has, in order."""
+        while slot.has(self.k_next * self.period_ns):
+            t = self.k_next * self.period_ns
+            fn(t, slot.at(t))
+            self.k_next += 1
 
     def _note_reject(self, slot: InputSlot) -> None:
         self.warn_limited(f"reject:{slot.name}", f"{slot.name}: rejected a sample ({slot.last_reject}); "

@@ -45,7 +45,6 @@ class ControllerNode(SdbmNode):
         self._mode_log: list[int] = []
         self.mode_changes = 0
         self.last_t = None  # stamp of the last computed tick
-        self.k_next = 0
         self.measured = False
         self.demand_bad = False  # the newest demand sample was rejected
         self.start_supervision(self._watchdog)

@@ -32,7 +32,6 @@ class DriverNode(SdbmNode):
         self._codec = StampedCodec(WRENCH)
         self.add_input("v", TwistStamped, "vehicle/velocity", ("twist.linear.x",), [(-1e12, 1e12)], self._on_v)
         self.t0_ns = 0 if self.lockstep else None
-        self.k_next = 0
         self.last_t = None
         self.stopped_since = None
         self.status = None
@@ -46,11 +45,7 @@ class DriverNode(SdbmNode):
     def _on_v(self, stamp: int) -> None:
         slot = self.slots["v"]
         if self.lockstep:
-            while slot.has(self.k_next * self.period_ns):
-                t = self.k_next * self.period_ns
-                v = slot.at(t)
-                self._tick(t, v[0] if v is not None else None)
-                self.k_next += 1
+            self.in_order(slot, lambda t, v: self._tick(t, v[0] if v is not None else None))
         elif stamp != self.last_t:
             self._tick(stamp, slot.latest[0])
 

@@ -67,7 +67,6 @@ class PlantNode(SdbmNode):
         self.t_x = None  # time of self.x [ns]
         self.u = (0.0, 0.0)  # latched (T_D, T_B) [N m]
         self.h = None
-        self.k_next = 0
         self.sent: dict[int, int] = {}  # stamp -> monotonic publish time (latency)
         self.integrations_forced = 0
         self.schedule = None
