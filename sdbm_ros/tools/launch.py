@@ -257,6 +257,8 @@ class _Graph:
 
 #: a node whose /diagnostics stay away this long is taken as hung [s]
 LIVENESS_TIMEOUT = 6.0
+#: every node must have reported on /diagnostics this long after the start [s]
+STARTUP_TIMEOUT = 25.0
 
 
 def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
@@ -284,20 +286,51 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
                 info[who]["_message"] = st.message
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, DIAG_QOS)
+    # DDS is served from a thread of its own: the supervision below must go on even if a DDS call blocks
+    # (a child stopped while it holds a shared-memory lock of the transport can stall its peers)
+    import threading
+
+    spinning = {"on": True}
+
+    def spin():
+        while spinning["on"]:
+            try:
+                graph.spin(0.05)
+            except Exception:  # noqa: BLE001 - the context is shutting down
+                return
+
+    th = threading.Thread(target=spin, daemon=True)
+    th.start()
+    try:
+        return _watch(args, procs, stop, say, status, seen, info)
+    finally:
+        spinning["on"] = False
+        th.join(timeout=1.0)
+
+
+def _watch(args, procs, stop, say, status, seen, info) -> int:
+    """The launcher's main loop: processes, liveness (last /diagnostics), progress, the end of the run."""
     t_start = time.monotonic()
+    expected = {f"/sdbm{i}/{n}" for i in range(1, args.sdbms + 1) for n in NODES}  # every node reports
     announced = set()
     last_progress = time.monotonic()
     while stop["why"] is None:
-        graph.spin(0.05)
+        time.sleep(0.05)
         now = time.monotonic()
         for p in procs:
             if p.popen.poll() is not None:
                 say(f"sdbm launch: {p.name} died (exit code {p.popen.returncode}); stopping the graph")
                 return 1
-        for who, t in seen.items():
+        for who, t in list(seen.items()):
             if now - t > LIVENESS_TIMEOUT:
                 say(f"sdbm launch: {who} stopped reporting (no /diagnostics for {now - t:.0f} s: hung?); "
                     "stopping the graph")
+                return 1
+        if now - t_start > STARTUP_TIMEOUT:
+            silent = sorted(expected - set(seen))
+            if silent:
+                say(f"sdbm launch: {', '.join(silent)} stopped reporting (no /diagnostics in the "
+                    f"{STARTUP_TIMEOUT:.0f} s since the start: hung at start-up?); stopping the graph")
                 return 1
         for i, st in status.items():
             if st != "waiting" and i not in announced:
@@ -329,6 +362,7 @@ def _shutdown(procs: list[Proc], say, timeout: float = 4.0) -> int:
         for p in group:
             if p.popen.poll() is None:
                 p.popen.send_signal(signal.SIGINT)
+                p.popen.send_signal(signal.SIGCONT)  # a stopped (SIGSTOP) child must get to its handler too
         deadline = time.monotonic() + timeout
         for p in group:
             try:

@@ -249,9 +249,13 @@ def test_a_hung_node_is_noticed_by_the_launcher(tmp_path, domain_id):
         assert len(plant) == 1
         os.kill(plant[0], signal.SIGSTOP)
         t0 = time.monotonic()
-        out, _ = p.communicate(timeout=60)
+        try:
+            out, _ = p.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            raise AssertionError("the launcher did not notice: " + p.communicate()[0]) from None
         assert p.returncode == 1 and "/sdbm1/plant stopped reporting" in out, out
-        assert time.monotonic() - t0 < 20
+        assert time.monotonic() - t0 < 30  # 6 s without reports, or 25 s after the start without any
     finally:
         obs.close()
 
