@@ -69,7 +69,12 @@ class ActuatorNode(SdbmNode):
             self.set_fault("reference", None)
         if ref is None:  # lockstep: this tick's reference was rejected: hold the last torque's reference
             ref = self.T
-        self.T = lag_step(self.T, ref, self.dt, self.cfg.lag)
+        dt = self.dt
+        if not self.lockstep and self.last_t is not None:
+            # wall time: the lag runs over the time that really passed since the last reference (the
+            # controller's watchdog sends them at 40 Hz while the plant is silent), at most 0.1 s
+            dt = min(max((t_ns - self.last_t) * 1e-9, self.dt), 0.1)
+        self.T = lag_step(self.T, ref, dt, self.cfg.lag)
         self.emit(self.pub, self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, self.T, 0.0)))
         self.last_t = t_ns
         self.stats.tick(0, time.monotonic_ns() - t0)

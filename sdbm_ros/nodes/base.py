@@ -21,10 +21,9 @@ stamped t_k is in, which makes a run reproducible bit for bit.  A slow
 steady-clock timer runs the watchdogs and publishes ``/diagnostics``.
 
 QoS (docs/interface.md): periodic topics are published reliable, volatile,
-keep last 100 (a recorder that falls behind catches up; a lossy link is not
-blocked: the newest sample always goes out); the nodes subscribe reliable and
-volatile, so any publisher (``ros2 topic pub`` offers reliable volatile)
-can feed a node.  State topics (mode, status) are transient-local, depth 1,
+keep last 100 (a recorder that falls behind catches up); the nodes subscribe
+best effort and volatile, so any publisher can feed a node and a sample lost
+on a link never holds the later ones back.  State topics (mode, status) are transient-local, depth 1,
 so a late subscriber gets the current state.
 """
 from __future__ import annotations
@@ -50,8 +49,13 @@ from ..core.schedule import InputSlot, TimingStats
 #: publishers of periodic topics
 PERIODIC_PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.VOLATILE)
-#: subscriptions of the nodes to periodic topics (and what tools should use)
-PERIODIC_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+#: subscriptions of the nodes to periodic topics: best effort, so that a lost sample (a lossy link between
+#: hosts) is replaced by the next tick instead of holding the later ones back until it is repaired; the
+#: lockstep re-sends what it misses (RESEND_NS), so simulated runs stay exact
+PERIODIC_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+                              durability=DurabilityPolicy.VOLATILE)
+#: what tools that must not lose a sample (recorders, tests) subscribe with
+RELIABLE_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.VOLATILE)
 #: state topics (controller/mode, driver/status): the last value reaches late subscribers
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -61,7 +65,7 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=Rel
 DIAG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 #: kept for tools that subscribe to graph topics
-GRAPH_QOS = PERIODIC_SUB_QOS
+GRAPH_QOS = RELIABLE_SUB_QOS
 
 STEADY = RclClock(clock_type=ClockType.STEADY_TIME)
 
@@ -356,11 +360,22 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
     finally:
         for n in nodes:
             try:
-                n.on_shutdown()
+                n.on_shutdown()  # the recorder closes its bag here: nothing below may cut that short
             except AttributeError:
                 pass
+        # Fast DDS can block for good in a DataWriter's deletion when its peers die at the same moment
+        # (seen when the launcher is killed and every node gets SIGTERM at once): what is left of the
+        # clean-up has 3 s, then the process exits anyway (never a leftover process)
+        import os
+        import threading
+
+        t = threading.Timer(3.0, lambda: os._exit(rc if rc else 0))
+        t.daemon = True
+        t.start()
+        for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown()
+        t.cancel()
     for name, tb in FAILED:
         print(f"error: node {name} stopped: a callback raised\n{tb}", file=sys.stderr)
         rc = 1
