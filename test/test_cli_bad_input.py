@@ -71,3 +71,16 @@ def test_yaml_floats_mean_what_rcl_reads(tmp_path, text):
     assert load_yaml(f) == {"K_R": -1.0e12}
     f.write_text("n: 3\n")
     assert load_yaml(f) == {"n": 3} and isinstance(load_yaml(f)["n"], int)  # an integer stays one (as in rcl)
+
+
+@pytest.mark.parametrize("exe", ["plant", "controller", "brake", "sdbm_graph"])
+def test_node_executables_answer_help_without_starting(exe):
+    import sys
+    from pathlib import Path
+    r = subprocess.run([str(Path(sys.executable).parent / exe), "--help"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0 and r.stdout.startswith(f"usage: {exe}") and "rate_hz" in r.stdout
+
+
+def test_sdbm_version(sdbm_cmd):
+    r = subprocess.run([sdbm_cmd, "--version"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0 and r.stdout.startswith("sdbm_ros ")

@@ -40,7 +40,8 @@ way.  Definitions (all on the plant's sample times, other topics held):
 * completeness: per periodic interface topic (state topics such as
   ``controller/mode`` may be published on change only), samples missing against the nominal
   rate (``rate_hz``, by default the plant's: the median interval of its
-  stamps) over the recorded span of sample times (missing = span rate + 1 - count),
+  stamps) over the scenario's span of sample times, from the first non-zero
+  demand to the plant's last sample (missing = span rate + 1 - count),
   and the longest gap; sample times are the stamps (the mode's are mapped),
   so a sim-time run is judged on its simulated clock.
 """
@@ -221,14 +222,19 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
     res["brake_release"] = {"longest_released_s": _longest(rel, t, dt), "longest_below_demand_s": _longest(below, t, dt)}
     # completeness, on the sample times (the nodes' clock: wall or simulated)
     comp = {}
+    # over the scenario: from the first non-zero demand (before it, the graph is starting up) to the end
+    active = np.nonzero(dem != 0)[0]
+    t_a = float(t[active[0]]) if active.size else float(t[0])
+    t_b = float(t[-1])
     for rel_topic in PERIODIC:  # state topics (controller/mode) are published on change: judged as state
         ser = run.series.get(rel_topic)
-        if ser is None or ser.t.size < 2:
-            comp[rel_topic] = {"count": 0 if ser is None else int(ser.t.size), "missing_fraction": 1.0,
+        ts = np.sort(ser.t) if ser is not None else np.zeros(0)
+        ts = ts[(ts >= t_a - 0.5 / rate_hz) & (ts <= t_b + 0.5 / rate_hz)]
+        if ts.size < 2:
+            comp[rel_topic] = {"count": int(ts.size), "missing": None, "missing_fraction": 1.0,
                                "longest_gap_s": None}
             continue
-        ts = np.sort(ser.t)
-        expected = int(round((ts[-1] - ts[0]) * rate_hz)) + 1  # whole samples: no floating-point noise
+        expected = int(round((t_b - t_a) * rate_hz)) + 1  # whole samples: no floating-point noise
         comp[rel_topic] = {"count": int(ts.size), "missing": max(0, expected - int(ts.size)),
                            "missing_fraction": max(0, expected - int(ts.size)) / expected,
                            "longest_gap_s": float(np.diff(ts).max())}

@@ -10,7 +10,7 @@ def main() -> None:
         print(f"usage: python -m sdbm_ros.nodes {{{','.join(EXECUTABLES)}}} [--ros-args ...]", file=sys.stderr)
         raise SystemExit(2)
     mod, func = EXECUTABLES[sys.argv[1]].split(":")
-    args = [sys.argv[0]] + sys.argv[2:]
+    args = [sys.argv[1]] + sys.argv[2:]  # argv[0]: the executable's name (its --help says it)
     getattr(importlib.import_module(mod), func)(args)
 
 

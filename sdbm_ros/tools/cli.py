@@ -11,6 +11,15 @@ import sys
 from ..core.errors import SdbmError
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("sdbm_ros")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import analyze, bag_cli, demo, launch, param, sweep
 
@@ -18,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="sdbm",
         description="sdbm_ros: simulation, analysis and wheelslide/wheelskid protection "
                     "of a single-wheel drive and brake module (SDBM).")
+    parser.add_argument("--version", action="version", version=f"sdbm_ros {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     analyze.add_parsers(sub)
     launch.add_parser(sub)
