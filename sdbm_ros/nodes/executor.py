@@ -25,7 +25,6 @@ import inspect
 import time
 from typing import Callable, Iterable
 
-from rclpy.exceptions import InvalidHandle
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.timer import TimerInfo
 
@@ -65,20 +64,17 @@ class LeanExecutor:
     def _build(self) -> None:
         subs, timers, services, clients, guards, waitables = [], [], [], [], [], []
         for n in self.nodes:
-            subs += [(sub, bool(getattr(n, "DRAIN", False))) for sub in n.subscriptions]
+            subs += list(n.subscriptions)
             timers += list(n.timers)
             services += list(n.services)
             clients += list(n.clients)
             guards += list(n.guards)
             waitables += list(n.waitables)
         # the fast set: what the loop runs on (data, timers, guards), waited on every time
-        # a node that takes bursts (the recorder: DRAIN = True) takes every queued sample per wait; the
-        # others one per wait (an empty take costs more than the wait it saves when one sample is queued)
-        self._sub_list = [(s.handle, s.msg_type, s.raw, s.callback, drain) for s, drain in subs]
+        self._sub_list = [(s.handle, s.msg_type, s.raw, s.callback) for s in subs]
         self._timers = {t.handle.pointer: (t, _wants_info(t.callback)) for t in timers}
         self._guards = {g.handle.pointer: g for g in guards}
         self._fast = _rclpy.WaitSet(len(subs), len(guards), len(timers), 0, 0, 0, self.context.handle)
-        subs = [sub for sub, _ in subs]
         # the slow set: parameter services, clients and QoS event handlers, polled every slow_period
         # (a parameter set answers within it); attaching them to every wait would cost more than
         # the callbacks themselves at 200 Hz
@@ -99,22 +95,16 @@ class LeanExecutor:
         self._sig = self._signature()
 
     def spin_once(self, timeout_ns: int | None = None) -> None:
-        # the entity lists are compared at the slow period only (comparing them every wait cost ~9 % of a
-        # composed graph); a handle destroyed meanwhile raises InvalidHandle here, which rebuilds at once
-        if self._sig is None:
+        if self._sig != self._signature():
             self._build()
         ws = self._fast
         ws.clear_entities()
-        try:
-            for h, *_ in self._sub_list:
-                ws.add_subscription(h)
-            for t, _ in self._timers.values():
-                ws.add_timer(t.handle)
-            for g in self._guards.values():
-                ws.add_guard_condition(g.handle)
-        except InvalidHandle:
-            self._build()
-            return
+        for h, *_ in self._sub_list:
+            ws.add_subscription(h)
+        for t, _ in self._timers.values():
+            ws.add_timer(t.handle)
+        for g in self._guards.values():
+            ws.add_guard_condition(g.handle)
         wait = self.max_wait_ns if timeout_ns is None else timeout_ns
         wait = min(wait, max(0, self._next_slow - time.monotonic_ns()))
         ws.wait(wait)
@@ -138,12 +128,14 @@ class LeanExecutor:
                                                   clock_type=t.clock.clock_type)})
         ready = ws.get_ready_entities("subscription")
         if ready:
-            for h, typ, raw, cb, drain in self._sub_list:
+            for h, typ, raw, cb in self._sub_list:
                 if h.pointer in ready:
-                    got = h.take_message(typ, raw)
-                    while got is not None:
+                    # take every queued sample: one wait for a burst
+                    while True:
+                        got = h.take_message(typ, raw)
+                        if got is None:
+                            break
                         cb(got[0])
-                        got = h.take_message(typ, raw) if drain else None
         if time.monotonic_ns() >= self._next_slow:
             self._next_slow = time.monotonic_ns() + self.slow_period_ns
             if self._sig != self._signature():

@@ -42,7 +42,6 @@ def qos_dict(q) -> dict:
 
 
 class RecorderNode(Node):
-    DRAIN = True  # the executor takes every queued sample per wait (bursts of many topics)
     def __init__(self, **kw):
         super().__init__("recorder", **kw)
         for sp in NODE_PARAMS["recorder"]:
