@@ -169,8 +169,10 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
     "driver": [
         _rate(),
         ParamSpec("scenario", "fig6", "scenario name (shipped) or scenario YAML file", read_only=True),
-        ParamSpec("start_delay", 0.0, "wait this long after the graph is connected before t = 0", "s", 0.0, 60.0,
-                  read_only=True),
+        ParamSpec("start_delay", 1.0, "wall time: wait this long after the graph is connected before t = 0 (the "
+                  "endpoints of a new graph keep matching for a while; a scenario that starts at once can meet "
+                  "the start-up's late samples, which the watchdogs answer with the fail-safe brake)", "s", 0.0,
+                  60.0, read_only=True),
         _skew(),
         _lockstep(),
     ],
