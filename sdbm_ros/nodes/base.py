@@ -20,9 +20,10 @@ implausible and badly stamped samples are rejected and counted).  With
 stamped t_k is in, which makes a run reproducible bit for bit.  A slow
 steady-clock timer runs the watchdogs and publishes ``/diagnostics``.
 
-QoS (docs/interface.md): periodic topics are published reliable, volatile,
-keep last 100 (a recorder that falls behind catches up); the nodes subscribe
-reliable and volatile, so any publisher can feed a node.  State topics (mode, status) are transient-local, depth 1,
+QoS (docs/interface.md): periodic topics are published reliable, transient
+local, keep last 100 (a recorder that matches late or falls behind catches
+up); the nodes subscribe reliable and volatile, so any publisher can feed a
+node.  State topics (mode, status) are transient-local, depth 1,
 so a late subscriber gets the current state.
 """
 from __future__ import annotations
@@ -45,9 +46,11 @@ from ..core.interface import StampedCodec
 from ..core.param_specs import NODE_PARAMS, ParamSpec
 from ..core.schedule import InputSlot, TimingStats
 
-#: publishers of periodic topics
+#: publishers of periodic topics: transient local, so that a recorder that matches a little late (discovery
+#: is not instant) still gets the run from its first sample; offering it refuses nobody (only a subscription
+#: that asks for it refuses volatile publishers, and no node subscription asks for it)
 PERIODIC_PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.VOLATILE)
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: subscriptions of the nodes to periodic topics: reliable, volatile (any publisher can feed a node).
 #: Best effort was tried for lossy links between hosts: on this machine it dropped 1.4 % of the plant's
 #: samples at the controller even on localhost, idle (reliable: none), so the graph stays reliable; keep
