@@ -1,4 +1,4 @@
-"""``sdbm_graph``: every node of one SDBM in one process, on one EventsExecutor.
+"""``sdbm_graph``: every node of one SDBM in one process, on one LeanExecutor (nodes/executor.py).
 
 Same nodes, names, topics and parameters as the separate processes; use it
 with ``--ros-args -r __ns:=/sdbm1 --params-file ...``.

@@ -4,8 +4,8 @@ Discovers topics and their types every ``discovery_period`` seconds (so
 topics that appear later are picked up), subscribes with raw CDR (no
 per-topic code) and the publishers' QoS, and writes what arrives through
 :class:`sdbm_ros.bag.writer.BagWriter` (log time = receive time, publish
-time = the message's stamp; for unstamped types the receive time, because
-rclpy 9.1.2's EventsExecutor cannot pass a raw subscription its MessageInfo).
+time = the message's stamp; for unstamped types the receive time: the
+callbacks take the message only, not its MessageInfo).
 ``topics`` (exact names) and ``regex`` restrict what is recorded.
 SIGINT/SIGTERM close the bag: nothing that arrived is lost; a SIGKILL loses
 at most ``flush_period`` seconds (``sdbm bag repair``).
@@ -102,9 +102,8 @@ class RecorderNode(Node):
         writer = self.writer
         clock = self.get_clock()
 
-        # one-argument callback: with rclpy 9.1.2's EventsExecutor a raw subscription that
-        # asks for the MessageInfo (send time) fails inside spin_once ("null argument"), so
-        # unstamped types get publish time = receive time; stamped ones get their stamp
+        # one-argument callback (the executor passes the message only): unstamped types get
+        # publish time = receive time; stamped ones get their stamp
         def cb(data):
             writer.write(topic, data, clock.now().nanoseconds)
             self.received += 1

@@ -4,7 +4,7 @@ Simulated time is the default: each plant owns its SDBM's clock and the
 nodes run in lockstep (docs/interface.md), so every tick is computed and a
 run is reproducible; ``--wall-time`` runs them against the wall clock.
 Each node runs as its own process (or, with ``--composed``, the nodes of one
-SDBM in one process on the EventsExecutor), in the namespace ``/sdbmI``,
+SDBM in one process), in the namespace ``/sdbmI``,
 with the shipped parameter file, the user's ``--params`` file, and the
 scenario's rail condition and initial speed on top.  The drivers start their
 scenarios once their loops are connected; the launcher ends the run when
@@ -41,7 +41,7 @@ def add_parser(sub) -> None:
     p.add_argument("--scenario", default="fig6", help="shipped scenario name or scenario YAML (default fig6)")
     p.add_argument("--params", default=None, help="parameter YAML on top of config/sdbm.yaml")
     p.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
-    p.add_argument("--composed", action="store_true", help="one process per SDBM (EventsExecutor)")
+    p.add_argument("--composed", action="store_true", help="one process per SDBM (all five nodes on one executor)")
     clock = p.add_mutually_exclusive_group()
     clock.add_argument("--sim-time", dest="sim_time", action="store_true", default=True,
                        help="simulated time (the default): each plant owns its SDBM's /clock; every tick is "
