@@ -284,13 +284,16 @@ def suggest_loop(kind: str, spec: DesignSpec, *, n_v: int = 8, seed: int = 0, n_
 
 
 # ------------------------------------------------------ nonlinear tracking
-def nonlinear_tracking(setup, cp, kind: str, demand: float, *, settle: float = 1.0) -> dict:
+def nonlinear_tracking(setup, cp, kind: str, demand: float, *, settle: float = 1.0, v_split: float = 2.0) -> dict:
     """Steady-state tracking error of one loop with the nonlinear core model in closed loop.
 
     WSP: braking with ``demand`` [N m] from v = 20 m/s to a stop; WKP: driving
     with ``demand`` from v = 1 m/s for 15 s.  The error is taken over the samples
-    where the loop limits, from ``settle`` s after it first did, above 2 m/s
-    (WSP).  Returns mean/mean-abs/max-abs error (s - s_R or v_s - v_s,R).
+    where the loop limits, from ``settle`` s after it first did (WSP: above
+    ``v_split``; the band from the cut-off speed up to ``v_split`` is reported
+    apart as ``low_speed``, where the creepage loop's gain K_R eta / v is
+    highest and its error differs).  Returns mean/mean-abs/max-abs error
+    (s - s_R or v_s - v_s,R).
     """
     from .closed_loop import simulate
 
@@ -299,21 +302,28 @@ def nonlinear_tracking(setup, cp, kind: str, demand: float, *, settle: float = 1
         tr = simulate(setup, cp, lambda t: -demand, v0=20.0, duration=80.0)
         active = tr.mode == "slide_protection"
         err = tr.s - p.s_ref
-        extra = tr.v > 2.0
+        bands = {"": tr.v > v_split, "low_speed": (tr.v > p.v_cutoff) & (tr.v <= v_split)}
     else:
         tr = simulate(setup, cp, lambda t: demand, v0=1.0, duration=15.0)
         active = tr.mode == "skid_protection"
         err = tr.v_s - p.v_s_ref
-        extra = np.ones_like(active)
+        bands = {"": np.ones_like(active)}
     if not active.any():
         return {"active": False}
     t_on = tr.t[np.argmax(active)]
-    sel = active & (tr.t >= t_on + settle) & extra
-    if not sel.any():
-        return {"active": True, "samples": 0}
-    e = err[sel]
-    return {"active": True, "samples": int(sel.sum()), "mean_error": float(e.mean()),
-            "mean_abs_error": float(np.abs(e).mean()), "max_abs_error": float(np.abs(e).max())}
+    out: dict = {"active": True}
+    for band, extra in bands.items():
+        sel = active & (tr.t >= t_on + settle) & extra
+        e = err[sel]
+        stats = {"samples": int(sel.sum())}
+        if sel.any():
+            stats.update(mean_error=float(e.mean()), mean_abs_error=float(np.abs(e).mean()),
+                         max_abs_error=float(np.abs(e).max()))
+        if band:
+            out[band] = {"v_range_mps": [float(p.v_cutoff), float(v_split)], **stats}
+        else:
+            out.update(stats)
+    return out
 
 
 # ------------------------------------------------------------ config file
@@ -331,14 +341,18 @@ def load_design_config(path) -> tuple[DesignSpec, "object", NonlinearCheck]:
     from .closed_loop import SdbmSetup
     from .config import load_yaml
     from .errors import ConfigError, check_keys
-    from .param_specs import actuator_from, controller_from, read_params_file, vehicle_from
+    from .param_specs import actuator_from, controller_from, read_params_files, vehicle_from
 
     path = Path(path)
     data = load_yaml(path)
     check_keys(data, known=("params", "box", "loop_delay_samples", "speed_points", "requirements", "nonlinear_check",
                             "controller"), required=("params", "box"), where=str(path))
     rel = lambda p: (path.parent / p) if not Path(p).is_absolute() else Path(p)  # noqa: E731
-    vals = read_params_file(rel(data["params"]))
+    # one parameter file or a list applied in order (as several --params-file: the later wins)
+    plist = data["params"] if isinstance(data["params"], list) else [data["params"]]
+    if not plist or not all(isinstance(x, str) for x in plist):
+        raise ConfigError(f"{path}: params must name a parameter file or a list of them, got {data['params']!r}")
+    vals = read_params_files([rel(x) for x in plist])
     if isinstance(data.get("controller"), dict):  # inline overrides of the controller's parameters
         from .param_specs import flatten, node_values
 

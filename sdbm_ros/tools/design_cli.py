@@ -165,8 +165,10 @@ def design_report(spec: DesignSpec, setup, check, *, nonlinear: bool = True) -> 
                 cp = NAMED_SETS[name]
                 dem = check.brake_demand if kind == "wsp" else check.drive_demand
                 track[name] = nonlinear_tracking(setup, cp, kind, dem)
-                lead_only = replace(setup, controller=replace(setup.controller, **{kind: replace(getattr(setup.controller, kind), T_I=0.0)}))
-                track[name + " (lead only, T_I = 0)"] = nonlinear_tracking(lead_only, cp, kind, dem)
+                loop = getattr(setup.controller, kind)
+                if loop.T_I > 0:  # the same loop without its integrator, for comparison
+                    lead_only = replace(setup, controller=replace(setup.controller, **{kind: replace(loop, T_I=0.0)}))
+                    track[name + " (lead only, T_I = 0)"] = nonlinear_tracking(lead_only, cp, kind, dem)
             summ["steady_state"] = track
         report["loops"][kind] = summ
     report["passed"] = all(r.passed for r in reps.values())
@@ -230,10 +232,16 @@ def _print_report(report: dict, cfg) -> None:
         for set_name, t in s.get("steady_state", {}).items():
             if not t.get("active"):
                 print(f"  steady state on {set_name}: protection not active in the check run")
-            elif t.get("samples"):
+            else:
                 unit = "" if kind == "wsp" else " m/s"
-                print(f"  steady state on {set_name}: mean error {t['mean_error']:+.4f}{unit}, "
-                      f"mean |error| {t['mean_abs_error']:.4f}{unit}, max |error| {t['max_abs_error']:.4f}{unit}")
+                for band, b in ((None, t), ("low_speed", t.get("low_speed"))):
+                    if not b or not b.get("samples"):
+                        continue
+                    rng = "" if band is None and kind == "wkp" else (
+                        f" ({b['v_range_mps'][0]:.3g}-{b['v_range_mps'][1]:.3g} m/s)" if band
+                        else f" (above {t['low_speed']['v_range_mps'][1]:.3g} m/s)")
+                    print(f"  steady state on {set_name}{rng}: mean error {b['mean_error']:+.4f}{unit}, "
+                          f"mean |error| {b['mean_abs_error']:.4f}{unit}, max |error| {b['max_abs_error']:.4f}{unit}")
     print(f"\n{'PASSED' if report['passed'] else 'FAILED'}")
 
 
