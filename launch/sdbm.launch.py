@@ -24,22 +24,26 @@ def _nodes(context):
     files = [os.path.join(share, "config", "sdbm.yaml")]
     if context.launch_configurations["params"]:
         files.append(context.launch_configurations["params"])
-    from sdbm_ros.core.scenario import load_scenario, node_overrides
+    import tempfile
+
+    import yaml
+    from sdbm_ros.core.scenario import load_scenario, node_overrides, ros_params_sections
 
     sc = load_scenario(scenario)
     record = bool(context.launch_configurations["record"])
-    # the one function that maps a scenario to node parameters (also used by `sdbm launch`)
-    over = node_overrides(sc, sc.source or scenario, sim_time=sim, record=record)
+    # the one function that maps a scenario to node parameters (also used by `sdbm launch`), as a
+    # parameter file with one section per node: composed in one process, every node still reads
+    # only its own section (the plant is the clock, the others are in the lockstep)
+    over = ros_params_sections(node_overrides(sc, sc.source or scenario, sim_time=sim, record=record))
+    fd, over_file = tempfile.mkstemp(prefix="sdbm_launch_", suffix=".yaml")
+    with os.fdopen(fd, "w") as f:
+        yaml.safe_dump(over, f, sort_keys=False)
+    params = files + [over_file]
     actions = []
     for i in range(1, n + 1):
         ns = f"sdbm{i}"
         remaps = [("/clock", f"/{ns}/clock")] if sim else []
         for name in (["sdbm_graph"] if composed else NODES):
-            if name == "sdbm_graph":  # one process: each node reads its own section
-                params = files + [{k: v for sect in over.values() for k, v in sect.items()
-                                   if k != "lockstep"} | {"lockstep": sim}]
-            else:
-                params = files + [over[name]]
             actions.append(Node(package="sdbm_ros", executable=name, namespace=ns, parameters=params,
                                 remappings=remaps, output="screen"))
     record = context.launch_configurations["record"]

@@ -4,14 +4,14 @@ Judged per SDBM from the interface topics alone (mode, demand, speeds,
 creep, torques), so any implementation of the interface is checked the same
 way.  Definitions (all on the plant's sample times, other topics held):
 
-* braking: demand < 0; driving: demand > 0; above cut-off: v > v_cutoff.
+* braking: demand < 0; driving: demand > 0; above cut-off: v > v_cutoff (at that time).
 * lock-up event: a contiguous interval, while braking above the cut-off
   speed, with the wheel stopped (omega < ``lock_omega``) or s > ``lock_s``.
 * runaway skid event: a contiguous interval, while driving, with
   v_s < ``skid_v_s`` (far beyond the reference v_s,R).
 * slide protection statistics: creepage over the samples in mode
-  ``slide_protection`` (from ``settle`` s after it starts, above the cut-off
-  speed): mean, p5, p95, mean |s - s_R| and RMS error.
+  ``slide_protection`` (from ``settle`` s after it starts or after a
+  reference changed, above the cut-off speed): mean, p5, p95, mean |s - s_R| and RMS error.
 * UIC 541-05 share: of the braking time above the cut-off speed during
   which slide protection was active (the adhesion-limited braking; good
   adhesion needs no s > 0.1), the share with s > 0.1.  The share over all
@@ -22,9 +22,13 @@ way.  Definitions (all on the plant's sample times, other topics held):
   with v < ``v_stop``: time and distance (trapezoidal integral of v).
 * adhesion utilisation: mean over the slide-protection samples of
   f_x / f_x,peak(v), where f_x,peak(v) is the peak of the Polach curve of the
-  rail condition at that speed when the criteria name one (``creep``), and
-  otherwise the largest f_x measured in that braking within +-``peak_window``
-  m/s of the speed (then the report says "measured peak").
+  rail condition at that speed: the criteria's ``creep`` when given, else the
+  plant's recorded parameters; without either it is "not measurable" (with
+  the reason), never NaN.  ``sdbm sweep`` reports the same figure.
+* references: s_R, v_s,R and the cut-off speed are what the run used: the
+  controller's recorded parameters (``<ns>/controller/parameters``, at start
+  and after every change, each from its stamp); the criteria may override
+  them; without either, the paper's 0.3, -3 m/s and 3 km/h.
 * brake release: the longest continuous interval, braking above the
   cut-off, with the brake reference below ``release_fraction`` of the
   demanded brake torque ("vented"; the controller's ``vent_fraction``); the
@@ -64,15 +68,16 @@ from .reader import BagData, SdbmRun, missing_topics, resample
 class Criteria:
     """Thresholds (documented defaults). Units: m/s, rad/s, s, N m, fractions."""
 
-    s_ref: float = 0.3  # creepage reference of slide protection
-    v_s_ref: float = -3.0  # creep velocity reference of skid protection [m/s]
-    v_cutoff: float = 3.0 / 3.6  # [m/s]
+    # references: None = what the run used (its controller's recorded parameters, at every change),
+    # else DEFAULT_REFERENCES; a value here overrides the recording
+    s_ref: float | None = None  # creepage reference of slide protection
+    v_s_ref: float | None = None  # creep velocity reference of skid protection [m/s]
+    v_cutoff: float | None = None  # [m/s]
     lock_omega: float = 0.5  # wheel counts as stopped below this [rad/s]
     lock_s: float = 0.9
     skid_v_s: float = -8.0  # runaway skid beyond this creep velocity [m/s]
     settle: float = 1.0  # s after a protection mode starts before statistics count
     v_stop: float = 0.05  # m/s
-    peak_window: float = 1.0  # m/s
     release_fraction: float = 0.2
     rate_hz: float | None = None  # nominal sample rate; None: the plant's (median stamp interval of wheel/creep)
     creep: str | dict | None = None  # rail condition for the adhesion peak (set name or parameters)
@@ -118,6 +123,82 @@ class Criteria:
         return PolachParams.from_mapping(self.creep, where="criteria: creep")
 
 
+#: the references when neither the criteria nor the bag give them (the paper's section 5, UIC 541-05)
+DEFAULT_REFERENCES = {"s_ref": 0.3, "v_s_ref": -3.0, "v_cutoff": 3.0 / 3.6}
+
+
+def references(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[dict[str, np.ndarray], dict]:
+    """s_R, v_s,R and the cut-off speed at every sample time, and where each came from.
+
+    A value in the criteria wins; else the controller's recorded parameters
+    (``<ns>/controller/parameters``: the set at start and after every change,
+    each applying from its stamp); else :data:`DEFAULT_REFERENCES`.
+    """
+    vals, info = {}, {}
+    for name, default in DEFAULT_REFERENCES.items():
+        given = getattr(crit, name)
+        steps = [(ts, float(v)) for ts, v in run.param_steps("controller", name) if isinstance(v, (int, float))]
+        if given is not None:
+            vals[name] = np.full(t.shape, float(given))
+            info[name] = {"values": [float(given)], "source": "criteria"}
+        elif steps:
+            times = np.array([ts for ts, _ in steps])
+            x = np.array([v for _, v in steps])
+            vals[name] = x[np.clip(np.searchsorted(times, t, side="right") - 1, 0, x.size - 1)]
+            info[name] = {"values": [v for _, v in steps], "from_s": [ts for ts, _ in steps],
+                          "source": f"recorded parameters of {run.ns.rstrip('/')}/controller"}
+        else:
+            vals[name] = np.full(t.shape, default)
+            info[name] = {"values": [default], "source": "default (no controller parameters in the bag)"}
+    return vals, info
+
+
+def rail_conditions(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[list, str | None]:
+    """[(mask of samples, PolachParams)] of the rail condition the run had, and where it came from."""
+    cp = crit.creep_params()
+    if cp is not None:
+        return [(np.ones(t.shape, bool), cp)], "criteria"
+    snaps = run.params.get("plant", [])
+    keys = ("mu0", "A", "B", "KA", "KS")
+    out = []
+    for i, (ts, vals) in enumerate(snaps):
+        if not all(isinstance(vals.get(f"creep.{k}"), float) for k in keys):
+            continue
+        t_next = snaps[i + 1][0] if i + 1 < len(snaps) else np.inf
+        mask = (t < t_next) & ((t >= ts) | (i == 0))
+        try:
+            out.append((mask, PolachParams(**{k: vals[f"creep.{k}"] for k in keys})))
+        except (TypeError, ValueError, ConfigError):
+            continue
+    return out, (f"recorded parameters of {run.ns.rstrip('/')}/plant" if out else None)
+
+
+def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
+    """Mean of f_x / f_x,peak(v) over the slide-protection samples, f_x,peak from the run's rail condition
+    (Polach peak at the sample's speed). One definition everywhere (``sdbm sweep`` reports the same)."""
+    if not slide_all.any():
+        return {"mean": None, "not_measurable": "slide protection was never active above the cut-off speed"}
+    rails, source = rail_conditions(run, crit, t)
+    if not rails:
+        return {"mean": None, "not_measurable": "the rail condition is unknown (no plant parameters in the bag, "
+                                                "no `creep` in the criteria)"}
+    f_pk = np.full(t.shape, np.nan)
+    for mask, cp in rails:
+        sel = mask & slide_all
+        if not sel.any():
+            continue
+        vs = v[sel]
+        grid = np.linspace(vs.min(), vs.max(), 40) if vs.max() > vs.min() else np.array([vs.min()])
+        f_pk[sel] = np.interp(vs, grid, np.array([peak(float(x), cp)[1] for x in grid]))
+    ok = slide_all & np.isfinite(f_pk) & (f_pk > 0) & np.isfinite(f_x)
+    if not ok.any():
+        return {"mean": None, "not_measurable": "no slide-protection sample with a positive creep-force peak"}
+    return {"mean": float(np.mean(f_x[ok] / f_pk[ok])), "samples": int(ok.sum()),
+            "definition": "mean f_x / f_x,peak(v) over slide protection above the cut-off; f_x,peak: the Polach "
+                          "peak of the rail condition at the sample's speed",
+            "rail_condition_from": source}
+
+
 def _intervals(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
     if not mask.any():
         return []
@@ -143,25 +224,32 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
     v, omega, s, v_s, f_x = d["v"], d["omega"], d["s"], d["v_s"], d["f_x"]
     dem, T_B = d["demand"], d["T_B"]
     mode = d["mode"]
+    ref, ref_info = references(run, crit, t)
     braking, driving = dem < 0, dem > 0
-    above = v > crit.v_cutoff
-    res: dict = {"namespace": run.ns, "samples": int(t.size), "duration_s": float(t[-1] - t[0]) if t.size else 0.0}
+    above = v > ref["v_cutoff"]
+    res: dict = {"namespace": run.ns, "samples": int(t.size), "duration_s": float(t[-1] - t[0]) if t.size else 0.0,
+                 "references": ref_info}
     # lock-ups and runaway skids
     locked = braking & above & ((omega < crit.lock_omega) | (s > crit.lock_s))
     res["lockups"] = [{"start_s": a, "end_s": b} for a, b in _intervals(locked, t)]
     runaway = driving & (v_s < crit.skid_v_s)
     res["runaway_skids"] = [{"start_s": a, "end_s": b} for a, b in _intervals(runaway, t)]
 
+    # a reference changed while the run ran (retuned): the loop settles again from that time
+    changes = [tc for info in ref_info.values() for tc in info.get("from_s", [])[1:]]
+
     def settled(active):
         iv = _intervals(active, t)
         keep = np.zeros_like(active)
         for a, _ in iv:
             keep |= active & (t >= a + crit.settle)
+        for tc in changes:
+            keep &= ~((t >= tc) & (t < tc + crit.settle))
         return keep
 
     slide = settled((mode == "slide_protection") & above)
     if slide.any():
-        e = s[slide] - crit.s_ref
+        e = s[slide] - ref["s_ref"][slide]
         res["slide_protection"] = {"samples": int(slide.sum()), "mean_s": float(s[slide].mean()),
                                    "p5_s": float(np.percentile(s[slide], 5)), "p95_s": float(np.percentile(s[slide], 95)),
                                    "mean_error": float(e.mean()), "mean_abs_error": float(np.abs(e).mean()),
@@ -176,7 +264,7 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
         "adhesion_limited_time_s": float(limited.sum() * dt)}
     skid = settled(mode == "skid_protection")
     if skid.any():
-        e = v_s[skid] - crit.v_s_ref
+        e = v_s[skid] - ref["v_s_ref"][skid]
         res["skid_protection"] = {"samples": int(skid.sum()), "mean_v_s": float(v_s[skid].mean()),
                                   "mean_error": float(e.mean()), "mean_abs_error": float(np.abs(e).mean()),
                                   "rms_error": float(np.sqrt((e ** 2).mean()))}
@@ -196,24 +284,7 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
     else:
         res["stopping"] = None
     # adhesion utilisation
-    cp = crit.creep_params()
-    slide_all = (mode == "slide_protection") & above
-    if slide_all.any():
-        if cp is not None:
-            vs = v[slide_all]
-            grid = np.linspace(vs.min(), vs.max(), 40) if vs.max() > vs.min() else np.array([vs.min()])
-            pk = np.array([peak(float(x), cp)[1] for x in grid])
-            f_pk = np.interp(vs, grid, pk)
-            how = "Polach peak of the given rail condition"
-        else:
-            bv, bf = v[braking & above], f_x[braking & above]
-            order = np.argsort(bv)
-            bv, bf = bv[order], bf[order]
-            f_pk = np.array([bf[(bv >= x - crit.peak_window) & (bv <= x + crit.peak_window)].max() for x in v[slide_all]])
-            how = f"measured peak: largest f_x while braking within +-{crit.peak_window} m/s"
-        res["adhesion_utilisation"] = {"mean": float(np.mean(f_x[slide_all] / f_pk)), "definition": how}
-    else:
-        res["adhesion_utilisation"] = None
+    res["adhesion_utilisation"] = _adhesion_utilisation(run, crit, t, v, f_x, (mode == "slide_protection") & above)
     # brake release: the controller's brake reference below release_fraction of the demand (vented), as
     # the controller's own release supervision (max_vent_time, vent_fraction) defines it
     want = -dem
@@ -303,9 +374,10 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
     if c.max_stopping_time_s is not None and st:
         d = st["time_s"]
         add("stopping time", d, f"<= {c.max_stopping_time_s}", d is not None and d <= c.max_stopping_time_s, "s")
-    if c.min_adhesion_utilisation is not None and r["adhesion_utilisation"]:
+    if c.min_adhesion_utilisation is not None:
         u = r["adhesion_utilisation"]["mean"]
-        add("adhesion utilisation", u, f">= {c.min_adhesion_utilisation}", u >= c.min_adhesion_utilisation)
+        add("adhesion utilisation", u if u is not None else "not measurable: " + r["adhesion_utilisation"]
+            ["not_measurable"], f">= {c.min_adhesion_utilisation}", u is not None and u >= c.min_adhesion_utilisation)
     return out
 
 

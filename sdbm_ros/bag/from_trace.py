@@ -8,10 +8,21 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..core.interface import PARAMETER_EVENT, PARAMETERS, TOPICS
 from .writer import BagWriter, typestore
 
 
-def trace_to_bag(trace, directory, *, ns: str = "/sdbm1", t0_ns: int = 1_000_000_000_000, R: float = 0.46) -> Path:
+def setup_parameters(setup, creep) -> dict[str, dict]:
+    """The node parameters of an offline run that the checks read (references, rail condition), flat."""
+    c = setup.controller
+    return {"plant": {f"creep.{k}": float(v) for k, v in creep.as_dict().items()},
+            "controller": {"s_ref": float(c.s_ref), "v_s_ref": float(c.v_s_ref), "v_cutoff": float(c.v_cutoff)}}
+
+
+def trace_to_bag(trace, directory, *, ns: str = "/sdbm1", t0_ns: int = 1_000_000_000_000, R: float = 0.46,
+                 params: dict[str, dict] | None = None) -> Path:
+    """``trace`` as a bag of the interface; ``params`` ({node: {name: value}}) as the nodes'
+    ``<node>/parameters`` snapshots at the start, as the nodes publish them."""
     ts = typestore()
     Time = ts.types["builtin_interfaces/msg/Time"]
     Header = ts.types["std_msgs/msg/Header"]
@@ -23,15 +34,15 @@ def trace_to_bag(trace, directory, *, ns: str = "/sdbm1", t0_ns: int = 1_000_000
     WrenchStamped = ts.types["geometry_msgs/msg/WrenchStamped"]
     String = ts.types["std_msgs/msg/String"]
     z = lambda: Vector3(x=0.0, y=0.0, z=0.0)  # noqa: E731
-    topics = {
-        "vehicle/velocity": "geometry_msgs/msg/TwistStamped", "wheel/velocity": "geometry_msgs/msg/TwistStamped",
-        "wheel/creep": "geometry_msgs/msg/Vector3Stamped", "driver/torque_demand": "geometry_msgs/msg/WrenchStamped",
-        "drive/torque_ref": "geometry_msgs/msg/WrenchStamped", "brake/torque_ref": "geometry_msgs/msg/WrenchStamped",
-        "drive/torque": "geometry_msgs/msg/WrenchStamped", "brake/torque": "geometry_msgs/msg/WrenchStamped",
-        "controller/mode": "std_msgs/msg/String"}
+    # the interface's decoded topics that an offline run has (the driver's status is the graph's)
+    topics = {t.name: t.type for t in TOPICS if t.decoded and t.name != "driver/status"}
     with BagWriter(Path(directory)) as w:
         for rel, ty in topics.items():
             w.add_topic(f"{ns}/{rel}", ty)
+        for node, vals in (params or {}).items():
+            topic = f"{ns}/{node}/{PARAMETERS}"
+            w.add_topic(topic, PARAMETER_EVENT)
+            w.write(topic, ts.serialize_cdr(_parameter_event(ts, f"{ns}/{node}", vals, t0_ns), PARAMETER_EVENT), t0_ns)
         for i in range(trace.t.size):
             ns_t = t0_ns + int(round(trace.t[i] * 1e9))
             hdr = Header(stamp=Time(sec=ns_t // 1_000_000_000, nanosec=ns_t % 1_000_000_000), frame_id="wheel")
@@ -55,3 +66,29 @@ def trace_to_bag(trace, directory, *, ns: str = "/sdbm1", t0_ns: int = 1_000_000
             for rel, m in msgs.items():
                 w.write(f"{ns}/{rel}", ts.serialize_cdr(m, topics[rel]), ns_t)
     return Path(directory)
+
+
+def _parameter_event(ts, node: str, vals: dict, t_ns: int):
+    """A rcl_interfaces/msg/ParameterEvent with ``vals`` as new parameters (floats, ints, bools, strings)."""
+    T = ts.types
+    P, PV = T["rcl_interfaces/msg/Parameter"], T["rcl_interfaces/msg/ParameterValue"]
+    import numpy as np
+
+    def value(x):
+        kw = dict(type=0, bool_value=False, integer_value=0, double_value=0.0, string_value="",
+                  byte_array_value=np.zeros(0, np.uint8), bool_array_value=np.zeros(0, bool),
+                  integer_array_value=np.zeros(0, np.int64), double_array_value=np.zeros(0, np.float64),
+                  string_array_value=[])
+        if isinstance(x, bool):
+            kw.update(type=1, bool_value=x)
+        elif isinstance(x, int):
+            kw.update(type=2, integer_value=x)
+        elif isinstance(x, float):
+            kw.update(type=3, double_value=x)
+        else:
+            kw.update(type=4, string_value=str(x))
+        return PV(**kw)
+
+    stamp = T["builtin_interfaces/msg/Time"](sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+    return T[PARAMETER_EVENT](stamp=stamp, node=node, new_parameters=[P(name=k, value=value(v)) for k, v in vals.items()],
+                              changed_parameters=[], deleted_parameters=[])

@@ -16,11 +16,11 @@ import yaml
 from .errors import BagError
 from .salvage import salvage
 
-from ..core.interface import TOPICS
+from ..core.interface import PARAMETER_EVENT, PARAMETERS, TOPICS
 
 # relative topic -> (type, [(column, attribute path)]), from the one interface table
-INTERFACE = {t.name: (t.type, [(f.column, f.path) for f in t.fields]) for t in TOPICS}
-STATE = tuple(t.name for t in TOPICS if not t.periodic)
+INTERFACE = {t.name: (t.type, [(f.column, f.path) for f in t.fields]) for t in TOPICS if t.decoded}
+STATE = tuple(t.name for t in TOPICS if not t.periodic and t.decoded)
 REQUIRED = tuple(t.name for t in TOPICS if t.required)
 
 
@@ -89,6 +89,16 @@ class SdbmRun:
     ns: str
     series: dict[str, Series] = field(default_factory=dict)
     health: dict[str, Health] = field(default_factory=dict)  # node name -> its /diagnostics
+    #: node name -> its parameter snapshots [(time [s] from which they apply, {name: value})]
+    params: dict[str, list] = field(default_factory=dict)
+
+    def param_steps(self, node: str, name: str) -> list[tuple[float, object]]:
+        """[(from time [s], value)] of one recorded parameter, a new entry only where it changed."""
+        out = []
+        for t, vals in self.params.get(node, []):
+            if name in vals and (not out or vals[name] != out[-1][1]):
+                out.append((t, vals[name]))
+        return out
 
     def has(self, topic: str) -> bool:
         return topic in self.series and self.series[topic].t.size > 0
@@ -122,7 +132,21 @@ def read_metadata(directory: Path) -> dict:
     return info
 
 
-def _consume(d: Path, conns, stream, deserialize, decode: bool, topics: dict, raw: dict, diag: dict) -> None:
+_PARAM_FIELD = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value", 5: "byte_array_value",
+                6: "bool_array_value", 7: "integer_array_value", 8: "double_array_value", 9: "string_array_value"}
+
+
+def _param_value(v):
+    """A rcl_interfaces/msg/ParameterValue as a Python value (None when not set)."""
+    name = _PARAM_FIELD.get(int(v.type))
+    if name is None:
+        return None
+    x = getattr(v, name)
+    return x.tolist() if hasattr(x, "tolist") else (list(x) if isinstance(x, (list, tuple)) else x)
+
+
+def _consume(d: Path, conns, stream, deserialize, decode: bool, topics: dict, raw: dict, diag: dict,
+             params: dict | None = None) -> None:
     """Messages (connection id, log time [ns], CDR) into topic statistics, interface rows and health."""
     meta = {}
     for cid, topic, msgtype in conns:
@@ -139,6 +163,11 @@ def _consume(d: Path, conns, stream, deserialize, decode: bool, topics: dict, ra
                 who = st.name.split(":")[0]
                 h = diag.setdefault(who, Health(who))
                 h.reports.append((ts * 1e-9, int(st.level), st.message, {kv.key: _num(kv.value) for kv in st.values}))
+            continue
+        if decode and params is not None and msgtype == PARAMETER_EVENT and topic.endswith("/" + PARAMETERS):
+            msg = deserialize(data, msgtype)
+            vals = {p.name: _param_value(p.value) for p in (*msg.new_parameters, *msg.changed_parameters)}
+            params.setdefault(topic, []).append((msg.stamp.sec + msg.stamp.nanosec * 1e-9, vals))
             continue
         if decode and rel is not None:
             msg = deserialize(data, msgtype)
@@ -162,11 +191,12 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
     raw: dict[str, list] = defaultdict(list)
     skipped: list[str] = []
     diag: dict[str, Health] = {}
+    params: dict[str, list] = {}
     try:
         with AnyReader([d], default_typestore=get_typestore(Stores.ROS2_KILTED)) as reader:
             conns = [(c.id, c.topic, c.msgtype) for c in reader.connections]
             stream = ((c.id, ts, data) for c, ts, data in reader.messages())
-            _consume(d, conns, stream, reader.deserialize, decode, topics, raw, diag)
+            _consume(d, conns, stream, reader.deserialize, decode, topics, raw, diag, params)
     except BagError:
         raise
     except Exception as exc:  # noqa: BLE001 - rosbags' reader refuses damaged or truncated files
@@ -174,6 +204,7 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
         topics.clear()
         raw.clear()
         diag.clear()
+        params.clear()
         ts_ = get_typestore(Stores.ROS2_KILTED)
         conns, msgs = [], []
         for rel in info.get("relative_file_paths", []):
@@ -193,7 +224,7 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
             raise BagError(f"{d}: cannot read the bag: {exc} (if it was cut off by a crash, try "
                            f"`sdbm bag repair {d}`)") from None
         msgs.sort(key=lambda r: r[1])
-        _consume(d, conns, iter(msgs), ts_.deserialize_cdr, decode, topics, raw, diag)
+        _consume(d, conns, iter(msgs), ts_.deserialize_cdr, decode, topics, raw, diag, params)
     runs: dict[str, SdbmRun] = {}
     if decode:
         for topic, rows in raw.items():
@@ -217,6 +248,10 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
             ns, _, name = who.rpartition("/")
             if ns in runs:
                 runs[ns].health[name] = h
+        for topic, snaps in params.items():  # <ns>/<node>/parameters
+            ns, _, node = topic[: -len(PARAMETERS) - 1].rpartition("/")
+            if ns in runs:
+                runs[ns].params[node] = sorted(snaps, key=lambda r: r[0])
     return BagData(path=d, metadata=info, topics=topics, runs=runs, skipped=skipped, health=diag)
 
 

@@ -23,6 +23,7 @@ VECTOR3 = "geometry_msgs/msg/Vector3Stamped"
 WRENCH = "geometry_msgs/msg/WrenchStamped"
 STRING = "std_msgs/msg/String"
 DIAGNOSTICS = "diagnostic_msgs/msg/DiagnosticArray"
+PARAMETER_EVENT = "rcl_interfaces/msg/ParameterEvent"
 
 #: number of float64 after the header of each stamped type, and the field path of each
 DOUBLES = {
@@ -50,6 +51,7 @@ class Topic:
     publisher: str  # node name
     periodic: bool  # one sample per tick (True) or on change (False)
     required: bool = True  # a run of the interface must have it
+    decoded: bool = True  # fields read into the per-SDBM series (False: read by its own reader)
 
     @property
     def kind(self) -> str:
@@ -82,9 +84,19 @@ TOPICS: tuple[Topic, ...] = (
           "controller", False),
     Topic("driver/status", STRING, (Field("status", "data", "", "waiting, running or finished"),),
           "driver", False, required=False),
-)
+) + tuple(
+    # every node's parameters as it uses them: the whole set at start and again after every change
+    # (transient local, so a recorder that matches late still gets them); the bag check judges a run
+    # against the references the controller really used
+    Topic(f"{node}/parameters", PARAMETER_EVENT,
+          (Field("parameters", "new_parameters", "", "the node's whole parameter set at start (after a "
+                 "change: the whole set again in `changed_parameters`); `stamp`: the node's time from which "
+                 "they apply"),), node, False, required=False, decoded=False)
+    for node in ("plant", "brake", "drive", "controller", "driver"))
 BY_NAME = {t.name: t for t in TOPICS}
 PERIODIC = tuple(t.name for t in TOPICS if t.periodic)
+#: the topic of a node's parameter snapshots, relative to the node (``<ns>/<node>/parameters``)
+PARAMETERS = "parameters"
 
 
 def topic(name: str) -> Topic:

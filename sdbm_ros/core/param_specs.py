@@ -117,7 +117,7 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ParamSpec("creep.KA", 250.0, "Polach K_A, eq. (12)", "", 0.1, 1e5),
         ParamSpec("creep.KS", 100.0, "Polach K_S, eq. (12)", "", 0.1, 1e5),
         ParamSpec("initial_v", 0.0, "initial vehicle speed (wheel rolling)", "m/s", 0.0, 150.0),
-        ParamSpec("publish_clock", False, "publish /clock from the plant's simulated time (use with use_sim_time)",
+        ParamSpec("publish_clock", False, "simulated time: the plant is the clock (the lockstep's master) and publishes /clock",
                   read_only=True),
         ParamSpec("wait_for_recorder", False, "with publish_clock: start the clock only once a node named "
                   "'recorder' subscribes to every topic of the SDBM (so a bag holds the run from t = 0)", read_only=True),

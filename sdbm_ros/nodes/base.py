@@ -42,7 +42,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..core.errors import ConfigError, SdbmError
-from ..core.interface import StampedCodec
+from ..core.interface import PARAMETERS, StampedCodec
 from ..core.param_specs import NODE_PARAMS, ParamSpec
 from ..core.schedule import InputSlot, TimingStats
 
@@ -143,7 +143,16 @@ class SdbmNode(Node):
         self.rate_hz = float(self._vals["rate_hz"])
         self.period_ns = int(round(1e9 / self.rate_hz))
         self.dt = self.period_ns / 1e9
-        self.lockstep = bool(self._vals.get("lockstep", False))
+        # simulated time: the lockstep (the plant as the clock master publishes the clock and is in it too)
+        self.lockstep = bool(self._vals.get("lockstep", self._vals.get("publish_clock", False)))
+        if self.get_parameter("use_sim_time").value and not self.lockstep:
+            # the graph's simulated time is the plant's own clock, computed tick by tick (lockstep); the
+            # wall-time graph checks stamps and watchdogs against the system clock: an external /clock
+            # would make every input look stale or skewed, and a plant that is not the clock never ticks
+            raise ConfigError(
+                f"{self.get_fully_qualified_name()}: use_sim_time is true but the node is not in the lockstep: "
+                "simulated time is the plant's own clock (plant publish_clock: true, every other node "
+                "lockstep: true, as `sdbm launch` sets them); an external /clock is not supported")
         self.skew_ns = int(self._vals.get("max_stamp_skew", 0.5) * 1e9)
         self.stats = TimingStats(self.period_ns)
         self.slots: dict[str, InputSlot] = {}
@@ -155,6 +164,30 @@ class SdbmNode(Node):
         self.k_next = 0  # lockstep: the next tick to compute
         self._last_out: dict = {}  # publisher -> the bytes it sent last (the lockstep re-sends them)
         self._progress_ns = time.monotonic_ns()
+        from rcl_interfaces.msg import ParameterEvent
+
+        # the parameters as the node uses them, at start and after every change (interface: <node>/parameters)
+        self._pub_params = self.create_publisher(ParameterEvent, f"~/{PARAMETERS}", STATE_QOS)
+        self._publish_parameters(first=True)
+
+    def node_time_ns(self) -> int:
+        """The node's time: lockstep, the next tick it computes; wall time, the system clock."""
+        return self.k_next * self.period_ns if self.lockstep else time.time_ns()
+
+    def _publish_parameters(self, first: bool = False) -> None:
+        """A full snapshot of the node's parameters, stamped with the time from which they apply."""
+        from rcl_interfaces.msg import ParameterEvent
+
+        ev = ParameterEvent()
+        t = self.node_time_ns()
+        ev.stamp.sec, ev.stamp.nanosec = t // 1_000_000_000, t % 1_000_000_000
+        ev.node = self.get_fully_qualified_name()
+        snap = [self.get_parameter(sp.name).to_parameter_msg() for sp in self._specs]
+        if first:
+            ev.new_parameters = snap
+        else:
+            ev.changed_parameters = snap
+        self._pub_params.publish(ev)
 
     def emit(self, pub, data: bytes) -> None:
         """Publish raw CDR; the lockstep keeps the last sample of each publisher to re-send it."""
@@ -215,6 +248,7 @@ class SdbmNode(Node):
             for slot in self.slots.values():
                 slot.max_skew_ns = self.skew_ns
             self.get_logger().info("parameters changed: " + ", ".join(f"{p.name}={p.value}" for p in params))
+            self._publish_parameters()
 
     # ---------------------------------------------------------------- inputs
     def add_input(self, name: str, msgtype, topic: str, fields: tuple[str, ...], bounds,

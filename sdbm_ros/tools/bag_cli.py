@@ -249,9 +249,16 @@ def cmd_check(args) -> int:
                 print(f"  skid protection: v_s mean {kp['mean_v_s']:.3f} m/s, |v_s - v_s,R| mean {kp['mean_abs_error']:.4f} m/s")
             if st and st.get("time_s") is not None:
                 print(f"  stop from {st['v_onset_mps']:.2f} m/s: {st['time_s']:.2f} s, {st['distance_m']:.1f} m")
-            if r["adhesion_utilisation"]:
-                au = r["adhesion_utilisation"]
-                print(f"  adhesion utilisation {au['mean']:.3f} ({au['definition']})")
+            au = r["adhesion_utilisation"]
+            if au["mean"] is not None:
+                print(f"  adhesion utilisation {au['mean']:.3f} (f_x / Polach peak of the rail condition, "
+                      f"from the {au['rail_condition_from']})")
+            else:
+                print(f"  adhesion utilisation: not measurable ({au['not_measurable']})")
+            refs = r["references"]
+            print("  references: " + ", ".join(
+                f"{name} {' -> '.join(f'{x:g}' for x in info['values'])}" for name, info in refs.items())
+                + f" ({next(iter(refs.values()))['source']})")
             u = r["uic_share_s_above_0p1"]
             if u["all_braking"] is not None:
                 print(f"  braking above cut-off with s > 0.1: {u['all_braking']:.2%} of all, "

@@ -50,7 +50,7 @@ def _conditions(args) -> dict[str, PolachParams]:
 
 def cmd_sweep(args) -> int:
     from ..bag.check import Criteria, check_bag
-    from ..bag.from_trace import trace_to_bag
+    from ..bag.from_trace import setup_parameters, trace_to_bag
     from ..bag.reader import read_bag
     from ..core.closed_loop import simulate_scenario
     from ..core.design import load_design_config
@@ -65,8 +65,8 @@ def cmd_sweep(args) -> int:
     for name, cp in conds.items():
         tr = simulate_scenario(setup, replace(sc, creep=cp))
         safe = "".join(c if c.isalnum() or c in "=.,_-" else "_" for c in name)
-        bag = trace_to_bag(tr, root / safe, R=setup.vehicle.R)
-        rep = check_bag(read_bag(bag), replace(crit, creep=cp.as_dict()))["sdbms"][0]
+        bag = trace_to_bag(tr, root / safe, R=setup.vehicle.R, params=setup_parameters(setup, cp))
+        rep = check_bag(read_bag(bag), crit)["sdbms"][0]  # rail condition and references: as recorded
         failed = [v["criterion"] for v in rep["verdicts"] if not v["passed"]]
         sp, kp, st = rep["slide_protection"], rep["skid_protection"], rep["stopping"] or {}
         rows.append({"condition": name, "creep": cp.as_dict(), "passed": not failed, "failed": failed,

@@ -25,8 +25,10 @@ META_FIELDS = ("version", "storage_identifier", "duration", "starting_time", "me
 @pytest.fixture(scope="module")
 def fig6_bag(tmp_path_factory):
     """The core's offline closed loop on fig6, written as a bag of the interface."""
-    tr = simulate_scenario(SETUP, load_scenario("fig6"))
-    return trace_to_bag(tr, tmp_path_factory.mktemp("b") / "fig6"), tr
+    from sdbm_ros.bag.from_trace import setup_parameters
+    sc = load_scenario("fig6")
+    tr = simulate_scenario(SETUP, sc)
+    return trace_to_bag(tr, tmp_path_factory.mktemp("b") / "fig6", params=setup_parameters(SETUP, sc.creep)), tr
 
 
 def sdbm(*args):
@@ -40,11 +42,12 @@ def test_metadata_has_every_rosbag2_v9_field(fig6_bag):
     for f in META_FIELDS:
         assert f in info, f
     assert info["version"] == 9 and info["storage_identifier"] == "mcap"
-    assert info["message_count"] == 9 * tr.t.size
+    assert info["message_count"] == 9 * tr.t.size + 2  # + the plant's and controller's parameters
     for t in info["topics_with_message_count"]:
         md = t["topic_metadata"]
         assert md["serialization_format"] == "cdr" and md["type_description_hash"].startswith("RIHS01_")
-        assert "offered_qos_profiles" in md and t["message_count"] == tr.t.size
+        assert "offered_qos_profiles" in md
+        assert t["message_count"] == (1 if md["name"].endswith("/parameters") else tr.t.size)
         assert md["type_description_hash"] == typestore().hash_rihs01(md["type"])
     assert info["duration"]["nanoseconds"] == pytest.approx(tr.t[-1] * 1e9, abs=1e3)
 
@@ -70,7 +73,7 @@ def test_mcap_reader_with_ros2_decoder_reads_schemas_and_times(fig6_bag):
             assert sch.encoding == "ros2msg"
             if sch.name.endswith("Stamped"):
                 assert "MSG: std_msgs/Header" in sch.data.decode() and "MSG: builtin_interfaces/Time" in sch.data.decode()
-        assert summary.statistics.message_count == 9 * tr.t.size
+        assert summary.statistics.message_count == 9 * tr.t.size + 2
         assert all(ch.message_encoding == "cdr" and "offered_qos_profiles" in ch.metadata for ch in summary.channels.values())
         n = 0
         for schema, channel, message, decoded in reader.iter_decoded_messages(topics=["/sdbm1/wheel/creep"]):
@@ -90,9 +93,10 @@ def test_check_passes_on_the_core_loop_and_plot_export_work(fig6_bag, tmp_path):
     assert abs(rep["skid_protection"]["mean_error"]) < 0.05
     assert rep["stopping"]["time_s"] > 0 and rep["stopping"]["distance_m"] > 0
     # the check's own numbers against the trace
+    from sdbm_ros.core.creep import NAMED_SETS, peak
     sl = (tr.mode == "slide_protection") & (tr.v > 3 / 3.6)
-    assert rep["adhesion_utilisation"]["mean"] == pytest.approx(
-        np.mean(tr.f_x[sl]) / max(tr.f_x[(tr.demand < 0) & (tr.v > 0.8)]), rel=0.2)
+    f_pk = np.array([peak(float(v), NAMED_SETS["fig6"])[1] for v in tr.v[sl]])
+    assert rep["adhesion_utilisation"]["mean"] == pytest.approx(np.mean(tr.f_x[sl] / f_pk), rel=2e-3)
     r = sdbm("bag", "plot", str(bag), "-o", str(tmp_path / "p.png"))
     assert r.returncode == 0 and (tmp_path / "p.png").stat().st_size > 20000
     r = sdbm("bag", "export", str(bag), "--csv", str(tmp_path / "x.csv"))
@@ -262,3 +266,37 @@ def test_repair_keeps_every_intact_chunk_and_never_overwrites_the_original(tmp_p
     with AnyReader([bag]) as rd:
         vals = [rd.deserialize(d, c.msgtype).data for c, _, d in rd.messages()]
     assert vals == [f"m{i:05d}" for i in range(11000) if not 5000 <= i < 5500]
+
+
+def test_adhesion_utilisation_is_never_nan_and_references_come_from_the_recorded_parameters(tmp_path):
+    """Without recorded parameters or a rail condition in the criteria the utilisation is "not measurable"
+    (with the reason); with the nodes' parameters in the bag it and the references are the run's own."""
+    import warnings
+
+    from sdbm_ros.bag.check import Criteria, check_bag
+    from sdbm_ros.bag.from_trace import setup_parameters
+    from sdbm_ros.bag.reader import read_bag
+    sc = load_scenario("fig7")
+    retuned = replace(SETUP, controller=replace(SETUP.controller, s_ref=0.22))
+    tr = simulate_scenario(retuned, sc)
+    bare = trace_to_bag(tr, tmp_path / "bare")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no RuntimeWarning (mean of an empty slice, 0/0)
+        r = check_bag(read_bag(bare), Criteria())["sdbms"][0]
+    assert r["adhesion_utilisation"]["mean"] is None and "rail condition is unknown" in r["adhesion_utilisation"]["not_measurable"]
+    assert r["references"]["s_ref"]["source"].startswith("default")
+    assert any(v["criterion"].startswith("slide protection") and not v["passed"] for v in r["verdicts"])  # 0.22 vs 0.3
+    out = sdbm("bag", "check", str(bare)).stdout
+    assert "adhesion utilisation: not measurable (the rail condition is unknown" in out and "nan" not in out.lower()
+    rec = trace_to_bag(tr, tmp_path / "rec", params=setup_parameters(retuned, sc.creep))
+    r = check_bag(read_bag(rec), Criteria())["sdbms"][0]
+    assert r["references"]["s_ref"] == {"values": [0.22], "from_s": [1000.0],
+                                        "source": "recorded parameters of /sdbm1/controller"}
+    assert all(v["passed"] for v in r["verdicts"]), [v for v in r["verdicts"] if not v["passed"]]
+    assert 0.2 < r["adhesion_utilisation"]["mean"] < 1.0
+    assert r["adhesion_utilisation"]["rail_condition_from"] == "recorded parameters of /sdbm1/plant"
+    # a limit on a figure that cannot be measured fails, saying why
+    c = tmp_path / "c.yaml"
+    c.write_text("min_adhesion_utilisation: 0.5\n")
+    res = sdbm("bag", "check", str(bare), "--criteria", str(c))
+    assert res.returncode == 1 and "FAIL] adhesion utilisation: not measurable" in res.stdout

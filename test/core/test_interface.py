@@ -54,5 +54,5 @@ def test_docs_interface_md_shows_the_table():
 
 def test_every_periodic_topic_has_its_publisher_and_fields():
     assert set(PERIODIC) == {t.name for t in TOPICS if t.periodic}
-    assert {t.name for t in TOPICS if not t.periodic} == {"controller/mode", "driver/status"}
+    assert {t.name for t in TOPICS if not t.periodic and t.decoded} == {"controller/mode", "driver/status"}
     assert all(t.fields for t in TOPICS)

@@ -82,3 +82,87 @@ def test_topics_are_relative_to_the_namespace(ctx):
         assert {"/sdbm7/vehicle/velocity", "/sdbm7/wheel/velocity", "/sdbm7/wheel/creep"} <= names
     finally:
         node.destroy_node()
+
+
+def _scenario_overrides_file(tmp_path_factory, sim_time):
+    import yaml
+
+    from sdbm_ros.core.scenario import load_scenario, node_overrides, ros_params_sections
+    sc = load_scenario("fig7")
+    f = tmp_path_factory.mktemp("over") / "over.yaml"
+    f.write_text(yaml.safe_dump(ros_params_sections(node_overrides(sc, sc.source, sim_time=sim_time))))
+    return f
+
+
+@pytest.fixture
+def composed_ctx(tmp_path_factory, domain_id):
+    """One process with the shipped file and a scenario's overrides, as `sdbm launch --composed` and
+    launch/sdbm.launch.py (composed:=true) give them."""
+    c = rclpy.Context()
+    rclpy.init(context=c, domain_id=domain_id,
+               args=["--ros-args", "--params-file", str(config_path("sdbm.yaml")),
+                     "--params-file", str(_scenario_overrides_file(tmp_path_factory, True))])
+    yield c
+    c.try_shutdown()
+
+
+def test_composed_in_simulated_time_the_plant_is_the_clock_and_the_others_follow_it(composed_ctx):
+    from sdbm_ros.nodes.controller import ControllerNode
+    from sdbm_ros.nodes.driver import DriverNode
+    from sdbm_ros.nodes.plant import PlantNode
+    nodes = [PlantNode(context=composed_ctx), ControllerNode(context=composed_ctx), DriverNode(context=composed_ctx)]
+    try:
+        p, c, d = nodes
+        assert p.master and p.pub_clock is not None and p.lockstep
+        assert not p.get_parameter("use_sim_time").value  # its timer must not wait on the clock it publishes
+        assert c.lockstep and d.lockstep
+        assert p.cfg.creep.mu0 == 0.15 and d.scenario.name == "fig7"  # each node read its own section
+    finally:
+        for n in nodes:
+            n.destroy_node()
+
+
+@pytest.mark.parametrize("ctx", [["-p", "use_sim_time:=true"]], indirect=True)
+@pytest.mark.parametrize("which", ["plant", "controller"])
+def test_use_sim_time_outside_the_lockstep_is_refused_with_the_reason(ctx, which):
+    """A plant that is not the clock would never tick under use_sim_time, silently: refused at start."""
+    from sdbm_ros.nodes.controller import ControllerNode
+    from sdbm_ros.nodes.plant import PlantNode
+    cls = {"plant": PlantNode, "controller": ControllerNode}[which]
+    with pytest.raises(ConfigError, match=rf"/{which}: use_sim_time is true but the node is not in the lockstep"):
+        cls(context=ctx)
+
+
+def test_every_node_publishes_its_parameters_at_start_and_after_a_change(ctx):
+    """<node>/parameters: the whole set, latched (a late recorder gets it), again after a change."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.executors import SingleThreadedExecutor
+
+    from sdbm_ros.nodes.base import STATE_QOS
+    from sdbm_ros.nodes.controller import ControllerNode
+    c = ControllerNode(context=ctx)
+    probe = rclpy.create_node("probe", context=ctx)
+    got = []
+    probe.create_subscription(ParameterEvent, "/controller/parameters", got.append, STATE_QOS)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(c)
+    ex.add_node(probe)
+    try:
+        def spin_until(n):
+            import time
+            t_end = time.monotonic() + 10
+            while len(got) < n and time.monotonic() < t_end:
+                ex.spin_once(timeout_sec=0.05)
+            assert len(got) >= n, f"{len(got)} parameter snapshots"
+        spin_until(1)  # published before the probe existed: transient local
+        first = {p.name: p.value.double_value for p in got[0].new_parameters}
+        assert first["s_ref"] == 0.3 and first["wsp.K_R"] == 62000.0 and got[0].node == "/controller"
+        assert len(got[0].new_parameters) == len(NODE_PARAMS["controller"])
+        assert c.set_parameters([Parameter("s_ref", value=0.25)])[0].successful
+        spin_until(2)
+        snap = {p.name: p.value.double_value for p in got[1].changed_parameters}
+        assert snap["s_ref"] == 0.25 and snap["wsp.K_R"] == 62000.0  # the whole set again
+    finally:
+        ex.shutdown()
+        probe.destroy_node()
+        c.destroy_node()
