@@ -4,7 +4,11 @@ import time
 
 import pytest
 
+from pathlib import Path
+
 from sdbm_ros.core.config import MAX_YAML_BYTES, load_yaml
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def _run(sdbm_cmd, *args, timeout=60):
@@ -84,3 +88,15 @@ def test_node_executables_answer_help_without_starting(exe):
 def test_sdbm_version(sdbm_cmd):
     r = subprocess.run([sdbm_cmd, "--version"], capture_output=True, text=True, timeout=30)
     assert r.returncode == 0 and r.stdout.startswith("sdbm_ros ")
+
+
+@pytest.mark.parametrize("args,what", [
+    (["analyze", "creep-curve", "--s-max", "-1"], "--s-max must be > 0"),
+    (["analyze", "phase-portrait", "--brake", "-5"], "torques must be > 0 N m"),
+    (["analyze", "phase-portrait", "--dt", "0"], "--dt, --horizon and --v0 must be > 0"),
+    (["analyze", "phase-portrait", "--set", str(REPO / "config" / "creep_sets.yaml")], "--set must name one creep set"),
+])
+def test_bad_analysis_options_exit_2_with_one_line(sdbm_cmd, args, what, tmp_path):
+    r = subprocess.run([sdbm_cmd, *args, "-o", str(tmp_path / "x.png")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert what in r.stderr and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1

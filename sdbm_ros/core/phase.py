@@ -145,3 +145,20 @@ def fig5_runs(cp: PolachParams, vp: VehicleParams = FIG5_VEHICLE, *, brake=FIG5_
     runs = [run_constant_torque(0.0, float(tb), vp, cp, **kw) for tb in brake]
     runs += [run_constant_torque(float(td), 0.0, vp, cp, **kw) for td in drive]
     return runs
+
+
+def quasi_static_limit(v: float, vp: VehicleParams, cp: PolachParams) -> float:
+    """The largest constant brake (or drive) torque [N m] that the rail can carry at speed ``v``.
+
+    With v_s constant the wheel decelerates with the vehicle, R domega/dt =
+    dv/dt; eqs. (1)-(2) with I_C from eq. (9) then give
+    T = (k + lambda - 1) Q R f_x, Q = M g / n: the torque that holds the
+    operating point at the creep-force peak f_x,peak(v) (eqs. 12-13) is the
+    limit of stable braking (driving) at that speed.  It rises as the vehicle
+    slows (the peak of eq. 13 grows as v falls), so a torque just under the
+    limit at the start stays stable to standstill.
+    """
+    from .creep import peak
+
+    Q = vp.M * vp.g / vp.n
+    return (vp.k + vp.lam - 1.0) * Q * vp.R * abs(peak(float(v), cp)[1])

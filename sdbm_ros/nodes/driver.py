@@ -9,13 +9,16 @@ scenario clock.  Lockstep (simulated time):
 the scenario starts at t = 0 of the simulated clock.  Publishes
 ``driver/status`` (``waiting``, ``running``, ``finished``; on change, latched)
 so a launcher knows when the run is over (the scenario's ``end``
-conditions: standstill hold or max duration).
+conditions: standstill hold or max duration).  It compares the plant's
+recorded rail condition (``plant/parameters``) with its scenario's and
+raises the ``rail_condition`` fault (WARN log, ``/diagnostics``) when they
+differ.
 """
 from __future__ import annotations
 
 import time
 
-from ..core.interface import WRENCH, StampedCodec, pack_string
+from ..core.interface import PARAMETERS, WRENCH, StampedCodec, pack_string
 from ..core.scenario import load_scenario
 from .base import PERIODIC_PUB_QOS, STATE_QOS, SdbmNode, run
 from .msgs import String, TwistStamped, WrenchStamped
@@ -37,7 +40,22 @@ class DriverNode(SdbmNode):
         self.status = None
         self.start_delay_ns = int(self._vals["start_delay"] * 1e9)
         self._status("waiting")
+        # the plant's rail condition must be the scenario's: a driver started by hand with another
+        # scenario than the plant's would otherwise run on other rails without a word
+        from rcl_interfaces.msg import ParameterEvent
+
+        self.create_subscription(ParameterEvent, f"plant/{PARAMETERS}", self._on_plant_params, STATE_QOS)
         self.start_supervision()
+
+    def _on_plant_params(self, ev) -> None:
+        got = {p.name[len("creep."):]: p.value.double_value for p in (*ev.new_parameters, *ev.changed_parameters)
+               if p.name.startswith("creep.")}
+        want = self.scenario.creep.as_dict()
+        diff = [f"{k} {got[k]:g} (scenario {v:g})" for k, v in want.items()
+                if k in got and abs(got[k] - v) > 1e-9 * max(1.0, abs(v))]
+        self.set_fault("rail_condition", f"the plant's rail condition is not scenario {self.scenario.name!r}'s: "
+                       + ", ".join(diff) + "; start the plant with the scenario's creep (sdbm launch does)"
+                       if diff else None)
 
     def build(self, vals):
         return load_scenario(vals["scenario"])

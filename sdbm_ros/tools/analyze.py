@@ -14,6 +14,7 @@ import numpy as np
 
 from ..core import creep as cr
 from ..core.config import resolve_creep
+from ..core.errors import ConfigError
 from ..core.phase import FIG5_BRAKE_TORQUES, FIG5_DRIVE_TORQUES, FIG5_VEHICLE, run_constant_torque
 from ..core.vehicle import VehicleParams
 
@@ -55,7 +56,7 @@ def cmd_creep_curve(args: argparse.Namespace) -> int:
         sets.update(resolve_creep(spec))
     speeds = args.speed or [20.0]
     if not args.s_max > 0:
-        raise SystemExit("sdbm analyze creep-curve: --s-max must be > 0")
+        raise ConfigError("--s-max must be > 0")
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 5))
     s = np.linspace(-args.s_max, args.s_max, 4001)
@@ -114,14 +115,14 @@ def add_phase_portrait(sub: argparse._SubParsersAction) -> None:
 def cmd_phase_portrait(args: argparse.Namespace) -> int:
     sets = resolve_creep(args.set)
     if len(sets) != 1:
-        raise SystemExit(f"sdbm analyze phase-portrait: --set must name one creep set, {args.set} has {len(sets)}")
+        raise ConfigError(f"--set must name one creep set, {args.set} has {len(sets)}")
     (name, cp), = sets.items()
     for label, vals in (("--brake", args.brake), ("--drive", args.drive)):
         bad = [x for x in vals if not x > 0]
         if bad:
-            raise SystemExit(f"sdbm analyze phase-portrait: {label} torques must be > 0 N m, got {bad}")
+            raise ConfigError(f"{label} torques must be > 0 N m, got {bad}")
     if not (args.dt > 0 and args.horizon > 0 and args.v0 > 0):
-        raise SystemExit("sdbm analyze phase-portrait: --dt, --horizon and --v0 must be > 0")
+        raise ConfigError("--dt, --horizon and --v0 must be > 0")
     vp: VehicleParams = FIG5_VEHICLE
     kw = dict(v0=args.v0, dt=args.dt, horizon=args.horizon, v_max=args.v_max)
     runs = [run_constant_torque(0.0, tb, vp, cp, **kw) for tb in args.brake]
@@ -143,9 +144,12 @@ def cmd_phase_portrait(args: argparse.Namespace) -> int:
     fig.savefig(out, dpi=120, bbox_inches="tight")
     plt.close(fig)
     table = [r.summary() for r in runs]
+    from ..core.phase import quasi_static_limit
+
+    limit = quasi_static_limit(args.v0, vp, cp)
     if args.json:
         print(json.dumps({"creep_set": name, "creep": cp.as_dict(), "vehicle": asdict(vp),
-                          "output": str(out), "runs": table}, indent=2, default=float))
+                          "quasi_static_limit_Nm": limit, "output": str(out), "runs": table}, indent=2, default=float))
     else:
         print(f"creep set {name}: mu0={cp.mu0} A={cp.A} B={cp.B} KA={cp.KA} KS={cp.KS}; from v0 = {args.v0} m/s, v_s = 0")
         print(f"{'mode':>8} {'torque':>7} {'outcome':>15} {'onset [s]':>9} {'at v':>7} {'end':>12} {'t_end':>7}")
@@ -153,6 +157,8 @@ def cmd_phase_portrait(args: argparse.Namespace) -> int:
             on = "-" if r["onset_time_s"] is None else f"{r['onset_time_s']:.2f}"
             ov = "-" if r["onset_v_mps"] is None else f"{r['onset_v_mps']:.1f}"
             print(f"{r['mode']:>8} {r['torque_Nm']:7.0f} {r['outcome']:>15} {on:>9} {ov:>7} {r['end']:>12} {r['end_time_s']:7.1f}")
+        print(f"quasi-static limit at v0 = {args.v0:g} m/s: {limit:.0f} N m = (k + lambda - 1) Q R f_x,peak(v0) "
+              "(braking and driving); it rises as v falls")
         print(f"wrote {out}")
     return 0
 

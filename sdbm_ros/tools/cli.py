@@ -21,7 +21,7 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import analyze, bag_cli, demo, launch, param, sweep
+    from . import analyze, bag_cli, compare, demo, launch, param, sweep
 
     parser = argparse.ArgumentParser(
         prog="sdbm",
@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     param.add_parser(sub)
     bag_cli.add_parser(sub)
     sweep.add_parser(sub)
+    compare.add_parser(sub)
     demo.add_parser(sub)
     return parser
 

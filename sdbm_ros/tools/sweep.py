@@ -62,7 +62,11 @@ def cmd_sweep(args) -> int:
     conds = _conditions(args)
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="sdbm_sweep_"))
     rows = []
+    from .progress import Progress
+
+    prog = Progress(len(conds), "sweep")
     for name, cp in conds.items():
+        prog.step(name)
         tr = simulate_scenario(setup, replace(sc, creep=cp))
         safe = "".join(c if c.isalnum() or c in "=.,_-" else "_" for c in name)
         bag = trace_to_bag(tr, root / safe, R=setup.vehicle.R, params=setup_parameters(setup, cp))
@@ -77,8 +81,11 @@ def cmd_sweep(args) -> int:
     if args.json:
         print(json.dumps({"scenario": sc.name, "runs": rows}, indent=2))
     else:
-        print(f"scenario {sc.name}: {len(rows)} rail conditions (offline closed loop, checked as bags in {root})")
-        print(f"{'condition':<28} {'lock':>4} {'s slide':>7} {'v_s skid':>8} {'stop s':>7} {'stop m':>7} {'adh':>5}  result")
+        prog.__exit__(None, None, None)
+        kept = f"the bags are in {root}" if args.out else "the bags are not kept: --out DIR keeps them"
+        print(f"scenario {sc.name}: {len(rows)} rail conditions (offline closed loop, each checked as a bag; {kept})")
+        print(f"{'condition':<28} {'lock':>4} {'s slide':>7} {'v_s skid':>8} {'stop':>7} {'stop':>7} {'adh.':>5}  result")
+        print(f"{'':<28} {'[-]':>4} {'[-]':>7} {'[m/s]':>8} {'[s]':>7} {'[m]':>7} {'util.':>5}")
         f = lambda x, p: "-" if x is None else f"{x:.{p}f}"  # noqa: E731
         for r in rows:
             print(f"{r['condition']:<28} {r['lockups']:>4} {f(r['slide_mean_s'], 3):>7} {f(r['skid_mean_v_s'], 2):>8} "

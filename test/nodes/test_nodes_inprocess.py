@@ -166,3 +166,34 @@ def test_every_node_publishes_its_parameters_at_start_and_after_a_change(ctx):
         ex.shutdown()
         probe.destroy_node()
         c.destroy_node()
+
+
+@pytest.mark.parametrize("ctx", [["-p", "scenario:=fig7"]], indirect=True)
+def test_a_driver_whose_scenario_is_not_the_plants_rail_condition_says_so(ctx):
+    """A plant on its default rails (fig6's) and a driver started by hand with fig7: a WARN fault, named."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    from sdbm_ros.nodes.driver import DriverNode
+    from sdbm_ros.nodes.plant import PlantNode
+    p, d = PlantNode(context=ctx), DriverNode(context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(p)
+    ex.add_node(d)
+    try:
+        import time
+        t_end = time.monotonic() + 10
+        while "rail_condition" not in d.faults and time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.05)
+        msg = d.faults.get("rail_condition", "")
+        assert "scenario 'fig7'" in msg and "mu0 0.1 (scenario 0.15)" in msg, d.faults
+        # the plant retuned to the scenario's rails: the fault clears
+        assert all(r.successful for r in p.set_parameters([Parameter(f"creep.{k}", value=float(v)) for k, v in
+                                                           d.scenario.creep.as_dict().items()]))
+        t_end = time.monotonic() + 10
+        while "rail_condition" in d.faults and time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.05)
+        assert "rail_condition" not in d.faults
+    finally:
+        ex.shutdown()
+        d.destroy_node()
+        p.destroy_node()
