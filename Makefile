@@ -15,19 +15,20 @@ venv: $(STAMP)
 
 $(STAMP): setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install -q --disable-pip-version-check -e '.[ros,test]' 2>&1 | grep -v '^WARNING: Location' || true
+	@echo "setting up $(VENV): ROS 2 Kilted and the dependencies from PyPI (a few minutes the first time)"
+	$(VENV)/bin/pip install --disable-pip-version-check --progress-bar on -e '.[ros,test]' 2>&1 | grep -v '^WARNING: Location' || true
 	$(VENV)/bin/python -c "import sdbm_ros, numpy, scipy, yaml, rosbags, mcap, rclpy"
 	touch $(STAMP)
 
 demo: $(STAMP)
-	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(VENV)/bin/sdbm demo --out $(OUT)
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 10 ))} $(VENV)/bin/sdbm demo --out $(OUT)
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q test
 
 bench: $(STAMP)
 	$(VENV)/bin/python bench/run_all.py
-	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-71} $(VENV)/bin/python bench/graph.py --out out/bench
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 10 ))} $(VENV)/bin/python bench/graph.py --out out/bench
 
 clean:
 	rm -rf $(VENV) out build install log *.egg-info

@@ -13,7 +13,7 @@ from sdbm_ros.nodes import EXECUTABLES  # noqa: E402  (a plain dict, imports not
 
 setup(
     name=package_name,
-    version="0.1.0",
+    version="0.2.0",
     packages=find_packages(exclude=["test", "test.*", "bench"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),

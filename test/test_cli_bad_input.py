@@ -100,3 +100,11 @@ def test_bad_analysis_options_exit_2_with_one_line(sdbm_cmd, args, what, tmp_pat
     r = subprocess.run([sdbm_cmd, *args, "-o", str(tmp_path / "x.png")], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2, (r.returncode, r.stderr)
     assert what in r.stderr and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_output_into_a_closed_pipe_ends_quietly(sdbm_cmd):
+    """`sdbm ... --json | head`: no BrokenPipeError traceback."""
+    speeds = " ".join(f"--speed {1 + i * 0.1:.1f}" for i in range(200))  # ~100 KiB of JSON: more than a pipe holds
+    r = subprocess.run(f"'{sdbm_cmd}' analyze creep-curve --json -o /dev/null {speeds} | head -1", shell=True,
+                       capture_output=True, text=True, timeout=120)
+    assert r.stdout.strip() == "{" and "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr, r.stderr

@@ -45,7 +45,8 @@ class TopicStats:
     name: str
     msgtype: str
     count: int
-    log_times: np.ndarray  # ns
+    log_times: np.ndarray  # ns, receive time
+    stamps: np.ndarray | None = None  # ns, header.stamp (stamped types): the sample times
 
 
 @dataclass
@@ -154,10 +155,18 @@ def _consume(d: Path, conns, stream, deserialize, decode: bool, topics: dict, ra
         if rel is not None and msgtype != INTERFACE[rel][0]:
             raise BagError(f"{d}: topic {topic} has type {msgtype}, the interface expects {INTERFACE[rel][0]}")
         meta[cid] = (topic, msgtype, rel)
+    from .writer import stamp_from_cdr
+
     times = defaultdict(list)
+    stamps = defaultdict(list)
+    stamped = {cid: msgtype.endswith("Stamped") or msgtype == DIAG_TYPE for cid, (_, msgtype, _) in meta.items()}
     for cid, ts, data in stream:
         topic, msgtype, rel = meta[cid]
         times[topic].append(ts)
+        if stamped[cid]:
+            st = stamp_from_cdr(data)
+            if st is not None:
+                stamps[topic].append(st)
         if msgtype == DIAG_TYPE:  # small and 1 Hz: read even without decode (bag info reports it)
             for st in deserialize(data, msgtype).status:
                 who = st.name.split(":")[0]
@@ -177,7 +186,8 @@ def _consume(d: Path, conns, stream, deserialize, decode: bool, topics: dict, ra
         if topic in topics:
             continue
         lt = np.asarray(times.get(topic, []), dtype=np.int64)
-        topics[topic] = TopicStats(topic, msgtype, lt.size, lt)
+        st = np.asarray(stamps.get(topic, []), dtype=np.int64)
+        topics[topic] = TopicStats(topic, msgtype, lt.size, lt, st if st.size == lt.size and st.size else None)
 
 
 def read_bag(directory, *, decode: bool = True) -> BagData:

@@ -165,6 +165,10 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ParamSpec("split_duration", 0.0, "start a new file after this long (0 = never)", "s", 0.0, 1e6, read_only=True),
         ParamSpec("split_size_mib", 0.0, "start a new file after this size (0 = never)", "MiB", 0.0, 1e6, read_only=True),
         ParamSpec("compression", "none", "MCAP chunk compression", choices=("none", "zstd", "lz4"), read_only=True),
+        ParamSpec("log_time", "receive", "the bag's timeline (MCAP log time): 'receive' = the wall clock at "
+                  "reception (as ros2 bag record); 'stamp' = the messages' own stamps, so a simulated-time run "
+                  "shows its simulated clock in Foxglove or PlotJuggler (unstamped messages get the latest "
+                  "stamp seen in their namespace)", choices=("receive", "stamp"), read_only=True),
     ],
     "driver": [
         _rate(),

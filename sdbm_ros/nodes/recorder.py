@@ -60,6 +60,8 @@ class RecorderNode(Node):
         self.writer = BagWriter(v["output"], compression=v["compression"], split_duration=v["split_duration"],
                                 split_size=int(v["split_size_mib"] * 1024 * 1024), flush_period=v["flush_period"])
         self.subs = {}
+        self.log_time = v["log_time"]
+        self._latest: dict[str, int] = {}  # namespace -> latest stamp seen (log_time: stamp)
         self.skipped = set()
         self.received = 0
         self.create_timer(v["discovery_period"], self._discover)
@@ -101,6 +103,30 @@ class RecorderNode(Node):
     def _callback(self, topic: str):
         writer = self.writer
         clock = self.get_clock()
+        if self.log_time == "stamp":
+            from ..bag.writer import stamp_from_cdr
+
+            # the bag's timeline is the nodes' clock: a stamped message at its stamp, an unstamped one
+            # at the latest stamp seen in its namespace (topics outside one: the latest of all)
+            parts = topic.strip("/").split("/")
+            ns = parts[0] if len(parts) > 1 else ""
+            latest = self._latest
+            stamped = self.writer.topics[topic].header
+
+            def cb(data):
+                st = stamp_from_cdr(data) if stamped else None
+                if st is not None and (ns or topic != "/diagnostics"):
+                    if st > latest.get(ns, -1):
+                        latest[ns] = st
+                    if st > latest.get("", -1):
+                        latest[""] = st
+                    t = st
+                else:
+                    t = latest.get(ns, latest.get("", 0))
+                writer.write(topic, data, t)
+                self.received += 1
+
+            return cb
 
         # one-argument callback (the executor passes the message only): unstamped types get
         # publish time = receive time; stamped ones get their stamp
@@ -109,6 +135,7 @@ class RecorderNode(Node):
             self.received += 1
 
         return cb
+
 
     def on_shutdown(self) -> None:
         self.writer.close()

@@ -80,10 +80,13 @@ def cmd_info(args) -> int:
     m = bag.metadata
     rows = []
     for name, st in sorted(bag.topics.items()):
-        lt = np.sort(st.log_times) * 1e-9
+        # stamped topics on their stamps (the sample times: the simulated clock in a sim-time bag), the
+        # others on receive time; a late recorder's transient-local history can repeat stamps
+        base = "stamp" if st.stamps is not None else "receive"
+        lt = np.unique(st.stamps) * 1e-9 if st.stamps is not None else np.sort(st.log_times) * 1e-9
         span = lt[-1] - lt[0] if lt.size > 1 else 0.0
         gaps = np.diff(lt) if lt.size > 1 else np.array([0.0])
-        rows.append({"topic": name, "type": st.msgtype, "count": st.count,
+        rows.append({"topic": name, "type": st.msgtype, "count": st.count, "time_base": base,
                      "rate_hz": (lt.size - 1) / span if span > 0 else None,
                      "max_gap_s": float(gaps.max()), "gaps_over_3_periods": int((gaps > 3 * np.median(gaps)).sum())
                      if lt.size > 2 else 0})
@@ -105,10 +108,13 @@ def cmd_info(args) -> int:
         return 0
     print(f"bag {info['bag']}: {info['storage']} v{info['version']}, files {', '.join(info['files'])}")
     print(f"duration {info['duration_s']:.3f} s, {info['messages']} messages, {len(rows)} topics")
-    print(f"{'topic':<34} {'type':<34} {'count':>7} {'rate Hz':>8} {'max gap s':>9} {'gaps':>5}")
+    print(f"{'topic':<34} {'type':<34} {'count':>7} {'rate [Hz]':>9} {'max gap [s]':>11} {'gaps':>5} {'time base':>9}")
     for r in rows:
         rate = "-" if r["rate_hz"] is None else f"{r['rate_hz']:.1f}"
-        print(f"{r['topic']:<34} {r['type']:<34} {r['count']:>7} {rate:>8} {r['max_gap_s']:>9.3f} {r['gaps_over_3_periods']:>5}")
+        print(f"{r['topic']:<34} {r['type']:<34} {r['count']:>7} {rate:>9} {r['max_gap_s']:>11.3f} "
+              f"{r['gaps_over_3_periods']:>5} {r['time_base']:>9}")
+    print("rates and gaps: stamped topics on their stamps (the nodes' clock, simulated in a sim-time run), "
+          "the others on receive time; gaps: intervals over 3x the median")
     for ns, t in timing.items():
         lat = "-" if t["loop_latency_p99_us"] is None else f"{t['loop_latency_p99_us']:.0f} us"
         print(f"{ns}: plant ticks {t['ticks']:.0f}, late {t['late_ticks']:.0f}, missed {t['missed_ticks']:.0f}, "
@@ -210,11 +216,18 @@ def cmd_export(args) -> int:
         d = resample(run)
         out = _out(args.csv, ns, len(runs) > 1)
         cols = [c for c in COLUMNS if c in d]
+        from ..core.interface import TOPICS
+
+        units = {"t": "s", **{f.column: f.unit for t in TOPICS for f in t.fields}}
+
+        def num(x: float) -> str:  # 9 significant digits; no denormal noise such as 4.94e-324
+            return "0" if abs(x) < 1e-12 else f"{x:.9g}"
+
         with open(out, "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(cols)
+            w.writerow([f"{c} [{units[c]}]" if units.get(c) else c for c in cols])
             for i in range(d["t"].size):
-                w.writerow([d[c][i] if c == "mode" else f"{d[c][i]:.6f}" if c == "t" else f"{d[c][i]:.9g}"
+                w.writerow([d[c][i] if c == "mode" else f"{d[c][i]:.6f}" if c == "t" else num(float(d[c][i]))
                             for c in cols])
         print(f"wrote {out} ({d['t'].size} rows: {', '.join(cols)})")
     return 0

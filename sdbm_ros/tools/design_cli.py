@@ -76,7 +76,8 @@ def cmd_poles(args) -> int:
             for B in box.B:
                 cp = PolachParams(mu0=mu0, A=A, B=B)
                 for v in (box.v[0], 5.0, 20.0):
-                    for s0 in (0.05, 0.1, box.s0[0], box.s0[1]):
+                    # operating creepages inside the box only (eq. 15 is meant for s >= 0.1)
+                    for s0 in sorted({box.s0[0], 0.5 * (box.s0[0] + box.s0[1]), box.s0[1]}):
                         sa = float(lin.sigma_approx(v, s0, mu0, A, B, 1.0))
                         sf = float(lin.sigma_full(v, s0, cp, 1.0))
                         approx.append({"mu0": mu0, "A": A, "B": B, "v_mps": v, "s0": s0, "sigma_eq40": sa,
@@ -127,8 +128,11 @@ def cmd_poles(args) -> int:
         print(f"{r['v_mps']:8.3f} {r['sigma_min']:9.5f} {r['brute_sigma_min']:9.5f} {r['sigma_max']:9.5f} "
               f"{r['brute_sigma_max']:9.5f} {r['pole_max_rad_s']:9.3f}  mu0={w['mu0']} A={w['A']} B={w['B']:.3g} k={w['k']} s0={w['s0']}")
     bad = [a for a in approx if a["rel_diff"] is not None and abs(a["rel_diff"]) > 0.1]
-    print(f"approximation (15)/(40) vs full curve: {len(approx) - len(bad)} of {len(approx)} points within 10 %; "
-          f"worst at " + (", ".join(f"s0={a['s0']} v={a['v_mps']:.3g}" for a in sorted(bad, key=lambda a: -abs(a['rel_diff']))[:3]) or "-"))
+    print(f"approximation (15)/(40) vs full curve at the box's creep corners, 3 speeds and s0 in the box: "
+          f"{len(approx) - len(bad)} of {len(approx)} points within 10 %")
+    for a in sorted(bad, key=lambda a: -abs(a["rel_diff"]))[:3]:
+        print(f"  off by {a['rel_diff']:+.0%} at mu0={a['mu0']:g} A={a['A']:g} B={a['B']:g} v={a['v_mps']:.3g} m/s "
+              f"s0={a['s0']:g}: sigma full {a['sigma_full']:.4g}, eq. (40) {a['sigma_eq40']:.4g}")
     print(f"wrote {out}")
     return 0
 

@@ -49,6 +49,10 @@ def add_parser(sub) -> None:
     clock.add_argument("--wall-time", dest="sim_time", action="store_false",
                        help="run against the wall clock (timing studies, hardware in the loop): a loaded "
                             "machine makes nodes miss ticks")
+    p.add_argument("--bag-time", choices=("stamp", "receive"), default=None,
+                   help="with --record, the bag's timeline: 'stamp' (the default in simulated time: the "
+                        "simulated clock, as Foxglove and PlotJuggler then show it) or 'receive' (the wall "
+                        "clock at reception, the default in wall time)")
     p.add_argument("--real-time-factor", type=float, default=1.0,
                    help="with --sim-time: simulated s per wall s (default 1; 0 = as fast as the graph answers, "
                         "which a recorder or observer on a 2-core machine cannot follow without losses)")
@@ -164,7 +168,10 @@ def cmd_launch(args) -> int:
     if args.record:
         bag = Path(args.record)
         # started first, so it subscribes while the nodes come up; stopped last
-        cmds.insert(0, ("recorder", _node_cmd("recorder") + ["--ros-args", "-p", f"output:={bag.resolve()}"]))
+        # simulated time: the bag's timeline is the simulated clock (--bag-time receive: the wall clock)
+        log_time = args.bag_time or ("stamp" if args.sim_time else "receive")
+        cmds.insert(0, ("recorder", _node_cmd("recorder") + ["--ros-args", "-p", f"output:={bag.resolve()}",
+                                                             "-p", f"log_time:={log_time}"]))
     procs: list[Proc] = []
     stop = {"why": None}
 

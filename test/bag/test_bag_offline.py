@@ -102,7 +102,8 @@ def test_check_passes_on_the_core_loop_and_plot_export_work(fig6_bag, tmp_path):
     r = sdbm("bag", "export", str(bag), "--csv", str(tmp_path / "x.csv"))
     assert r.returncode == 0
     lines = (tmp_path / "x.csv").read_text().splitlines()
-    assert lines[0].startswith("t,v,omega") and len(lines) == tr.t.size + 1
+    assert lines[0].startswith("t [s],v [m/s],omega [rad/s]") and len(lines) == tr.t.size + 1
+    assert "e-3" not in (tmp_path / "x.csv").read_text()  # no denormal noise (4.94e-324)
     r = sdbm("bag", "info", str(bag))
     assert r.returncode == 0 and "/sdbm1/wheel/creep" in r.stdout
 

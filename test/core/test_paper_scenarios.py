@@ -70,3 +70,14 @@ def test_a_fixed_creepage_gain_too_low_for_high_speed_fails_the_design_check():
     rep = verify_loop("wsp", spec)
     assert not rep.passed
     assert min(f.v for f in rep.failures) > spec.box.v[0]
+
+
+@pytest.mark.parametrize("scenario,most", [("fig6", 8), ("fig7", 8), ("low_adhesion_stop", 6)])
+def test_the_loop_does_not_chatter_between_modes(scenario, most):
+    """A handful of mode changes per run (traction -> skid protection -> braking -> slide protection ->
+    low speed), not a change every few samples."""
+    _, setup, _ = SHIPPED
+    tr = simulate_scenario(setup, load_scenario(scenario))
+    changes = int((tr.mode[1:] != tr.mode[:-1]).sum())
+    assert changes <= most, (changes, [(float(t), str(m)) for t, m, c in
+                                       zip(tr.t[1:], tr.mode[1:], tr.mode[1:] != tr.mode[:-1]) if c])

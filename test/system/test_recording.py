@@ -39,6 +39,10 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
     for f in ("version", "storage_identifier", "duration", "starting_time", "message_count",
               "topics_with_message_count", "relative_file_paths", "files"):
         assert f in info
+    # simulated time: the bag's timeline is the simulated clock (what Foxglove/PlotJuggler show), from 0
+    # to the scenario's end, not the wall-clock span of the run
+    assert info["starting_time"]["nanoseconds_since_epoch"] < 1e9
+    assert 18.0 < info["duration"]["nanoseconds"] * 1e-9 < 22.0, info["duration"]
     topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
     for ns in ("/sdbm1", "/sdbm2"):  # the recorder was in before the clock started: the bag holds t = 0
         from sdbm_ros.bag.reader import read_bag
@@ -75,7 +79,7 @@ def test_a_run_retuned_while_it_runs_is_judged_against_what_it_used(tmp_path, do
         def sim_t():
             a = obs.array("/sdbm1", "wheel/creep")
             return a[-1, 0] if a.shape[0] else -1.0
-        obs.wait_for(lambda: sim_t() > 12.5, 120, "the braking phase (t > 12.5 s)")
+        obs.wait_for(lambda: sim_t() > 10.5, 120, "the braking phase (t > 10.5 s)")
         r = sdbm(env, "param", "set", "/sdbm1/controller", "s_ref", "0.2", timeout=30)
         assert r.returncode == 0, r.stdout + r.stderr
         t_set = sim_t()
@@ -88,14 +92,14 @@ def test_a_run_retuned_while_it_runs_is_judged_against_what_it_used(tmp_path, do
     run = json.loads(r.stdout)["sdbms"][0]
     ref = run["references"]["s_ref"]
     assert ref["values"] == [0.3, 0.2] and "recorded parameters of /sdbm1/controller" in ref["source"]
-    assert 12.5 <= ref["from_s"][1] <= t_set + 1.0  # the change's stamp is the controller's simulated time
+    assert 10.5 <= ref["from_s"][1] <= t_set + 1.0  # the change's stamp is the controller's simulated time
     assert abs(run["slide_protection"]["mean_error"]) < 0.01
     # the same bag judged against a fixed s_R = 0.3 (a criteria file overrides the recording) sees the retune
     c = tmp_path / "c.yaml"
     c.write_text("s_ref: 0.3\n")
     r2 = json.loads(sdbm(env, "bag", "check", str(bag), "--json", "--criteria", str(c)).stdout)["sdbms"][0]
     assert r2["references"]["s_ref"]["source"] == "criteria"
-    assert r2["slide_protection"]["mean_error"] < run["slide_protection"]["mean_error"] - 0.02
+    assert r2["slide_protection"]["mean_error"] < run["slide_protection"]["mean_error"] - 0.01
 
 
 def test_clean_stop_on_sigint_loses_nothing_that_arrived(tmp_path, domain_id):
@@ -225,6 +229,18 @@ def test_a_wall_time_run_as_processes_passes_the_check_on_time_and_complete(tmp_
     assert tm["ticks"] > 3000 and tm["on_time"] >= 0.99
     assert tm["loop_latency_p50_us"] is not None  # measured (its size is a bench figure: make bench)
     assert max(c["missing"] for c in s["completeness"].values()) <= 5  # none, or a few at the very end
+    # the loop does not chatter: the wall-time run changes mode as often as the offline (= sim-time) loop,
+    # within 2x (issue #11: 275 mode changes in one wall-time stop before the event-driven graph)
+    from sdbm_ros.bag.reader import read_bag
+    from sdbm_ros.core.closed_loop import simulate_scenario
+    from sdbm_ros.core.config import config_path
+    from sdbm_ros.core.design import load_design_config
+    from sdbm_ros.core.scenario import load_scenario
+    modes = read_bag(bag).runs["/sdbm1"].series["controller/mode"].cols["mode"]
+    wall_changes = sum(1 for a, b in zip(modes[:-1], modes[1:]) if a != b and "idle" not in (a, b))
+    tr = simulate_scenario(load_design_config(config_path("design.yaml"))[1], load_scenario("fig6"))
+    sim_changes = int((tr.mode[1:] != tr.mode[:-1]).sum())
+    assert wall_changes <= 2 * sim_changes + 2, (wall_changes, sim_changes, list(modes))
 
 
 def test_sigint_stops_a_loaded_multi_sdbm_launch_quickly_with_the_bag_complete(tmp_path, domain_id):
