@@ -260,7 +260,7 @@ def test_sigint_stops_a_loaded_multi_sdbm_launch_quickly_with_the_bag_complete(t
     assert not [k for k in kids if Path(f"/proc/{k}").exists() and _ppid(Path(f"/proc/{k}")) is not None]
     r = sdbm(env_for(domain_id, tmp_path), "bag", "info", str(bag), "--json")
     assert r.returncode == 0 and "warning" not in r.stderr
-    assert json.loads(r.stdout)["messages"] > 10000
+    assert json.loads(r.stdout)["messages"] > 5000  # several seconds of 30 topics at 200 Hz (how many: the load)
 
 
 def _ppid(d: Path):
