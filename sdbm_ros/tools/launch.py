@@ -169,7 +169,7 @@ def cmd_launch(args) -> int:
         bag = Path(args.record)
         # started first, so it subscribes while the nodes come up; stopped last
         # simulated time: the bag's timeline is the simulated clock (--bag-time receive: the wall clock)
-        log_time = args.bag_time or ("stamp" if args.sim_time else "receive")
+        log_time = getattr(args, "bag_time", None) or ("stamp" if args.sim_time else "receive")
         cmds.insert(0, ("recorder", _node_cmd("recorder") + ["--ros-args", "-p", f"output:={bag.resolve()}",
                                                              "-p", f"log_time:={log_time}"]))
     procs: list[Proc] = []
