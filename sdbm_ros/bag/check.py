@@ -313,6 +313,18 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
     res["timing"] = _timing(run)
     st_ser = run.series.get("driver/status")
     res["scenario_status"] = str(st_ser.cols["status"][-1]) if st_ser is not None and st_ser.t.size else None
+    # where the scenario ended (the status' receive time mapped to sample time), and what was recorded after
+    # it (a wall-time plant ticks on until the launch stops; in simulated time each SDBM's clock stops there)
+    end = None
+    if res["scenario_status"] == "finished":
+        fin = st_ser.log_t[np.asarray(st_ser.cols["status"]) == "finished"]
+        ref = run.series.get("wheel/creep")
+        if fin.size and ref is not None and ref.log_t.size > 1:
+            order = np.argsort(ref.log_t)
+            end = float(np.interp(fin[0], ref.log_t[order], ref.t[order]))
+    res["scenario_end"] = None if end is None else {
+        "t_s": end, "recorded_after_s": max(0.0, float(t[-1]) - end) if t.size else 0.0,
+        "note": "samples after the scenario's end are judged too (the train at standstill, brake applied)"}
     res["faults"] = {name: h.episodes() for name, h in sorted(run.health.items()) if h.episodes()}
     res["verdicts"] = _verdicts(res, crit)
     return res

@@ -103,6 +103,8 @@ class DriverNode(SdbmNode):
         if text != self.status:
             self.status = text
             self.pub_status.publish(pack_string(text))  # state: latched, not re-sent
+            if self._diag is not None:  # the launcher's summary gets the scenario time of the change at once
+                self._publish_diagnostics()
 
     def diagnostic_values(self):
         return {"status": self.status or "", "scenario_t": 0.0 if self.t0_ns is None or self.last_t is None

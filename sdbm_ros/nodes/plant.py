@@ -12,7 +12,8 @@ y_(k-1)).
 * ``publish_clock`` (simulated time): the plant is the lockstep's clock
   master.  It publishes ``/clock`` and tick k as soon as the torques stamped
   t_(k-1) are in (``real_time_factor`` paces it; 0 = as fast as the graph
-  answers).
+  answers).  The clock stops when the SDBM's driver reports ``finished``,
+  so each SDBM's record ends where its own scenario ends.
 
 Torques that are non-finite, negative beyond rounding or above
 ``torque_max`` are rejected (the last good ones stay); without torques for
@@ -30,8 +31,8 @@ from ..core.interface import PERIODIC, TWIST, VECTOR3, StampedCodec
 from ..core.param_specs import creep_from, vehicle_from
 from ..core.schedule import PeriodicSchedule
 from ..core.vehicle import VehicleState, integrate, kinematics
-from .base import CLOCK_QOS, PERIODIC_PUB_QOS, STEADY, SdbmNode, guarded, run
-from .msgs import TwistStamped, Vector3Stamped, WrenchStamped
+from .base import CLOCK_QOS, PERIODIC_PUB_QOS, STATE_QOS, STEADY, SdbmNode, guarded, run
+from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,11 @@ class PlantNode(SdbmNode):
         self.sent: dict[int, int] = {}  # stamp -> monotonic publish time (latency)
         self.integrations_forced = 0
         self.schedule = None
+        self.scenario_finished = False
         if self.master:
+            # simulated time: the SDBM's clock stops where its scenario ends, so each SDBM's record ends
+            # there too (in wall time the plant, a simulated vehicle, goes on running until stopped)
+            self.create_subscription(String, "driver/status", self._on_driver_status, STATE_QOS)
             period = self.dt / self.rtf if self.rtf > 0 else 0.05  # rtf 0: torques trigger; the timer only restarts
             self.timer = self.create_timer(period, self._master_timer, clock=STEADY)
         else:
@@ -138,8 +143,15 @@ class PlantNode(SdbmNode):
         st = (k - 1) * self.period_ns
         return self.slots["T_D"].has(st) and self.slots["T_B"].has(st)
 
+    def _on_driver_status(self, msg) -> None:
+        if msg.data == "finished" and not self.scenario_finished:
+            self.scenario_finished = True
+            self.get_logger().info(f"scenario finished: the clock stops at t = {(self.t_x or 0) / 1e9:.3f} s")
+
     def _step_master(self, paced: bool) -> None:
         if self.k_next == 0 and self.wait_recorder and not self._recorder_ready():
+            return
+        if self.scenario_finished:
             return
         while self._ready(self.k_next):
             k = self.k_next
@@ -205,7 +217,7 @@ class PlantNode(SdbmNode):
                                   "holding the last ones" if stale else None)
 
     def diagnostic_values(self):
-        return {"integrations_forced": self.integrations_forced, "t": (self.t_x or 0) / 1e9}
+        return {"integrations_forced": self.integrations_forced, "t": (self.t_x or 0) / 1e9, "v": self.x.v}
 
 
 def main(args=None):

@@ -268,6 +268,11 @@ def cmd_check(args) -> int:
                       f"from the {au['rail_condition_from']})")
             else:
                 print(f"  adhesion utilisation: not measurable ({au['not_measurable']})")
+            se = r.get("scenario_end")
+            if se:
+                print(f"  scenario ended at t = {se['t_s']:.2f} s" + (
+                    f"; {se['recorded_after_s']:.2f} s recorded after it (judged too: standstill, brake applied)"
+                    if se["recorded_after_s"] > 0.05 else ""))
             refs = r["references"]
             print("  references: " + ", ".join(
                 f"{name} {' -> '.join(f'{x:g}' for x in info['values'])}" for name, info in refs.items())

@@ -289,8 +289,13 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
             who = st.name.split(":")[0]
             if who.startswith("/sdbm"):
                 seen[who] = now
+                faults = info.get(who, {}).get("_faults", [])
+                level = int.from_bytes(st.level, "little") if isinstance(st.level, bytes) else int(st.level)
+                if level > 0 and st.message not in faults:
+                    faults = faults + [st.message]
                 info[who] = {kv.key: kv.value for kv in st.values}
                 info[who]["_message"] = st.message
+                info[who]["_faults"] = faults
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, DIAG_QOS)
     # DDS is served from a thread of its own: the supervision below must go on even if a DDS call blocks
@@ -308,19 +313,111 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
 
     th = threading.Thread(target=spin, daemon=True)
     th.start()
+    board = _Board(args.sdbms, quiet=args.quiet)
     try:
-        return _watch(args, procs, stop, say, status, seen, info)
+        return _watch(args, procs, stop, say, status, seen, info, board)
     finally:
         spinning["on"] = False
         th.join(timeout=1.0)
+        board.close()
+        if not args.quiet:
+            for line in _summary(args, status, info, board):
+                print(line, flush=True)
 
 
-def _watch(args, procs, stop, say, status, seen, info) -> int:
+def _num(d: dict, key: str) -> float | None:
+    try:
+        return float(d[key])
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+class _Board:
+    """Per-SDBM progress: redrawn in place every second on a terminal, plain lines every 5 s otherwise."""
+
+    def __init__(self, n: int, quiet: bool):
+        self.n, self.quiet = n, quiet
+        self.tty = sys.stdout.isatty() and os.environ.get("TERM", "") != "dumb"
+        self.drawn = 0
+        self.last = 0.0
+        self.first: dict[int, tuple[float, float]] = {}  # SDBM -> (wall, simulated t) of the first report
+
+    def rtf(self, i: int, t_sim: float | None, now: float) -> float | None:
+        if t_sim is None:
+            return None
+        w0, t0 = self.first.setdefault(i, (now, t_sim))
+        return (t_sim - t0) / (now - w0) if now - w0 > 2.0 else None
+
+    def line(self, i: int, st: str, info: dict, now: float) -> str:
+        d, pl, c = (info.get(f"/sdbm{i}/{n}", {}) for n in ("driver", "plant", "controller"))
+        t_sc, v, t_sim = _num(d, "scenario_t"), _num(pl, "v"), _num(pl, "t")
+        rtf = self.rtf(i, t_sim, now)
+        late = int((_num(pl, "late_ticks") or 0) + (_num(pl, "missed_ticks") or 0))
+        faults = sorted({f for who, x in info.items() if who.startswith(f"/sdbm{i}/") for f in x.get("_faults", [])})
+        return (f"/sdbm{i} {st:<9} t {'-' if t_sc is None else f'{t_sc:7.2f}'} s  "
+                f"v {'-' if v is None else f'{v:6.2f}'} m/s  mode {c.get('mode') or '-':<16} "
+                f"{'' if rtf is None else f'x{rtf:.1f} real time  '}late+missed ticks {late}"
+                + (f"  FAULTS {len(faults)}" if faults else ""))
+
+    def update(self, status: dict, info: dict, say) -> None:
+        now = time.monotonic()
+        if self.quiet or now - self.last < (1.0 if self.tty else 5.0):
+            return
+        self.last = now
+        lines = [self.line(i, status.get(i, "starting"), info, now) for i in range(1, self.n + 1)]
+        if self.tty:  # move up over the previous board and redraw it
+            sys.stdout.write(("\033[F\033[K" * self.drawn) + "\n".join("  " + ln for ln in lines) + "\n")
+            sys.stdout.flush()
+            self.drawn = len(lines)
+        else:
+            for ln in lines:
+                say("sdbm launch: " + ln)
+
+    def forget(self) -> None:
+        """Something else was printed: the next board starts below it."""
+        self.drawn = 0
+
+    def close(self) -> None:
+        self.drawn = 0
+
+
+def _summary(args, status: dict, info: dict, board: _Board) -> list[str]:
+    """One screen at the end: per SDBM where its scenario got to, its timing and the faults seen."""
+    out = ["sdbm launch: summary"]
+    for i in range(1, args.sdbms + 1):
+        pl, c = info.get(f"/sdbm{i}/plant", {}), info.get(f"/sdbm{i}/controller", {})
+        d = info.get(f"/sdbm{i}/driver", {})
+        t_sc = _num(d, "scenario_t")
+        ticks = _num(pl, "ticks")
+        p99 = _num(pl, "latency_p99_us")
+        out.append(f"  /sdbm{i}: {status.get(i, 'never started')}, scenario t = "
+                   f"{'-' if t_sc is None else f'{t_sc:.2f}'} s, v = {pl.get('v', '-')} m/s, mode changes "
+                   f"{c.get('mode_changes', '-')}")
+        out.append(f"    plant ticks {'-' if ticks is None else int(ticks)}, late {pl.get('late_ticks', '-')}, "
+                   f"missed {pl.get('missed_ticks', '-')}"
+                   + ("" if p99 is None or p99 != p99 else f", loop latency p99 {p99:.0f} us"))
+        faults = [(who.rsplit("/", 1)[1], f) for who, x in sorted(info.items()) if who.startswith(f"/sdbm{i}/")
+                  for f in x.get("_faults", [])]
+        for who, f in faults[:6]:
+            out.append(f"    fault seen at {who}: {f}")
+        if len(faults) > 6:
+            out.append(f"    ... {len(faults) - 6} more faults (the bag's /diagnostics has them all)")
+    if args.record:
+        out.append(f"  bag: {args.record} (sdbm bag check {args.record}; sdbm bag plot {args.record})")
+    return out
+
+
+def _watch(args, procs, stop, say, status, seen, info, board) -> int:
     """The launcher's main loop: processes, liveness (last /diagnostics), progress, the end of the run."""
+    plain = say
+
+    def say(*a):  # a line of its own: the progress board is redrawn below it
+        plain(*a)
+        board.forget()
+
     t_start = time.monotonic()
     expected = {f"/sdbm{i}/{n}" for i in range(1, args.sdbms + 1) for n in NODES}  # every node reports
     announced = set()
-    last_progress = time.monotonic()
     while stop["why"] is None:
         time.sleep(0.05)
         now = time.monotonic()
@@ -343,15 +440,7 @@ def _watch(args, procs, stop, say, status, seen, info) -> int:
             if st != "waiting" and i not in announced:
                 announced.add(i)
                 say(f"sdbm launch: /sdbm{i} connected, scenario running")
-        if now - last_progress >= 5.0 and not args.quiet:
-            last_progress = now
-            for i in range(1, args.sdbms + 1):
-                d = info.get(f"/sdbm{i}/driver", {})
-                pl = info.get(f"/sdbm{i}/plant", {})
-                c = info.get(f"/sdbm{i}/controller", {})
-                say(f"sdbm launch: /sdbm{i} {status.get(i, 'starting')}: scenario t = {d.get('scenario_t', '-')} s, "
-                    f"mode {c.get('mode', '-')}, plant {pl.get('rate_hz', '-')} Hz, late+missed ticks "
-                    f"{int(pl.get('late_ticks', 0)) + int(pl.get('missed_ticks', 0))}")
+        board.update(status, info, say)
         if len(status) == args.sdbms and all(s == "finished" for s in status.values()):
             say("sdbm launch: every scenario finished")
             stop["why"] = "finished"

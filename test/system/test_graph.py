@@ -2,6 +2,7 @@
 import os
 import signal
 import subprocess
+import re
 import time
 from pathlib import Path
 
@@ -47,6 +48,11 @@ def test_fig6_every_node_its_own_process(tmp_path, domain_id):
         out, _ = p.communicate(timeout=180)
         assert p.returncode == 0, out
         assert "every scenario finished" in out and "5 processes" in out
+        # per-SDBM progress while it runs, and a summary at the end (issue #11)
+        assert re.search(r"sdbm launch: /sdbm1 running +t +\d+\.\d+ s +v +\d+\.\d+ m/s +mode ", out), out
+        summary = out[out.index("sdbm launch: summary"):]
+        assert re.search(r"/sdbm1: finished, scenario t = 1\d\.\d\d s", summary), summary
+        assert re.search(r"plant ticks \d+, late \d+, missed \d+", summary), summary
         time.sleep(0.3)
         _check_fig6(obs, "/sdbm1")
     finally:

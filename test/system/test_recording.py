@@ -32,6 +32,9 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
     assert [s["namespace"] for s in rep["sdbms"]] == ["/sdbm1", "/sdbm2"]
     for s in rep["sdbms"]:
         assert s["lockups"] == [] and s["slide_protection"] and s["skid_protection"]
+        # each SDBM's record ends where its own scenario ends (its clock stops), not when the last finishes
+        assert s["scenario_end"] and s["scenario_end"]["recorded_after_s"] < 0.05, s["scenario_end"]
+        assert abs(s["duration_s"] - rep["sdbms"][0]["duration_s"]) < 0.05
     r = sdbm(env, "bag", "plot", str(bag), "-o", str(tmp_path / "fig.png"))
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "fig_sdbm1.png").stat().st_size > 20000 and (tmp_path / "fig_sdbm2.png").exists()
