@@ -79,6 +79,27 @@ def open_loop(kind: str, v: float, p: float, spec: DesignSpec, loop: LoopParams 
     return np.polymul(cn, pn), np.polymul(cd, pd)
 
 
+def nyquist_count(num, den, r: float = 1.0 - 1e-7) -> dict:
+    """The discrete Nyquist criterion for L = num/den (polynomials in z), open-loop unstable allowed.
+
+    ``P``: open-loop poles outside the contour |z| = r (just inside the unit circle, so poles on it,
+    such as an integrator at z = 1, count as outside); ``N``: counter-clockwise encirclements of -1 by
+    L(r e^(j theta)), theta from -pi to pi, counted numerically (winding of 1 + L); ``Z``: closed-loop
+    poles outside, from the roots.  The argument principle gives N = P - Z; stability needs Z = 0,
+    i.e. N = P encirclements.
+    """
+    num, den = np.atleast_1d(np.asarray(num, float)), np.atleast_1d(np.asarray(den, float))
+    P = int(np.sum(np.abs(np.roots(den)) >= r))
+    Z = int(np.sum(np.abs(closed_loop_poles(num, den)) >= r))
+    # dense near theta = 0 and pi, where poles on the real axis make L change fast
+    g = np.geomspace(1e-9, np.pi, 20000)
+    th = np.concatenate([-g[::-1], g])
+    z = r * np.exp(1j * th)
+    w = 1.0 + np.polyval(num, z) / np.polyval(den, z)
+    N = int(round((np.unwrap(np.angle(w))[-1] - np.unwrap(np.angle(w))[0]) / (2 * np.pi)))
+    return {"P": P, "N": N, "Z": Z}
+
+
 def closed_loop_poles(num, den, k: float = 1.0) -> np.ndarray:
     return np.roots(np.polyadd(den, k * np.asarray(num)))
 

@@ -50,6 +50,39 @@ def add_creep_curve(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_creep_curve)
 
 
+def creep_figure(sets: dict, speeds: list, s_max: float):
+    """Fig. 4: the full curves (12)-(13) and approximation (15) per set and speed; returns (Figure, peaks)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    s = np.linspace(-s_max, s_max, 4001)
+    peaks = []
+    styles = ["-", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1))]
+    for j, (name, p) in enumerate(sets.items()):
+        colour = f"C{j % 10}"
+        for k, v in enumerate(speeds):
+            ls = styles[k % len(styles)] if len(speeds) > 1 else "-"
+            ax.plot(s, cr.creep_force_curve(s, v, p), ls, color=colour, lw=1.6,
+                    label=f"{name}, v = {v:g} m/s: full curve (12)-(13)")
+            mask = np.abs(s) >= 0.1  # where the approximation is meant to hold
+            approx = np.where(mask, cr.creep_force_approx(s, v, p), np.nan)
+            ax.plot(s, approx, ls=ls, color=colour, lw=0.8, alpha=0.9, marker="x", markevery=250, ms=4,
+                    label=f"{name}, v = {v:g} m/s: approximation (15), |s| >= 0.1")
+            for sign in (1.0, -1.0):
+                s_pk, f_pk = cr.peak(v, p, sign=sign)
+                ax.plot([s_pk], [f_pk], "o", color=colour, ms=4)
+                peaks.append({"set": name, "v_mps": v, "branch": "braking" if sign > 0 else "driving",
+                              "s_peak": s_pk, "f_peak": f_pk, **p.as_dict()})
+    ax.plot([], [], "o", color="0.4", ms=4, label="peak of the full curve (adhesion limit)")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.axvline(0, color="k", lw=0.5)
+    ax.set_xlabel("longitudinal creepage s [-]")
+    ax.set_ylabel("non-dimensional creep force f_x [-]")
+    ax.set_title("Polach creep force (Fig. 4): s > 0 braking, s < 0 driving")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return fig, peaks
+
+
 def cmd_creep_curve(args: argparse.Namespace) -> int:
     sets: dict[str, cr.PolachParams] = {}
     for spec in args.sets or ["dry"]:
@@ -57,27 +90,8 @@ def cmd_creep_curve(args: argparse.Namespace) -> int:
     speeds = args.speed or [20.0]
     if not args.s_max > 0:
         raise ConfigError("--s-max must be > 0")
+    fig, peaks = creep_figure(sets, speeds, args.s_max)
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 5))
-    s = np.linspace(-args.s_max, args.s_max, 4001)
-    peaks = []
-    for name, p in sets.items():
-        for v in speeds:
-            line, = ax.plot(s, cr.creep_force_curve(s, v, p), label=f"{name}, v = {v:g} m/s (12)-(13)")
-            mask = np.abs(s) > 0.1
-            approx = np.where(mask, cr.creep_force_approx(s, v, p), np.nan)
-            ax.plot(s, approx, "--", color=line.get_color(), lw=1, label=f"{name}, approximation (15)")
-            for sign in (1.0, -1.0):
-                s_pk, f_pk = cr.peak(v, p, sign=sign)
-                peaks.append({"set": name, "v_mps": v, "branch": "braking" if sign > 0 else "driving",
-                              "s_peak": s_pk, "f_peak": f_pk, **p.as_dict()})
-    ax.axhline(0, color="k", lw=0.5)
-    ax.axvline(0, color="k", lw=0.5)
-    ax.set_xlabel("longitudinal creepage s [-]")
-    ax.set_ylabel("non-dimensional creep force f_x [-]")
-    ax.set_title("Polach creep force (Fig. 4)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
     out = _ensure_parent(args.output)
     fig.savefig(out, dpi=120, bbox_inches="tight")
     plt.close(fig)
@@ -112,6 +126,36 @@ def add_phase_portrait(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_phase_portrait)
 
 
+def phase_figure(runs, name: str, v0: float):
+    """Fig. 5: v_s against v for every constant-torque run, the outcome in words; returns the Figure."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 6))
+    words = {"stable": "stable to the end", "unstable": "unstable at once", "unstable_later": "unstable later"}
+    brakes = [r for r in runs if r.mode == "braking"]
+    drives = [r for r in runs if r.mode != "braking"]
+    for group, cmap, ls in ((brakes, plt.cm.autumn, "-"), (drives, plt.cm.winter, "--")):
+        for k, r in enumerate(group):
+            colour = cmap(k / max(1, len(group) - 1) * 0.85)
+            # heavier lines below: traces that run on top of each other stay distinguishable
+            lw = 3.2 - 2.4 * k / max(1, len(group) - 1)
+            what = f"{'T_B' if r.mode == 'braking' else 'T_D'} = {r.torque:g} N m: {words.get(r.outcome, r.outcome)}"
+            if r.onset_time is not None:
+                what += f" (from t = {r.onset_time:.1f} s)"
+            ln, = ax.plot(r.v, r.v_s, ls=ls, color=colour, lw=lw, label=what, alpha=0.9)
+            if r.onset_time is not None:
+                i = int(np.searchsorted(r.t, r.onset_time))
+                ax.plot(r.v[i], r.v_s[i], "o", color=colour, ms=7, mec="k", mew=0.6)
+    ax.plot([], [], "o", color="w", mec="k", ms=7, label="onset of instability (falling branch reached)")
+    ax.axvline(v0, color="0.5", lw=0.6, ls=":")
+    ax.set_xlabel("vehicle velocity v [m/s]")
+    ax.set_ylabel("creep velocity v_s = v - R omega [m/s]")
+    ax.set_title(f"Phase portrait, creep set {name} (Fig. 5): from v = {v0:g} m/s, v_s = 0; "
+                 f"braking solid (v_s > 0), driving dashed (v_s < 0)", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return fig
+
+
 def cmd_phase_portrait(args: argparse.Namespace) -> int:
     sets = resolve_creep(args.set)
     if len(sets) != 1:
@@ -127,19 +171,8 @@ def cmd_phase_portrait(args: argparse.Namespace) -> int:
     kw = dict(v0=args.v0, dt=args.dt, horizon=args.horizon, v_max=args.v_max)
     runs = [run_constant_torque(0.0, tb, vp, cp, **kw) for tb in args.brake]
     runs += [run_constant_torque(td, 0.0, vp, cp, **kw) for td in args.drive]
+    fig = phase_figure(runs, name, args.v0)
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 6))
-    for r in runs:
-        sty = "-" if r.mode == "braking" else "--"
-        ln, = ax.plot(r.v, r.v_s, sty, label=f"{'T_B' if r.mode == 'braking' else 'T_D'} = {r.torque:g} N m ({r.outcome})")
-        if r.onset_time is not None:
-            i = int(np.searchsorted(r.t, r.onset_time))
-            ax.plot(r.v[i], r.v_s[i], "o", color=ln.get_color(), ms=4)
-    ax.set_xlabel("vehicle velocity v [m/s]")
-    ax.set_ylabel("creep velocity v_s [m/s]")
-    ax.set_title(f"Phase portrait, creep set {name} (Fig. 5); dots: onset of instability")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
     out = _ensure_parent(args.output)
     fig.savefig(out, dpi=120, bbox_inches="tight")
     plt.close(fig)

@@ -28,8 +28,10 @@ def add_parser(sub) -> None:
     q.add_argument("bag", metavar="DIR")
     q.add_argument("--sdbm", type=int, default=None, help="only this SDBM (number, e.g. 1)")
     q.add_argument("-o", "--output", default=None, help="PNG file (several SDBMs: _sdbmN is added); default DIR/plot.png")
-    q.add_argument("--s-ref", type=float, default=0.3, help="creepage reference drawn (default 0.3)")
-    q.add_argument("--v-s-ref", type=float, default=-3.0, help="creep velocity reference drawn (default -3)")
+    q.add_argument("--s-ref", type=float, default=None,
+                   help="creepage reference drawn (default: what the run used, from its recorded parameters)")
+    q.add_argument("--v-s-ref", type=float, default=None,
+                   help="creep velocity reference drawn (default: what the run used)")
     q.set_defaults(func=cmd_plot)
     q = s.add_parser("export", help="CSV, one table per SDBM, aligned on the plant's sample times")
     q.add_argument("bag", metavar="DIR")
@@ -162,39 +164,90 @@ def cmd_plot(args) -> int:
     import matplotlib.pyplot as plt
 
     base = args.output or str(Path(args.bag) / "plot.png")
+    # one time axis for every SDBM of the bag: from the earliest sample of any of them
+    firsts = [r.series["wheel/creep"].t[0] for _, r in runs]
+    lasts = [r.series["wheel/creep"].t[-1] for _, r in runs]
+    origin = min(firsts)
+    simulated = origin < 1e6  # stamps of a simulated clock start near 0; the wall clock is ~1.7e9 s
+    if simulated:
+        origin = 0.0
+    span = (min(firsts) - origin, max(lasts) - origin)
     for ns, run in runs:
-        d = resample(run)
-        t = d["t"] - d["t"][0]
-        fig, ax = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
-        ax[0].plot(t, d["v"], label="v (vehicle)")
-        ax[0].plot(t, d["R_omega"], "--", label="R omega (wheel)")
-        ax[0].set_ylabel("velocity [m/s]")
-        driving, braking = d["demand"] > 0, d["demand"] < 0
-        ax1 = ax[1]
-        ax1.plot(t, np.where(driving, d["v_s"], np.nan), "C0", label="v_s (driving)")
-        ax1.axhline(args.v_s_ref, color="C0", ls=":", label=f"v_s,R = {args.v_s_ref:g} m/s")
-        ax1.set_ylabel("creep velocity v_s [m/s]")
-        ax2 = ax1.twinx()
-        ax2.plot(t, np.where(braking, d["s"], np.nan), "C3", label="s (braking)")
-        ax2.axhline(args.s_ref, color="C3", ls=":", label=f"s_R = {args.s_ref:g}")
-        ax2.set_ylabel("creepage s [-]", color="C3")
-        h1, l1 = ax1.get_legend_handles_labels()
-        h2, l2 = ax2.get_legend_handles_labels()
-        ax1.legend(h1 + h2, l1 + l2, fontsize=8, loc="best")
-        ax[2].plot(t, d["demand"], "k--", label="desired T_D,des - T_B,des")
-        ax[2].plot(t, d["T_D"] - d["T_B"], "C2", label="actual T_D - T_B")
-        ax[2].set_ylabel("torque [N m]")
-        ax[2].set_xlabel("time [s]")
-        for a in (ax[0], ax[2]):
-            a.legend(fontsize=8)
-        for a in ax:
-            a.grid(True, alpha=0.3)
-        ax[0].set_title(f"{ns}: creep velocity and creepage control (the paper's Fig. 6/7 layout)")
+        fig = plot_run(ns, run, origin, span, simulated, s_ref=args.s_ref, v_s_ref=args.v_s_ref)
         out = _out(base, ns, len(runs) > 1)
         fig.savefig(out, dpi=110, bbox_inches="tight")
         plt.close(fig)
         print(f"wrote {out}")
     return 0
+
+
+#: colours of the controller modes in the run plots' mode band (docs/interface.md#modes)
+MODE_COLOURS = {"idle": "0.85", "traction": "#9ecae1", "skid_protection": "#3182bd", "braking": "#fdae6b",
+                "slide_protection": "#e6550d", "low_speed": "#bdbdbd", "fault": "#de2d26",
+                "release_lockout": "#756bb1"}
+
+
+def plot_run(ns: str, run, origin: float, span: tuple[float, float], simulated: bool, *, s_ref=None,
+             v_s_ref=None):
+    """One SDBM in the paper's Fig. 6/7 layout, with the controller's mode as a band; returns the Figure."""
+    import matplotlib.pyplot as plt
+
+    from ..bag.check import Criteria, references
+    from ..bag.reader import resample
+
+    d = resample(run)
+    t = d["t"] - origin
+    ref, info = references(run, Criteria(s_ref=s_ref, v_s_ref=v_s_ref), d["t"])
+    src = "given" if s_ref is not None else info["s_ref"]["source"].split(" of ")[0]
+    fig, ax = plt.subplots(4, 1, figsize=(11, 10), sharex=True, constrained_layout=True,
+                           gridspec_kw={"height_ratios": [3, 3, 3, 0.6]})
+    driving, braking = d["demand"] > 0, d["demand"] < 0
+    below = braking & (d["v"] <= ref["v_cutoff"])
+    ax[0].plot(t, d["v"], label="v (vehicle)")
+    ax[0].plot(t, d["R_omega"], "--", label="R omega (wheel)")
+    ax[0].plot(t, ref["v_cutoff"], ":", color="0.3",
+               label=f"cut-off {ref['v_cutoff'][0] * 3.6:.0f} km/h: below it the brake\ngets the full demand "
+                     "(no protection)")
+    ax[0].set_ylabel("velocity [m/s]")
+    ax1 = ax[1]
+    ax1.plot(t, np.where(driving, d["v_s"], np.nan), "C0", label="v_s (driving)")
+    ax1.plot(t, np.where(driving, ref["v_s_ref"], np.nan), color="C0", ls=":",
+             label=f"v_s,R ({src}) [m/s]")
+    ax1.set_ylabel("creep velocity v_s [m/s]", color="C0")
+    ax2 = ax1.twinx()
+    ax2.plot(t, np.where(braking & ~below, d["s"], np.nan), "C3", label="s (braking)")
+    ax2.plot(t, np.where(below, d["s"], np.nan), "C3", lw=0.8, alpha=0.5,
+             label="s below the cut-off speed (unprotected;\nnear standstill s is not meaningful)")
+    ax2.plot(t, np.where(braking, ref["s_ref"], np.nan), color="C3", ls=":", label=f"s_R ({src})")
+    ax2.set_ylabel("creepage s [-]", color="C3")
+    h1, l1 = ax1.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax1.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper left", bbox_to_anchor=(1.08, 1.0))
+    ax[2].plot(t, d["demand"], "k--", label="desired T_D,des - T_B,des")
+    ax[2].plot(t, d["T_D"] - d["T_B"], "C2", label="actual T_D - T_B")
+    ax[2].plot(t, d["T_D_ref"] - d["T_B_ref"], "C1", lw=0.7, alpha=0.8, label="reference T_D,ref - T_B,ref")
+    ax[2].set_ylabel("torque [N m]")
+    for a in (ax[0], ax[2]):
+        a.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.08, 1.0))
+    # the controller's mode as a band: one coloured span per interval
+    mode = np.asarray(d["mode"]).astype(str)
+    change = np.r_[0, np.nonzero(mode[1:] != mode[:-1])[0] + 1, mode.size]
+    seen = {}
+    for a, b in zip(change[:-1], change[1:]):
+        m = mode[a]
+        t1 = t[b] if b < t.size else t[-1]
+        seen[m] = ax[3].axvspan(t[a], t1, color=MODE_COLOURS.get(m, "0.5"), lw=0)
+    ax[3].set_yticks([])
+    ax[3].set_ylabel("mode", rotation=0, ha="right", va="center")
+    ax[3].legend(list(seen.values()), [m.replace("_", " ") for m in seen], fontsize=8, ncol=1,
+                 loc="upper left", bbox_to_anchor=(1.08, 1.6))
+    ax[3].set_xlabel("time [s], simulated clock" if simulated else
+                     "time [s] from the bag's first sample, wall clock")
+    ax[3].set_xlim(span[0], span[1] + 0.01 * (span[1] - span[0] + 1))
+    for a in ax[:3]:
+        a.grid(True, alpha=0.3)
+    ax[0].set_title(f"{ns}: creep velocity and creepage control (the paper's Fig. 6/7 layout)")
+    return fig
 
 
 # ---------------------------------------------------------------- export

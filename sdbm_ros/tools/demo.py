@@ -64,6 +64,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
     print("\n== sdbm bag check", flush=True)
     rc_check = bag_cli.cmd_check(argparse.Namespace(bag=str(bag), criteria=None, json=False))
     print("\n== sdbm bag plot", flush=True)
-    bag_cli.cmd_plot(argparse.Namespace(bag=str(bag), sdbm=None, output=str(out / "run.png"), s_ref=0.3, v_s_ref=-3.0))
+    bag_cli.cmd_plot(argparse.Namespace(bag=str(bag), sdbm=None, output=str(out / "run.png"), s_ref=None, v_s_ref=None))
     bag_cli.cmd_export(argparse.Namespace(bag=str(bag), csv=str(out / "run.csv")))
     return rc_check or rc_design

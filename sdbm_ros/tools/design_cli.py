@@ -260,51 +260,116 @@ def _plots(spec: DesignSpec, reps: dict, out: Path) -> list[str]:
         plt.close(fig)
         files.append(str(f))
 
+    from ..core.design import nyquist_count
+
     Ts = spec.Ts
-    w = np.logspace(-1, math.log10(math.pi / Ts * 0.999), 800)
+    w = np.logspace(-1, math.log10(math.pi / Ts * 0.999), 4000)
     z = np.exp(1j * w * Ts)
-    fig, ax = plt.subplots(2, 2, figsize=(12, 8))
+    name = {"wsp": "WSP (creepage)", "wkp": "WKP (creep velocity)"}
+    # Bode of the worst case, with crossover and margins marked
+    fig, ax = plt.subplots(2, 2, figsize=(13, 8), sharex="col")
     for j, (kind, rep) in enumerate(reps.items()):
         wc = rep.worst
         num, den = open_loop(kind, wc.v, wc.pole, spec)
         L = np.polyval(num, z) / np.polyval(den, z)
-        ax[0, j].semilogx(w, 20 * np.log10(np.abs(L)))
-        ax[0, j].axhline(0, color="k", lw=0.5)
-        ax[0, j].set_ylabel("|L| [dB]")
-        ax[0, j].set_title(f"{kind.upper()} worst case: v={wc.v:.3g} m/s, s_P={wc.pole:.3g} rad/s")
-        ax[1, j].semilogx(w, np.degrees(np.unwrap(np.angle(L))))
-        ax[1, j].axhline(-180, color="k", lw=0.5)
-        ax[1, j].set_ylabel("phase L [deg]")
-        ax[1, j].set_xlabel("omega [rad/s]")
+        mag = 20 * np.log10(np.abs(L))
+        ph = np.degrees(np.unwrap(np.angle(L)))
+        ph -= 360.0 * np.round((ph[np.argmin(np.abs(mag))] + 180.0) / 360.0 - 0.5)  # -180 line near crossover
+        ax[0, j].semilogx(w, mag, "b", label="|L(e^(j omega T))|")
+        ax[0, j].axhline(0, color="k", lw=0.6)
+        ax[1, j].semilogx(w, ph, "b", label="arg L")
+        ax[1, j].axhline(-180, color="k", lw=0.6)
+        for a in ax[:, j]:
+            a.axvline(math.pi / Ts, color="0.5", ls=":", lw=0.8)
+        ix = np.nonzero(np.diff(np.sign(mag)))[0]
+        for i in ix:  # gain crossover(s) and the phase margin there
+            ax[0, j].plot(w[i], 0, "ro")
+            pm = 180.0 + ph[i]
+            ax[1, j].plot([w[i], w[i]], [-180, ph[i]], "r-", lw=2)
+            ax[1, j].annotate(f"PM {pm:.1f} deg\nat {w[i]:.3g} rad/s", (w[i], ph[i]), textcoords="offset points",
+                              xytext=(8, 4), color="r", fontsize=8)
+        iy = np.nonzero(np.diff(np.sign(ph + 180.0)))[0]
+        for i in iy:  # phase crossings: how far the gain may rise (|L| < 1 there) or fall (|L| > 1)
+            g = -mag[i]
+            ax[0, j].plot([w[i], w[i]], [0, mag[i]], "g-", lw=2)
+            ax[0, j].annotate(f"GM {g:+.1f} dB", (w[i], mag[i]), textcoords="offset points", xytext=(6, -12),
+                              color="g", fontsize=8)
+            ax[1, j].plot(w[i], -180, "go")
+        gm_txt = (f"GM up {wc.gain_margin_up_db:+.1f} dB, down -{wc.gain_margin_down_db:.1f} dB"
+                  if wc.gain_margin_up_db is not None else "")
+        ax[0, j].set_title(f"{name[kind]}, worst case v = {wc.v:.3g} m/s, s_P = {wc.pole:.3g} rad/s\n"
+                           f"PM {wc.phase_margin_deg:.1f} deg, {gm_txt}" if wc.phase_margin_deg is not None
+                           else f"{name[kind]}, worst case v = {wc.v:.3g} m/s", fontsize=9)
+        ax[0, j].set_ylabel("gain |L| [dB]")
+        ax[1, j].set_ylabel("phase arg L [deg]")
+        ax[1, j].set_xlabel("omega [rad/s] (dotted: Nyquist frequency pi/T)")
+        ax[0, j].plot([], [], "ro", label="gain crossover; red bar: phase margin")
+        ax[0, j].plot([], [], "g-", lw=2, label="gain margin at a -180 deg crossing")
+        ax[0, j].legend(fontsize=7, loc="lower left")
         for a in ax[:, j]:
             a.grid(True, which="both", alpha=0.3)
+    fig.suptitle("Open loop L = controller (54) x z^-d x actuator x plant (35)/(38), sampled; the loop is "
+                 "open-loop unstable, so the gain may neither rise nor fall too far", fontsize=9)
     save(fig, "bode_worst_case.png")
-    fig, ax = plt.subplots(1, 2, figsize=(12, 5.5))
+    # Nyquist of the worst case with the encirclement count the criterion needs
+    fig, ax = plt.subplots(1, 2, figsize=(14, 7), constrained_layout=True)
     for j, (kind, rep) in enumerate(reps.items()):
         wc = rep.worst
         num, den = open_loop(kind, wc.v, wc.pole, spec)
         L = np.polyval(num, z) / np.polyval(den, z)
-        ax[j].plot(L.real, L.imag, "b")
-        ax[j].plot(L.real, -L.imag, "b--", lw=0.7)
-        ax[j].plot([-1], [0], "r+", ms=12)
+        cnt = nyquist_count(num, den)
+        ax[j].plot(L.real, L.imag, "b", label="L(e^(j omega T)), omega > 0")
+        ax[j].plot(L.real, -L.imag, "b--", lw=0.7, label="omega < 0 (mirror)")
+        ax[j].plot([-1], [0], "r+", ms=14, mew=2, label="-1")
+        th = np.linspace(0, 2 * np.pi, 200)
+        ax[j].plot(-1 + np.cos(th) * 0.5, np.sin(th) * 0.5, color="r", lw=0.5, ls=":", label="|1 + L| = 0.5")
         ax[j].set_xlim(-4, 2)
         ax[j].set_ylim(-3, 3)
-        ax[j].set_title(f"Nyquist {kind.upper()} worst case (v={wc.v:.3g} m/s)")
+        ax[j].set_aspect("equal")
+        ok = "stable" if cnt["Z"] == 0 else "UNSTABLE"
+        ax[j].set_title(f"Nyquist {name[kind]}, worst case v = {wc.v:.3g} m/s\n"
+                        f"P = {cnt['P']} open-loop poles on or outside |z| = 1\n"
+                        f"N = {cnt['N']} counter-clockwise encirclement(s) of -1\n"
+                        f"Z = P - N = {cnt['Z']} closed-loop poles outside ({ok})", fontsize=9)
+        ax[j].set_xlabel("Re L")
+        ax[j].set_ylabel("Im L")
+        ax[j].legend(fontsize=7, loc="lower right")
         ax[j].grid(True, alpha=0.3)
     save(fig, "nyquist_worst_case.png")
-    fig, ax = plt.subplots(1, 2, figsize=(12, 5.5))
+    # closed-loop poles over the box and the speeds, coloured by speed, with a zoom on z = 1
+    from matplotlib.colors import LogNorm
+
+    norm = LogNorm(vmin=spec.box.v[0], vmax=spec.box.v[1])
+    cmap = plt.cm.viridis
+    fig, ax = plt.subplots(2, 2, figsize=(13, 11), constrained_layout=True)
     th = np.linspace(0, 2 * np.pi, 400)
     for j, (kind, rep) in enumerate(reps.items()):
-        ax[j].plot(np.cos(th), np.sin(th), "k", lw=0.7)
-        for v in sorted({p.v for p in rep.points})[:: max(1, spec.n_v // 10)]:
+        zs, vs = [], []
+        for v in sorted({p.v for p in rep.points}):
             for pr in (p for p in rep.points if p.v == v):
                 num, den = open_loop(kind, pr.v, pr.pole, spec)
-                zz = np.roots(np.polyadd(den, num))
-                ax[j].plot(zz.real, zz.imag, ".", ms=2, color=plt.cm.viridis(math.log(v / spec.box.v[0] + 1e-12) /
-                                                                           max(math.log(spec.box.v[1] / spec.box.v[0]), 1e-9)))
-        ax[j].set_aspect("equal")
-        ax[j].set_title(f"{kind.upper()} closed-loop poles (z) over the box; colour: speed")
-        ax[j].grid(True, alpha=0.3)
+                r = np.roots(np.polyadd(den, num))
+                zs.extend(r)
+                vs.extend([v] * r.size)
+        zs, vs = np.asarray(zs), np.asarray(vs)
+        for row, (lim, title) in enumerate(((1.15, "all"), (None, "zoom near z = 1"))):
+            a = ax[row, j]
+            a.plot(np.cos(th), np.sin(th), "k", lw=0.7, label="unit circle (stability limit)")
+            sc = a.scatter(zs.real, zs.imag, c=vs, cmap=cmap, norm=norm, s=4)
+            a.set_aspect("equal")
+            if lim:
+                a.set_xlim(-lim, lim)
+                a.set_ylim(-lim, lim)
+            else:
+                a.set_xlim(0.85, 1.02)
+                a.set_ylim(-0.085, 0.085)
+            a.set_xlabel("Re z")
+            a.set_ylabel("Im z")
+            a.set_title(f"{name[kind]}: closed-loop poles ({title})\nat every speed and box corner, "
+                        f"max |z| = {np.abs(zs).max():.4f}", fontsize=9)
+            a.grid(True, alpha=0.3)
+            a.legend(fontsize=7, loc="lower left")
+        fig.colorbar(sc, ax=ax[:, j], label="vehicle speed v [m/s] (colour)", shrink=0.5)
     save(fig, "closed_loop_poles.png")
     return files
 
