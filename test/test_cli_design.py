@@ -46,6 +46,8 @@ def test_design_flags_the_unscheduled_counter_example(sdbm_cmd):
 def test_suggest_prints_yaml_that_passes(sdbm_cmd, tmp_path):
     res = run(sdbm_cmd, "analyze", "design", "--suggest")
     assert res.returncode == 0, res.stdout + res.stderr
+    # the long search says how far it is, on stderr (stdout stays the YAML)
+    assert "suggest WSP: 117/117 candidates checked" in res.stderr and "suggest WKP: 0/117" not in res.stderr
     import yaml
     data = yaml.safe_load(res.stdout)
     wsp = data["/**/controller"]["ros__parameters"]["wsp"]

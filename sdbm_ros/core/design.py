@@ -255,8 +255,11 @@ def verify_loop(kind: str, spec: DesignSpec, loop: LoopParams | None = None, *, 
                       passed=not fails, failures=fails)
 
 
-def suggest_loop(kind: str, spec: DesignSpec, *, n_v: int = 8, seed: int = 0, n_random: int = 40) -> tuple[LoopParams, LoopReport]:
+def suggest_loop(kind: str, spec: DesignSpec, *, n_v: int = 8, seed: int = 0, n_random: int = 40,
+                 progress=None) -> tuple[LoopParams, LoopReport]:
     """Search K_R, T_V, T (T_I and the schedule kept) for the largest worst-case phase margin.
+
+    ``progress(done, total)``, when given, is called after every candidate checked.
 
     A coarse log grid, then a random refinement around the best; the result is
     verified on the full grid.  Raises RuntimeError if nothing meets the requirements.
@@ -264,7 +267,16 @@ def suggest_loop(kind: str, spec: DesignSpec, *, n_v: int = 8, seed: int = 0, n_
     base = loop_params(kind, spec)
     rng = np.random.default_rng(seed)
 
+    total = 1 + 5 * 5 * 3 + n_random + 1
+    done = [0]
+
+    def tick() -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(min(done[0], total), total)
+
     def score(lp: LoopParams) -> float:
+        tick()
         rep = verify_loop(kind, spec, lp, n_v=n_v)
         if any(not p.stable for p in rep.points):
             return -1e9 + -sum(p.max_pole_radius for p in rep.points if not p.stable)
@@ -297,6 +309,8 @@ def suggest_loop(kind: str, spec: DesignSpec, *, n_v: int = 8, seed: int = 0, n_
         if s > best_s:
             best, best_s = lp, s
     rep = verify_loop(kind, spec, best)
+    done[0] = total - 1
+    tick()
     if not rep.passed:
         raise RuntimeError(f"{kind}: no K_R, T_V, T found that meets phase margin {spec.req.phase_margin_deg} deg "
                            f"and gain margin {spec.req.gain_margin_db} dB over the box; best worst-case "

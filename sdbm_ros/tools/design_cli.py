@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -186,7 +187,7 @@ def cmd_design(args) -> int:
         out = {}
         for kind in ("wsp", "wkp"):
             try:
-                lp, rep = suggest_loop(kind, spec)
+                lp, rep = suggest_loop(kind, spec, progress=_suggest_progress(kind))
             except RuntimeError as exc:
                 print(f"# {exc}")
                 return 1
@@ -205,6 +206,28 @@ def cmd_design(args) -> int:
     else:
         _print_report(report, cfg)
     return 0 if report["passed"] else 1
+
+
+def _suggest_progress(kind: str):
+    """stderr progress of a --suggest search: in place on a terminal, a line per tenth otherwise."""
+    import time
+
+    tty = sys.stderr.isatty()
+    t0 = time.monotonic()
+    shown = [-1]
+
+    def cb(done: int, total: int) -> None:
+        tenth = done * 10 // total
+        if tty:
+            sys.stderr.write(f"\r\033[Ksuggest {kind.upper()}: {done}/{total} candidates checked "
+                             f"({time.monotonic() - t0:.0f} s)" + ("\n" if done == total else ""))
+        elif tenth != shown[0]:
+            shown[0] = tenth
+            sys.stderr.write(f"suggest {kind.upper()}: {done}/{total} candidates checked "
+                             f"({time.monotonic() - t0:.0f} s)\n")
+        sys.stderr.flush()
+
+    return cb
 
 
 def _print_report(report: dict, cfg) -> None:

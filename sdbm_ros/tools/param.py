@@ -33,6 +33,48 @@ def add_parser(sub) -> None:
         q.set_defaults(func=cmd_param)
 
 
+def _did_you_mean(name: str, candidates) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(candidates), n=3, cutoff=0.6)
+    return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+
+
+def _type_names(reason: str) -> str:
+    """rcl's refusals name types by number ("expected '3' got '4'"): say double, string, ..."""
+    import re
+
+    def name(m):
+        code = int(m.group(1))
+        return f"'{TYPE_NAMES.get(code, code)}'"
+
+    return re.sub(r"'(\d)'", name, reason)
+
+
+def _find_node(node, fqn: str, timeout: float) -> str | None:
+    """None when ``fqn`` is on the graph; else why not (with a did-you-mean), as soon as the graph can tell.
+
+    Discovery of the other participants takes a moment: wait until the node shows up, or until the
+    graph has shown other nodes for a second and not this one (then it is not there), or ``timeout``.
+    """
+    import time
+
+    import rclpy
+
+    t0 = time.monotonic()
+    others_since = None
+    while time.monotonic() - t0 < timeout:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        names = {f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()} - {"/sdbm_param_cli"}
+        if fqn in names:
+            return None
+        if names and others_since is None:
+            others_since = time.monotonic()
+        if others_since is not None and time.monotonic() - others_since > 1.5:
+            return f"node {fqn} is not on the graph" + _did_you_mean(fqn, names)
+    return f"node {fqn} not found (no node on ROS_DOMAIN_ID within {timeout:g} s)"
+
+
 def _value_of(pv):
     from rclpy.parameter import parameter_value_to_python
 
@@ -50,6 +92,10 @@ def cmd_param(args) -> int:
     rclpy.init(args=["--ros-args", "--disable-rosout-logs"])
     node = Node("sdbm_param_cli", enable_rosout=False, start_parameter_services=False)
     try:
+        missing = _find_node(node, args.node, args.timeout)
+        if missing:
+            print(f"sdbm param: {missing}", file=sys.stderr)
+            return 2
         cli = AsyncParameterClient(node, args.node)
         if not cli.wait_for_services(timeout_sec=args.timeout):
             print(f"sdbm param: node {args.node} not found (no parameter services within {args.timeout:g} s)",
@@ -68,11 +114,16 @@ def cmd_param(args) -> int:
             for n, v in zip(names, values):
                 print(f"  {n}: {_value_of(v)!r}")
             return 0
+        def no_such_parameter() -> int:
+            names = call(cli.list_parameters()).result.names
+            print(f"sdbm param: {args.node} has no parameter {args.name!r}" + _did_you_mean(args.name, names),
+                  file=sys.stderr)
+            return 2
+
         if args.verb in ("get", "describe"):
             descs = call(cli.describe_parameters([args.name])).descriptors
             if not descs or descs[0].type == 0:
-                print(f"sdbm param: {args.node} has no parameter {args.name!r}", file=sys.stderr)
-                return 2
+                return no_such_parameter()
             if args.verb == "get":
                 print(_value_of(call(cli.get_parameters([args.name])).values[0]))
                 return 0
@@ -89,8 +140,7 @@ def cmd_param(args) -> int:
         # set
         descs = call(cli.describe_parameters([args.name])).descriptors
         if not descs or descs[0].type == 0:
-            print(f"sdbm param: {args.node} has no parameter {args.name!r}", file=sys.stderr)
-            return 2
+            return no_such_parameter()
         try:
             value = yaml.safe_load(args.value)
         except yaml.YAMLError:
@@ -103,7 +153,10 @@ def cmd_param(args) -> int:
         if res.successful:
             print(f"Set parameter {args.name} of {args.node} to {value!r}")
             return 0
-        print(f"sdbm param: {args.node} refused {args.name} = {value!r}: {res.reason}", file=sys.stderr)
+        print(f"sdbm param: {args.node} refused {args.name} = {value!r}: {_type_names(res.reason)}"
+              f" ({args.name} is a {TYPE_NAMES.get(descs[0].type, descs[0].type)})"
+              if "type" in res.reason.lower() else
+              f"sdbm param: {args.node} refused {args.name} = {value!r}: {res.reason}", file=sys.stderr)
         return 1
     finally:
         node.destroy_node()

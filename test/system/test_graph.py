@@ -156,6 +156,18 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         r = subprocess.run([sdbm_cmd, "param", "get", "/sdbm1/controller", "s_ref", "--timeout", "15"], env=env,
                            capture_output=True, text=True, timeout=30)
         assert r.stdout.strip() == "0.2"
+        # mistakes a user makes: the type names in the refusal, did-you-mean, a missing node said at once
+        wrong = subprocess.run([sdbm_cmd, "param", "set", "/sdbm1/controller", "s_ref", "high", "--timeout", "15"],
+                               env=env, capture_output=True, text=True, timeout=30)
+        assert wrong.returncode == 1 and "'double'" in wrong.stderr and "'string'" in wrong.stderr, wrong.stderr
+        typo = subprocess.run([sdbm_cmd, "param", "get", "/sdbm1/controller", "wsp.KR", "--timeout", "15"],
+                              env=env, capture_output=True, text=True, timeout=30)
+        assert typo.returncode == 2 and "did you mean 'wsp.K_R'" in typo.stderr, typo.stderr
+        t0 = time.monotonic()
+        gone = subprocess.run([sdbm_cmd, "param", "get", "/sdbm1/controler", "s_ref", "--timeout", "15"],
+                              env=env, capture_output=True, text=True, timeout=30)
+        assert gone.returncode == 2 and "did you mean '/sdbm1/controller'" in gone.stderr, gone.stderr
+        assert time.monotonic() - t0 < 10.0  # not the whole --timeout
         out, _ = p.communicate(timeout=60)
         assert p.returncode == 0, out
         assert len(obs.array("/sdbm1", "brake/torque_ref")) > n_refs + 100  # the controller kept running after the refusal
