@@ -1,4 +1,5 @@
-"""What one message hop costs in rclpy here, by executor and message path; printed, never asserted.
+"""
+What one message hop costs in rclpy here, by executor and message path; printed, never asserted.
 
     python bench/executors.py
 
@@ -10,16 +11,17 @@ CDR (the path the nodes use).  Then, inside one echo with raw CDR, the CPU
 time of the main thread per message split into wait, take and publish
 (``time.thread_time_ns``): where a node's time goes.
 """
+
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
-ECHO = r'''
+ECHO = r"""
 import sys, time, rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy, HistoryPolicy
@@ -67,9 +69,9 @@ else:
     ex.add_node(n)
     while rclpy.ok():
         ex.spin_once(timeout_sec=0.1)
-'''
+"""
 
-SOURCE = r'''
+SOURCE = r"""
 import sys, rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy, HistoryPolicy
@@ -88,40 +90,54 @@ n.create_timer(0.005, lambda: pub.publish(data))
 ex = LeanExecutor([n])
 while rclpy.ok():
     ex.spin_once()
-'''
+"""
 
 
 def _cpu(pid: int) -> float:
-    st = Path(f"/proc/{pid}/stat").read_text().split()
-    return (int(st[13]) + int(st[14])) / os.sysconf("SC_CLK_TCK")
+    st = Path(f'/proc/{pid}/stat').read_text().split()
+    return (int(st[13]) + int(st[14])) / os.sysconf('SC_CLK_TCK')
 
 
 def main() -> int:
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_DOMAIN_ID=os.environ.get("SDBM_BENCH_DOMAIN", "74"),
-               ROS_LOG_DIR=tempfile.mkdtemp(prefix="sdbm_bench_"))
+    env = dict(
+        os.environ,
+        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+        ROS_DOMAIN_ID=os.environ.get('SDBM_BENCH_DOMAIN', '74'),
+        ROS_LOG_DIR=tempfile.mkdtemp(prefix='sdbm_bench_'),
+    )
     py = sys.executable
-    print("echo of one WrenchStamped at 200 Hz, CPU of the echo process (10 s):")
-    for topic, modes in (("ping", ("typed-events", "raw-events", "typed-lean", "raw-lean")), ("ping2", ("split",))):
-        src = subprocess.Popen([py, "-c", SOURCE, topic], env=env)
+    print('echo of one WrenchStamped at 200 Hz, CPU of the echo process (10 s):')
+    for topic, modes in (
+        ('ping', ('typed-events', 'raw-events', 'typed-lean', 'raw-lean')),
+        ('ping2', ('split',)),
+    ):
+        src = subprocess.Popen([py, '-c', SOURCE, topic], env=env)
         try:
             for mode in modes:
-                e = subprocess.Popen([py, "-c", ECHO, mode], env=env, stdout=subprocess.PIPE, text=True)
+                e = subprocess.Popen(
+                    [py, '-c', ECHO, mode], env=env, stdout=subprocess.PIPE, text=True
+                )
                 time.sleep(3.0)
-                if mode == "split":
-                    print(f"  raw CDR, main thread CPU per message: {e.communicate(timeout=30)[0].strip()}")
+                if mode == 'split':
+                    print(
+                        '  raw CDR, main thread CPU per message: '
+                        f'{e.communicate(timeout=30)[0].strip()}'
+                    )
                     continue
                 a = _cpu(e.pid)
                 time.sleep(10.0)
                 b = _cpu(e.pid)
                 e.terminate()
                 e.wait()
-                print(f"  {mode:<13} {(b - a) / 10.0:.3f} cores = {(b - a) / 10.0 / 200 * 1e6:.0f} us per message")
+                print(
+                    f'  {mode:<13} {(b - a) / 10.0:.3f} cores = {(b - a) / 10.0 / 200 * 1e6:.0f} '
+                    'us per message'
+                )
         finally:
             src.terminate()
             src.wait()
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,4 +1,5 @@
-"""Speed measurements of sdbm_ros (printed, never asserted). Run: make bench.
+"""
+Speed measurements of sdbm_ros (printed, never asserted). Run: make bench.
 
 * integrator: plant steps per second at 200 Hz and 1 kHz (fig6 braking to a stop)
 * offline closed loop: simulated seconds per wall second (fig6)
@@ -6,23 +7,24 @@
 * bag writer: messages per second
 * the node graph's figures (CPU per node included): bench/graph.py
 """
+
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import tempfile
 import time
-from pathlib import Path
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-os.environ.setdefault("ROS_DOMAIN_ID", "61")
-os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="sdbm_bench_log_"))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_DOMAIN_ID', '61')
+os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='sdbm_bench_log_'))
 
 
 def bench_integrator():
     from sdbm_ros.core.creep import NAMED_SETS
-    from sdbm_ros.core.vehicle import VehicleParams, VehicleState, integrate
+    from sdbm_ros.core.vehicle import integrate, VehicleParams, VehicleState
 
-    vp, cp = VehicleParams(), NAMED_SETS["fig6"]
+    vp, cp = VehicleParams(), NAMED_SETS['fig6']
     for rate in (200.0, 1000.0):
         x, h, n = VehicleState.rolling(20.0, vp), None, 0
         t0 = time.perf_counter()
@@ -31,7 +33,10 @@ def bench_integrator():
             h = info.h_next
             n += 1
         el = time.perf_counter() - t0
-        print(f"integrator at {rate:g} Hz: {n / el:,.0f} steps/s ({el / n * 1e6:.1f} us per node step)")
+        print(
+            f'integrator at {rate:g} Hz: {n / el:,.0f} steps/s ({el / n * 1e6:.1f} us per node '
+            'step)'
+        )
 
 
 def bench_closed_loop():
@@ -40,42 +45,56 @@ def bench_closed_loop():
     from sdbm_ros.core.design import load_design_config
     from sdbm_ros.core.scenario import load_scenario
 
-    _, setup, _ = load_design_config(config_path("design.yaml"))
+    _, setup, _ = load_design_config(config_path('design.yaml'))
     t0 = time.perf_counter()
-    tr = simulate_scenario(setup, load_scenario("fig6"))
+    tr = simulate_scenario(setup, load_scenario('fig6'))
     el = time.perf_counter() - t0
-    print(f"offline closed loop fig6: {tr.t[-1]:.1f} s simulated in {el:.2f} s ({tr.t[-1] / el:.0f}x real time)")
+    print(
+        f'offline closed loop fig6: {tr.t[-1]:.1f} s simulated in {el:.2f} s '
+        f'({tr.t[-1] / el:.0f}x real time)'
+    )
     from sdbm_ros.core.design import verify_loop
 
-    spec, _, _ = load_design_config(config_path("design.yaml"))
+    spec, _, _ = load_design_config(config_path('design.yaml'))
     t0 = time.perf_counter()
-    verify_loop("wsp", spec)
-    verify_loop("wkp", spec)
-    print(f"design check, both loops, {spec.n_v} speeds x 33 box points: {time.perf_counter() - t0:.2f} s")
+    verify_loop('wsp', spec)
+    verify_loop('wkp', spec)
+    print(
+        f'design check, both loops, {spec.n_v} speeds x 33 box points: '
+        f'{time.perf_counter() - t0:.2f} s'
+    )
 
 
 def bench_writer():
     from sdbm_ros.bag.writer import BagWriter, typestore
 
     ts = typestore()
-    W = ts.types["geometry_msgs/msg/WrenchStamped"]
-    data = ts.serialize_cdr(W(header=ts.types["std_msgs/msg/Header"](stamp=ts.types["builtin_interfaces/msg/Time"](sec=1, nanosec=2), frame_id="wheel"),
-                              wrench=ts.types["geometry_msgs/msg/Wrench"](force=ts.types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
-                                                                          torque=ts.types["geometry_msgs/msg/Vector3"](x=0.0, y=1.0, z=0.0))),
-                            "geometry_msgs/msg/WrenchStamped")
+    W = ts.types['geometry_msgs/msg/WrenchStamped']
+    data = ts.serialize_cdr(
+        W(
+            header=ts.types['std_msgs/msg/Header'](
+                stamp=ts.types['builtin_interfaces/msg/Time'](sec=1, nanosec=2), frame_id='wheel'
+            ),
+            wrench=ts.types['geometry_msgs/msg/Wrench'](
+                force=ts.types['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0),
+                torque=ts.types['geometry_msgs/msg/Vector3'](x=0.0, y=1.0, z=0.0),
+            ),
+        ),
+        'geometry_msgs/msg/WrenchStamped',
+    )
     with tempfile.TemporaryDirectory() as d:
-        w = BagWriter(Path(d) / "b")
-        w.add_topic("/t", "geometry_msgs/msg/WrenchStamped")
+        w = BagWriter(Path(d) / 'b')
+        w.add_topic('/t', 'geometry_msgs/msg/WrenchStamped')
         n = 200000
         t0 = time.perf_counter()
         for i in range(n):
-            w.write("/t", data, i)
+            w.write('/t', data, i)
         w.close()
-        print(f"bag writer: {n / (time.perf_counter() - t0):,.0f} msg/s")
+        print(f'bag writer: {n / (time.perf_counter() - t0):,.0f} msg/s')
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     bench_integrator()
     bench_closed_loop()
     bench_writer()
-    print("the node graph: bench/graph.py (make bench runs it next)")
+    print('the node graph: bench/graph.py (make bench runs it next)')

@@ -1,10 +1,13 @@
-"""ROS 2 launch file: the SDBM graph for N SDBMs, like `sdbm launch` (for machines with launch_ros).
+"""
+ROS 2 launch file: the SDBM graph for N SDBMs, like `sdbm launch` (for machines with launch_ros).
 
-    ros2 launch sdbm_ros sdbm.launch.py sdbms:=2 scenario:=fig6 [params:=my.yaml] [composed:=true] [sim_time:=false]
+    ros2 launch sdbm_ros sdbm.launch.py sdbms:=2 scenario:=fig6 [params:=my.yaml] [composed:=true]
+    [sim_time:=false]
 
 Recording (`--record` of `sdbm launch`) is the `recorder` executable: add
 `record:=DIR`.
 """
+
 import os
 
 from ament_index_python.packages import get_package_share_directory
@@ -12,54 +15,84 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch_ros.actions import Node
 
-NODES = ("plant", "brake", "drive", "controller", "driver")
+NODES = ('plant', 'brake', 'drive', 'controller', 'driver')
 
 
 def _nodes(context):
-    share = get_package_share_directory("sdbm_ros")
-    n = int(context.launch_configurations["sdbms"])
-    scenario = context.launch_configurations["scenario"]
-    composed = context.launch_configurations["composed"].lower() == "true"
-    sim = context.launch_configurations["sim_time"].lower() == "true"
-    files = [os.path.join(share, "config", "sdbm.yaml")]
-    if context.launch_configurations["params"]:
-        files.append(context.launch_configurations["params"])
+    share = get_package_share_directory('sdbm_ros')
+    n = int(context.launch_configurations['sdbms'])
+    scenario = context.launch_configurations['scenario']
+    composed = context.launch_configurations['composed'].lower() == 'true'
+    sim = context.launch_configurations['sim_time'].lower() == 'true'
+    files = [os.path.join(share, 'config', 'sdbm.yaml')]
+    if context.launch_configurations['params']:
+        files.append(context.launch_configurations['params'])
     import tempfile
 
-    import yaml
     from sdbm_ros.core.scenario import load_scenario, node_overrides, ros_params_sections
+    import yaml
 
     sc = load_scenario(scenario)
-    record = bool(context.launch_configurations["record"])
+    record = bool(context.launch_configurations['record'])
     # the one function that maps a scenario to node parameters (also used by `sdbm launch`), as a
     # parameter file with one section per node: composed in one process, every node still reads
     # only its own section (the plant is the clock, the others are in the lockstep)
-    over = ros_params_sections(node_overrides(sc, sc.source or scenario, sim_time=sim, record=record))
-    fd, over_file = tempfile.mkstemp(prefix="sdbm_launch_", suffix=".yaml")
-    with os.fdopen(fd, "w") as f:
+    over = ros_params_sections(
+        node_overrides(sc, sc.source or scenario, sim_time=sim, record=record)
+    )
+    fd, over_file = tempfile.mkstemp(prefix='sdbm_launch_', suffix='.yaml')
+    with os.fdopen(fd, 'w') as f:
         yaml.safe_dump(over, f, sort_keys=False)
     params = files + [over_file]
     actions = []
     for i in range(1, n + 1):
-        ns = f"sdbm{i}"
-        remaps = [("/clock", f"/{ns}/clock")] if sim else []
-        for name in (["sdbm_graph"] if composed else NODES):
-            actions.append(Node(package="sdbm_ros", executable=name, namespace=ns, parameters=params,
-                                remappings=remaps, output="screen"))
-    record = context.launch_configurations["record"]
+        ns = f'sdbm{i}'
+        remaps = [('/clock', f'/{ns}/clock')] if sim else []
+        for name in ['sdbm_graph'] if composed else NODES:
+            actions.append(
+                Node(
+                    package='sdbm_ros',
+                    executable=name,
+                    namespace=ns,
+                    parameters=params,
+                    remappings=remaps,
+                    output='screen',
+                )
+            )
+    record = context.launch_configurations['record']
     if record:
-        actions.append(Node(package="sdbm_ros", executable="recorder", parameters=[{"output": record}], output="screen"))
+        actions.append(
+            Node(
+                package='sdbm_ros',
+                executable='recorder',
+                parameters=[{'output': record}],
+                output='screen',
+            )
+        )
     return actions
 
 
 def generate_launch_description():
-    return LaunchDescription([
-        DeclareLaunchArgument("sdbms", default_value="1", description="number of SDBMs"),
-        DeclareLaunchArgument("scenario", default_value="fig6", description="scenario name or file"),
-        DeclareLaunchArgument("params", default_value="", description="parameter file on top of config/sdbm.yaml"),
-        DeclareLaunchArgument("composed", default_value="false", description="one process per SDBM"),
-        DeclareLaunchArgument("sim_time", default_value="true",
-                              description="simulated time (default, as `sdbm launch`): per-SDBM clock, lockstep"),
-        DeclareLaunchArgument("record", default_value="", description="record to this bag directory"),
-        OpaqueFunction(function=_nodes),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument('sdbms', default_value='1', description='number of SDBMs'),
+            DeclareLaunchArgument(
+                'scenario', default_value='fig6', description='scenario name or file'
+            ),
+            DeclareLaunchArgument(
+                'params', default_value='', description='parameter file on top of config/sdbm.yaml'
+            ),
+            DeclareLaunchArgument(
+                'composed', default_value='false', description='one process per SDBM'
+            ),
+            DeclareLaunchArgument(
+                'sim_time',
+                default_value='true',
+                description='simulated time (default, as `sdbm launch`): per-SDBM clock, lockstep',
+            ),
+            DeclareLaunchArgument(
+                'record', default_value='', description='record to this bag directory'
+            ),
+            OpaqueFunction(function=_nodes),
+        ]
+    )

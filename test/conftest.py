@@ -1,15 +1,16 @@
 """Test-wide settings: discovery on localhost only, a domain and log dir of our own."""
+
 import os
+from pathlib import Path
 import sys
 import tempfile
-from pathlib import Path
 
 import pytest
 
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 # a domain of our own per test session, so parallel runs on one machine do not mix
-os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
-os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="sdbm_ros_log_"))
+os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
+os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='sdbm_ros_log_'))
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -17,17 +18,17 @@ BIN = Path(sys.executable).parent
 
 @pytest.fixture
 def sdbm_cmd():
-    """The installed ``sdbm`` console script."""
-    exe = BIN / "sdbm"
+    """Return the installed ``sdbm`` console script."""
+    exe = BIN / 'sdbm'
     assert exe.exists(), f"{exe} missing: run the README's set-up (make test)"
     return str(exe)
 
 
-_next_domain = [int(os.environ["ROS_DOMAIN_ID"])]
+_next_domain = [int(os.environ['ROS_DOMAIN_ID'])]
 
 
 @pytest.fixture
 def domain_id():
-    """A ROS domain of this test's own (graphs of different tests never see each other)."""
+    """Give a ROS domain of this test's own (graphs of different tests never see each other)."""
     _next_domain[0] = 100 + (_next_domain[0] - 100 + 7) % 130
     return _next_domain[0]

@@ -1,74 +1,108 @@
-"""Test helpers for tier (c): run the real graph as a user does and watch it from outside over DDS."""
+"""
+Test helpers for tier (c).
+
+Run the real graph as a user does and watch it from outside over DDS.
+"""
+
 from __future__ import annotations
 
+from collections import defaultdict
 import os
+from pathlib import Path
 import subprocess
 import sys
 import threading
 import time
-from collections import defaultdict
-from pathlib import Path
 
 import numpy as np
 
 BIN = Path(sys.executable).parent
 
 TOPICS = {  # relative name -> (type, fields to keep)
-    "vehicle/velocity": ("geometry_msgs/msg/TwistStamped", lambda m: (m.twist.linear.x,)),
-    "wheel/velocity": ("geometry_msgs/msg/TwistStamped", lambda m: (m.twist.angular.y, m.twist.linear.x)),
-    "wheel/creep": ("geometry_msgs/msg/Vector3Stamped", lambda m: (m.vector.x, m.vector.y, m.vector.z)),
-    "driver/torque_demand": ("geometry_msgs/msg/WrenchStamped", lambda m: (m.wrench.torque.y,)),
-    "drive/torque_ref": ("geometry_msgs/msg/WrenchStamped", lambda m: (m.wrench.torque.y,)),
-    "brake/torque_ref": ("geometry_msgs/msg/WrenchStamped", lambda m: (m.wrench.torque.y,)),
-    "drive/torque": ("geometry_msgs/msg/WrenchStamped", lambda m: (m.wrench.torque.y,)),
-    "brake/torque": ("geometry_msgs/msg/WrenchStamped", lambda m: (m.wrench.torque.y,)),
+    'vehicle/velocity': ('geometry_msgs/msg/TwistStamped', lambda m: (m.twist.linear.x,)),
+    'wheel/velocity': (
+        'geometry_msgs/msg/TwistStamped',
+        lambda m: (m.twist.angular.y, m.twist.linear.x),
+    ),
+    'wheel/creep': (
+        'geometry_msgs/msg/Vector3Stamped',
+        lambda m: (m.vector.x, m.vector.y, m.vector.z),
+    ),
+    'driver/torque_demand': ('geometry_msgs/msg/WrenchStamped', lambda m: (m.wrench.torque.y,)),
+    'drive/torque_ref': ('geometry_msgs/msg/WrenchStamped', lambda m: (m.wrench.torque.y,)),
+    'brake/torque_ref': ('geometry_msgs/msg/WrenchStamped', lambda m: (m.wrench.torque.y,)),
+    'drive/torque': ('geometry_msgs/msg/WrenchStamped', lambda m: (m.wrench.torque.y,)),
+    'brake/torque': ('geometry_msgs/msg/WrenchStamped', lambda m: (m.wrench.torque.y,)),
 }
 
 
 class Observer:
-    """An rclpy node in the test process that records the graph's topics (stamp, values) and modes."""
+    """
+    An rclpy node in the test process that records the graph's topics.
+
+    (stamp, values) and modes.
+    """
 
     def __init__(self, namespaces, domain_id: int):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
         import rclpy
         from rclpy.node import Node
-
-        from diagnostic_msgs.msg import DiagnosticArray
-
         from sdbm_ros.nodes.base import DIAG_QOS, GRAPH_QOS, STATE_QOS
-
-        from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
         from std_msgs.msg import String
-        types = {"geometry_msgs/msg/TwistStamped": TwistStamped, "geometry_msgs/msg/Vector3Stamped": Vector3Stamped,
-                 "geometry_msgs/msg/WrenchStamped": WrenchStamped}
+
+        types = {
+            'geometry_msgs/msg/TwistStamped': TwistStamped,
+            'geometry_msgs/msg/Vector3Stamped': Vector3Stamped,
+            'geometry_msgs/msg/WrenchStamped': WrenchStamped,
+        }
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=domain_id)
-        self.node = Node("test_observer", context=self.ctx)
+        self.node = Node('test_observer', context=self.ctx)
         self.data = defaultdict(list)  # (ns, topic) -> [(stamp_s, *values)]
         self.modes = defaultdict(list)  # ns -> [(rx_time, mode)]
         self.status = {}
         self.lock = threading.Lock()
         for ns in namespaces:
             for topic, (tname, conv) in TOPICS.items():
+
                 def cb(m, key=(ns, topic), conv=conv):
                     st = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
                     with self.lock:
                         self.data[key].append((st, *conv(m)))
-                self.node.create_subscription(types[tname], f"{ns}/{topic}", cb, GRAPH_QOS)
-            self.node.create_subscription(String, f"{ns}/controller/mode",
-                                          lambda m, ns=ns: self.modes[ns].append((time.monotonic(), m.data)), STATE_QOS)
-            self.node.create_subscription(String, f"{ns}/driver/status",
-                                          lambda m, ns=ns: self.status.__setitem__(ns, m.data), STATE_QOS)
+
+                self.node.create_subscription(types[tname], f'{ns}/{topic}', cb, GRAPH_QOS)
+            self.node.create_subscription(
+                String,
+                f'{ns}/controller/mode',
+                lambda m, ns=ns: self.modes[ns].append((time.monotonic(), m.data)),
+                STATE_QOS,
+            )
+            self.node.create_subscription(
+                String,
+                f'{ns}/driver/status',
+                lambda m, ns=ns: self.status.__setitem__(ns, m.data),
+                STATE_QOS,
+            )
         self.diag = defaultdict(list)  # node -> [(rx time, level, message, {key: value})]
 
         def on_diag(msg):
             for st in msg.status:
                 with self.lock:
-                    self.diag[st.name.split(":")[0]].append(
-                        (time.monotonic(), int.from_bytes(st.level, "little") if isinstance(st.level, bytes)
-                         else int(st.level), st.message, {kv.key: kv.value for kv in st.values}))
+                    self.diag[st.name.split(':')[0]].append(
+                        (
+                            time.monotonic(),
+                            int.from_bytes(st.level, 'little')
+                            if isinstance(st.level, bytes)
+                            else int(st.level),
+                            st.message,
+                            {kv.key: kv.value for kv in st.values},
+                        )
+                    )
 
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, DIAG_QOS)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAG_QOS)
         from rclpy.experimental import EventsExecutor
+
         self.ex = EventsExecutor(context=self.ctx)
         self.ex.add_node(self.node)
         self._run = True
@@ -85,11 +119,13 @@ class Observer:
             if cond():
                 return
             time.sleep(0.05)
-        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        raise AssertionError(f'timed out after {timeout} s waiting for {what}')
 
     def array(self, ns, topic) -> np.ndarray:
         with self.lock:
-            rows = sorted(set(self.data[(ns, topic)]))  # transient-local history can repeat samples
+            rows = sorted(
+                set(self.data[(ns, topic)])
+            )  # transient-local history can repeat samples
         return np.array(rows) if rows else np.zeros((0, 2))
 
     def close(self):
@@ -100,22 +136,37 @@ class Observer:
 
 
 def env_for(domain_id: int, tmp: Path) -> dict:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_LOG_DIR=str(tmp / "ros_log"), PYTHONUNBUFFERED="1")
+    env = dict(
+        os.environ,
+        ROS_DOMAIN_ID=str(domain_id),
+        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+        ROS_LOG_DIR=str(tmp / 'ros_log'),
+        PYTHONUNBUFFERED='1',
+    )
     return env
 
 
 def launch(args, domain_id: int, tmp: Path, *, start_delay: float = 2.0, **kw) -> subprocess.Popen:
-    """`sdbm launch` as a user runs it; the driver waits ``start_delay`` s after the graph is connected,
-    so that the test's observer (discovered a little later than the nodes) sees the scenario from t = 0."""
+    """
+    `sdbm launch` as a user runs it.
+
+    The driver waits ``start_delay`` s after the graph is connected, so that the test's observer
+    (discovered a little later than the nodes) sees the scenario from t = 0.
+    """
     extra = []
     tmp.mkdir(parents=True, exist_ok=True)
-    if start_delay and "--params" not in args:
-        pf = tmp / "test_params.yaml"
-        pf.write_text(f"/**/driver:\n  ros__parameters:\n    start_delay: {float(start_delay)}\n")
-        extra = ["--params", str(pf)]
-    return subprocess.Popen([str(BIN / "sdbm"), "launch", "--log-dir", str(tmp / "launch"), *extra, *args],
-                            env=env_for(domain_id, tmp), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
+    if start_delay and '--params' not in args:
+        pf = tmp / 'test_params.yaml'
+        pf.write_text(f'/**/driver:\n  ros__parameters:\n    start_delay: {float(start_delay)}\n')
+        extra = ['--params', str(pf)]
+    return subprocess.Popen(
+        [str(BIN / 'sdbm'), 'launch', '--log-dir', str(tmp / 'launch'), *extra, *args],
+        env=env_for(domain_id, tmp),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        **kw,
+    )
 
 
 def aligned(obs: Observer, ns: str, topics: list[str]) -> dict[str, np.ndarray]:
@@ -128,29 +179,49 @@ def aligned(obs: Observer, ns: str, topics: list[str]) -> dict[str, np.ndarray]:
             out[t] = np.full((base.shape[0], 2), np.nan)
             continue
         # nearest earlier sample of each topic (zero-order hold) at the base topic's stamps
-        idx = np.clip(np.searchsorted(a[:, 0], base[:, 0], side="right") - 1, 0, a.shape[0] - 1)
+        idx = np.clip(np.searchsorted(a[:, 0], base[:, 0], side='right') - 1, 0, a.shape[0] - 1)
         out[t] = a[idx]
     return out
 
 
-def start_nodes(tmp: Path, domain_id: int, scenario: str, *, nodes=("plant", "brake", "drive", "controller", "driver"),
-                params: str | None = None, sim_time: bool = False) -> dict[str, subprocess.Popen]:
-    """The nodes of /sdbm1 as separate processes, started as `sdbm launch` would (its own command lines),
-    but without the launcher, so a test can kill one node or be the driver itself."""
+def start_nodes(
+    tmp: Path,
+    domain_id: int,
+    scenario: str,
+    *,
+    nodes=('plant', 'brake', 'drive', 'controller', 'driver'),
+    params: str | None = None,
+    sim_time: bool = False,
+) -> dict[str, subprocess.Popen]:
+    """
+    Start the nodes of /sdbm1 as separate processes, started as `sdbm launch` would.
+
+    (its own command lines), but without the launcher, so a test can kill one node or be the driver
+    itself.
+    """
     import argparse
 
     from sdbm_ros.tools.launch import build_commands
 
-    args = argparse.Namespace(sdbms=1, scenario=scenario, params=params, sim_time=sim_time, real_time_factor=1.0,
-                              record=None, composed=False)
-    run_dir = tmp / "nodes"
+    args = argparse.Namespace(
+        sdbms=1,
+        scenario=scenario,
+        params=params,
+        sim_time=sim_time,
+        real_time_factor=1.0,
+        record=None,
+        composed=False,
+    )
+    run_dir = tmp / 'nodes'
     run_dir.mkdir(exist_ok=True)
     procs = {}
     for label, argv in build_commands(args, run_dir):
-        name = label.rsplit("/", 1)[-1]
+        name = label.rsplit('/', 1)[-1]
         if name in nodes:
-            log = open(run_dir / f"{name}.log", "w")
-            procs[name] = subprocess.Popen(argv, env=env_for(domain_id, tmp), stdout=log, stderr=subprocess.STDOUT)
+            log = open(run_dir / f'{name}.log', 'w')
+            procs[name] = subprocess.Popen(
+                argv, env=env_for(domain_id, tmp), stdout=log, stderr=subprocess.STDOUT
+            )
     return procs
 
 
@@ -168,17 +239,23 @@ def stop_nodes(procs: dict) -> None:
 
 
 class Injector:
-    """Raw publishers of the interface types in the test process: plays a driver or a hostile sender."""
+    """
+    Raw publishers of the interface types in the test process.
+
+    Plays a driver or a hostile sender.
+    """
 
     def __init__(self, obs: Observer):
         from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
-
         from sdbm_ros.core.interface import StampedCodec
         from sdbm_ros.nodes.base import PERIODIC_PUB_QOS
 
         self.obs = obs
-        self.types = {"geometry_msgs/msg/TwistStamped": TwistStamped, "geometry_msgs/msg/Vector3Stamped": Vector3Stamped,
-                      "geometry_msgs/msg/WrenchStamped": WrenchStamped}
+        self.types = {
+            'geometry_msgs/msg/TwistStamped': TwistStamped,
+            'geometry_msgs/msg/Vector3Stamped': Vector3Stamped,
+            'geometry_msgs/msg/WrenchStamped': WrenchStamped,
+        }
         self.codecs = {k: StampedCodec(k) for k in self.types}
         self.pubs = {}
         self.qos = PERIODIC_PUB_QOS
@@ -195,17 +272,28 @@ class Injector:
         pub.publish(self.codecs[typ].pack(self.now_ns() if stamp_ns is None else stamp_ns, values))
 
     def torque(self, topic: str, value: float, stamp_ns: int | None = None) -> None:
-        self.publish(topic, "geometry_msgs/msg/WrenchStamped", (0.0, 0.0, 0.0, 0.0, value, 0.0), stamp_ns)
+        self.publish(
+            topic, 'geometry_msgs/msg/WrenchStamped', (0.0, 0.0, 0.0, 0.0, value, 0.0), stamp_ns
+        )
 
     def wait_matched(self, topic: str, timeout: float = 20.0) -> None:
-        self.obs.wait_for(lambda: topic in self.pubs and self.pubs[topic].get_subscription_count() > 0, timeout,
-                          f"a subscriber of {topic}")
+        self.obs.wait_for(
+            lambda: topic in self.pubs and self.pubs[topic].get_subscription_count() > 0,
+            timeout,
+            f'a subscriber of {topic}',
+        )
 
 
 class DemandLoop:
-    """The test as the driver: a demand at 200 Hz (wall-clock stamps) that the test can change at any time."""
+    """
+    The test as the driver.
 
-    def __init__(self, inj: Injector, topic: str = "/sdbm1/driver/torque_demand", rate: float = 200.0):
+    A demand at 200 Hz (wall-clock stamps) that the test can change at any time.
+    """
+
+    def __init__(
+        self, inj: Injector, topic: str = '/sdbm1/driver/torque_demand', rate: float = 200.0
+    ):
         self.inj, self.topic, self.period = inj, topic, 1.0 / rate
         self.value = 0.0
         self.stamp_offset_ns = 0

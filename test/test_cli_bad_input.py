@@ -1,12 +1,15 @@
-"""Every bad file and option: one line naming the file, field or option, exit 2, no traceback (issue #12, 9)."""
+"""
+Every bad file and option.
+
+One line naming the file, field or option, exit 2, no traceback (issue #12, 9).
+"""
+
+from pathlib import Path
 import subprocess
 import time
 
 import pytest
-
-from pathlib import Path
-
-from sdbm_ros.core.config import MAX_YAML_BYTES, load_yaml
+from sdbm_ros.core.config import load_yaml, MAX_YAML_BYTES
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -18,93 +21,129 @@ def _run(sdbm_cmd, *args, timeout=60):
 def _one_line_exit_2(r, *needles):
     assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
     err = r.stderr.strip()
-    assert "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert 'Traceback' not in err and len(err.splitlines()) == 1, err
     for n in needles:
         assert n in err, (n, err)
 
 
 def test_an_integer_where_a_float_goes_is_named_before_anything_starts(tmp_path, sdbm_cmd):
-    p = tmp_path / "p.yaml"
-    p.write_text("/**/brake:\n  ros__parameters:\n    T_max: 9000\n")
+    p = tmp_path / 'p.yaml'
+    p.write_text('/**/brake:\n  ros__parameters:\n    T_max: 9000\n')
     t0 = time.monotonic()
-    r = _run(sdbm_cmd, "launch", "--params", str(p))
-    _one_line_exit_2(r, "T_max", "9000.0", str(p))
+    r = _run(sdbm_cmd, 'launch', '--params', str(p))
+    _one_line_exit_2(r, 'T_max', '9000.0', str(p))
     assert time.monotonic() - t0 < 20
 
 
 def test_bad_scenario_files(tmp_path, sdbm_cmd):
-    bad = tmp_path / "latin1.yaml"
-    bad.write_bytes("name: b\xe4d\n".encode("latin-1"))
-    _one_line_exit_2(_run(sdbm_cmd, "launch", "--scenario", str(bad)), str(bad), "UTF-8")
-    bomb = tmp_path / "bomb.yaml"
-    bomb.write_text('a: &a ["x","x","x","x","x","x","x","x","x"]\nb: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a]\n'
-                    'c: &c [*b,*b,*b,*b,*b,*b,*b,*b,*b]\nname: [*c,*c,*c,*c,*c,*c,*c,*c,*c]\n')
+    bad = tmp_path / 'latin1.yaml'
+    bad.write_bytes('name: b\xe4d\n'.encode('latin-1'))
+    _one_line_exit_2(_run(sdbm_cmd, 'launch', '--scenario', str(bad)), str(bad), 'UTF-8')
+    bomb = tmp_path / 'bomb.yaml'
+    bomb.write_text(
+        'a: &a ["x","x","x","x","x","x","x","x","x"]\nb: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a]\n'
+        'c: &c [*b,*b,*b,*b,*b,*b,*b,*b,*b]\nname: [*c,*c,*c,*c,*c,*c,*c,*c,*c]\n'
+    )
     t0 = time.monotonic()
-    _one_line_exit_2(_run(sdbm_cmd, "launch", "--scenario", str(bomb)), str(bomb), "aliases")
+    _one_line_exit_2(_run(sdbm_cmd, 'launch', '--scenario', str(bomb)), str(bomb), 'aliases')
     assert time.monotonic() - t0 < 20
-    big = tmp_path / "big.yaml"
-    big.write_text("name: big\n# " + "x" * (MAX_YAML_BYTES + 10) + "\n")
-    _one_line_exit_2(_run(sdbm_cmd, "launch", "--scenario", str(big)), str(big), "larger")
+    big = tmp_path / 'big.yaml'
+    big.write_text('name: big\n# ' + 'x' * (MAX_YAML_BYTES + 10) + '\n')
+    _one_line_exit_2(_run(sdbm_cmd, 'launch', '--scenario', str(big)), str(big), 'larger')
 
 
 def test_bad_launch_options(tmp_path, sdbm_cmd):
-    f = tmp_path / "afile"
-    f.write_text("x")
-    _one_line_exit_2(_run(sdbm_cmd, "launch", "--record", str(f)), "--record", "file")
-    _one_line_exit_2(_run(sdbm_cmd, "launch", "--real-time-factor", "nan"), "--real-time-factor")
-    _one_line_exit_2(_run(sdbm_cmd, "launch", "--duration", "-1"), "--duration")
-    _one_line_exit_2(_run(sdbm_cmd, "launch", "--duration", "inf"), "--duration")
+    f = tmp_path / 'afile'
+    f.write_text('x')
+    _one_line_exit_2(_run(sdbm_cmd, 'launch', '--record', str(f)), '--record', 'file')
+    _one_line_exit_2(_run(sdbm_cmd, 'launch', '--real-time-factor', 'nan'), '--real-time-factor')
+    _one_line_exit_2(_run(sdbm_cmd, 'launch', '--duration', '-1'), '--duration')
+    _one_line_exit_2(_run(sdbm_cmd, 'launch', '--duration', 'inf'), '--duration')
 
 
 def test_a_folder_named_like_a_scenario_does_not_shadow_it(tmp_path, sdbm_cmd):
-    from sdbm_ros.core.scenario import load_scenario
     import os
-    (tmp_path / "fig6").mkdir()
+
+    from sdbm_ros.core.scenario import load_scenario
+
+    (tmp_path / 'fig6').mkdir()
     cwd = os.getcwd()
     os.chdir(tmp_path)
     try:
-        assert load_scenario("fig6").name == "fig6"
+        assert load_scenario('fig6').name == 'fig6'
     finally:
         os.chdir(cwd)
 
 
-@pytest.mark.parametrize("text", ["-1.0e12", "-1.0e+12", "-1e12"])
+@pytest.mark.parametrize('text', ['-1.0e12', '-1.0e+12', '-1e12'])
 def test_yaml_floats_mean_what_rcl_reads(tmp_path, text):
-    f = tmp_path / "x.yaml"
-    f.write_text(f"K_R: {text}\n")
-    assert load_yaml(f) == {"K_R": -1.0e12}
-    f.write_text("n: 3\n")
-    assert load_yaml(f) == {"n": 3} and isinstance(load_yaml(f)["n"], int)  # an integer stays one (as in rcl)
+    f = tmp_path / 'x.yaml'
+    f.write_text(f'K_R: {text}\n')
+    assert load_yaml(f) == {'K_R': -1.0e12}
+    f.write_text('n: 3\n')
+    assert load_yaml(f) == {'n': 3} and isinstance(
+        load_yaml(f)['n'], int
+    )  # an integer stays one (as in rcl)
 
 
-@pytest.mark.parametrize("exe", ["plant", "controller", "brake", "sdbm_graph"])
+@pytest.mark.parametrize('exe', ['plant', 'controller', 'brake', 'sdbm_graph'])
 def test_node_executables_answer_help_without_starting(exe):
-    import sys
     from pathlib import Path
-    r = subprocess.run([str(Path(sys.executable).parent / exe), "--help"], capture_output=True, text=True, timeout=30)
-    assert r.returncode == 0 and r.stdout.startswith(f"usage: {exe}") and "rate_hz" in r.stdout
+    import sys
+
+    r = subprocess.run(
+        [str(Path(sys.executable).parent / exe), '--help'],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 0 and r.stdout.startswith(f'usage: {exe}') and 'rate_hz' in r.stdout
 
 
 def test_sdbm_version(sdbm_cmd):
-    r = subprocess.run([sdbm_cmd, "--version"], capture_output=True, text=True, timeout=30)
-    assert r.returncode == 0 and r.stdout.startswith("sdbm_ros ")
+    r = subprocess.run([sdbm_cmd, '--version'], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0 and r.stdout.startswith('sdbm_ros ')
 
 
-@pytest.mark.parametrize("args,what", [
-    (["analyze", "creep-curve", "--s-max", "-1"], "--s-max must be > 0"),
-    (["analyze", "phase-portrait", "--brake", "-5"], "torques must be > 0 N m"),
-    (["analyze", "phase-portrait", "--dt", "0"], "--dt, --horizon and --v0 must be > 0"),
-    (["analyze", "phase-portrait", "--set", str(REPO / "config" / "creep_sets.yaml")], "--set must name one creep set"),
-])
+@pytest.mark.parametrize(
+    'args,what',
+    [
+        (['analyze', 'creep-curve', '--s-max', '-1'], '--s-max must be > 0'),
+        (['analyze', 'phase-portrait', '--brake', '-5'], 'torques must be > 0 N m'),
+        (['analyze', 'phase-portrait', '--dt', '0'], '--dt, --horizon and --v0 must be > 0'),
+        (
+            ['analyze', 'phase-portrait', '--set', str(REPO / 'config' / 'creep_sets.yaml')],
+            '--set must name one creep set',
+        ),
+    ],
+)
 def test_bad_analysis_options_exit_2_with_one_line(sdbm_cmd, args, what, tmp_path):
-    r = subprocess.run([sdbm_cmd, *args, "-o", str(tmp_path / "x.png")], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sdbm_cmd, *args, '-o', str(tmp_path / 'x.png')],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2, (r.returncode, r.stderr)
-    assert what in r.stderr and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert (
+        what in r.stderr
+        and 'Traceback' not in r.stderr
+        and len(r.stderr.strip().splitlines()) == 1
+    )
 
 
 def test_output_into_a_closed_pipe_ends_quietly(sdbm_cmd):
     """`sdbm ... --json | head`: no BrokenPipeError traceback."""
-    speeds = " ".join(f"--speed {1 + i * 0.1:.1f}" for i in range(200))  # ~100 KiB of JSON: more than a pipe holds
-    r = subprocess.run(f"'{sdbm_cmd}' analyze creep-curve --json -o /dev/null {speeds} | head -1", shell=True,
-                       capture_output=True, text=True, timeout=120)
-    assert r.stdout.strip() == "{" and "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr, r.stderr
+    speeds = ' '.join(
+        f'--speed {1 + i * 0.1:.1f}' for i in range(200)
+    )  # ~100 KiB of JSON: more than a pipe holds
+    r = subprocess.run(
+        f"'{sdbm_cmd}' analyze creep-curve --json -o /dev/null {speeds} | head -1",
+        shell=True,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert (
+        r.stdout.strip() == '{' and 'Traceback' not in r.stderr and 'BrokenPipe' not in r.stderr
+    ), r.stderr

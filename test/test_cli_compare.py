@@ -1,25 +1,45 @@
-"""`sdbm compare`: the paper's controller against the shipped one, measured (the README's table)."""
+"""
+`sdbm compare`: the paper's controller against the shipped one, measured.
+
+(the README's table).
+"""
+
 import json
 import subprocess
 
 
 def test_compare_measures_both_controllers_on_a_scenario(sdbm_cmd):
-    r = subprocess.run([sdbm_cmd, "compare", "--scenario", "fig6", "--json"], capture_output=True, text=True,
-                       timeout=300)
+    r = subprocess.run(
+        [sdbm_cmd, 'compare', '--scenario', 'fig6', '--json'],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
-    assert "compare [" in r.stderr  # progress on stderr, the result alone on stdout
+    assert 'compare [' in r.stderr  # progress on stderr, the result alone on stdout
     res = json.loads(r.stdout)
-    shipped, paper = res["configs"]
-    assert shipped["config"].endswith("design.yaml") and paper["config"].endswith("design_paper.yaml")
-    assert paper["margins"]["wsp"]["controller"]["T_I"] == 0 and paper["margins"]["wsp"]["controller"]["schedule"] == "none"
+    shipped, paper = res['configs']
+    assert shipped['config'].endswith('design.yaml') and paper['config'].endswith(
+        'design_paper.yaml'
+    )
+    assert (
+        paper['margins']['wsp']['controller']['T_I'] == 0
+        and paper['margins']['wsp']['controller']['schedule'] == 'none'
+    )
     for c in (shipped, paper):
-        assert c["margins"]["wsp"]["passed"] and c["margins"]["wkp"]["passed"]
-        run = c["runs"]["fig6"]
-        assert run["lockups"] == 0 and run["stop_distance_m"] > 10
-        assert run["skid_mean_error_mps"] is not None and run["slide_mean_error"] is not None
+        assert c['margins']['wsp']['passed'] and c['margins']['wkp']['passed']
+        run = c['runs']['fig6']
+        assert run['lockups'] == 0 and run['stop_distance_m'] > 10
+        assert run['skid_mean_error_mps'] is not None and run['slide_mean_error'] is not None
     # the lead alone leaves a steady-state error that integral action removes
-    assert abs(paper["runs"]["fig6"]["slide_mean_error"]) > 5 * abs(shipped["runs"]["fig6"]["slide_mean_error"])
-    md = subprocess.run([sdbm_cmd, "compare", "--scenario", "fig6"], capture_output=True, text=True, timeout=300).stdout
+    assert abs(paper['runs']['fig6']['slide_mean_error']) > 5 * abs(
+        shipped['runs']['fig6']['slide_mean_error']
+    )
+    md = subprocess.run(
+        [sdbm_cmd, 'compare', '--scenario', 'fig6'], capture_output=True, text=True, timeout=300
+    ).stdout
     lines = md.strip().splitlines()
-    assert lines[0].startswith("| figure | design | design_paper |")
-    assert all(line.count("|") - line.count("\\|") == 4 for line in lines)  # no cell breaks the table
+    assert lines[0].startswith('| figure | design | design_paper |')
+    assert all(
+        line.count('|') - line.count('\\|') == 4 for line in lines
+    )  # no cell breaks the table

@@ -1,34 +1,60 @@
 """A ROS user's build: colcon build of this ament_python package into a temporary workspace."""
+
 import os
+from pathlib import Path
 import shutil
 import subprocess
 import sys
-from pathlib import Path
-
-import pytest
 
 from conftest import REPO
+import pytest
 
-colcon = Path(sys.executable).parent / "colcon"
+colcon = Path(sys.executable).parent / 'colcon'
 
 
-@pytest.mark.skipif(not colcon.exists(), reason="colcon is not installed in this environment")
+@pytest.mark.skipif(not colcon.exists(), reason='colcon is not installed in this environment')
 def test_colcon_build_installs_executables_into_lib_sdbm_ros(tmp_path):
-    pytest.importorskip("colcon_ros", reason="colcon-ros (ament_python support) is not installed")
-    ws = tmp_path / "ws"
-    src = ws / "src" / "sdbm_ros"
-    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".venv", ".git", "out", "build", "install", "log",
-                                                            "*.egg-info", "__pycache__", ".pytest_cache"))
-    env = dict(os.environ, COLCON_HOME=str(tmp_path / "colcon_home"))
-    res = subprocess.run([str(colcon), "build"], cwd=ws, env=env,
-                         capture_output=True, text=True, timeout=600)
+    pytest.importorskip('colcon_ros', reason='colcon-ros (ament_python support) is not installed')
+    ws = tmp_path / 'ws'
+    src = ws / 'src' / 'sdbm_ros'
+    shutil.copytree(
+        REPO,
+        src,
+        ignore=shutil.ignore_patterns(
+            '.venv',
+            '.git',
+            'out',
+            'build',
+            'install',
+            'log',
+            '*.egg-info',
+            '__pycache__',
+            '.pytest_cache',
+        ),
+    )
+    env = dict(os.environ, COLCON_HOME=str(tmp_path / 'colcon_home'))
+    res = subprocess.run(
+        [str(colcon), 'build'], cwd=ws, env=env, capture_output=True, text=True, timeout=600
+    )
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-    lib = ws / "install" / "sdbm_ros" / "lib" / "sdbm_ros"
-    assert (lib / "sdbm").exists(), sorted(p.name for p in lib.iterdir()) if lib.exists() else "no lib/sdbm_ros"
-    share = ws / "install" / "sdbm_ros" / "share" / "sdbm_ros"
-    assert (share / "package.xml").exists()
-    assert (share / "config" / "creep_sets.yaml").exists()
-    assert (ws / "install" / "sdbm_ros" / "share" / "ament_index" / "resource_index" / "packages" / "sdbm_ros").exists()
+    lib = ws / 'install' / 'sdbm_ros' / 'lib' / 'sdbm_ros'
+    assert (lib / 'sdbm').exists(), (
+        sorted(p.name for p in lib.iterdir()) if lib.exists() else 'no lib/sdbm_ros'
+    )
+    share = ws / 'install' / 'sdbm_ros' / 'share' / 'sdbm_ros'
+    assert (share / 'package.xml').exists()
+    assert (share / 'config' / 'creep_sets.yaml').exists()
+    assert (
+        ws
+        / 'install'
+        / 'sdbm_ros'
+        / 'share'
+        / 'ament_index'
+        / 'resource_index'
+        / 'packages'
+        / 'sdbm_ros'
+    ).exists()
     from sdbm_ros.nodes import EXECUTABLES
+
     for name in EXECUTABLES:
-        assert (lib / name).exists(), f"executable {name} missing from lib/sdbm_ros"
+        assert (lib / name).exists(), f'executable {name} missing from lib/sdbm_ros'

@@ -1,4 +1,5 @@
-"""``sdbm bag check``: acceptance checks of a wheelslide/wheelskid protection run.
+"""
+``sdbm bag check``: acceptance checks of a wheelslide/wheelskid protection run.
 
 Judged per SDBM from the interface topics alone (mode, demand, speeds,
 creep, torques), so any implementation of the interface is checked the same
@@ -49,6 +50,7 @@ way.  Definitions (all on the plant's sample times, other topics held):
   and the longest gap; sample times are the stamps (the mode's are mapped),
   so a sim-time run is judged on its simulated clock.
 """
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
@@ -56,12 +58,12 @@ from typing import Mapping
 
 import numpy as np
 
-from ..core.config import load_yaml
-from ..core.creep import PolachParams, named_set, peak
-from ..core.errors import ConfigError
 from .errors import BagError
+from .reader import BagData, missing_topics, resample, SdbmRun
+from ..core.config import load_yaml
+from ..core.creep import named_set, peak, PolachParams
+from ..core.errors import ConfigError
 from ..core.interface import PERIODIC
-from .reader import BagData, SdbmRun, missing_topics, resample
 
 
 @dataclass(frozen=True)
@@ -79,8 +81,12 @@ class Criteria:
     settle: float = 1.0  # s after a protection mode starts before statistics count
     v_stop: float = 0.05  # m/s
     release_fraction: float = 0.2
-    rate_hz: float | None = None  # nominal sample rate; None: the plant's (median stamp interval of wheel/creep)
-    creep: str | dict | None = None  # rail condition for the adhesion peak (set name or parameters)
+    rate_hz: float | None = (
+        None  # nominal sample rate; None: the plant's (median stamp interval of wheel/creep)
+    )
+    creep: str | dict | None = (
+        None  # rail condition for the adhesion peak (set name or parameters)
+    )
     # pass/fail limits
     max_lockups: int = 0
     max_runaway_skids: int = 0
@@ -95,21 +101,23 @@ class Criteria:
     min_adhesion_utilisation: float | None = None
 
     @classmethod
-    def from_file(cls, path) -> "Criteria":
+    def from_file(cls, path) -> 'Criteria':
         data = load_yaml(path) or {}
         if not isinstance(data, Mapping):
-            raise ConfigError(f"{path}: expected a mapping of criteria")
+            raise ConfigError(f'{path}: expected a mapping of criteria')
         known = {f.name: f for f in fields(cls)}
         unknown = set(data) - set(known)
         if unknown:
-            raise ConfigError(f"{path}: unknown criteria {sorted(unknown)}; known: {sorted(known)}")
+            raise ConfigError(
+                f'{path}: unknown criteria {sorted(unknown)}; known: {sorted(known)}'
+            )
         kw = {}
         for k, v in data.items():
-            if k == "creep":
+            if k == 'creep':
                 kw[k] = v
                 continue
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
-                raise ConfigError(f"{path}: {k} must be a number, got {v!r}")
+                raise ConfigError(f'{path}: {k} must be a number, got {v!r}')
             kw[k] = v
         c = cls(**kw)
         c.creep_params()  # validate
@@ -120,15 +128,17 @@ class Criteria:
             return None
         if isinstance(self.creep, str):
             return named_set(self.creep)
-        return PolachParams.from_mapping(self.creep, where="criteria: creep")
+        return PolachParams.from_mapping(self.creep, where='criteria: creep')
 
 
-#: the references when neither the criteria nor the bag give them (the paper's section 5, UIC 541-05)
-DEFAULT_REFERENCES = {"s_ref": 0.3, "v_s_ref": -3.0, "v_cutoff": 3.0 / 3.6}
+# : the references when neither the criteria nor the bag give them (the paper's section 5, UIC
+# 541-05)
+DEFAULT_REFERENCES = {'s_ref': 0.3, 'v_s_ref': -3.0, 'v_cutoff': 3.0 / 3.6}
 
 
 def references(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[dict[str, np.ndarray], dict]:
-    """s_R, v_s,R and the cut-off speed at every sample time, and where each came from.
+    """
+    s_R, v_s,R and the cut-off speed at every sample time, and where each came from.
 
     A value in the criteria wins; else the controller's recorded parameters
     (``<ns>/controller/parameters``: the set at start and after every change,
@@ -137,51 +147,76 @@ def references(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[dict[str, n
     vals, info = {}, {}
     for name, default in DEFAULT_REFERENCES.items():
         given = getattr(crit, name)
-        steps = [(ts, float(v)) for ts, v in run.param_steps("controller", name) if isinstance(v, (int, float))]
+        steps = [
+            (ts, float(v))
+            for ts, v in run.param_steps('controller', name)
+            if isinstance(v, (int, float))
+        ]
         if given is not None:
             vals[name] = np.full(t.shape, float(given))
-            info[name] = {"values": [float(given)], "source": "criteria"}
+            info[name] = {'values': [float(given)], 'source': 'criteria'}
         elif steps:
             times = np.array([ts for ts, _ in steps])
             x = np.array([v for _, v in steps])
-            vals[name] = x[np.clip(np.searchsorted(times, t, side="right") - 1, 0, x.size - 1)]
-            info[name] = {"values": [v for _, v in steps], "from_s": [ts for ts, _ in steps],
-                          "source": f"recorded parameters of {run.ns.rstrip('/')}/controller"}
+            vals[name] = x[np.clip(np.searchsorted(times, t, side='right') - 1, 0, x.size - 1)]
+            info[name] = {
+                'values': [v for _, v in steps],
+                'from_s': [ts for ts, _ in steps],
+                'source': f'recorded parameters of {run.ns.rstrip("/")}/controller',
+            }
         else:
             vals[name] = np.full(t.shape, default)
-            info[name] = {"values": [default], "source": "default (no controller parameters in the bag)"}
+            info[name] = {
+                'values': [default],
+                'source': 'default (no controller parameters in the bag)',
+            }
     return vals, info
 
 
 def rail_conditions(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[list, str | None]:
-    """[(mask of samples, PolachParams)] of the rail condition the run had, and where it came from."""
+    """
+    [(mask of samples, PolachParams)] of the rail condition the run had.
+
+    And where it came from.
+    """
     cp = crit.creep_params()
     if cp is not None:
-        return [(np.ones(t.shape, bool), cp)], "criteria"
-    snaps = run.params.get("plant", [])
-    keys = ("mu0", "A", "B", "KA", "KS")
+        return [(np.ones(t.shape, bool), cp)], 'criteria'
+    snaps = run.params.get('plant', [])
+    keys = ('mu0', 'A', 'B', 'KA', 'KS')
     out = []
     for i, (ts, vals) in enumerate(snaps):
-        if not all(isinstance(vals.get(f"creep.{k}"), float) for k in keys):
+        if not all(isinstance(vals.get(f'creep.{k}'), float) for k in keys):
             continue
         t_next = snaps[i + 1][0] if i + 1 < len(snaps) else np.inf
         mask = (t < t_next) & ((t >= ts) | (i == 0))
         try:
-            out.append((mask, PolachParams(**{k: vals[f"creep.{k}"] for k in keys})))
+            out.append((mask, PolachParams(**{k: vals[f'creep.{k}'] for k in keys})))
         except (TypeError, ValueError, ConfigError):
             continue
-    return out, (f"recorded parameters of {run.ns.rstrip('/')}/plant" if out else None)
+    return out, (f'recorded parameters of {run.ns.rstrip("/")}/plant' if out else None)
 
 
 def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
-    """Mean of f_x / f_x,peak(v) over the slide-protection samples, f_x,peak from the run's rail condition
-    (Polach peak at the sample's speed). One definition everywhere (``sdbm sweep`` reports the same)."""
+    """
+    Mean of f_x / f_x,peak(v) over the slide-protection samples.
+
+    f_x,peak from the run's rail condition (Polach peak at the sample's speed).
+
+    One definition everywhere (``sdbm sweep`` reports the same).
+    """
     if not slide_all.any():
-        return {"mean": None, "not_measurable": "slide protection was never active above the cut-off speed"}
+        return {
+            'mean': None,
+            'not_measurable': 'slide protection was never active above the cut-off speed',
+        }
     rails, source = rail_conditions(run, crit, t)
     if not rails:
-        return {"mean": None, "not_measurable": "the rail condition is unknown (no plant parameters in the bag, "
-                                                "no `creep` in the criteria)"}
+        return {
+            'mean': None,
+            'not_measurable': 'the rail condition is unknown (no plant parameters in the bag, '
+            'no `creep` in the criteria)',
+        }
     f_pk = np.full(t.shape, np.nan)
     for mask, cp in rails:
         sel = mask & slide_all
@@ -192,11 +227,18 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
         f_pk[sel] = np.interp(vs, grid, np.array([peak(float(x), cp)[1] for x in grid]))
     ok = slide_all & np.isfinite(f_pk) & (f_pk > 0) & np.isfinite(f_x)
     if not ok.any():
-        return {"mean": None, "not_measurable": "no slide-protection sample with a positive creep-force peak"}
-    return {"mean": float(np.mean(f_x[ok] / f_pk[ok])), "samples": int(ok.sum()),
-            "definition": "mean f_x / f_x,peak(v) over slide protection above the cut-off; f_x,peak: the Polach "
-                          "peak of the rail condition at the sample's speed",
-            "rail_condition_from": source}
+        return {
+            'mean': None,
+            'not_measurable': 'no slide-protection sample with a positive creep-force peak',
+        }
+    return {
+        'mean': float(np.mean(f_x[ok] / f_pk[ok])),
+        'samples': int(ok.sum()),
+        'definition': 'mean f_x / f_x,peak(v) over slide protection above the cut-off; '
+        'f_x,peak: the Polach '
+        "peak of the rail condition at the sample's speed",
+        'rail_condition_from': source,
+    }
 
 
 def _intervals(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
@@ -216,27 +258,33 @@ def _longest(mask, t, dt) -> float:
 def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
     miss = missing_topics(run)
     if miss:
-        raise BagError(f"{run.ns}: missing topic(s) {', '.join(run.ns.rstrip('/') + '/' + m for m in miss)}")
+        raise BagError(
+            f'{run.ns}: missing topic(s) {", ".join(run.ns.rstrip("/") + "/" + m for m in miss)}'
+        )
     d = resample(run)
-    t = d["t"]
+    t = d['t']
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0 / (crit.rate_hz or 200.0)
     rate_hz = crit.rate_hz or (1.0 / dt if dt > 0 else 200.0)
-    v, omega, s, v_s, f_x = d["v"], d["omega"], d["s"], d["v_s"], d["f_x"]
-    dem, T_B = d["demand"], d["T_B"]
-    mode = d["mode"]
+    v, omega, s, v_s, f_x = d['v'], d['omega'], d['s'], d['v_s'], d['f_x']
+    dem, T_B = d['demand'], d['T_B']
+    mode = d['mode']
     ref, ref_info = references(run, crit, t)
     braking, driving = dem < 0, dem > 0
-    above = v > ref["v_cutoff"]
-    res: dict = {"namespace": run.ns, "samples": int(t.size), "duration_s": float(t[-1] - t[0]) if t.size else 0.0,
-                 "references": ref_info}
+    above = v > ref['v_cutoff']
+    res: dict = {
+        'namespace': run.ns,
+        'samples': int(t.size),
+        'duration_s': float(t[-1] - t[0]) if t.size else 0.0,
+        'references': ref_info,
+    }
     # lock-ups and runaway skids
     locked = braking & above & ((omega < crit.lock_omega) | (s > crit.lock_s))
-    res["lockups"] = [{"start_s": a, "end_s": b} for a, b in _intervals(locked, t)]
+    res['lockups'] = [{'start_s': a, 'end_s': b} for a, b in _intervals(locked, t)]
     runaway = driving & (v_s < crit.skid_v_s)
-    res["runaway_skids"] = [{"start_s": a, "end_s": b} for a, b in _intervals(runaway, t)]
+    res['runaway_skids'] = [{'start_s': a, 'end_s': b} for a, b in _intervals(runaway, t)]
 
     # a reference changed while the run ran (retuned): the loop settles again from that time
-    changes = [tc for info in ref_info.values() for tc in info.get("from_s", [])[1:]]
+    changes = [tc for info in ref_info.values() for tc in info.get('from_s', [])[1:]]
 
     def settled(active):
         iv = _intervals(active, t)
@@ -247,159 +295,288 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
             keep &= ~((t >= tc) & (t < tc + crit.settle))
         return keep
 
-    slide = settled((mode == "slide_protection") & above)
+    slide = settled((mode == 'slide_protection') & above)
     if slide.any():
-        e = s[slide] - ref["s_ref"][slide]
-        res["slide_protection"] = {"samples": int(slide.sum()), "mean_s": float(s[slide].mean()),
-                                   "p5_s": float(np.percentile(s[slide], 5)), "p95_s": float(np.percentile(s[slide], 95)),
-                                   "mean_error": float(e.mean()), "mean_abs_error": float(np.abs(e).mean()),
-                                   "rms_error": float(np.sqrt((e ** 2).mean()))}
+        e = s[slide] - ref['s_ref'][slide]
+        res['slide_protection'] = {
+            'samples': int(slide.sum()),
+            'mean_s': float(s[slide].mean()),
+            'p5_s': float(np.percentile(s[slide], 5)),
+            'p95_s': float(np.percentile(s[slide], 95)),
+            'mean_error': float(e.mean()),
+            'mean_abs_error': float(np.abs(e).mean()),
+            'rms_error': float(np.sqrt((e**2).mean())),
+        }
     else:
-        res["slide_protection"] = None
-    limited = braking & above & np.isin(mode, ["slide_protection"])
+        res['slide_protection'] = None
+    limited = braking & above & np.isin(mode, ['slide_protection'])
     all_brake = braking & above
-    res["uic_share_s_above_0p1"] = {
-        "adhesion_limited": float((s[limited] > 0.1).mean()) if limited.any() else None,
-        "all_braking": float((s[all_brake] > 0.1).mean()) if all_brake.any() else None,
-        "adhesion_limited_time_s": float(limited.sum() * dt)}
-    skid = settled(mode == "skid_protection")
+    res['uic_share_s_above_0p1'] = {
+        'adhesion_limited': float((s[limited] > 0.1).mean()) if limited.any() else None,
+        'all_braking': float((s[all_brake] > 0.1).mean()) if all_brake.any() else None,
+        'adhesion_limited_time_s': float(limited.sum() * dt),
+    }
+    skid = settled(mode == 'skid_protection')
     if skid.any():
-        e = v_s[skid] - ref["v_s_ref"][skid]
-        res["skid_protection"] = {"samples": int(skid.sum()), "mean_v_s": float(v_s[skid].mean()),
-                                  "mean_error": float(e.mean()), "mean_abs_error": float(np.abs(e).mean()),
-                                  "rms_error": float(np.sqrt((e ** 2).mean()))}
+        e = v_s[skid] - ref['v_s_ref'][skid]
+        res['skid_protection'] = {
+            'samples': int(skid.sum()),
+            'mean_v_s': float(v_s[skid].mean()),
+            'mean_error': float(e.mean()),
+            'mean_abs_error': float(np.abs(e).mean()),
+            'rms_error': float(np.sqrt((e**2).mean())),
+        }
     else:
-        res["skid_protection"] = None
+        res['skid_protection'] = None
     # stopping from brake onset
     if braking.any():
         i0 = int(np.argmax(braking))
         stop = np.nonzero((v < crit.v_stop) & (np.arange(t.size) >= i0))[0]
         if stop.size:
             i1 = int(stop[0])
-            res["stopping"] = {"brake_onset_s": float(t[i0]), "v_onset_mps": float(v[i0]),
-                               "time_s": float(t[i1] - t[i0]), "distance_m": float(np.trapezoid(v[i0:i1 + 1], t[i0:i1 + 1]))}
+            res['stopping'] = {
+                'brake_onset_s': float(t[i0]),
+                'v_onset_mps': float(v[i0]),
+                'time_s': float(t[i1] - t[i0]),
+                'distance_m': float(np.trapezoid(v[i0:i1 + 1], t[i0:i1 + 1])),
+            }
         else:
-            res["stopping"] = {"brake_onset_s": float(t[i0]), "v_onset_mps": float(v[i0]), "time_s": None,
-                               "distance_m": None, "note": "did not stop in the recording"}
+            res['stopping'] = {
+                'brake_onset_s': float(t[i0]),
+                'v_onset_mps': float(v[i0]),
+                'time_s': None,
+                'distance_m': None,
+                'note': 'did not stop in the recording',
+            }
     else:
-        res["stopping"] = None
+        res['stopping'] = None
     # adhesion utilisation
-    res["adhesion_utilisation"] = _adhesion_utilisation(run, crit, t, v, f_x, (mode == "slide_protection") & above)
-    # brake release: the controller's brake reference below release_fraction of the demand (vented), as
+    res['adhesion_utilisation'] = _adhesion_utilisation(
+        run, crit, t, v, f_x, (mode == 'slide_protection') & above
+    )
+    # brake release: the controller's brake reference below release_fraction of the demand
+    # (vented), as
     # the controller's own release supervision (max_vent_time, vent_fraction) defines it
     want = -dem
-    rel = braking & above & (d["T_B_ref"] < crit.release_fraction * want)
-    below = braking & above & (T_B < want - max(1.0, 0.01 * float(np.abs(want).max() if want.size else 0)))
-    res["brake_release"] = {"longest_released_s": _longest(rel, t, dt), "longest_below_demand_s": _longest(below, t, dt)}
+    rel = braking & above & (d['T_B_ref'] < crit.release_fraction * want)
+    below = (
+        braking
+        & above
+        & (T_B < want - max(1.0, 0.01 * float(np.abs(want).max() if want.size else 0)))
+    )
+    res['brake_release'] = {
+        'longest_released_s': _longest(rel, t, dt),
+        'longest_below_demand_s': _longest(below, t, dt),
+    }
     # completeness, on the sample times (the nodes' clock: wall or simulated)
     comp = {}
-    # over the scenario: from the first non-zero demand (before it, the graph is starting up) to the end
+    # over the scenario: from the first non-zero demand (before it, the graph is starting up) to
+    # the end
     active = np.nonzero(dem != 0)[0]
     t_a = float(t[active[0]]) if active.size else float(t[0])
     t_b = float(t[-1])
-    for rel_topic in PERIODIC:  # state topics (controller/mode) are published on change: judged as state
+    for (
+        rel_topic
+    ) in PERIODIC:  # state topics (controller/mode) are published on change: judged as state
         ser = run.series.get(rel_topic)
         ts = np.sort(ser.t) if ser is not None else np.zeros(0)
         ts = ts[(ts >= t_a - 0.5 / rate_hz) & (ts <= t_b + 0.5 / rate_hz)]
         if ts.size < 2:
-            comp[rel_topic] = {"count": int(ts.size), "missing": None, "missing_fraction": 1.0,
-                               "longest_gap_s": None}
+            comp[rel_topic] = {
+                'count': int(ts.size),
+                'missing': None,
+                'missing_fraction': 1.0,
+                'longest_gap_s': None,
+            }
             continue
         expected = int(round((t_b - t_a) * rate_hz)) + 1  # whole samples: no floating-point noise
-        comp[rel_topic] = {"count": int(ts.size), "missing": max(0, expected - int(ts.size)),
-                           "missing_fraction": max(0, expected - int(ts.size)) / expected,
-                           "longest_gap_s": float(np.diff(ts).max())}
-    res["completeness"] = comp
-    res["timing"] = _timing(run)
-    st_ser = run.series.get("driver/status")
-    res["scenario_status"] = str(st_ser.cols["status"][-1]) if st_ser is not None and st_ser.t.size else None
-    # where the scenario ended (the status' receive time mapped to sample time), and what was recorded after
-    # it (a wall-time plant ticks on until the launch stops; in simulated time each SDBM's clock stops there)
+        comp[rel_topic] = {
+            'count': int(ts.size),
+            'missing': max(0, expected - int(ts.size)),
+            'missing_fraction': max(0, expected - int(ts.size)) / expected,
+            'longest_gap_s': float(np.diff(ts).max()),
+        }
+    res['completeness'] = comp
+    res['timing'] = _timing(run)
+    st_ser = run.series.get('driver/status')
+    res['scenario_status'] = (
+        str(st_ser.cols['status'][-1]) if st_ser is not None and st_ser.t.size else None
+    )
+    # where the scenario ended (the status' receive time mapped to sample time), and what was
+    # recorded after
+    # it (a wall-time plant ticks on until the launch stops; in simulated time each SDBM's clock
+    # stops there)
     end = None
-    if res["scenario_status"] == "finished":
-        fin = st_ser.log_t[np.asarray(st_ser.cols["status"]) == "finished"]
-        ref = run.series.get("wheel/creep")
+    if res['scenario_status'] == 'finished':
+        fin = st_ser.log_t[np.asarray(st_ser.cols['status']) == 'finished']
+        ref = run.series.get('wheel/creep')
         if fin.size and ref is not None and ref.log_t.size > 1:
             order = np.argsort(ref.log_t)
             end = float(np.interp(fin[0], ref.log_t[order], ref.t[order]))
-    res["scenario_end"] = None if end is None else {
-        "t_s": end, "recorded_after_s": max(0.0, float(t[-1]) - end) if t.size else 0.0,
-        "note": "samples after the scenario's end are judged too (the train at standstill, brake applied)"}
-    res["faults"] = {name: h.episodes() for name, h in sorted(run.health.items()) if h.episodes()}
-    res["verdicts"] = _verdicts(res, crit)
+    res['scenario_end'] = (
+        None
+        if end is None
+        else {
+            't_s': end,
+            'recorded_after_s': max(0.0, float(t[-1]) - end) if t.size else 0.0,
+            'note': "samples after the scenario's end are judged too "
+            '(the train at standstill, brake applied)',
+        }
+    )
+    res['faults'] = {name: h.episodes() for name, h in sorted(run.health.items()) if h.episodes()}
+    res['verdicts'] = _verdicts(res, crit)
     return res
 
 
 def _timing(run: SdbmRun) -> dict | None:
-    """The plant's timing health from the recorded /diagnostics: ticks on time, loop latency."""
-    h = run.health.get("plant")
+    """Return the plant's timing from the recorded /diagnostics: ticks on time, loop latency."""
+    h = run.health.get('plant')
     if h is None or not h.reports:
         return None
     last = h.last
-    lat50 = [r[3].get("latency_p50_us") for r in h.reports]
-    lat99 = [r[3].get("latency_p99_us") for r in h.reports]
+    lat50 = [r[3].get('latency_p50_us') for r in h.reports]
+    lat99 = [r[3].get('latency_p99_us') for r in h.reports]
     lat50 = [x for x in lat50 if isinstance(x, float) and np.isfinite(x)]
     lat99 = [x for x in lat99 if isinstance(x, float) and np.isfinite(x)]
-    return {"ticks": int(last.get("ticks", 0)), "late_ticks": int(last.get("late_ticks", 0)),
-            "missed_ticks": int(last.get("missed_ticks", 0)), "on_time": float(last.get("on_time", 1.0)),
-            "loop_latency_p50_us": float(np.median(lat50)) if lat50 else None,
-            "loop_latency_p99_us": float(max(lat99)) if lat99 else None,
-            "note": "plant ticks of the closed loop (late: > half a period past schedule); latency: plant sample "
-                    "to both torques answering it, back at the plant (wall time only; windows of 1 s)"}
+    return {
+        'ticks': int(last.get('ticks', 0)),
+        'late_ticks': int(last.get('late_ticks', 0)),
+        'missed_ticks': int(last.get('missed_ticks', 0)),
+        'on_time': float(last.get('on_time', 1.0)),
+        'loop_latency_p50_us': float(np.median(lat50)) if lat50 else None,
+        'loop_latency_p99_us': float(max(lat99)) if lat99 else None,
+        'note': 'plant ticks of the closed loop (late: > half a period past schedule); '
+        'latency: plant sample '
+        'to both torques answering it, back at the plant (wall time only; windows of 1 s)',
+    }
 
 
 def _verdicts(r: dict, c: Criteria) -> list[dict]:
     out = []
 
-    def add(name, value, limit, ok, unit=""):
-        out.append({"criterion": name, "value": value, "limit": limit, "passed": bool(ok), "unit": unit})
+    def add(name, value, limit, ok, unit=''):
+        out.append(
+            {'criterion': name, 'value': value, 'limit': limit, 'passed': bool(ok), 'unit': unit}
+        )
 
-    add("lock-up events", len(r["lockups"]), f"<= {c.max_lockups}", len(r["lockups"]) <= c.max_lockups)
-    add("runaway skid events", len(r["runaway_skids"]), f"<= {c.max_runaway_skids}",
-        len(r["runaway_skids"]) <= c.max_runaway_skids)
-    if r["slide_protection"]:
-        e = r["slide_protection"]["mean_error"]
-        add("slide protection |mean s - s_R|", abs(e), f"<= {c.max_slide_tracking_error}",
-            abs(e) <= c.max_slide_tracking_error)
-    share = r["uic_share_s_above_0p1"]["adhesion_limited"]
+    add(
+        'lock-up events',
+        len(r['lockups']),
+        f'<= {c.max_lockups}',
+        len(r['lockups']) <= c.max_lockups,
+    )
+    add(
+        'runaway skid events',
+        len(r['runaway_skids']),
+        f'<= {c.max_runaway_skids}',
+        len(r['runaway_skids']) <= c.max_runaway_skids,
+    )
+    if r['slide_protection']:
+        e = r['slide_protection']['mean_error']
+        add(
+            'slide protection |mean s - s_R|',
+            abs(e),
+            f'<= {c.max_slide_tracking_error}',
+            abs(e) <= c.max_slide_tracking_error,
+        )
+    share = r['uic_share_s_above_0p1']['adhesion_limited']
     if share is not None:
-        add("UIC 541-05 share of adhesion-limited braking with s > 0.1", share, f">= {c.min_uic_share}",
-            share >= c.min_uic_share)
-    if r["skid_protection"]:
-        e = r["skid_protection"]["mean_error"]
-        add("skid protection |mean v_s - v_s,R|", abs(e), f"<= {c.max_skid_tracking_error}",
-            abs(e) <= c.max_skid_tracking_error, "m/s")
-    add("longest brake release", r["brake_release"]["longest_released_s"], f"<= {c.max_brake_release_s}",
-        r["brake_release"]["longest_released_s"] <= c.max_brake_release_s, "s")
-    worst = max(r["completeness"].items(), key=lambda kv: kv[1]["missing_fraction"])
-    add(f"samples missing ({worst[0]})", worst[1]["missing_fraction"], f"<= {c.max_missing_fraction}",
-        worst[1]["missing_fraction"] <= c.max_missing_fraction)
-    if r.get("scenario_status") is not None:
-        add("the run reached its scenario's end", r["scenario_status"], "finished", r["scenario_status"] == "finished")
-    tm = r.get("timing")
-    if tm and tm["ticks"]:
-        add("plant ticks on time", tm["on_time"], f">= {c.min_on_time}", tm["on_time"] >= c.min_on_time)
-    st = r["stopping"]
+        add(
+            'UIC 541-05 share of adhesion-limited braking with s > 0.1',
+            share,
+            f'>= {c.min_uic_share}',
+            share >= c.min_uic_share,
+        )
+    if r['skid_protection']:
+        e = r['skid_protection']['mean_error']
+        add(
+            'skid protection |mean v_s - v_s,R|',
+            abs(e),
+            f'<= {c.max_skid_tracking_error}',
+            abs(e) <= c.max_skid_tracking_error,
+            'm/s',
+        )
+    add(
+        'longest brake release',
+        r['brake_release']['longest_released_s'],
+        f'<= {c.max_brake_release_s}',
+        r['brake_release']['longest_released_s'] <= c.max_brake_release_s,
+        's',
+    )
+    worst = max(r['completeness'].items(), key=lambda kv: kv[1]['missing_fraction'])
+    add(
+        f'samples missing ({worst[0]})',
+        worst[1]['missing_fraction'],
+        f'<= {c.max_missing_fraction}',
+        worst[1]['missing_fraction'] <= c.max_missing_fraction,
+    )
+    if r.get('scenario_status') is not None:
+        add(
+            "the run reached its scenario's end",
+            r['scenario_status'],
+            'finished',
+            r['scenario_status'] == 'finished',
+        )
+    tm = r.get('timing')
+    if tm and tm['ticks']:
+        add(
+            'plant ticks on time',
+            tm['on_time'],
+            f'>= {c.min_on_time}',
+            tm['on_time'] >= c.min_on_time,
+        )
+    st = r['stopping']
     if c.max_stopping_distance_m is not None and st:
-        d = st["distance_m"]
-        add("stopping distance", d, f"<= {c.max_stopping_distance_m}", d is not None and d <= c.max_stopping_distance_m, "m")
+        d = st['distance_m']
+        add(
+            'stopping distance',
+            d,
+            f'<= {c.max_stopping_distance_m}',
+            d is not None and d <= c.max_stopping_distance_m,
+            'm',
+        )
     if c.max_stopping_time_s is not None and st:
-        d = st["time_s"]
-        add("stopping time", d, f"<= {c.max_stopping_time_s}", d is not None and d <= c.max_stopping_time_s, "s")
+        d = st['time_s']
+        add(
+            'stopping time',
+            d,
+            f'<= {c.max_stopping_time_s}',
+            d is not None and d <= c.max_stopping_time_s,
+            's',
+        )
     if c.min_adhesion_utilisation is not None:
-        u = r["adhesion_utilisation"]["mean"]
-        add("adhesion utilisation", u if u is not None else "not measurable: " + r["adhesion_utilisation"]
-            ["not_measurable"], f">= {c.min_adhesion_utilisation}", u is not None and u >= c.min_adhesion_utilisation)
+        u = r['adhesion_utilisation']['mean']
+        add(
+            'adhesion utilisation',
+            u
+            if u is not None
+            else 'not measurable: ' + r['adhesion_utilisation']['not_measurable'],
+            f'>= {c.min_adhesion_utilisation}',
+            u is not None and u >= c.min_adhesion_utilisation,
+        )
     return out
 
 
 def check_bag(bag: BagData, crit: Criteria) -> dict:
     if not bag.runs:
-        raise BagError(f"{bag.path}: no SDBM topics (…/wheel/creep, …/controller/mode, ...) in this bag")
+        raise BagError(
+            f'{bag.path}: no SDBM topics (…/wheel/creep, …/controller/mode, ...) in this bag'
+        )
     runs = [check_run(r, crit, bag.topics) for _, r in sorted(bag.runs.items())]
     for r in runs:  # what a damaged file lost cannot be judged: the run fails, and says why
         if bag.skipped:
-            r["verdicts"].append({"criterion": "bag read without damage", "value": "; ".join(bag.skipped),
-                                  "limit": "no damaged or cut-off data", "passed": False, "unit": ""})
-    return {"bag": str(bag.path), "criteria": asdict(crit), "sdbms": runs,
-            "passed": all(v["passed"] for r in runs for v in r["verdicts"])}
+            r['verdicts'].append(
+                {
+                    'criterion': 'bag read without damage',
+                    'value': '; '.join(bag.skipped),
+                    'limit': 'no damaged or cut-off data',
+                    'passed': False,
+                    'unit': '',
+                }
+            )
+    return {
+        'bag': str(bag.path),
+        'criteria': asdict(crit),
+        'sdbms': runs,
+        'passed': all(v['passed'] for r in runs for v in r['verdicts']),
+    }

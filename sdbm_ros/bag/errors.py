@@ -1,4 +1,5 @@
 """Errors of the bag tools; each message says what is wrong with which file."""
+
 from ..core.errors import SdbmError
 
 

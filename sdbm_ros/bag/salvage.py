@@ -1,4 +1,5 @@
-"""Read what can be read of an MCAP file: every intact record, around damaged or cut-off ones.
+"""
+Read what can be read of an MCAP file: every intact record, around damaged or cut-off ones.
 
 An MCAP data section is a sequence of records (opcode, uint64 length,
 content); messages live in chunks that carry a CRC.  The scanner walks the
@@ -9,19 +10,20 @@ resynchronises on the next chunk that parses and passes its CRC.  A file cut
 off by a crash simply ends.  Used by ``sdbm bag repair`` and, when rosbags
 refuses a file, by the bag reader.
 """
+
 from __future__ import annotations
 
-import struct
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
+import struct
 
+from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Message, Schema
 from mcap.stream_reader import breakup_chunk
-from mcap.data_stream import ReadDataStream
 
-MAGIC = b"\x89MCAP0\r\n"
+MAGIC = b'\x89MCAP0\r\n'
 
 
 @dataclass
@@ -35,14 +37,14 @@ class Salvage:
     complete: bool = False  # the file ended with its footer
 
     def note(self) -> str:
-        parts = [f"{len(self.messages)} messages from {self.chunks_ok} intact chunk(s)"]
+        parts = [f'{len(self.messages)} messages from {self.chunks_ok} intact chunk(s)']
         if self.chunks_skipped:
-            parts.append(f"{self.chunks_skipped} damaged chunk(s) skipped")
+            parts.append(f'{self.chunks_skipped} damaged chunk(s) skipped')
         if self.skipped_bytes:
-            parts.append(f"{self.skipped_bytes} unreadable bytes skipped")
+            parts.append(f'{self.skipped_bytes} unreadable bytes skipped')
         if not self.complete:
-            parts.append("file cut off (no footer)")
-        return ", ".join(parts)
+            parts.append('file cut off (no footer)')
+        return ', '.join(parts)
 
 
 def _parse_chunk(content: bytes):
@@ -67,7 +69,7 @@ def _resync(buf: bytes, start: int) -> int | None:
         pos = buf.find(bytes([Opcode.CHUNK]), pos)
         if pos < 0 or pos + 9 > len(buf):
             return None
-        (length,) = struct.unpack_from("<Q", buf, pos + 1)
+        (length,) = struct.unpack_from('<Q', buf, pos + 1)
         if 0 < length <= len(buf) - pos - 9:
             try:
                 _parse_chunk(buf[pos + 9:pos + 9 + length])
@@ -90,7 +92,7 @@ def salvage(path: str | Path) -> Salvage:
         pos = len(MAGIC)
     while pos + 9 <= len(buf):
         op = buf[pos]
-        (length,) = struct.unpack_from("<Q", buf, pos + 1)
+        (length,) = struct.unpack_from('<Q', buf, pos + 1)
         end = pos + 9 + length
         content = buf[pos + 9:end]
         ok = end <= len(buf)
@@ -100,7 +102,8 @@ def salvage(path: str | Path) -> Salvage:
                     try:
                         _take(_parse_chunk(content), out)
                         out.chunks_ok += 1
-                    except Exception:  # noqa: BLE001 - a damaged chunk: skip it, its length is sane
+                    # a damaged chunk: skip it, its length is sane
+                    except Exception:  # noqa: BLE001
                         out.chunks_skipped += 1
                 elif op == Opcode.SCHEMA:
                     _take([Schema.read(ReadDataStream(BytesIO(content)))], out)

@@ -1,4 +1,5 @@
-"""A crash-safe rosbag2 (version 9) MCAP writer.
+"""
+A crash-safe rosbag2 (version 9) MCAP writer.
 
 Layout: a directory with ``metadata.yaml`` and ``<dir>_<i>.mcap`` files, as
 rosbag2 writes them: the ``ros2`` profile, ``ros2msg`` schemas with the full
@@ -13,33 +14,34 @@ loses at most that much; :func:`sdbm_ros.bag.repair.repair` rebuilds
 ``metadata.yaml`` and a readable file from what is on disk.  A clean
 ``close()`` writes the summary and ``metadata.yaml`` (atomically).
 """
+
 from __future__ import annotations
 
-import os
-import time
 from dataclasses import dataclass, field
+import os
 from pathlib import Path
+import time
 
-import yaml
 from mcap.writer import CompressionType, Writer
+import yaml
 
 from .errors import BagError
 
 try:
     from importlib.metadata import version as _version
 
-    LIBRARY = f"sdbm_ros-{_version('sdbm_ros')}"
+    LIBRARY = f'sdbm_ros-{_version("sdbm_ros")}'
 except Exception:  # noqa: BLE001 - not installed as a distribution
-    LIBRARY = "sdbm_ros"
+    LIBRARY = 'sdbm_ros'
 
 _TYPESTORE = None
 
 
 def typestore():
-    """rosbags' typestore of ROS 2 Kilted (message definitions and RIHS01 hashes)."""
+    """Return the rosbags typestore of ROS 2 Kilted (message definitions and RIHS01 hashes)."""
     global _TYPESTORE
     if _TYPESTORE is None:
-        from rosbags.typesys import Stores, get_typestore
+        from rosbags.typesys import get_typestore, Stores
 
         _TYPESTORE = get_typestore(Stores.ROS2_KILTED)
     return _TYPESTORE
@@ -52,21 +54,30 @@ def message_definition(msgtype: str) -> tuple[str, str]:
         msgdef, _ = ts.generate_msgdef(msgtype, ros_version=2)
         return msgdef, ts.hash_rihs01(msgtype)
     except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds
-        raise BagError(f"no message definition for type {msgtype!r} in the ROS 2 Kilted typestore: {exc}") from None
+        raise BagError(
+            f'no message definition for type {msgtype!r} in the ROS 2 Kilted typestore: {exc}'
+        ) from None
 
 
 def has_header(msgdef: str) -> bool:
-    """True if the first field is a std_msgs/Header (its stamp is the publish time)."""
-    first = next((ln.strip() for ln in msgdef.splitlines() if ln.strip() and not ln.strip().startswith("#")), "")
-    return first.split()[:1] in (["std_msgs/Header"], ["std_msgs/msg/Header"], ["Header"])
+    """Return True if the first field is a std_msgs/Header (its stamp is the publish time)."""
+    first = next(
+        (
+            ln.strip()
+            for ln in msgdef.splitlines()
+            if ln.strip() and not ln.strip().startswith('#')
+        ),
+        '',
+    )
+    return first.split()[:1] in (['std_msgs/Header'], ['std_msgs/msg/Header'], ['Header'])
 
 
 def stamp_from_cdr(data: bytes) -> int | None:
     """header.stamp [ns] of a CDR message whose first field is a Header (little-endian CDR)."""
     if len(data) < 12 or data[1] not in (0x01, 0x03):  # CDR_LE / PL_CDR_LE
         return None
-    sec = int.from_bytes(data[4:8], "little", signed=True)
-    nsec = int.from_bytes(data[8:12], "little")
+    sec = int.from_bytes(data[4:8], 'little', signed=True)
+    nsec = int.from_bytes(data[8:12], 'little')
     return sec * 1_000_000_000 + nsec if sec >= 0 else None
 
 
@@ -89,12 +100,13 @@ class _File:
     end: int = 0
     count: int = 0
     size: int = 0
-    bytes: int = 0  # message bytes written (the file grows by chunks)
+    bytes: int = 0  # noqa: A003 - message bytes written (the file grows by chunks)
 
 
 @dataclass
 class BagWriter:
-    """Write one rosbag2 directory.
+    """
+    Write one rosbag2 directory.
 
     Parameters
     ----------
@@ -103,10 +115,11 @@ class BagWriter:
     split_duration : start a new file after this many seconds of messages (0 = never)
     split_size : start a new file after this many bytes (0 = never)
     flush_period : write the chunk in progress to disk at least this often [s]
+
     """
 
     directory: Path
-    compression: str = "none"
+    compression: str = 'none'
     split_duration: float = 0.0
     split_size: int = 0
     flush_period: float = 0.5
@@ -116,10 +129,14 @@ class BagWriter:
     def __post_init__(self) -> None:
         self.directory = Path(self.directory)
         if self.directory.exists() and any(self.directory.iterdir()):
-            raise BagError(f"{self.directory}: exists and is not empty; give a new bag directory")
-        comp = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+            raise BagError(f'{self.directory}: exists and is not empty; give a new bag directory')
+        comp = {
+            'none': CompressionType.NONE,
+            'zstd': CompressionType.ZSTD,
+            'lz4': CompressionType.LZ4,
+        }
         if self.compression not in comp:
-            raise BagError(f"compression must be one of {sorted(comp)}, got {self.compression!r}")
+            raise BagError(f'compression must be one of {sorted(comp)}, got {self.compression!r}')
         self._ctype = comp[self.compression]
         self.directory.mkdir(parents=True, exist_ok=True)
         self._writer = None
@@ -130,11 +147,11 @@ class BagWriter:
 
     # ------------------------------------------------------------------ files
     def _open_file(self) -> None:
-        f = _File(self.directory / f"{self.directory.name}_{len(self.files)}.mcap")
+        f = _File(self.directory / f'{self.directory.name}_{len(self.files)}.mcap')
         self.files.append(f)
-        self._stream = open(f.path, "wb")
+        self._stream = open(f.path, 'wb')
         self._writer = Writer(self._stream, chunk_size=4 * 1024 * 1024, compression=self._ctype)
-        self._writer.start(profile="ros2", library=LIBRARY)
+        self._writer.start(profile='ros2', library=LIBRARY)
         self._schemas = {}
         for t in self.topics.values():
             self._register(t)
@@ -146,39 +163,72 @@ class BagWriter:
 
     def _register(self, t: _Topic) -> None:
         if t.msgtype not in self._schemas:
-            self._schemas[t.msgtype] = self._writer.register_schema(t.msgtype, "ros2msg", t.msgdef.encode())
+            self._schemas[t.msgtype] = self._writer.register_schema(
+                t.msgtype, 'ros2msg', t.msgdef.encode()
+            )
         t.channel = self._writer.register_channel(
-            topic=t.name, message_encoding="cdr", schema_id=self._schemas[t.msgtype],
-            metadata={"offered_qos_profiles": yaml.safe_dump(t.qos, sort_keys=False).strip(),
-                      "topic_type_hash": t.type_hash})
+            topic=t.name,
+            message_encoding='cdr',
+            schema_id=self._schemas[t.msgtype],
+            metadata={
+                'offered_qos_profiles': yaml.safe_dump(t.qos, sort_keys=False).strip(),
+                'topic_type_hash': t.type_hash,
+            },
+        )
 
     # ----------------------------------------------------------------- topics
-    def add_topic(self, name: str, msgtype: str, *, qos_profiles: list[dict] | None = None,
-                  type_hash: str | None = None) -> str:
+    def add_topic(
+        self,
+        name: str,
+        msgtype: str,
+        *,
+        qos_profiles: list[dict] | None = None,
+        type_hash: str | None = None,
+    ) -> str:
         """Register a topic (idempotent); returns its name."""
         if name in self.topics:
             return name
         msgdef, h = message_definition(msgtype)
-        t = _Topic(name=name, msgtype=msgtype, msgdef=msgdef, type_hash=type_hash or h, qos=list(qos_profiles or []),
-                   header=has_header(msgdef))
+        t = _Topic(
+            name=name,
+            msgtype=msgtype,
+            msgdef=msgdef,
+            type_hash=type_hash or h,
+            qos=list(qos_profiles or []),
+            header=has_header(msgdef),
+        )
         self.topics[name] = t
         self._register(t)
         return name
 
-    def write(self, topic: str, data: bytes, log_time: int, publish_time: int | None = None) -> None:
+    def write(
+        self, topic: str, data: bytes, log_time: int, publish_time: int | None = None
+    ) -> None:
         """Write one serialized (CDR) message; times in ns since the epoch."""
         t = self.topics[topic]
         if publish_time is None:
             stamp = stamp_from_cdr(data) if t.header else None
-            publish_time = log_time if stamp is None else stamp  # a stamp of 0 (tick 0 in sim time) is a stamp
+            publish_time = (
+                log_time if stamp is None else stamp
+            )  # a stamp of 0 (tick 0 in sim time) is a stamp
         f = self.files[-1]
-        if self.split_duration > 0 and f.start is not None and log_time - f.start >= self.split_duration * 1e9 \
-                or self.split_size > 0 and f.bytes >= self.split_size:
+        if (
+            self.split_duration > 0
+            and f.start is not None
+            and log_time - f.start >= self.split_duration * 1e9
+            or self.split_size > 0
+            and f.bytes >= self.split_size
+        ):
             self._finish_file()
             self._open_file()
             f = self.files[-1]
-        self._writer.add_message(channel_id=t.channel, log_time=log_time, data=bytes(data),
-                                 publish_time=publish_time, sequence=t.count)
+        self._writer.add_message(
+            channel_id=t.channel,
+            log_time=log_time,
+            data=bytes(data),
+            publish_time=publish_time,
+            sequence=t.count,
+        )
         t.count += 1
         f.count += 1
         f.bytes += len(data) + 31  # + the message record's header
@@ -199,19 +249,23 @@ class BagWriter:
             return
         self._finish_file()
         self._writer = None
-        write_metadata(self.directory, [(f.path.name, f.start or 0, f.end, f.count) for f in self.files],
-                       [(t.name, t.msgtype, t.qos, t.type_hash, t.count) for t in self.topics.values()],
-                       compression=self.compression)
+        write_metadata(
+            self.directory,
+            [(f.path.name, f.start or 0, f.end, f.count) for f in self.files],
+            [(t.name, t.msgtype, t.qos, t.type_hash, t.count) for t in self.topics.values()],
+            compression=self.compression,
+        )
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> 'BagWriter':
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
 
 
-def write_metadata(directory: Path, files, topics, *, compression: str = "none") -> Path:
-    """metadata.yaml of rosbag2 version 9.
+def write_metadata(directory: Path, files, topics, *, compression: str = 'none') -> Path:
+    """
+    metadata.yaml of rosbag2 version 9.
 
     files: [(relative path, start ns, end ns, message count)];
     topics: [(name, type, offered QoS list, type hash, message count)].
@@ -221,27 +275,43 @@ def write_metadata(directory: Path, files, topics, *, compression: str = "none")
     start = min(starts) if starts else 0
     end = max(ends) if ends else 0
     info = {
-        "version": 9,
-        "storage_identifier": "mcap",
-        "relative_file_paths": [p for p, *_ in files],
-        "duration": {"nanoseconds": max(0, end - start)},
-        "starting_time": {"nanoseconds_since_epoch": start},
-        "message_count": sum(c for *_, c in files),
-        "topics_with_message_count": [
-            {"topic_metadata": {"name": n, "type": ty, "serialization_format": "cdr", "offered_qos_profiles": q,
-                                "type_description_hash": h},
-             "message_count": c}
-            for n, ty, q, h, c in topics],
-        # MCAP chunk compression is inside the files (rosbag2's storage preset), not file/message compression
-        "compression_format": "",
-        "compression_mode": "",
-        "files": [{"path": p, "starting_time": {"nanoseconds_since_epoch": s}, "duration": {"nanoseconds": max(0, e - s)},
-                   "message_count": c} for p, s, e, c in files],
-        "custom_data": {"writer": LIBRARY, "chunk_compression": compression},
-        "ros_distro": "kilted",
+        'version': 9,
+        'storage_identifier': 'mcap',
+        'relative_file_paths': [p for p, *_ in files],
+        'duration': {'nanoseconds': max(0, end - start)},
+        'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': sum(c for *_, c in files),
+        'topics_with_message_count': [
+            {
+                'topic_metadata': {
+                    'name': n,
+                    'type': ty,
+                    'serialization_format': 'cdr',
+                    'offered_qos_profiles': q,
+                    'type_description_hash': h,
+                },
+                'message_count': c,
+            }
+            for n, ty, q, h, c in topics
+        ],
+        # MCAP chunk compression is inside the files (rosbag2's storage preset), not file/message
+        # compression
+        'compression_format': '',
+        'compression_mode': '',
+        'files': [
+            {
+                'path': p,
+                'starting_time': {'nanoseconds_since_epoch': s},
+                'duration': {'nanoseconds': max(0, e - s)},
+                'message_count': c,
+            }
+            for p, s, e, c in files
+        ],
+        'custom_data': {'writer': LIBRARY, 'chunk_compression': compression},
+        'ros_distro': 'kilted',
     }
-    path = Path(directory) / "metadata.yaml"
-    tmp = path.with_suffix(".yaml.tmp")
-    tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
+    path = Path(directory) / 'metadata.yaml'
+    tmp = path.with_suffix('.yaml.tmp')
+    tmp.write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False))
     os.replace(tmp, path)
     return path

@@ -1,4 +1,5 @@
-"""Actuator models: SR drive (eq. 19) and hydraulic brake (eq. 20).
+"""
+Actuator models: SR drive (eq. 19) and hydraulic brake (eq. 20).
 
 Both are first-order lags of their inner torque loops,
 ``tau dT/dt + T = T_ref``, discretised exactly for a reference held constant
@@ -11,42 +12,61 @@ drive only drives and the brake only brakes (section 3.3), so both torques
 are >= 0.  An optional rate limit [N m/s] bounds |T[k+1] - T[k]| / dt, as a
 hydraulic valve or a current-limited drive does.
 """
+
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Mapping
 
-from .errors import ConfigError, check_keys
+from .errors import check_keys, ConfigError
 
 
 @dataclass(frozen=True)
 class ActuatorParams:
-    """tau: time constant T_Drive or T_Brake [s] (0 = ideal); T_max [N m]; rate_limit [N m/s] (0 = none)."""
+    """
+    tau: time constant T_Drive or T_Brake [s] (0 = ideal); T_max [N m].
+
+    Rate_limit [N m/s] (0 = none).
+    """
 
     tau: float
     T_max: float = 10000.0
     rate_limit: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("tau", "T_max", "rate_limit"):
+        for name in ('tau', 'T_max', 'rate_limit'):
             val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-                raise ConfigError(f"actuator parameter {name!r} must be a finite number, got {val!r}")
+            if (
+                isinstance(val, bool)
+                or not isinstance(val, (int, float))
+                or not math.isfinite(val)
+            ):
+                raise ConfigError(
+                    f'actuator parameter {name!r} must be a finite number, got {val!r}'
+                )
         if self.tau < 0.0:
-            raise ConfigError(f"actuator time constant tau must be >= 0 s, got {self.tau}")
+            raise ConfigError(f'actuator time constant tau must be >= 0 s, got {self.tau}')
         if self.T_max <= 0.0:
-            raise ConfigError(f"actuator torque limit T_max must be > 0 N m, got {self.T_max}")
+            raise ConfigError(f'actuator torque limit T_max must be > 0 N m, got {self.T_max}')
         if self.rate_limit < 0.0:
-            raise ConfigError(f"actuator rate_limit must be >= 0 N m/s (0 = none), got {self.rate_limit}")
+            raise ConfigError(
+                f'actuator rate_limit must be >= 0 N m/s (0 = none), got {self.rate_limit}'
+            )
 
     @classmethod
-    def from_mapping(cls, data: Mapping, *, where: str) -> "ActuatorParams":
-        check_keys(data, known=("tau", "T_max", "rate_limit"), required=("tau",), where=where, what="actuator parameter")
+    def from_mapping(cls, data: Mapping, *, where: str) -> 'ActuatorParams':
+        check_keys(
+            data,
+            known=('tau', 'T_max', 'rate_limit'),
+            required=('tau',),
+            where=where,
+            what='actuator parameter',
+        )
         try:
             return cls(**{k: float(v) for k, v in data.items()})
         except (TypeError, ValueError) as exc:
-            raise ConfigError(f"{where}: {exc}") from None
+            raise ConfigError(f'{where}: {exc}') from None
 
 
 #: Shipped defaults (see config/): SR drive 8 ms, hydraulic brake 70 ms.
@@ -64,7 +84,7 @@ def clip_reference(T_ref: float, p: ActuatorParams) -> float:
 def lag_step(T: float, T_ref: float, dt: float, p: ActuatorParams) -> float:
     """Advance the actual torque T [N m] by dt [s] towards T_ref, eqs. (19)/(20), exactly."""
     if not dt > 0.0:
-        raise ValueError(f"lag_step: dt must be > 0 s, got {dt}")
+        raise ValueError(f'lag_step: dt must be > 0 s, got {dt}')
     ref = clip_reference(T_ref, p)
     if p.tau > 0.0:
         nxt = ref + (T - ref) * math.exp(-dt / p.tau)

@@ -1,4 +1,5 @@
-"""The whole SDBM in one loop, offline: plant, actuators, controller, driver.
+"""
+The whole SDBM in one loop, offline: plant, actuators, controller, driver.
 
 This is the same core code the nodes run, in the same order and with the
 same sample rate; the topic pipeline is represented by ``loop_delay``
@@ -10,19 +11,20 @@ equals this loop bit for bit.
 Used by the design tool (steady-state error of the nonlinear loop), by
 sweeps, and by tests as the reference for what the nodes must show.
 """
+
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from .actuators import ActuatorParams, lag_step
-from .controller import ControllerParams, ControllerState, controller_step
+from .controller import controller_step, ControllerParams, ControllerState
 from .creep import PolachParams
 from .scenario import Scenario
 from .schedule import LOOP_DELAY_SAMPLES
-from .vehicle import VehicleParams, VehicleState, integrate, kinematics
+from .vehicle import integrate, kinematics, VehicleParams, VehicleState
 
 
 @dataclass(frozen=True)
@@ -54,9 +56,17 @@ class Trace:
     mode: np.ndarray  # str
 
 
-def simulate(setup: SdbmSetup, creep: PolachParams, demand, *, v0: float, duration: float,
-             scenario: Scenario | None = None) -> Trace:
-    """Run the closed loop for ``duration`` s with ``demand(t)`` [N m].
+def simulate(
+    setup: SdbmSetup,
+    creep: PolachParams,
+    demand,
+    *,
+    v0: float,
+    duration: float,
+    scenario: Scenario | None = None,
+) -> Trace:
+    """
+    Run the closed loop for ``duration`` s with ``demand(t)`` [N m].
 
     With a ``scenario`` the run also stops as the scenario says (standstill hold).
     """
@@ -92,7 +102,8 @@ def simulate(setup: SdbmSetup, creep: PolachParams, demand, *, v0: float, durati
         x, info = integrate(x, T_D, T_B, dt, vp, creep, h0=h)
         h = info.h_next
     a = np.asarray(rows)
-    return Trace(*(a[:, j] for j in range(a.shape[1])), mode=np.asarray(modes))
+    cols = {f.name: a[:, j] for j, f in enumerate(fields(Trace)) if f.name != 'mode'}
+    return Trace(**cols, mode=np.asarray(modes))
 
 
 def simulate_scenario(setup: SdbmSetup, sc: Scenario) -> Trace:

@@ -1,12 +1,14 @@
-"""YAML loading of creep-force sets and other core configuration.
+"""
+YAML loading of creep-force sets and other core configuration.
 
 Pure Python + PyYAML; every error names the file and the field.
 """
+
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
+import sys
 from typing import Any, Mapping
 
 import yaml
@@ -16,7 +18,8 @@ from .errors import ConfigError
 
 
 def package_share() -> Path:
-    """Directory holding ``config/`` (and ``launch/``) of the installed or source package.
+    """
+    Directory holding ``config/`` (and ``launch/``) of the installed or source package.
 
     Order: the ament index (a colcon install), ``<prefix>/share/sdbm_ros`` of
     this interpreter (a pip install), then the source tree (editable install).
@@ -24,22 +27,22 @@ def package_share() -> Path:
     try:  # a ROS install; the import is not rclpy and raises in a plain venv
         from ament_index_python.packages import get_package_share_directory
 
-        p = Path(get_package_share_directory("sdbm_ros"))
-        if (p / "config").is_dir():
+        p = Path(get_package_share_directory('sdbm_ros'))
+        if (p / 'config').is_dir():
             return p
     except Exception:  # noqa: BLE001 - any failure means "not an ament install"
         pass
-    p = Path(sys.prefix) / "share" / "sdbm_ros"
-    if (p / "config").is_dir():
+    p = Path(sys.prefix) / 'share' / 'sdbm_ros'
+    if (p / 'config').is_dir():
         return p
     return Path(__file__).resolve().parents[2]
 
 
 def config_path(name: str) -> Path:
     """Path of a shipped file under ``config/`` (e.g. ``'creep_sets.yaml'``)."""
-    p = package_share() / "config" / name
+    p = package_share() / 'config' / name
     if not p.exists():
-        raise ConfigError(f"shipped config file {name!r} not found (looked in {p.parent})")
+        raise ConfigError(f'shipped config file {name!r} not found (looked in {p.parent})')
     return p
 
 
@@ -48,7 +51,8 @@ MAX_YAML_BYTES = 1 << 20
 
 
 class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, made to read numbers as rcl's (YAML 1.2) parser does, and without aliases.
+    """
+    PyYAML's safe loader, reading numbers as rcl's (YAML 1.2) parser does, without aliases.
 
     * ``5.0e6`` and ``1e3`` are floats (YAML 1.1 wants ``5.0e+6``), so a file
       means the same to the nodes and to the offline tools.
@@ -59,41 +63,51 @@ class _Loader(yaml.SafeLoader):
     def compose_node(self, parent, index):
         if self.check_event(yaml.AliasEvent):
             ev = self.peek_event()
-            raise yaml.composer.ComposerError(None, None, "aliases (*name) are not allowed in sdbm_ros files",
-                                              ev.start_mark)
+            raise yaml.composer.ComposerError(
+                None, None, 'aliases (*name) are not allowed in sdbm_ros files', ev.start_mark
+            )
         return super().compose_node(parent, index)
 
 
 _Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    __import__("re").compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"))
+    'tag:yaml.org,2002:float',
+    __import__('re').compile(r'^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$'),
+    list('-+0123456789'),
+)
 
 
 def load_yaml(path: str | os.PathLike) -> Any:
-    """Read a YAML file; every failure is a ConfigError naming the file (missing, too big, not UTF-8, syntax)."""
+    """
+    Read a YAML file; every failure is a ConfigError naming the file.
+
+    (missing, too big, not UTF-8, syntax).
+    """
     p = Path(path)
     try:
         if p.is_dir():
-            raise ConfigError(f"{p}: is a directory, not a YAML file")
+            raise ConfigError(f'{p}: is a directory, not a YAML file')
         size = p.stat().st_size
         if size > MAX_YAML_BYTES:
-            raise ConfigError(f"{p}: {size} bytes is larger than the {MAX_YAML_BYTES} bytes a config file may have")
+            raise ConfigError(
+                f'{p}: {size} bytes is larger than the {MAX_YAML_BYTES} bytes a config file may '
+                'have'
+            )
         raw = p.read_bytes()
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror}") from None
+        raise ConfigError(f'{p}: cannot read: {exc.strerror}') from None
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode('utf-8')
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: not UTF-8 text (byte {exc.start})") from None
+        raise ConfigError(f'{p}: not UTF-8 text (byte {exc.start})') from None
     try:
         return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML: {' '.join(str(exc).split())}") from None
+        raise ConfigError(f'{p}: not valid YAML: {" ".join(str(exc).split())}') from None
 
 
 def creep_sets_from_yaml(path: str | os.PathLike) -> dict[str, PolachParams]:
-    """Creep-force sets from a YAML file.
+    """
+    Creep-force sets from a YAML file.
 
     Accepted forms: a single set (``{mu0: .., A: .., B: ..}``, named after the
     file), a scenario-like file with a ``creep:`` section, or a mapping of
@@ -102,18 +116,24 @@ def creep_sets_from_yaml(path: str | os.PathLike) -> dict[str, PolachParams]:
     p = Path(path)
     data = load_yaml(p)
     if not isinstance(data, Mapping) or not data:
-        raise ConfigError(f"{p}: expected a mapping of creep parameters or of named sets")
-    if "mu0" in data:
+        raise ConfigError(f'{p}: expected a mapping of creep parameters or of named sets')
+    if 'mu0' in data:
         return {p.stem: PolachParams.from_mapping(data, where=str(p))}
-    if "creep" in data:
-        return {str(data.get("name", p.stem)): PolachParams.from_mapping(data["creep"], where=f"{p}: creep")}
-    return {str(k): PolachParams.from_mapping(v, where=f"{p}: {k}") for k, v in data.items()}
+    if 'creep' in data:
+        return {
+            str(data.get('name', p.stem)): PolachParams.from_mapping(
+                data['creep'], where=f'{p}: creep'
+            )
+        }
+    return {str(k): PolachParams.from_mapping(v, where=f'{p}: {k}') for k, v in data.items()}
 
 
 def resolve_creep(spec: str) -> dict[str, PolachParams]:
-    """A set name (``fig6``) or a YAML file path -> {name: params}."""
+    """Return a set name (``fig6``) or a YAML file path -> {name: params}."""
     if spec in NAMED_SETS:
         return {spec: NAMED_SETS[spec]}
-    if os.path.exists(spec) or spec.endswith((".yaml", ".yml")):
+    if os.path.exists(spec) or spec.endswith(('.yaml', '.yml')):
         return creep_sets_from_yaml(spec)
-    raise ConfigError(f"{spec!r} is neither a creep set ({', '.join(sorted(NAMED_SETS))}) nor a YAML file")
+    raise ConfigError(
+        f'{spec!r} is neither a creep set ({", ".join(sorted(NAMED_SETS))}) nor a YAML file'
+    )

@@ -1,4 +1,5 @@
-"""Polach creep-force model of the wheel-rail contact, eqs. (12)-(15) and (40).
+"""
+Polach creep-force model of the wheel-rail contact, eqs. (12)-(15) and (40).
 
 All functions accept floats or numpy arrays and broadcast.  Units:
 
@@ -13,22 +14,24 @@ eq. (13).  In the paper's vehicle model both are tied together by
 ``v_s = s v``; :func:`creep_force_curve` evaluates that curve for a fixed
 vehicle speed, which is what Fig. 4 shows.
 """
+
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields
+import math
 from typing import Mapping
 
 import numpy as np
 
-from .errors import ConfigError, check_keys
+from .errors import check_keys, ConfigError
 
 TWO_OVER_PI = 2.0 / math.pi
 
 
 @dataclass(frozen=True)
 class PolachParams:
-    """Parameters of the Polach creep-force curve.
+    """
+    Parameters of the Polach creep-force curve.
 
     Attributes
     ----------
@@ -40,6 +43,7 @@ class PolachParams:
         Exponential friction decrease with creep velocity [s/m], eq. (13).
     KA, KS : float
         Shape coefficients of eq. (12) [-], both > 0.
+
     """
 
     mu0: float
@@ -51,27 +55,46 @@ class PolachParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             val = getattr(self, f.name)
-            if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val):
-                raise ConfigError(f"creep parameter {f.name!r} must be a finite number, got {val!r}")
+            if (
+                not isinstance(val, (int, float))
+                or isinstance(val, bool)
+                or not math.isfinite(val)
+            ):
+                raise ConfigError(
+                    f'creep parameter {f.name!r} must be a finite number, got {val!r}'
+                )
         if not 0.0 < self.mu0 <= 2.0:
             raise ConfigError(f"creep parameter 'mu0' must be in (0, 2], got {self.mu0}")
         if not 0.0 <= self.A <= 1.0:
-            raise ConfigError(f"creep parameter 'A' (mu_inf/mu0, eq. 14) must be in [0, 1], got {self.A}")
+            raise ConfigError(
+                f"creep parameter 'A' (mu_inf/mu0, eq. 14) must be in [0, 1], got {self.A}"
+            )
         if self.B < 0.0:
             raise ConfigError(f"creep parameter 'B' [s/m] must be >= 0, got {self.B}")
         if self.KA <= 0.0 or self.KS <= 0.0:
-            raise ConfigError(f"creep parameters 'KA' and 'KS' must be > 0, got KA={self.KA}, KS={self.KS}")
+            raise ConfigError(
+                f"creep parameters 'KA' and 'KS' must be > 0, got KA={self.KA}, KS={self.KS}"
+            )
 
     @classmethod
-    def from_mapping(cls, data: Mapping, *, where: str = "creep") -> "PolachParams":
+    def from_mapping(cls, data: Mapping, *, where: str = 'creep') -> 'PolachParams':
         """Build from a mapping such as a YAML section; names the bad field."""
-        check_keys(data, known={f.name for f in fields(cls)}, required=("mu0", "A", "B"), where=where,
-                   what="creep parameter")
+        check_keys(
+            data,
+            known={f.name for f in fields(cls)},
+            required=('mu0', 'A', 'B'),
+            where=where,
+            what='creep parameter',
+        )
         try:
-            return cls(**{k: float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
-                          for k, v in data.items()})
+            return cls(
+                **{
+                    k: float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+                    for k, v in data.items()
+                }
+            )
         except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
+            raise ConfigError(f'{where}: {exc}') from None
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -80,13 +103,13 @@ class PolachParams:
 #: The paper's named rail conditions.
 NAMED_SETS: dict[str, PolachParams] = {
     # Fig. 4: dry rails
-    "dry": PolachParams(mu0=0.5, A=0.4, B=0.6),
+    'dry': PolachParams(mu0=0.5, A=0.4, B=0.6),
     # Fig. 5: phase-portrait conditions
-    "fig5": PolachParams(mu0=0.1, A=0.6, B=0.4),
+    'fig5': PolachParams(mu0=0.1, A=0.6, B=0.4),
     # Fig. 6: nominal slippery rails
-    "fig6": PolachParams(mu0=0.1, A=0.4, B=0.6),
+    'fig6': PolachParams(mu0=0.1, A=0.4, B=0.6),
     # Fig. 7: critical slippery rails (steeper falling branch)
-    "fig7": PolachParams(mu0=0.15, A=0.15, B=0.95),
+    'fig7': PolachParams(mu0=0.15, A=0.15, B=0.95),
 }
 
 
@@ -95,7 +118,9 @@ def named_set(name: str) -> PolachParams:
     try:
         return NAMED_SETS[name]
     except KeyError:
-        raise ConfigError(f"unknown creep parameter set {name!r}; known: {sorted(NAMED_SETS)}") from None
+        raise ConfigError(
+            f'unknown creep parameter set {name!r}; known: {sorted(NAMED_SETS)}'
+        ) from None
 
 
 def friction_coefficient(v_s, p: PolachParams):
@@ -115,7 +140,8 @@ def creep_force(s, v_s, p: PolachParams):
 
 
 def creep_force_partials(s: float, v_s: float, p: PolachParams) -> tuple[float, float, float]:
-    """f_x and its partial derivatives w.r.t. s and v_s, for scalars.
+    """
+    f_x and its partial derivatives w.r.t. s and v_s, for scalars.
 
     Returns ``(f_x, df_x/ds, df_x/dv_s)``.  This is the integrator's inner
     loop, so it uses :mod:`math` on floats; it evaluates the same eqs. (12)
@@ -140,7 +166,8 @@ def creep_force_curve(s, v, p: PolachParams):
 
 
 def creep_force_curve_slope(s, v, p: PolachParams):
-    """Total slope d f_x / d s of the full curve (12)-(13) at fixed v.
+    """
+    Total slope d f_x / d s of the full curve (12)-(13) at fixed v.
 
     Analytic derivative of :func:`creep_force_curve`:
     df/ds = mu(v_s) shape'(s) + v mu'(v_s) shape(s) with v_s = s v.
@@ -169,7 +196,8 @@ def creep_force_approx_slope(s, v, p: PolachParams):
 
 
 def peak(v: float, p: PolachParams, *, sign: float = 1.0) -> tuple[float, float]:
-    """Creepage and value of the creep-force maximum at vehicle speed v.
+    """
+    Creepage and value of the creep-force maximum at vehicle speed v.
 
     Returns ``(s_peak, f_peak)`` for braking (``sign=+1``) or the minimum for
     driving (``sign=-1``).  Found on a log grid and refined by bisection on

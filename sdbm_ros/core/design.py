@@ -1,4 +1,5 @@
-"""Controller design check over the whole parameter box and speed range.
+"""
+Controller design check over the whole parameter box and speed range.
 
 For each protection loop the sampled open loop is
 
@@ -18,15 +19,16 @@ is positive and the controller acts on s_R - s; the WKP plant G_SK (50) is
 negative and the controller acts on v_s - v_s,R.  Closed-loop poles are the
 roots of den(L) + num(L); stability means all inside the unit circle.
 """
+
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
+import math
 
 import numpy as np
 
 from .actuators import ActuatorParams
-from .controller import ControllerParams, LoopParams, controller_tf_z
+from .controller import controller_tf_z, ControllerParams, LoopParams
 from .linear import ParameterBox, pole, sigma_approx, sigma_max, worst_sigma_params
 from .vehicle import VehicleParams
 
@@ -57,10 +59,10 @@ def plant_z(kind: str, v: float, p: float, spec: DesignSpec) -> tuple[np.ndarray
     """z^-d Lag(z) WR(z) of loop ``kind`` ('wsp' or 'wkp') at speed v and pole p [rad/s]."""
     Ts = spec.Ts
     vp = spec.vehicle
-    c = vp.eta / v if kind == "wsp" else vp.eta
+    c = vp.eta / v if kind == 'wsp' else vp.eta
     phi = math.exp(p * Ts)
     gam = c * (phi - 1.0) / p if abs(p) > 1e-12 else c * Ts
-    tau = (spec.brake if kind == "wsp" else spec.drive).tau
+    tau = (spec.brake if kind == 'wsp' else spec.drive).tau
     a = math.exp(-Ts / tau) if tau > 0 else 0.0
     num = np.array([(1.0 - a) * gam, 0.0])  # (1-a) z * gam
     den = np.polymul([1.0, -a], [1.0, -phi])
@@ -69,7 +71,7 @@ def plant_z(kind: str, v: float, p: float, spec: DesignSpec) -> tuple[np.ndarray
 
 
 def loop_params(kind: str, spec: DesignSpec) -> LoopParams:
-    return spec.controller.wsp if kind == "wsp" else spec.controller.wkp
+    return spec.controller.wsp if kind == 'wsp' else spec.controller.wkp
 
 
 def open_loop(kind: str, v: float, p: float, spec: DesignSpec, loop: LoopParams | None = None):
@@ -80,11 +82,17 @@ def open_loop(kind: str, v: float, p: float, spec: DesignSpec, loop: LoopParams 
 
 
 def nyquist_count(num, den, r: float = 1.0 - 1e-7) -> dict:
-    """The discrete Nyquist criterion for L = num/den (polynomials in z), open-loop unstable allowed.
+    """
+    Count for the discrete Nyquist criterion of L = num/den (polynomials in z).
 
-    ``P``: open-loop poles outside the contour |z| = r (just inside the unit circle, so poles on it,
-    such as an integrator at z = 1, count as outside); ``N``: counter-clockwise encirclements of -1 by
-    L(r e^(j theta)), theta from -pi to pi, counted numerically (winding of 1 + L); ``Z``: closed-loop
+    The open loop may be unstable.
+
+    ``P``: open-loop poles outside the contour |z| = r (just inside the unit circle, so poles on
+    it,
+    such as an integrator at z = 1, count as outside); ``N``: counter-clockwise encirclements of -1
+    by
+    L(r e^(j theta)), theta from -pi to pi, counted numerically (winding of 1 + L); ``Z``:
+    closed-loop
     poles outside, from the roots.  The argument principle gives N = P - Z; stability needs Z = 0,
     i.e. N = P encirclements.
     """
@@ -97,7 +105,7 @@ def nyquist_count(num, den, r: float = 1.0 - 1e-7) -> dict:
     z = r * np.exp(1j * th)
     w = 1.0 + np.polyval(num, z) / np.polyval(den, z)
     N = int(round((np.unwrap(np.angle(w))[-1] - np.unwrap(np.angle(w))[0]) / (2 * np.pi)))
-    return {"P": P, "N": N, "Z": Z}
+    return {'P': P, 'N': N, 'Z': Z}
 
 
 def closed_loop_poles(num, den, k: float = 1.0) -> np.ndarray:
@@ -142,25 +150,56 @@ class PointResult:
     poles_s: list = field(default_factory=list)  # closed-loop poles mapped to s = ln(z)/Ts [rad/s]
 
     def ok(self, req: Requirements) -> bool:
-        return (self.stable and self.phase_margin_deg is not None and self.phase_margin_deg >= req.phase_margin_deg
-                and min(self.gain_margin_up_db, self.gain_margin_down_db) >= req.gain_margin_db)
+        return (
+            self.stable
+            and self.phase_margin_deg is not None
+            and self.phase_margin_deg >= req.phase_margin_deg
+            and self.gain_margin_up_db is not None
+            and self.gain_margin_down_db is not None
+            and min(self.gain_margin_up_db, self.gain_margin_down_db) >= req.gain_margin_db
+        )
 
     def as_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in ("kind", "v", "pole", "params", "stable", "max_pole_radius", "phase_margin_deg",
-                                           "gain_margin_up_db", "gain_margin_down_db", "crossover_rad_s", "bandwidth_rad_s")}
-        d["closed_loop_poles_s"] = [[float(z.real), float(z.imag)] for z in self.poles_s]
-        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+        d = {
+            k: getattr(self, k)
+            for k in (
+                'kind',
+                'v',
+                'pole',
+                'params',
+                'stable',
+                'max_pole_radius',
+                'phase_margin_deg',
+                'gain_margin_up_db',
+                'gain_margin_down_db',
+                'crossover_rad_s',
+                'bandwidth_rad_s',
+            )
+        }
+        d['closed_loop_poles_s'] = [[float(z.real), float(z.imag)] for z in self.poles_s]
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()
+        }
 
 
-def analyse_point(kind: str, v: float, params: dict, spec: DesignSpec, *, margins: bool = True,
-                  loop: LoopParams | None = None) -> PointResult:
-    sig = float(sigma_approx(v, params["s0"], params["mu0"], params["A"], params["B"], params["k"]))
+def analyse_point(
+    kind: str,
+    v: float,
+    params: dict,
+    spec: DesignSpec,
+    *,
+    margins: bool = True,
+    loop: LoopParams | None = None,
+) -> PointResult:
+    sig = float(
+        sigma_approx(v, params['s0'], params['mu0'], params['A'], params['B'], params['k'])
+    )
     p = float(pole(sig, spec.vehicle))
     num, den = open_loop(kind, v, p, spec, loop)
     zp = closed_loop_poles(num, den)
     rad = float(np.max(np.abs(zp)))
     res = PointResult(kind=kind, v=v, pole=p, params=params, stable=rad < 1.0, max_pole_radius=rad)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide='ignore', invalid='ignore'):
         res.poles_s = list(np.log(zp.astype(complex)) / spec.Ts)
     if margins and res.stable:
         _margins(res, num, den, spec.Ts)
@@ -215,21 +254,34 @@ class LoopReport:
         w = self.worst
         bw_ok = w.bandwidth_rad_s is not None and w.bandwidth_rad_s > self.worst_pole
         return {
-            "loop": self.kind,
-            "controller": self.loop.as_dict(),
-            "passed": self.passed,
-            "points_checked": len(self.points),
-            "failures": len(self.failures),
-            "worst_pole_rad_s": self.worst_pole,
-            "bandwidth_above_worst_pole": bw_ok,
-            "worst_case": w.as_dict(),
-            "min_phase_margin_deg": min((p.phase_margin_deg for p in self.points if p.phase_margin_deg is not None),
-                                        default=None),
+            'loop': self.kind,
+            'controller': self.loop.as_dict(),
+            'passed': self.passed,
+            'points_checked': len(self.points),
+            'failures': len(self.failures),
+            'worst_pole_rad_s': self.worst_pole,
+            'bandwidth_above_worst_pole': bw_ok,
+            'worst_case': w.as_dict(),
+            'min_phase_margin_deg': min(
+                (p.phase_margin_deg for p in self.points if p.phase_margin_deg is not None),
+                default=None,
+            ),
         }
 
 
-def verify_loop(kind: str, spec: DesignSpec, loop: LoopParams | None = None, *, n_v: int | None = None) -> LoopReport:
-    """Check one loop at every speed of the grid and every corner of the box (and the sigma_max point)."""
+def _pm(p: 'PointResult') -> float:
+    """Return the phase margin of a point for sorting (no margin: +inf)."""
+    return p.phase_margin_deg if p.phase_margin_deg is not None else math.inf
+
+
+def verify_loop(
+    kind: str, spec: DesignSpec, loop: LoopParams | None = None, *, n_v: int | None = None
+) -> LoopReport:
+    """
+    Check one loop at every speed of the grid and every corner of the box.
+
+    (and the sigma_max point).
+    """
     loop = loop or loop_params(kind, spec)
     sp = spec if n_v is None else replace(spec, n_v=n_v)
     corners = list(spec.box.corners())
@@ -243,21 +295,36 @@ def verify_loop(kind: str, spec: DesignSpec, loop: LoopParams | None = None, *, 
         for i in {int(order[0]), int(order[-1])}:
             res[i] = analyse_point(kind, v, cand[i], spec, margins=True, loop=loop)
         points.extend(res)
-    fails = [p for p in points if not p.stable or (p.phase_margin_deg is not None and not p.ok(spec.req))]
+    fails = [
+        p
+        for p in points
+        if not p.stable or (p.phase_margin_deg is not None and not p.ok(spec.req))
+    ]
     if fails:
-        worst = max((p for p in fails if not p.stable), key=lambda p: p.max_pole_radius, default=None) or \
-            min(fails, key=lambda p: p.phase_margin_deg)
+        worst = max(
+            (p for p in fails if not p.stable), key=lambda p: p.max_pole_radius, default=None
+        ) or min(fails, key=_pm)
     else:
-        worst = min((p for p in points if p.phase_margin_deg is not None), key=lambda p: p.phase_margin_deg)
+        worst = min(
+            (p for p in points if p.phase_margin_deg is not None), key=_pm
+        )
     c = spec.vehicle.g / (spec.vehicle.lam - 1.0)
-    return LoopReport(kind=kind, loop=loop, points=points, worst=worst,
-                      worst_pole=float(c * sigma_max(spec.box.v[0], spec.box)),
-                      passed=not fails, failures=fails)
+    return LoopReport(
+        kind=kind,
+        loop=loop,
+        points=points,
+        worst=worst,
+        worst_pole=float(c * sigma_max(spec.box.v[0], spec.box)),
+        passed=not fails,
+        failures=fails,
+    )
 
 
-def suggest_loop(kind: str, spec: DesignSpec, *, n_v: int = 8, seed: int = 0, n_random: int = 40,
-                 progress=None) -> tuple[LoopParams, LoopReport]:
-    """Search K_R, T_V, T (T_I and the schedule kept) for the largest worst-case phase margin.
+def suggest_loop(
+    kind: str, spec: DesignSpec, *, n_v: int = 8, seed: int = 0, n_random: int = 40, progress=None
+) -> tuple[LoopParams, LoopReport]:
+    """
+    Search K_R, T_V, T (T_I and the schedule kept) for the largest worst-case phase margin.
 
     ``progress(done, total)``, when given, is called after every candidate checked.
 
@@ -280,8 +347,12 @@ def suggest_loop(kind: str, spec: DesignSpec, *, n_v: int = 8, seed: int = 0, n_
         rep = verify_loop(kind, spec, lp, n_v=n_v)
         if any(not p.stable for p in rep.points):
             return -1e9 + -sum(p.max_pole_radius for p in rep.points if not p.stable)
-        pm = min(p.phase_margin_deg for p in rep.points if p.phase_margin_deg is not None)
-        gm = min(min(p.gain_margin_up_db, p.gain_margin_down_db) for p in rep.points if p.gain_margin_up_db is not None)
+        pm = min(_pm(p) for p in rep.points if p.phase_margin_deg is not None)
+        gm = min(
+            min(p.gain_margin_up_db, p.gain_margin_down_db)
+            for p in rep.points
+            if p.gain_margin_up_db is not None and p.gain_margin_down_db is not None
+        )
         return min(pm - spec.req.phase_margin_deg, 5.0 * (gm - spec.req.gain_margin_db))
 
     best, best_s = base, score(base)
@@ -289,7 +360,9 @@ def suggest_loop(kind: str, spec: DesignSpec, *, n_v: int = 8, seed: int = 0, n_
     for K in base.K_R * np.geomspace(0.25, 4.0, 5):
         for TV in np.geomspace(0.01, 0.5, 5):
             for ratio in (0.1, 0.25, 0.5):
-                if TV * ratio < Ts:  # keep the lag pole below the Nyquist frequency's neighbourhood
+                if (
+                    TV * ratio < Ts
+                ):  # keep the lag pole below the Nyquist frequency's neighbourhood
                     continue
                 try:
                     lp = replace(base, K_R=float(K), T_V=float(TV), T=float(TV * ratio))
@@ -301,8 +374,12 @@ def suggest_loop(kind: str, spec: DesignSpec, *, n_v: int = 8, seed: int = 0, n_
     for _ in range(n_random):
         f = np.exp(rng.normal(0, 0.25, 3))
         try:
-            lp = replace(best, K_R=float(best.K_R * f[0]), T_V=float(best.T_V * f[1]),
-                         T=float(max(Ts, min(best.T * f[2], best.T_V * f[1] * 0.9))))
+            lp = replace(
+                best,
+                K_R=float(best.K_R * f[0]),
+                T_V=float(best.T_V * f[1]),
+                T=float(max(Ts, min(best.T * f[2], best.T_V * f[1] * 0.9))),
+            )
         except Exception:  # noqa: BLE001
             continue
         s = score(lp)
@@ -312,15 +389,21 @@ def suggest_loop(kind: str, spec: DesignSpec, *, n_v: int = 8, seed: int = 0, n_
     done[0] = total - 1
     tick()
     if not rep.passed:
-        raise RuntimeError(f"{kind}: no K_R, T_V, T found that meets phase margin {spec.req.phase_margin_deg} deg "
-                           f"and gain margin {spec.req.gain_margin_db} dB over the box; best worst-case "
-                           f"phase margin {rep.summary(spec.req)['min_phase_margin_deg']}")
+        raise RuntimeError(
+            f'{kind}: no K_R, T_V, T found that meets phase margin '
+            f'{spec.req.phase_margin_deg} deg '
+            f'and gain margin {spec.req.gain_margin_db} dB over the box; best worst-case '
+            f'phase margin {rep.summary(spec.req)["min_phase_margin_deg"]}'
+        )
     return best, rep
 
 
 # ------------------------------------------------------ nonlinear tracking
-def nonlinear_tracking(setup, cp, kind: str, demand: float, *, settle: float = 1.0, v_split: float = 2.0) -> dict:
-    """Steady-state tracking error of one loop with the nonlinear core model in closed loop.
+def nonlinear_tracking(
+    setup, cp, kind: str, demand: float, *, settle: float = 1.0, v_split: float = 2.0
+) -> dict:
+    """
+    Steady-state tracking error of one loop with the nonlinear core model in closed loop.
 
     WSP: braking with ``demand`` [N m] from v = 20 m/s to a stop; WKP: driving
     with ``demand`` from v = 1 m/s for 15 s.  The error is taken over the samples
@@ -333,29 +416,32 @@ def nonlinear_tracking(setup, cp, kind: str, demand: float, *, settle: float = 1
     from .closed_loop import simulate
 
     p = setup.controller
-    if kind == "wsp":
+    if kind == 'wsp':
         tr = simulate(setup, cp, lambda t: -demand, v0=20.0, duration=80.0)
-        active = tr.mode == "slide_protection"
+        active = tr.mode == 'slide_protection'
         err = tr.s - p.s_ref
-        bands = {"": tr.v > v_split, "low_speed": (tr.v > p.v_cutoff) & (tr.v <= v_split)}
+        bands = {'': tr.v > v_split, 'low_speed': (tr.v > p.v_cutoff) & (tr.v <= v_split)}
     else:
         tr = simulate(setup, cp, lambda t: demand, v0=1.0, duration=15.0)
-        active = tr.mode == "skid_protection"
+        active = tr.mode == 'skid_protection'
         err = tr.v_s - p.v_s_ref
-        bands = {"": np.ones_like(active)}
+        bands = {'': np.ones_like(active)}
     if not active.any():
-        return {"active": False}
+        return {'active': False}
     t_on = tr.t[np.argmax(active)]
-    out: dict = {"active": True}
+    out: dict = {'active': True}
     for band, extra in bands.items():
         sel = active & (tr.t >= t_on + settle) & extra
         e = err[sel]
-        stats = {"samples": int(sel.sum())}
+        stats: dict[str, float] = {'samples': int(sel.sum())}
         if sel.any():
-            stats.update(mean_error=float(e.mean()), mean_abs_error=float(np.abs(e).mean()),
-                         max_abs_error=float(np.abs(e).max()))
+            stats.update(
+                mean_error=float(e.mean()),
+                mean_abs_error=float(np.abs(e).mean()),
+                max_abs_error=float(np.abs(e).max()),
+            )
         if band:
-            out[band] = {"v_range_mps": [float(p.v_cutoff), float(v_split)], **stats}
+            out[band] = {'v_range_mps': [float(p.v_cutoff), float(v_split)], **stats}
         else:
             out.update(stats)
     return out
@@ -364,67 +450,99 @@ def nonlinear_tracking(setup, cp, kind: str, demand: float, *, settle: float = 1
 # ------------------------------------------------------------ config file
 @dataclass(frozen=True)
 class NonlinearCheck:
-    sets: tuple[str, ...] = ("fig6", "fig7")
+    sets: tuple[str, ...] = ('fig6', 'fig7')
     brake_demand: float = 4000.0
     drive_demand: float = 6000.0
 
 
-def load_design_config(path) -> tuple[DesignSpec, "object", NonlinearCheck]:
+def load_design_config(path) -> tuple[DesignSpec, 'object', NonlinearCheck]:
     """Read a design config (see config/design.yaml) -> (DesignSpec, SdbmSetup, NonlinearCheck)."""
     from pathlib import Path
 
     from .closed_loop import SdbmSetup
     from .config import load_yaml
-    from .errors import ConfigError, check_keys
+    from .errors import check_keys, ConfigError
     from .param_specs import actuator_from, controller_from, read_params_files, vehicle_from
 
     path = Path(path)
     data = load_yaml(path)
-    check_keys(data, known=("params", "box", "loop_delay_samples", "speed_points", "requirements", "nonlinear_check",
-                            "controller"), required=("params", "box"), where=str(path))
+    check_keys(
+        data,
+        known=(
+            'params',
+            'box',
+            'loop_delay_samples',
+            'speed_points',
+            'requirements',
+            'nonlinear_check',
+            'controller',
+        ),
+        required=('params', 'box'),
+        where=str(path),
+    )
     rel = lambda p: (path.parent / p) if not Path(p).is_absolute() else Path(p)  # noqa: E731
     # one parameter file or a list applied in order (as several --params-file: the later wins)
-    plist = data["params"] if isinstance(data["params"], list) else [data["params"]]
+    plist = data['params'] if isinstance(data['params'], list) else [data['params']]
     if not plist or not all(isinstance(x, str) for x in plist):
-        raise ConfigError(f"{path}: params must name a parameter file or a list of them, got {data['params']!r}")
+        raise ConfigError(
+            f'{path}: params must name a parameter file or a list of them, got {data["params"]!r}'
+        )
     vals = read_params_files([rel(x) for x in plist])
-    if isinstance(data.get("controller"), dict):  # inline overrides of the controller's parameters
+    if isinstance(data.get('controller'), dict):  # inline overrides of the controller's parameters
         from .param_specs import flatten, node_values
 
-        vals["controller"] = node_values("controller", {**vals["controller"], **flatten(data["controller"])},
-                                         where=f"{path}: controller")
-    rates = {n: vals[n]["rate_hz"] for n in ("plant", "brake", "drive", "controller")}
+        vals['controller'] = node_values(
+            'controller',
+            {**vals['controller'], **flatten(data['controller'])},
+            where=f'{path}: controller',
+        )
+    rates = {n: vals[n]['rate_hz'] for n in ('plant', 'brake', 'drive', 'controller')}
     if len(set(rates.values())) != 1:
-        raise ConfigError(f"{path}: the design assumes one rate for plant, actuators and controller, got {rates}")
-    box_data = load_yaml(rel(data["box"]))
-    box = ParameterBox.from_mapping(box_data, where=str(rel(data["box"])))
+        raise ConfigError(
+            f'{path}: the design assumes one rate for plant, actuators and controller, got {rates}'
+        )
+    box_data = load_yaml(rel(data['box']))
+    box = ParameterBox.from_mapping(box_data, where=str(rel(data['box'])))
     # "graph": the delay of the node graph's scheduling (sdbm_ros.core.schedule), one sample
-    d = data.get("loop_delay_samples", "graph")
-    if d == "graph":
+    d = data.get('loop_delay_samples', 'graph')
+    if d == 'graph':
         from .schedule import LOOP_DELAY_SAMPLES
 
         d = LOOP_DELAY_SAMPLES
     if not isinstance(d, int) or isinstance(d, bool) or d < 0:
-        raise ConfigError(f"{path}: loop_delay_samples must be a whole number >= 0, got {d!r}")
-    n_v = data.get("speed_points", 40)
+        raise ConfigError(f'{path}: loop_delay_samples must be a whole number >= 0, got {d!r}')
+    n_v = data.get('speed_points', 40)
     if not isinstance(n_v, int) or n_v < 1:
-        raise ConfigError(f"{path}: speed_points must be a whole number >= 1, got {n_v!r}")
-    rq = data.get("requirements", {}) or {}
+        raise ConfigError(f'{path}: speed_points must be a whole number >= 1, got {n_v!r}')
+    rq = data.get('requirements', {}) or {}
     try:
         req = Requirements(**{k: float(v) for k, v in rq.items()})
     except TypeError:
-        raise ConfigError(f"{path}: requirements takes phase_margin_deg and gain_margin_db, got {sorted(rq)}") from None
-    nc = data.get("nonlinear_check", {}) or {}
+        raise ConfigError(
+            f'{path}: requirements takes phase_margin_deg and gain_margin_db, got {sorted(rq)}'
+        ) from None
+    nc = data.get('nonlinear_check', {}) or {}
     try:
-        check = NonlinearCheck(sets=tuple(nc.get("sets", ("fig6", "fig7"))),
-                               brake_demand=float(nc.get("brake_demand", 4000.0)),
-                               drive_demand=float(nc.get("drive_demand", 6000.0)))
+        check = NonlinearCheck(
+            sets=tuple(nc.get('sets', ('fig6', 'fig7'))),
+            brake_demand=float(nc.get('brake_demand', 4000.0)),
+            drive_demand=float(nc.get('drive_demand', 6000.0)),
+        )
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{path}: nonlinear_check: {exc}") from None
-    vp = vehicle_from(vals["plant"])
-    ctrl = controller_from(vals["controller"])
-    drive = actuator_from(vals["drive"], where="drive")
-    brake = actuator_from(vals["brake"], where="brake")
-    spec = DesignSpec(vehicle=vp, drive=drive, brake=brake, controller=ctrl, box=box, loop_delay=d, n_v=n_v, req=req)
+        raise ConfigError(f'{path}: nonlinear_check: {exc}') from None
+    vp = vehicle_from(vals['plant'])
+    ctrl = controller_from(vals['controller'])
+    drive = actuator_from(vals['drive'], where='drive')
+    brake = actuator_from(vals['brake'], where='brake')
+    spec = DesignSpec(
+        vehicle=vp,
+        drive=drive,
+        brake=brake,
+        controller=ctrl,
+        box=box,
+        loop_delay=d,
+        n_v=n_v,
+        req=req,
+    )
     setup = SdbmSetup(vehicle=vp, drive=drive, brake=brake, controller=ctrl, loop_delay=d)
     return spec, setup, check

@@ -9,15 +9,17 @@ class ConfigError(SdbmError, ValueError):
     """A parameter set, scenario or criteria file is invalid (names the field)."""
 
 
-def check_keys(data, *, known, required=(), where: str, what: str = "field") -> None:
+def check_keys(data, *, known, required=(), where: str, what: str = 'field') -> None:
     """Refuse a mapping with unknown or missing keys, naming them and where (ConfigError)."""
     from collections.abc import Mapping
 
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{where}: expected a mapping of {what}s {sorted(known)}, got {type(data).__name__}")
+        raise ConfigError(
+            f'{where}: expected a mapping of {what}s {sorted(known)}, got {type(data).__name__}'
+        )
     unknown = set(data) - set(known)
     if unknown:
-        raise ConfigError(f"{where}: unknown {what}(s) {sorted(unknown)}; known: {sorted(known)}")
+        raise ConfigError(f'{where}: unknown {what}(s) {sorted(unknown)}; known: {sorted(known)}')
     missing = set(required) - set(data)
     if missing:
-        raise ConfigError(f"{where}: missing {what}(s) {sorted(missing)}")
+        raise ConfigError(f'{where}: missing {what}(s) {sorted(missing)}')

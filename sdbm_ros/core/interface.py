@@ -1,4 +1,5 @@
-"""The topic interface of one SDBM, written once (no ROS import).
+"""
+The topic interface of one SDBM, written once (no ROS import).
 
 Every topic of an SDBM's namespace: its type, the fields it uses (with unit),
 who publishes it, and whether it is *periodic* (one sample per tick, stamped
@@ -13,25 +14,38 @@ few microseconds in ``struct`` where rclpy's Python message objects cost tens
 endian, encapsulation ``00 01 00 00``), identical to what rclpy serialises,
 so any ROS tool reads and writes these topics; big-endian senders are read too.
 """
+
 from __future__ import annotations
 
-import struct
 from dataclasses import dataclass
+import struct
 
-TWIST = "geometry_msgs/msg/TwistStamped"
-VECTOR3 = "geometry_msgs/msg/Vector3Stamped"
-WRENCH = "geometry_msgs/msg/WrenchStamped"
-STRING = "std_msgs/msg/String"
-DIAGNOSTICS = "diagnostic_msgs/msg/DiagnosticArray"
-PARAMETER_EVENT = "rcl_interfaces/msg/ParameterEvent"
+TWIST = 'geometry_msgs/msg/TwistStamped'
+VECTOR3 = 'geometry_msgs/msg/Vector3Stamped'
+WRENCH = 'geometry_msgs/msg/WrenchStamped'
+STRING = 'std_msgs/msg/String'
+DIAGNOSTICS = 'diagnostic_msgs/msg/DiagnosticArray'
+PARAMETER_EVENT = 'rcl_interfaces/msg/ParameterEvent'
 
 #: number of float64 after the header of each stamped type, and the field path of each
 DOUBLES = {
-    TWIST: ("twist.linear.x", "twist.linear.y", "twist.linear.z",
-            "twist.angular.x", "twist.angular.y", "twist.angular.z"),
-    VECTOR3: ("vector.x", "vector.y", "vector.z"),
-    WRENCH: ("wrench.force.x", "wrench.force.y", "wrench.force.z",
-             "wrench.torque.x", "wrench.torque.y", "wrench.torque.z"),
+    TWIST: (
+        'twist.linear.x',
+        'twist.linear.y',
+        'twist.linear.z',
+        'twist.angular.x',
+        'twist.angular.y',
+        'twist.angular.z',
+    ),
+    VECTOR3: ('vector.x', 'vector.y', 'vector.z'),
+    WRENCH: (
+        'wrench.force.x',
+        'wrench.force.y',
+        'wrench.force.z',
+        'wrench.torque.x',
+        'wrench.torque.y',
+        'wrench.torque.z',
+    ),
 }
 
 
@@ -46,7 +60,7 @@ class Field:
 @dataclass(frozen=True)
 class Topic:
     name: str  # relative to the SDBM's namespace
-    type: str
+    type: str  # noqa: A003 - the ROS type, as ROS names it
     fields: tuple[Field, ...]
     publisher: str  # node name
     periodic: bool  # one sample per tick (True) or on change (False)
@@ -55,48 +69,127 @@ class Topic:
 
     @property
     def kind(self) -> str:
-        return "periodic" if self.periodic else "on change"
+        return 'periodic' if self.periodic else 'on change'
 
 
-FRAME = "wheel"
+FRAME = 'wheel'
 
 TOPICS: tuple[Topic, ...] = (
-    Topic("vehicle/velocity", TWIST, (Field("v", "twist.linear.x", "m/s", "vehicle speed v"),), "plant", True),
-    Topic("wheel/velocity", TWIST, (Field("omega", "twist.angular.y", "rad/s", "wheel angular velocity omega"),
-                                    Field("R_omega", "twist.linear.x", "m/s", "wheel circumferential speed R omega")),
-          "plant", True),
-    Topic("wheel/creep", VECTOR3, (Field("s", "vector.x", "-", "creepage s, eq. (4)"),
-                                   Field("v_s", "vector.y", "m/s", "creep velocity v_s, eq. (3)"),
-                                   Field("f_x", "vector.z", "-", "creep force coefficient f_x, eq. (12)")),
-          "plant", True),
-    Topic("driver/torque_demand", WRENCH, (Field("demand", "wrench.torque.y", "N m",
-                                                 "driver's demand T_D,des - T_B,des (> 0 drive, < 0 brake)"),),
-          "driver", True),
-    Topic("drive/torque_ref", WRENCH, (Field("T_D_ref", "wrench.torque.y", "N m", "drive torque reference, >= 0"),),
-          "controller", True),
-    Topic("brake/torque_ref", WRENCH, (Field("T_B_ref", "wrench.torque.y", "N m", "brake torque reference, >= 0"),),
-          "controller", True),
-    Topic("drive/torque", WRENCH, (Field("T_D", "wrench.torque.y", "N m", "actual drive torque, eq. (19)"),),
-          "drive", True),
-    Topic("brake/torque", WRENCH, (Field("T_B", "wrench.torque.y", "N m", "actual brake torque, eq. (20)"),),
-          "brake", True),
-    Topic("controller/mode", STRING, (Field("mode", "data", "", "controller mode (docs/interface.md)"),),
-          "controller", False),
-    Topic("driver/status", STRING, (Field("status", "data", "", "waiting, running or finished"),),
-          "driver", False, required=False),
+    Topic(
+        'vehicle/velocity',
+        TWIST,
+        (Field('v', 'twist.linear.x', 'm/s', 'vehicle speed v'),),
+        'plant',
+        True,
+    ),
+    Topic(
+        'wheel/velocity',
+        TWIST,
+        (
+            Field('omega', 'twist.angular.y', 'rad/s', 'wheel angular velocity omega'),
+            Field('R_omega', 'twist.linear.x', 'm/s', 'wheel circumferential speed R omega'),
+        ),
+        'plant',
+        True,
+    ),
+    Topic(
+        'wheel/creep',
+        VECTOR3,
+        (
+            Field('s', 'vector.x', '-', 'creepage s, eq. (4)'),
+            Field('v_s', 'vector.y', 'm/s', 'creep velocity v_s, eq. (3)'),
+            Field('f_x', 'vector.z', '-', 'creep force coefficient f_x, eq. (12)'),
+        ),
+        'plant',
+        True,
+    ),
+    Topic(
+        'driver/torque_demand',
+        WRENCH,
+        (
+            Field(
+                'demand',
+                'wrench.torque.y',
+                'N m',
+                "driver's demand T_D,des - T_B,des (> 0 drive, < 0 brake)",
+            ),
+        ),
+        'driver',
+        True,
+    ),
+    Topic(
+        'drive/torque_ref',
+        WRENCH,
+        (Field('T_D_ref', 'wrench.torque.y', 'N m', 'drive torque reference, >= 0'),),
+        'controller',
+        True,
+    ),
+    Topic(
+        'brake/torque_ref',
+        WRENCH,
+        (Field('T_B_ref', 'wrench.torque.y', 'N m', 'brake torque reference, >= 0'),),
+        'controller',
+        True,
+    ),
+    Topic(
+        'drive/torque',
+        WRENCH,
+        (Field('T_D', 'wrench.torque.y', 'N m', 'actual drive torque, eq. (19)'),),
+        'drive',
+        True,
+    ),
+    Topic(
+        'brake/torque',
+        WRENCH,
+        (Field('T_B', 'wrench.torque.y', 'N m', 'actual brake torque, eq. (20)'),),
+        'brake',
+        True,
+    ),
+    Topic(
+        'controller/mode',
+        STRING,
+        (Field('mode', 'data', '', 'controller mode (docs/interface.md)'),),
+        'controller',
+        False,
+    ),
+    Topic(
+        'driver/status',
+        STRING,
+        (Field('status', 'data', '', 'waiting, running or finished'),),
+        'driver',
+        False,
+        required=False,
+    ),
 ) + tuple(
     # every node's parameters as it uses them: the whole set at start and again after every change
-    # (transient local, so a recorder that matches late still gets them); the bag check judges a run
+    # (transient local, so a recorder that matches late still gets them); the bag check judges a
+    # run
     # against the references the controller really used
-    Topic(f"{node}/parameters", PARAMETER_EVENT,
-          (Field("parameters", "new_parameters", "", "the node's whole parameter set at start (after a "
-                 "change: the whole set again in `changed_parameters`); `stamp`: the node's time from which "
-                 "they apply"),), node, False, required=False, decoded=False)
-    for node in ("plant", "brake", "drive", "controller", "driver"))
+    Topic(
+        f'{node}/parameters',
+        PARAMETER_EVENT,
+        (
+            Field(
+                'parameters',
+                'new_parameters',
+                '',
+                "the node's whole parameter set at start (after a "
+                "change: the whole set again in `changed_parameters`); `stamp`: the node's time "
+                'from which '
+                'they apply',
+            ),
+        ),
+        node,
+        False,
+        required=False,
+        decoded=False,
+    )
+    for node in ('plant', 'brake', 'drive', 'controller', 'driver')
+)
 BY_NAME = {t.name: t for t in TOPICS}
 PERIODIC = tuple(t.name for t in TOPICS if t.periodic)
 #: the topic of a node's parameter snapshots, relative to the node (``<ns>/<node>/parameters``)
-PARAMETERS = "parameters"
+PARAMETERS = 'parameters'
 
 
 def topic(name: str) -> Topic:
@@ -104,12 +197,14 @@ def topic(name: str) -> Topic:
 
 
 # ---------------------------------------------------------------- CDR codec
-_HDR = struct.Struct("<4siII")  # encapsulation, stamp.sec, stamp.nanosec, frame_id length (with NUL)
-_LE = b"\x00\x01\x00\x00"
+_HDR = struct.Struct(
+    '<4siII'
+)  # encapsulation, stamp.sec, stamp.nanosec, frame_id length (with NUL)
+_LE = b'\x00\x01\x00\x00'
 
 
 def _frame_bytes(frame: str) -> bytes:
-    b = frame.encode() + b"\x00"
+    b = frame.encode() + b'\x00'
     return b
 
 
@@ -118,7 +213,7 @@ def _stamped_prefix(frame: str) -> tuple[bytes, int]:
     fb = _frame_bytes(frame)
     off = 12 + len(fb)  # CDR offsets count from after the 4-byte encapsulation
     pad = (-off) % 8
-    return struct.pack("<I", len(fb)) + fb + b"\x00" * pad, off + pad
+    return struct.pack('<I', len(fb)) + fb + b'\x00' * pad, off + pad
 
 
 class StampedCodec:
@@ -130,8 +225,8 @@ class StampedCodec:
         self.n = len(self.paths)
         prefix, _ = _stamped_prefix(frame)
         self._prefix = prefix
-        self._body = struct.Struct(f"<{self.n}d")
-        self._ts = struct.Struct("<iI")
+        self._body = struct.Struct(f'<{self.n}d')
+        self._ts = struct.Struct('<iI')
 
     def index(self, path: str) -> int:
         return self.paths.index(path)
@@ -144,34 +239,39 @@ class StampedCodec:
     def unpack(self, data: bytes) -> tuple[int, tuple[float, ...]]:
         """(stamp [ns], doubles) of CDR bytes; raises ValueError if they are not this type."""
         if len(data) < 16:
-            raise ValueError("CDR message too short")
-        end = "<" if data[1] == 1 else ">"
-        sec, nsec, ln = struct.unpack_from(end + "iII", data, 4)
+            raise ValueError('CDR message too short')
+        end = '<' if data[1] == 1 else '>'
+        sec, nsec, ln = struct.unpack_from(end + 'iII', data, 4)
         off = 12 + ln
         off += (-off) % 8
         need = 4 + off + 8 * self.n
         if ln > 4096 or len(data) < need:
-            raise ValueError(f"CDR message of {len(data)} bytes is not a {self.msgtype}")
-        return sec * 1_000_000_000 + nsec, struct.unpack_from(f"{end}{self.n}d", data, 4 + off)
+            raise ValueError(f'CDR message of {len(data)} bytes is not a {self.msgtype}')
+        return sec * 1_000_000_000 + nsec, struct.unpack_from(f'{end}{self.n}d', data, 4 + off)
 
 
 def pack_string(text: str) -> bytes:
-    b = text.encode() + b"\x00"
-    return _LE + struct.pack("<I", len(b)) + b
+    b = text.encode() + b'\x00'
+    return _LE + struct.pack('<I', len(b)) + b
 
 
 def unpack_string(data: bytes, limit: int = 256) -> str:
-    end = "<" if data[1] == 1 else ">"
-    (ln,) = struct.unpack_from(end + "I", data, 4)
+    end = '<' if data[1] == 1 else '>'
+    (ln,) = struct.unpack_from(end + 'I', data, 4)
     if ln == 0 or ln > limit or len(data) < 8 + ln:
-        raise ValueError("not a short std_msgs/String")
-    return data[8:8 + ln - 1].decode("utf-8", errors="replace")
+        raise ValueError('not a short std_msgs/String')
+    return data[8:8 + ln - 1].decode('utf-8', errors='replace')
 
 
 def markdown_table() -> str:
-    """The topic table of docs/interface.md (a test compares the two)."""
-    rows = ["| topic | type | field = meaning [unit] | publisher | when |", "|---|---|---|---|---|"]
+    """Return the topic table of docs/interface.md (a test compares the two)."""
+    rows = [
+        '| topic | type | field = meaning [unit] | publisher | when |',
+        '|---|---|---|---|---|',
+    ]
     for t in TOPICS:
-        fields = ", ".join(f"`{f.path}` = {f.meaning}" + (f" [{f.unit}]" if f.unit else "") for f in t.fields)
-        rows.append(f"| `{t.name}` | {t.type} | {fields} | {t.publisher} | {t.kind} |")
-    return "\n".join(rows)
+        fields = ', '.join(
+            f'`{f.path}` = {f.meaning}' + (f' [{f.unit}]' if f.unit else '') for f in t.fields
+        )
+        rows.append(f'| `{t.name}` | {t.type} | {fields} | {t.publisher} | {t.kind} |')
+    return '\n'.join(rows)

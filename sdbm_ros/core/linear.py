@@ -1,4 +1,5 @@
-"""Linearisation on the unstable branch and pole variation, eqs. (28)-(53).
+"""
+Linearisation on the unstable branch and pole variation, eqs. (28)-(53).
 
 Transfer functions are ``(num, den)`` pairs of polynomial coefficients,
 highest power first (numpy/scipy convention), in the Laplace variable.
@@ -6,17 +7,18 @@ highest power first (numpy/scipy convention), in the Laplace variable.
 Operating point P: vehicle speed v [m/s] (frozen, assumption (21)) and
 creepage s0 on the falling branch (|s0| >= 0.1, where (15) holds).
 """
+
 from __future__ import annotations
 
+from dataclasses import dataclass, fields
 import itertools
 import math
-from dataclasses import dataclass, fields
 from typing import Iterator, Mapping
 
 import numpy as np
 
-from .creep import PolachParams, creep_force_approx_slope, creep_force_curve_slope
-from .errors import ConfigError, check_keys
+from .creep import creep_force_approx_slope, creep_force_curve_slope, PolachParams
+from .errors import check_keys, ConfigError
 from .vehicle import VehicleParams
 
 TF = tuple[np.ndarray, np.ndarray]
@@ -24,7 +26,8 @@ TF = tuple[np.ndarray, np.ndarray]
 
 # ------------------------------------------------------------ sigma and pole
 def sigma_approx(v, s0, mu0, A, B, k):
-    """sigma(v), eq. (33), with the slope of approximation (15), eq. (40) [-].
+    """
+    sigma(v), eq. (33), with the slope of approximation (15), eq. (40) [-].
 
     sigma = -k/v df_x/ds = k mu0 (1 - A) B exp(-B v |s0|); broadcasts.
     """
@@ -32,7 +35,8 @@ def sigma_approx(v, s0, mu0, A, B, k):
 
 
 def sigma_full(v, s0, cp: PolachParams, k: float):
-    """sigma(v), eq. (33), with the slope of the full Polach curve (12)-(13) [-].
+    """
+    sigma(v), eq. (33), with the slope of the full Polach curve (12)-(13) [-].
 
     Differs from :func:`sigma_approx` where (15) does not hold (small |s0|,
     near the peak, where it even changes sign: the stable branch).
@@ -41,7 +45,11 @@ def sigma_full(v, s0, cp: PolachParams, k: float):
 
 
 def sigma_from_eq40(v, s0, cp: PolachParams, k: float):
-    """Same as :func:`sigma_approx` via :func:`creep_force_approx_slope` (eq. 40) of a creep set."""
+    """
+    Compute the same as :func:`sigma_approx` via :func:`creep_force_approx_slope`.
+
+    (eq. 40) of a creep set.
+    """
     return -k / np.asarray(v, dtype=float) * creep_force_approx_slope(s0, v, cp)
 
 
@@ -57,7 +65,11 @@ def g_wr2(v: float, p: float, vp: VehicleParams) -> TF:
 
 
 def g_wr1(p: float, vp: VehicleParams) -> TF:
-    """G_WR1(s) = eta / (s - s_P), eq. (38): V_s(s) = -G_WR1 (T_D - T_B); G_WR2 = G_WR1 / v (39)."""
+    """
+    G_WR1(s) = eta / (s - s_P), eq. (38): V_s(s) = -G_WR1 (T_D - T_B).
+
+    G_WR2 = G_WR1 / v (39).
+    """
     return np.array([vp.eta]), np.array([1.0, -p])
 
 
@@ -84,12 +96,13 @@ def g_sl(v: float, p: float, T_brake: float, vp: VehicleParams) -> TF:
 
 
 # ----------------------------------------------------------- parameter box
-_BOX_FIELDS = ("mu0", "A", "B", "k", "s0", "v")
+_BOX_FIELDS = ('mu0', 'A', 'B', 'k', 's0', 'v')
 
 
 @dataclass(frozen=True)
 class ParameterBox:
-    """Uncertain rail conditions, eqs. (16)-(18), and the operating range.
+    """
+    Uncertain rail conditions, eqs. (16)-(18), and the operating range.
 
     Each field is a closed interval ``(min, max)``: mu0 [-], A [-], B [s/m],
     k [-] (normal-force factor), s0 = |s0| [-] (operating creepage, >= 0.1 so
@@ -107,39 +120,50 @@ class ParameterBox:
         for name in _BOX_FIELDS:
             lo, hi = getattr(self, name)
             if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
-                raise ConfigError(f"box: {name} must be an interval [min, max] with min <= max, got [{lo}, {hi}]")
+                raise ConfigError(
+                    f'box: {name} must be an interval [min, max] with min <= max, got [{lo}, {hi}]'
+                )
         if self.mu0[0] <= 0 or self.B[0] <= 0 or self.k[0] <= 0 or self.v[0] <= 0:
-            raise ConfigError("box: mu0, B, k and v must be > 0")
+            raise ConfigError('box: mu0, B, k and v must be > 0')
         if not (0.0 <= self.A[0] and self.A[1] < 1.0):
-            raise ConfigError(f"box: A must lie in [0, 1), got {list(self.A)}")
+            raise ConfigError(f'box: A must lie in [0, 1), got {list(self.A)}')
         if self.s0[0] < 0.1:
-            raise ConfigError(f"box: s0 (|s0|) must be >= 0.1 where approximation (15) holds, got {list(self.s0)}")
+            raise ConfigError(
+                'box: s0 (|s0|) must be >= 0.1 where approximation (15) holds, got '
+                f'{list(self.s0)}'
+            )
 
     @classmethod
-    def from_mapping(cls, data: Mapping, *, where: str = "box") -> "ParameterBox":
+    def from_mapping(cls, data: Mapping, *, where: str = 'box') -> 'ParameterBox':
         check_keys(data, known=_BOX_FIELDS, required=_BOX_FIELDS, where=where)
         vals = {}
         for name in _BOX_FIELDS:
             iv = data[name]
-            if (not isinstance(iv, (list, tuple)) or len(iv) != 2
-                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in iv)):
-                raise ConfigError(f"{where}: {name} must be [min, max] (two numbers), got {iv!r}")
+            if (
+                not isinstance(iv, (list, tuple))
+                or len(iv) != 2
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in iv)
+            ):
+                raise ConfigError(f'{where}: {name} must be [min, max] (two numbers), got {iv!r}')
             vals[name] = (float(iv[0]), float(iv[1]))
         try:
             return cls(**vals)
         except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
+            raise ConfigError(f'{where}: {exc}') from None
 
     def as_dict(self) -> dict:
         return {f.name: list(getattr(self, f.name)) for f in fields(self)}
 
     def contains(self, cp: PolachParams) -> bool:
-        return (self.mu0[0] <= cp.mu0 <= self.mu0[1] and self.A[0] <= cp.A <= self.A[1]
-                and self.B[0] <= cp.B <= self.B[1])
+        return (
+            self.mu0[0] <= cp.mu0 <= self.mu0[1]
+            and self.A[0] <= cp.A <= self.A[1]
+            and self.B[0] <= cp.B <= self.B[1]
+        )
 
     def corners(self) -> Iterator[dict]:
-        """The 2^5 corners of (mu0, A, B, k, s0) as dicts."""
-        names = ("mu0", "A", "B", "k", "s0")
+        """Return the 2^5 corners of (mu0, A, B, k, s0) as dicts."""
+        names = ('mu0', 'A', 'B', 'k', 's0')
         for combo in itertools.product(*(getattr(self, n) for n in names)):
             yield dict(zip(names, combo))
 
@@ -159,9 +183,11 @@ def sigma_min(v, box: ParameterBox):
     z_min = box.k[0] * box.mu0[0] * (1.0 - box.A[1])  # eq. (44)
     bmin, bmax = box.B
     s_max = box.s0[1]
-    return np.where(v <= transition_speed(box),
-                    z_min * bmin * np.exp(-bmin * s_max * v),
-                    z_min * bmax * np.exp(-bmax * s_max * v))
+    return np.where(
+        v <= transition_speed(box),
+        z_min * bmin * np.exp(-bmin * s_max * v),
+        z_min * bmax * np.exp(-bmax * s_max * v),
+    )
 
 
 def sigma_max(v, box: ParameterBox):
@@ -177,30 +203,43 @@ def sigma_max(v, box: ParameterBox):
 
 
 def pole_range(box: ParameterBox, vp: VehicleParams) -> tuple[float, float]:
-    """Pole variation over a whole run, eq. (47): [g/(l-1) sigma_min(v_max), g/(l-1) sigma_max(v_min)] [rad/s]."""
+    """
+    Pole variation over a whole run, eq. (47).
+
+    [g/(l-1) sigma_min(v_max), g/(l-1) sigma_max(v_min)] [rad/s].
+    """
     c = vp.g / (vp.lam - 1.0)
     return float(c * sigma_min(box.v[1], box)), float(c * sigma_max(box.v[0], box))
 
 
-def sigma_brute_force(v: float, box: ParameterBox, n: int = 201, n_coarse: int = 5) -> tuple[float, float, dict, dict]:
-    """sigma_min/max at speed v by searching a grid of the box (reference for the closed forms).
+def sigma_brute_force(
+    v: float, box: ParameterBox, n: int = 201, n_coarse: int = 5
+) -> tuple[float, float, dict, dict]:
+    """
+    sigma_min/max at speed v by searching a grid of the box (reference for the closed forms).
 
     ``n`` points on B and s0 (where the extremes can be interior), ``n_coarse``
     on mu0, A and k.  Returns (min, max, argmin, argmax), parameters as dicts.
     """
-    counts = {"mu0": n_coarse, "A": n_coarse, "B": n, "k": n_coarse, "s0": n}
-    axes = [np.linspace(*getattr(box, name), counts[name]) for name in ("mu0", "A", "B", "k", "s0")]
-    mu0, A, B, k, s0 = np.meshgrid(*axes, indexing="ij", sparse=True)
+    counts = {'mu0': n_coarse, 'A': n_coarse, 'B': n, 'k': n_coarse, 's0': n}
+    axes = [
+        np.linspace(getattr(box, name)[0], getattr(box, name)[1], counts[name])
+        for name in ('mu0', 'A', 'B', 'k', 's0')
+    ]
+    mu0, A, B, k, s0 = np.meshgrid(*axes, indexing='ij', sparse=True)
     sig = sigma_approx(v, s0, mu0, A, B, k)
-    imin, imax = np.unravel_index(np.argmin(sig), sig.shape), np.unravel_index(np.argmax(sig), sig.shape)
-    names = ("mu0", "A", "B", "k", "s0")
+    imin, imax = (
+        np.unravel_index(np.argmin(sig), sig.shape),
+        np.unravel_index(np.argmax(sig), sig.shape),
+    )
+    names = ('mu0', 'A', 'B', 'k', 's0')
     at = lambda idx: {nm: float(axes[j][idx[j]]) for j, nm in enumerate(names)}  # noqa: E731
     return float(sig[imin]), float(sig[imax]), at(imin), at(imax)
 
 
 def worst_sigma_params(v: float, box: ParameterBox) -> dict:
-    """The box parameters (mu0, A, B, k, s0) that give sigma_max(v) (the most unstable pole)."""
+    """Return the box point (mu0, A, B, k, s0) of sigma_max(v): the most unstable pole."""
     bmin, bmax = box.B
     s_min = box.s0[0]
     b = min(max(1.0 / (s_min * v), bmin), bmax)
-    return {"mu0": box.mu0[1], "A": box.A[0], "B": b, "k": box.k[1], "s0": s_min}
+    return {'mu0': box.mu0[1], 'A': box.A[0], 'B': b, 'k': box.k[1], 's0': s_min}

@@ -1,4 +1,5 @@
-"""Every node parameter, declared once: name, default, unit, range, description.
+"""
+Every node parameter, declared once: name, default, unit, range, description.
 
 The nodes turn these into ROS parameter descriptors (with real
 FloatingPointRange / IntegerRange); the offline tools use the same table to
@@ -7,10 +8,11 @@ Builders turn a flat ``{dotted.name: value}`` dict into the core's
 dataclasses, which carry the cross-parameter rules (T < T_V, lambda > 1,
 ...); a node's on-set callback calls the same builder to validate.
 """
+
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -26,157 +28,442 @@ class ParamSpec:
     name: str
     default: Any
     description: str
-    unit: str = ""
+    unit: str = ''
     lo: float | None = None
     hi: float | None = None
     read_only: bool = False
     choices: tuple = ()
 
     @property
-    def type(self) -> type:
+    def type(self) -> type:  # noqa: A003 - the parameter's Python type
         return type(self.default)
 
     def check(self, value: Any, where: str) -> Any:
         t = self.type
         if t is float and isinstance(value, int) and not isinstance(value, bool):
-            # rcl's parser makes `3` an integer and the node then refuses it: say so before anything starts
-            raise ConfigError(f"{where}: parameter {self.name!r} is a float: write {value}.0, not {value}")
+            # rcl's parser makes `3` an integer and the node then refuses it: say so before
+            # anything starts
+            raise ConfigError(
+                f'{where}: parameter {self.name!r} is a float: write {value}.0, not {value}'
+            )
         if not isinstance(value, t) or (t is not bool and isinstance(value, bool)):
-            raise ConfigError(f"{where}: parameter {self.name!r} must be {t.__name__}, got {value!r}")
+            raise ConfigError(
+                f'{where}: parameter {self.name!r} must be {t.__name__}, got {value!r}'
+            )
         if t in (int, float):
+            assert isinstance(value, (int, float))  # checked just above
             if not math.isfinite(value):
-                raise ConfigError(f"{where}: parameter {self.name!r} must be finite, got {value!r}")
-            if (self.lo is not None and value < self.lo) or (self.hi is not None and value > self.hi):
-                raise ConfigError(f"{where}: parameter {self.name!r} = {value} is outside [{self.lo}, {self.hi}] {self.unit}")
+                raise ConfigError(
+                    f'{where}: parameter {self.name!r} must be finite, got {value!r}'
+                )
+            if (self.lo is not None and value < self.lo) or (
+                self.hi is not None and value > self.hi
+            ):
+                raise ConfigError(
+                    f'{where}: parameter {self.name!r} = {value} is outside '
+                    f'[{self.lo}, {self.hi}] {self.unit}'
+                )
         if self.choices and value not in self.choices:
-            raise ConfigError(f"{where}: parameter {self.name!r} must be one of {list(self.choices)}, got {value!r}")
+            raise ConfigError(
+                f'{where}: parameter {self.name!r} must be one of {list(self.choices)}, got '
+                f'{value!r}'
+            )
         return value
 
     def doc(self) -> str:
-        rng = f" [{self.lo}, {self.hi}]" if self.lo is not None or self.hi is not None else ""
-        return f"{self.description} ({self.unit}{rng})" if self.unit or rng else self.description
+        rng = f' [{self.lo}, {self.hi}]' if self.lo is not None or self.hi is not None else ''
+        return f'{self.description} ({self.unit}{rng})' if self.unit or rng else self.description
 
 
 def _rate(default: float = 200.0) -> ParamSpec:
-    return ParamSpec("rate_hz", default, "sample rate of the SDBM (the plant's tick; the other nodes answer it)",
-                     "Hz", 1.0, 2000.0, read_only=True)
+    return ParamSpec(
+        'rate_hz',
+        default,
+        "sample rate of the SDBM (the plant's tick; the other nodes answer it)",
+        'Hz',
+        1.0,
+        2000.0,
+        read_only=True,
+    )
 
 
 def _skew() -> ParamSpec:
-    return ParamSpec("max_stamp_skew", 0.5, "wall time: inputs stamped further than this from the node's clock "
-                     "are rejected (a sender in the future or far in the past)", "s", 0.001, 3600.0)
+    return ParamSpec(
+        'max_stamp_skew',
+        0.5,
+        "wall time: inputs stamped further than this from the node's clock "
+        'are rejected (a sender in the future or far in the past)',
+        's',
+        0.001,
+        3600.0,
+    )
 
 
 def _lockstep() -> ParamSpec:
-    return ParamSpec("lockstep", False, "simulated time: compute tick k only once every input stamped t_k is in "
-                     "(reproducible runs); false: answer the newest samples (wall time)", read_only=True)
+    return ParamSpec(
+        'lockstep',
+        False,
+        'simulated time: compute tick k only once every input stamped t_k is in '
+        '(reproducible runs); false: answer the newest samples (wall time)',
+        read_only=True,
+    )
 
 
 def _actuator(kind: str, tau: float, T_max: float, failsafe: str, what: str) -> list[ParamSpec]:
     return [
         _rate(),
-        ParamSpec("tau", tau, f"{what} time constant, eq. ({'20' if kind == 'brake' else '19'})", "s", 0.0, 5.0),
-        ParamSpec("T_max", T_max, f"largest {kind} torque; larger references are clipped", "N m", 1.0, 1e6),
-        ParamSpec("rate_limit", 0.0, "largest torque rate (0 = none)", "N m/s", 0.0, 1e8),
-        ParamSpec("ref_timeout", 0.05, "watchdog: without a valid reference for this long the actuator goes to "
-                  "its fail-safe torque", "s", 0.001, 10.0),
-        ParamSpec("failsafe", failsafe, "fail-safe torque source: 'demand' (the driver's braking demand, as a "
-                  "brake whose WSP valves lose power) or 'fixed' (failsafe_torque)", choices=("demand", "fixed")),
-        ParamSpec("failsafe_torque", 0.0, "fail-safe torque with failsafe = fixed", "N m", 0.0, 1e6),
+        ParamSpec(
+            'tau',
+            tau,
+            f'{what} time constant, eq. ({"20" if kind == "brake" else "19"})',
+            's',
+            0.0,
+            5.0,
+        ),
+        ParamSpec(
+            'T_max',
+            T_max,
+            f'largest {kind} torque; larger references are clipped',
+            'N m',
+            1.0,
+            1e6,
+        ),
+        ParamSpec('rate_limit', 0.0, 'largest torque rate (0 = none)', 'N m/s', 0.0, 1e8),
+        ParamSpec(
+            'ref_timeout',
+            0.05,
+            'watchdog: without a valid reference for this long the actuator goes to '
+            'its fail-safe torque',
+            's',
+            0.001,
+            10.0,
+        ),
+        ParamSpec(
+            'failsafe',
+            failsafe,
+            "fail-safe torque source: 'demand' (the driver's braking demand, as a "
+            "brake whose WSP valves lose power) or 'fixed' (failsafe_torque)",
+            choices=('demand', 'fixed'),
+        ),
+        ParamSpec(
+            'failsafe_torque', 0.0, 'fail-safe torque with failsafe = fixed', 'N m', 0.0, 1e6
+        ),
         _skew(),
         _lockstep(),
     ]
 
 
-def _loop(prefix: str, K_R: float, T_V: float, T: float, T_I: float, schedule: str, what: str) -> list[ParamSpec]:
+def _loop(
+    prefix: str, K_R: float, T_V: float, T: float, T_I: float, schedule: str, what: str
+) -> list[ParamSpec]:
     return [
-        ParamSpec(f"{prefix}.K_R", K_R, f"{what}: lead compensator gain K_R, eq. (54) (at v_ref if scheduled)",
-                  "N m per unit error", 1.0, 1e7),
-        ParamSpec(f"{prefix}.T_V", T_V, f"{what}: lead time constant T_V, eq. (54); must be > T", "s", 1e-4, 10.0),
-        ParamSpec(f"{prefix}.T", T, f"{what}: lag time constant T, eq. (54); 0 < T < T_V", "s", 1e-4, 10.0),
-        ParamSpec(f"{prefix}.T_I", T_I, f"{what}: integral time (0 = lead only, the paper's structure)", "s", 0.0, 100.0),
-        ParamSpec(f"{prefix}.schedule", schedule, f"{what}: gain schedule: 'none' or 'speed' (K_R v / v_ref)",
-                  choices=("none", "speed")),
-        ParamSpec(f"{prefix}.v_ref", 10.0, f"{what}: speed at which K_R applies when scheduled", "m/s", 0.1, 100.0),
-        ParamSpec(f"{prefix}.v_sched_min", 0.5, f"{what}: lowest speed used by the schedule", "m/s", 0.01, 100.0),
+        ParamSpec(
+            f'{prefix}.K_R',
+            K_R,
+            f'{what}: lead compensator gain K_R, eq. (54) (at v_ref if scheduled)',
+            'N m per unit error',
+            1.0,
+            1e7,
+        ),
+        ParamSpec(
+            f'{prefix}.T_V',
+            T_V,
+            f'{what}: lead time constant T_V, eq. (54); must be > T',
+            's',
+            1e-4,
+            10.0,
+        ),
+        ParamSpec(
+            f'{prefix}.T',
+            T,
+            f'{what}: lag time constant T, eq. (54); 0 < T < T_V',
+            's',
+            1e-4,
+            10.0,
+        ),
+        ParamSpec(
+            f'{prefix}.T_I',
+            T_I,
+            f"{what}: integral time (0 = lead only, the paper's structure)",
+            's',
+            0.0,
+            100.0,
+        ),
+        ParamSpec(
+            f'{prefix}.schedule',
+            schedule,
+            f"{what}: gain schedule: 'none' or 'speed' (K_R v / v_ref)",
+            choices=('none', 'speed'),
+        ),
+        ParamSpec(
+            f'{prefix}.v_ref',
+            10.0,
+            f'{what}: speed at which K_R applies when scheduled',
+            'm/s',
+            0.1,
+            100.0,
+        ),
+        ParamSpec(
+            f'{prefix}.v_sched_min',
+            0.5,
+            f'{what}: lowest speed used by the schedule',
+            'm/s',
+            0.01,
+            100.0,
+        ),
     ]
 
 
 NODE_PARAMS: dict[str, list[ParamSpec]] = {
-    "plant": [
+    'plant': [
         _rate(),
-        ParamSpec("vehicle.M", 30000.0, "vehicle mass M, eq. (1)", "kg", 100.0, 1e6),
-        ParamSpec("vehicle.n", 4, "number of SDBMs n of the vehicle, eq. (1)", "", 1, 64),
-        ParamSpec("vehicle.R", 0.46, "nominal wheel radius R, eq. (2)", "m", 0.1, 2.0),
-        ParamSpec("vehicle.lam", 1.1, "rotation factor lambda, eq. (9); > 1", "", 1.0001, 5.0),
-        ParamSpec("vehicle.k", 1.0, "normal-force factor k, eq. (2)", "", 0.1, 3.0),
-        ParamSpec("vehicle.v_reg", 0.01, "creepage regularisation speed near v = 0", "m/s", 1e-4, 1.0),
-        ParamSpec("creep.mu0", 0.1, "Polach mu0: friction at zero creep velocity, eq. (13)", "", 0.001, 2.0),
-        ParamSpec("creep.A", 0.4, "Polach A = mu_inf/mu0, eq. (14)", "", 0.0, 1.0),
-        ParamSpec("creep.B", 0.6, "Polach B: friction decrease with creep velocity, eq. (13)", "s/m", 0.0, 20.0),
-        ParamSpec("creep.KA", 250.0, "Polach K_A, eq. (12)", "", 0.1, 1e5),
-        ParamSpec("creep.KS", 100.0, "Polach K_S, eq. (12)", "", 0.1, 1e5),
-        ParamSpec("initial_v", 0.0, "initial vehicle speed (wheel rolling)", "m/s", 0.0, 150.0),
-        ParamSpec("publish_clock", False, "simulated time: the plant is the clock (the lockstep's master) and publishes /clock",
-                  read_only=True),
-        ParamSpec("wait_for_recorder", False, "with publish_clock: start the clock only once a node named "
-                  "'recorder' subscribes to every topic of the SDBM (so a bag holds the run from t = 0)", read_only=True),
-        ParamSpec("real_time_factor", 1.0, "simulated seconds per wall second when publishing /clock (0 = as fast as possible)",
-                  "", 0.0, 1000.0, read_only=True),
-        ParamSpec("torque_max", 1e5, "torques above this are rejected as implausible (the last good one is kept)",
-                  "N m", 1.0, 1e7),
-        ParamSpec("torque_timeout", 0.05, "watchdog: without torques for this long the plant reports it "
-                  "(and keeps the last ones)", "s", 0.001, 10.0),
+        ParamSpec('vehicle.M', 30000.0, 'vehicle mass M, eq. (1)', 'kg', 100.0, 1e6),
+        ParamSpec('vehicle.n', 4, 'number of SDBMs n of the vehicle, eq. (1)', '', 1, 64),
+        ParamSpec('vehicle.R', 0.46, 'nominal wheel radius R, eq. (2)', 'm', 0.1, 2.0),
+        ParamSpec('vehicle.lam', 1.1, 'rotation factor lambda, eq. (9); > 1', '', 1.0001, 5.0),
+        ParamSpec('vehicle.k', 1.0, 'normal-force factor k, eq. (2)', '', 0.1, 3.0),
+        ParamSpec(
+            'vehicle.v_reg', 0.01, 'creepage regularisation speed near v = 0', 'm/s', 1e-4, 1.0
+        ),
+        ParamSpec(
+            'creep.mu0',
+            0.1,
+            'Polach mu0: friction at zero creep velocity, eq. (13)',
+            '',
+            0.001,
+            2.0,
+        ),
+        ParamSpec('creep.A', 0.4, 'Polach A = mu_inf/mu0, eq. (14)', '', 0.0, 1.0),
+        ParamSpec(
+            'creep.B',
+            0.6,
+            'Polach B: friction decrease with creep velocity, eq. (13)',
+            's/m',
+            0.0,
+            20.0,
+        ),
+        ParamSpec('creep.KA', 250.0, 'Polach K_A, eq. (12)', '', 0.1, 1e5),
+        ParamSpec('creep.KS', 100.0, 'Polach K_S, eq. (12)', '', 0.1, 1e5),
+        ParamSpec('initial_v', 0.0, 'initial vehicle speed (wheel rolling)', 'm/s', 0.0, 150.0),
+        ParamSpec(
+            'publish_clock',
+            False,
+            "simulated time: the plant is the clock (the lockstep's master) and publishes /clock",
+            read_only=True,
+        ),
+        ParamSpec(
+            'wait_for_recorder',
+            False,
+            'with publish_clock: start the clock only once a node named '
+            "'recorder' subscribes to every topic of the SDBM (so a bag holds the run from t = 0)",
+            read_only=True,
+        ),
+        ParamSpec(
+            'real_time_factor',
+            1.0,
+            'simulated seconds per wall second when publishing /clock (0 = as fast as possible)',
+            '',
+            0.0,
+            1000.0,
+            read_only=True,
+        ),
+        ParamSpec(
+            'torque_max',
+            1e5,
+            'torques above this are rejected as implausible (the last good one is kept)',
+            'N m',
+            1.0,
+            1e7,
+        ),
+        ParamSpec(
+            'torque_timeout',
+            0.05,
+            'watchdog: without torques for this long the plant reports it '
+            '(and keeps the last ones)',
+            's',
+            0.001,
+            10.0,
+        ),
         _skew(),
     ],
-    "brake": _actuator("brake", 0.07, 8000.0, "demand", "hydraulic brake T_Brake"),
-    "drive": _actuator("drive", 0.008, 6000.0, "fixed", "SR drive T_Drive"),
-    "controller": [
+    'brake': _actuator('brake', 0.07, 8000.0, 'demand', 'hydraulic brake T_Brake'),
+    'drive': _actuator('drive', 0.008, 6000.0, 'fixed', 'SR drive T_Drive'),
+    'controller': [
         _rate(),
-        ParamSpec("s_ref", 0.3, "creepage reference s_R for wheelslide protection", "", 0.01, 0.99),
-        ParamSpec("v_s_ref", -3.0, "creep velocity reference v_s,R for wheelskid protection (< 0)", "m/s", -50.0, -0.01),
-        ParamSpec("v_cutoff", 3.0 / 3.6, "below this speed braking gets the full demand (UIC 541-05: 3 km/h)", "m/s", 0.0, 10.0),
-        ParamSpec("v_cutoff_hyst", 0.5 / 3.6, "hysteresis of the cut-off speed", "m/s", 0.0, 5.0),
-        ParamSpec("stale_timeout", 0.05, "watchdog: measurements older than this select the fault mode "
-                  "(full brake demand, no drive)", "s", 0.001, 10.0),
-        ParamSpec("demand_timeout", 0.1, "watchdog: without a valid demand for this long the controller brakes "
-                  "with the last braking demand (at least failsafe_brake)", "s", 0.001, 10.0),
-        ParamSpec("failsafe_brake", 4000.0, "brake torque when the demand is lost and none was braking", "N m",
-                  0.0, 1e6),
-        ParamSpec("v_max", 150.0, "measured speeds beyond this are implausible (fault)", "m/s", 1.0, 1000.0),
-        ParamSpec("demand_max", 50000.0, "demands beyond +-this are implausible (fault, fail-safe brake)", "N m",
-                  1.0, 1e7),
-        ParamSpec("max_vent_time", 7.0, "longest continuous brake release (reference below vent_fraction of the "
-                  "demand) before the full demand is given until the driver releases", "s", 0.1, 600.0),
-        ParamSpec("vent_fraction", 0.2, "the brake counts as vented below this share of the braking demand", "",
-                  0.01, 0.99),
+        ParamSpec(
+            's_ref', 0.3, 'creepage reference s_R for wheelslide protection', '', 0.01, 0.99
+        ),
+        ParamSpec(
+            'v_s_ref',
+            -3.0,
+            'creep velocity reference v_s,R for wheelskid protection (< 0)',
+            'm/s',
+            -50.0,
+            -0.01,
+        ),
+        ParamSpec(
+            'v_cutoff',
+            3.0 / 3.6,
+            'below this speed braking gets the full demand (UIC 541-05: 3 km/h)',
+            'm/s',
+            0.0,
+            10.0,
+        ),
+        ParamSpec('v_cutoff_hyst', 0.5 / 3.6, 'hysteresis of the cut-off speed', 'm/s', 0.0, 5.0),
+        ParamSpec(
+            'stale_timeout',
+            0.05,
+            'watchdog: measurements older than this select the fault mode '
+            '(full brake demand, no drive)',
+            's',
+            0.001,
+            10.0,
+        ),
+        ParamSpec(
+            'demand_timeout',
+            0.1,
+            'watchdog: without a valid demand for this long the controller brakes '
+            'with the last braking demand (at least failsafe_brake)',
+            's',
+            0.001,
+            10.0,
+        ),
+        ParamSpec(
+            'failsafe_brake',
+            4000.0,
+            'brake torque when the demand is lost and none was braking',
+            'N m',
+            0.0,
+            1e6,
+        ),
+        ParamSpec(
+            'v_max',
+            150.0,
+            'measured speeds beyond this are implausible (fault)',
+            'm/s',
+            1.0,
+            1000.0,
+        ),
+        ParamSpec(
+            'demand_max',
+            50000.0,
+            'demands beyond +-this are implausible (fault, fail-safe brake)',
+            'N m',
+            1.0,
+            1e7,
+        ),
+        ParamSpec(
+            'max_vent_time',
+            7.0,
+            'longest continuous brake release (reference below vent_fraction of the '
+            'demand) before the full demand is given until the driver releases',
+            's',
+            0.1,
+            600.0,
+        ),
+        ParamSpec(
+            'vent_fraction',
+            0.2,
+            'the brake counts as vented below this share of the braking demand',
+            '',
+            0.01,
+            0.99,
+        ),
         _skew(),
         _lockstep(),
-        *_loop("wsp", 62000.0, 0.13, 0.0065, 0.5, "speed", "wheelslide protection (creepage loop)"),
-        *_loop("wkp", 9100.0, 0.021, 0.005, 0.5, "none", "wheelskid protection (creep-velocity loop)"),
+        *_loop(
+            'wsp', 62000.0, 0.13, 0.0065, 0.5, 'speed', 'wheelslide protection (creepage loop)'
+        ),
+        *_loop(
+            'wkp', 9100.0, 0.021, 0.005, 0.5, 'none', 'wheelskid protection (creep-velocity loop)'
+        ),
     ],
-    "recorder": [
-        ParamSpec("output", "", "bag directory to write (must not exist or be empty)", read_only=True),
-        ParamSpec("topics", [], "record only these topics (exact names; empty = all)", read_only=True),
-        ParamSpec("regex", "", "record only topics matching this regular expression (empty = all)", read_only=True),
-        ParamSpec("discovery_period", 0.2, "how often to look for new topics", "s", 0.01, 10.0, read_only=True),
-        ParamSpec("flush_period", 0.5, "write buffered messages to disk at least this often (SIGKILL loses at most this)",
-                  "s", 0.01, 10.0, read_only=True),
-        ParamSpec("split_duration", 0.0, "start a new file after this long (0 = never)", "s", 0.0, 1e6, read_only=True),
-        ParamSpec("split_size_mib", 0.0, "start a new file after this size (0 = never)", "MiB", 0.0, 1e6, read_only=True),
-        ParamSpec("compression", "none", "MCAP chunk compression", choices=("none", "zstd", "lz4"), read_only=True),
-        ParamSpec("log_time", "receive", "the bag's timeline (MCAP log time): 'receive' = the wall clock at "
-                  "reception (as ros2 bag record); 'stamp' = the messages' own stamps, so a simulated-time run "
-                  "shows its simulated clock in Foxglove or PlotJuggler (unstamped messages get the latest "
-                  "stamp seen in their namespace)", choices=("receive", "stamp"), read_only=True),
+    'recorder': [
+        ParamSpec(
+            'output', '', 'bag directory to write (must not exist or be empty)', read_only=True
+        ),
+        ParamSpec(
+            'topics', [], 'record only these topics (exact names; empty = all)', read_only=True
+        ),
+        ParamSpec(
+            'regex',
+            '',
+            'record only topics matching this regular expression (empty = all)',
+            read_only=True,
+        ),
+        ParamSpec(
+            'discovery_period',
+            0.2,
+            'how often to look for new topics',
+            's',
+            0.01,
+            10.0,
+            read_only=True,
+        ),
+        ParamSpec(
+            'flush_period',
+            0.5,
+            'write buffered messages to disk at least this often (SIGKILL loses at most this)',
+            's',
+            0.01,
+            10.0,
+            read_only=True,
+        ),
+        ParamSpec(
+            'split_duration',
+            0.0,
+            'start a new file after this long (0 = never)',
+            's',
+            0.0,
+            1e6,
+            read_only=True,
+        ),
+        ParamSpec(
+            'split_size_mib',
+            0.0,
+            'start a new file after this size (0 = never)',
+            'MiB',
+            0.0,
+            1e6,
+            read_only=True,
+        ),
+        ParamSpec(
+            'compression',
+            'none',
+            'MCAP chunk compression',
+            choices=('none', 'zstd', 'lz4'),
+            read_only=True,
+        ),
+        ParamSpec(
+            'log_time',
+            'receive',
+            "the bag's timeline (MCAP log time): 'receive' = the wall clock at "
+            "reception (as ros2 bag record); 'stamp' = the messages' own stamps, so a "
+            'simulated-time run '
+            'shows its simulated clock in Foxglove or PlotJuggler (unstamped messages get the '
+            'latest '
+            'stamp seen in their namespace)',
+            choices=('receive', 'stamp'),
+            read_only=True,
+        ),
     ],
-    "driver": [
+    'driver': [
         _rate(),
-        ParamSpec("scenario", "fig6", "scenario name (shipped) or scenario YAML file", read_only=True),
-        ParamSpec("start_delay", 1.0, "wall time: wait this long after the graph is connected before t = 0 (the "
-                  "endpoints of a new graph keep matching for a while; a scenario that starts at once can meet "
-                  "the start-up's late samples, which the watchdogs answer with the fail-safe brake)", "s", 0.0,
-                  60.0, read_only=True),
+        ParamSpec(
+            'scenario', 'fig6', 'scenario name (shipped) or scenario YAML file', read_only=True
+        ),
+        ParamSpec(
+            'start_delay',
+            1.0,
+            'wall time: wait this long after the graph is connected before t = 0 (the '
+            'endpoints of a new graph keep matching for a while; a scenario that starts at once '
+            'can meet '
+            "the start-up's late samples, which the watchdogs answer with the fail-safe brake)",
+            's',
+            0.0,
+            60.0,
+            read_only=True,
+        ),
         _skew(),
         _lockstep(),
     ],
@@ -187,12 +474,12 @@ def defaults(node: str) -> dict[str, Any]:
     return {p.name: p.default for p in NODE_PARAMS[node]}
 
 
-def flatten(d: Mapping, prefix: str = "") -> dict[str, Any]:
+def flatten(d: Mapping, prefix: str = '') -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in d.items():
-        key = f"{prefix}{k}"
+        key = f'{prefix}{k}'
         if isinstance(v, Mapping):
-            out.update(flatten(v, key + "."))
+            out.update(flatten(v, key + '.'))
         else:
             out[key] = v
     return out
@@ -203,10 +490,12 @@ def node_values(node: str, overrides: Mapping[str, Any], *, where: str) -> dict[
     specs = {p.name: p for p in NODE_PARAMS[node]}
     vals = defaults(node)
     for k, v in overrides.items():
-        if k == "use_sim_time":
+        if k == 'use_sim_time':
             continue
         if k not in specs:
-            raise ConfigError(f"{where}: {node} has no parameter {k!r}; known: {', '.join(sorted(specs))}")
+            raise ConfigError(
+                f'{where}: {node} has no parameter {k!r}; known: {", ".join(sorted(specs))}'
+            )
         vals[k] = specs[k].check(v, where)
     return vals
 
@@ -216,20 +505,24 @@ def _raw_sections(path: str | Path) -> dict[str, dict]:
 
     data = load_yaml(path)
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{path}: expected a ROS 2 parameter file (node: ros__parameters: ...)")
+        raise ConfigError(f'{path}: expected a ROS 2 parameter file (node: ros__parameters: ...)')
     raw: dict[str, dict] = {}
     for sect, body in data.items():
-        node = str(sect).rstrip("/").split("/")[-1]
-        if not isinstance(body, Mapping) or "ros__parameters" not in body:
+        node = str(sect).rstrip('/').split('/')[-1]
+        if not isinstance(body, Mapping) or 'ros__parameters' not in body:
             raise ConfigError(f"{path}: section {sect!r} needs a 'ros__parameters' mapping")
         if node not in NODE_PARAMS:
-            raise ConfigError(f"{path}: section {sect!r} is for an unknown node {node!r}; nodes: {', '.join(NODE_PARAMS)}")
-        raw.setdefault(node, {}).update(flatten(body["ros__parameters"]))
+            raise ConfigError(
+                f'{path}: section {sect!r} is for an unknown node {node!r}; nodes: '
+                f'{", ".join(NODE_PARAMS)}'
+            )
+        raw.setdefault(node, {}).update(flatten(body['ros__parameters']))
     return raw
 
 
 def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
-    """A ROS 2 parameter YAML file -> {node: checked flat values}.
+    """
+    Read a ROS 2 parameter YAML file -> {node: checked flat values}.
 
     Sections ``/**/node``, ``node``, ``/ns/node`` are all mapped by the node's
     base name; later sections override earlier ones (as rcl does for ``/**``).
@@ -243,70 +536,108 @@ def read_params_files(paths) -> dict[str, dict[str, Any]]:
     for path in paths:
         for node, vals in _raw_sections(path).items():
             raw.setdefault(node, {}).update(vals)
-    where = ", ".join(str(p) for p in paths)
-    return {node: node_values(node, raw.get(node, {}), where=f"{where}: {node}") for node in NODE_PARAMS}
+    where = ', '.join(str(p) for p in paths)
+    return {
+        node: node_values(node, raw.get(node, {}), where=f'{where}: {node}')
+        for node in NODE_PARAMS
+    }
 
 
 def check_node_configs(vals: Mapping[str, Mapping[str, Any]]) -> None:
     """Run every node's builder, so cross-parameter rules fail before any node starts."""
-    vehicle_from(vals["plant"])
-    creep_from(vals["plant"])
-    actuator_from(vals["brake"], where="brake")
-    actuator_from(vals["drive"], where="drive")
-    controller_from(vals["controller"])
+    vehicle_from(vals['plant'])
+    creep_from(vals['plant'])
+    actuator_from(vals['brake'], where='brake')
+    actuator_from(vals['drive'], where='drive')
+    controller_from(vals['controller'])
 
 
 # ------------------------------------------------------------------ builders
 def _sub(vals: Mapping[str, Any], prefix: str) -> dict[str, Any]:
     n = len(prefix) + 1
-    return {k[n:]: v for k, v in vals.items() if k.startswith(prefix + ".")}
+    return {k[n:]: v for k, v in vals.items() if k.startswith(prefix + '.')}
 
 
 def vehicle_from(vals: Mapping[str, Any]) -> VehicleParams:
-    return VehicleParams.from_mapping(_sub(vals, "vehicle"), where="vehicle")
+    return VehicleParams.from_mapping(_sub(vals, 'vehicle'), where='vehicle')
 
 
 def creep_from(vals: Mapping[str, Any]) -> PolachParams:
-    return PolachParams.from_mapping(_sub(vals, "creep"), where="creep")
+    return PolachParams.from_mapping(_sub(vals, 'creep'), where='creep')
 
 
 def actuator_from(vals: Mapping[str, Any], *, where: str) -> ActuatorParams:
-    return ActuatorParams.from_mapping({k: vals[k] for k in ("tau", "T_max", "rate_limit")}, where=where)
+    return ActuatorParams.from_mapping(
+        {k: vals[k] for k in ('tau', 'T_max', 'rate_limit')}, where=where
+    )
 
 
 def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
     try:
         return ControllerParams(
-            wsp=LoopParams.from_mapping(_sub(vals, "wsp"), where="wsp"),
-            wkp=LoopParams.from_mapping(_sub(vals, "wkp"), where="wkp"),
-            s_ref=vals["s_ref"], v_s_ref=vals["v_s_ref"], v_cutoff=vals["v_cutoff"],
-            v_cutoff_hyst=vals["v_cutoff_hyst"], rate_hz=vals["rate_hz"],
-            **{k: vals[k] for k in ("failsafe_brake", "v_max", "demand_max", "max_vent_time", "vent_fraction")
-               if k in vals})
+            wsp=LoopParams.from_mapping(_sub(vals, 'wsp'), where='wsp'),
+            wkp=LoopParams.from_mapping(_sub(vals, 'wkp'), where='wkp'),
+            s_ref=vals['s_ref'],
+            v_s_ref=vals['v_s_ref'],
+            v_cutoff=vals['v_cutoff'],
+            v_cutoff_hyst=vals['v_cutoff_hyst'],
+            rate_hz=vals['rate_hz'],
+            **{
+                k: vals[k]
+                for k in (
+                    'failsafe_brake',
+                    'v_max',
+                    'demand_max',
+                    'max_vent_time',
+                    'vent_fraction',
+                )
+                if k in vals
+            },
+        )
     except ConfigError:
         raise
     except (TypeError, KeyError) as exc:
-        raise ConfigError(f"controller: {exc}") from None
+        raise ConfigError(f'controller: {exc}') from None
 
 
 def markdown() -> str:
-    """docs/parameters.md: every node's parameters from the table (a test compares the file with this)."""
-    out = ["# sdbm_ros node parameters", "",
-           "Generated from `sdbm_ros/core/param_specs.py` (the table the nodes declare from and the offline",
-           "tools read); a test checks that this page matches it. Set them in a ROS 2 parameter file",
-           "(`/**/node: ros__parameters:`, floats written as floats) or at runtime with",
-           "`sdbm param set /sdbm1/<node> <name> <value>`; read-only ones only at start-up.", ""]
+    """
+    docs/parameters.md: every node's parameters from the table.
+
+    (a test compares the file with this).
+    """
+    out = [
+        '# sdbm_ros node parameters',
+        '',
+        'Generated from `sdbm_ros/core/param_specs.py` (the table the nodes declare from and the '
+        'offline',
+        'tools read); a test checks that this page matches it. Set them in a ROS 2 parameter file',
+        '(`/**/node: ros__parameters:`, floats written as floats) or at runtime with',
+        '`sdbm param set /sdbm1/<node> <name> <value>`; read-only ones only at start-up.',
+        '',
+    ]
     for node, specs in NODE_PARAMS.items():
-        out += [f"## `{node}`", "", "| parameter | type | default | unit | range | description |",
-                "|---|---|---|---|---|---|"]
+        out += [
+            f'## `{node}`',
+            '',
+            '| parameter | type | default | unit | range | description |',
+            '|---|---|---|---|---|---|',
+        ]
         for sp in specs:
-            rng = "" if sp.lo is None and sp.hi is None else f"[{sp.lo:g}, {sp.hi:g}]"
+            rng = '' if sp.lo is None and sp.hi is None else f'[{sp.lo:g}, {sp.hi:g}]'
             if sp.choices:
-                rng = ", ".join(map(str, sp.choices))
-            default = f"{sp.default:g}" if isinstance(sp.default, float) else repr(sp.default) \
-                if isinstance(sp.default, str) else str(sp.default)
-            ro = " (read-only)" if sp.read_only else ""
-            out.append(f"| `{sp.name}` | {sp.type.__name__} | {default} | {sp.unit} | {rng} | "
-                       f"{sp.description}{ro} |")
-        out.append("")
-    return "\n".join(out)
+                rng = ', '.join(map(str, sp.choices))
+            default = (
+                f'{sp.default:g}'
+                if isinstance(sp.default, float)
+                else repr(sp.default)
+                if isinstance(sp.default, str)
+                else str(sp.default)
+            )
+            ro = ' (read-only)' if sp.read_only else ''
+            out.append(
+                f'| `{sp.name}` | {sp.type.__name__} | {default} | {sp.unit} | {rng} | '
+                f'{sp.description}{ro} |'
+            )
+        out.append('')
+    return '\n'.join(out)

@@ -1,4 +1,5 @@
-"""Driver scenarios: rail condition, initial speed and the torque demand over time.
+"""
+Driver scenarios: rail condition, initial speed and the torque demand over time.
 
 A scenario file (YAML)::
 
@@ -15,13 +16,13 @@ A scenario file (YAML)::
 ends ``standstill_hold`` seconds after the vehicle stopped under a braking
 demand, or at ``max_duration``.
 """
+
 from __future__ import annotations
 
 import dataclasses
-
+from dataclasses import dataclass
 import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
@@ -46,7 +47,7 @@ class Scenario:
     standstill_hold: float = 2.0  # s
     max_duration: float = 60.0  # s
     v_stop: float = 0.01  # m/s, counts as standstill
-    source: str = ""  # the file it came from
+    source: str = ''  # the file it came from
 
     def demand_at(self, t: float) -> float:
         """T_des(t) [N m]: piecewise constant, with optional linear ramps."""
@@ -63,95 +64,126 @@ class Scenario:
     def is_finished(self, t: float, v: float, stopped_since: float | None) -> bool:
         if t >= self.max_duration:
             return True
-        return stopped_since is not None and self.demand_at(t) < 0.0 and t - stopped_since >= self.standstill_hold
+        return (
+            stopped_since is not None
+            and self.demand_at(t) < 0.0
+            and t - stopped_since >= self.standstill_hold
+        )
 
 
 def _num(d: Mapping, key: str, where: str, *, default=None, lo=None, positive=False) -> float:
     if key not in d:
         if default is None:
-            raise ConfigError(f"{where}: missing field {key!r}")
+            raise ConfigError(f'{where}: missing field {key!r}')
         return default
     val = d[key]
     if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-        raise ConfigError(f"{where}.{key}: expected a number, got {val!r}")
+        raise ConfigError(f'{where}.{key}: expected a number, got {val!r}')
     if positive and not val > 0:
-        raise ConfigError(f"{where}.{key}: must be > 0, got {val}")
+        raise ConfigError(f'{where}.{key}: must be > 0, got {val}')
     if lo is not None and val < lo:
-        raise ConfigError(f"{where}.{key}: must be >= {lo}, got {val}")
+        raise ConfigError(f'{where}.{key}: must be >= {lo}, got {val}')
     return float(val)
 
 
 def scenario_from_mapping(data, *, where: str) -> Scenario:
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{where}: a scenario must be a mapping with name, creep, initial, demand, end")
-    unknown = set(data) - {"name", "creep", "initial", "demand", "end", "description"}
+        raise ConfigError(
+            f'{where}: a scenario must be a mapping with name, creep, initial, demand, end'
+        )
+    unknown = set(data) - {'name', 'creep', 'initial', 'demand', 'end', 'description'}
     if unknown:
-        raise ConfigError(f"{where}: unknown field(s) {sorted(unknown)}")
-    name = str(data.get("name", Path(where).stem))
-    if "creep" not in data:
+        raise ConfigError(f'{where}: unknown field(s) {sorted(unknown)}')
+    name = str(data.get('name', Path(where).stem))
+    if 'creep' not in data:
         raise ConfigError(f"{where}: missing field 'creep'")
-    creep = data["creep"]
+    creep = data['creep']
     if isinstance(creep, str):
         if creep not in NAMED_SETS:
-            raise ConfigError(f"{where}.creep: unknown set {creep!r}; known: {sorted(NAMED_SETS)}")
+            raise ConfigError(f'{where}.creep: unknown set {creep!r}; known: {sorted(NAMED_SETS)}')
         cp = NAMED_SETS[creep]
     else:
-        cp = PolachParams.from_mapping(creep, where=f"{where}.creep")
-    init = data.get("initial", {})
+        cp = PolachParams.from_mapping(creep, where=f'{where}.creep')
+    init = data.get('initial', {})
     if not isinstance(init, Mapping):
-        raise ConfigError(f"{where}.initial: expected a mapping like {{v: 0.0}}")
-    v0 = _num(init, "v", f"{where}.initial", default=0.0, lo=0.0)
-    dem = data.get("demand")
+        raise ConfigError(f'{where}.initial: expected a mapping like {{v: 0.0}}')
+    v0 = _num(init, 'v', f'{where}.initial', default=0.0, lo=0.0)
+    dem = data.get('demand')
     if not isinstance(dem, list) or not dem:
-        raise ConfigError(f"{where}.demand: expected a non-empty list of {{t: .., torque: ..}} steps")
+        raise ConfigError(
+            f'{where}.demand: expected a non-empty list of {{t: .., torque: ..}} steps'
+        )
     steps = []
     for i, st in enumerate(dem):
-        w = f"{where}.demand[{i}]"
+        w = f'{where}.demand[{i}]'
         if not isinstance(st, Mapping):
-            raise ConfigError(f"{w}: expected a mapping {{t: .., torque: ..[, ramp: ..]}}")
-        bad = set(st) - {"t", "torque", "ramp"}
+            raise ConfigError(f'{w}: expected a mapping {{t: .., torque: ..[, ramp: ..]}}')
+        bad = set(st) - {'t', 'torque', 'ramp'}
         if bad:
-            raise ConfigError(f"{w}: unknown field(s) {sorted(bad)}")
-        steps.append(DemandStep(t=_num(st, "t", w, lo=0.0), torque=_num(st, "torque", w),
-                                ramp=_num(st, "ramp", w, default=0.0, lo=0.0)))
+            raise ConfigError(f'{w}: unknown field(s) {sorted(bad)}')
+        steps.append(
+            DemandStep(
+                t=_num(st, 't', w, lo=0.0),
+                torque=_num(st, 'torque', w),
+                ramp=_num(st, 'ramp', w, default=0.0, lo=0.0),
+            )
+        )
         if i and steps[-1].t <= steps[-2].t:
-            raise ConfigError(f"{w}.t: step times must increase, {steps[-1].t} <= {steps[-2].t}")
-    end = data.get("end", {})
+            raise ConfigError(f'{w}.t: step times must increase, {steps[-1].t} <= {steps[-2].t}')
+    end = data.get('end', {})
     if not isinstance(end, Mapping):
-        raise ConfigError(f"{where}.end: expected a mapping like {{standstill_hold: 2.0, max_duration: 60.0}}")
-    bad = set(end) - {"standstill_hold", "max_duration", "v_stop"}
+        raise ConfigError(
+            f'{where}.end: expected a mapping like {{standstill_hold: 2.0, max_duration: 60.0}}'
+        )
+    bad = set(end) - {'standstill_hold', 'max_duration', 'v_stop'}
     if bad:
-        raise ConfigError(f"{where}.end: unknown field(s) {sorted(bad)}")
-    return Scenario(name=name, creep=cp, v0=v0, demand=tuple(steps),
-                    standstill_hold=_num(end, "standstill_hold", f"{where}.end", default=2.0, lo=0.0),
-                    max_duration=_num(end, "max_duration", f"{where}.end", default=60.0, positive=True),
-                    v_stop=_num(end, "v_stop", f"{where}.end", default=0.01, positive=True))
+        raise ConfigError(f'{where}.end: unknown field(s) {sorted(bad)}')
+    return Scenario(
+        name=name,
+        creep=cp,
+        v0=v0,
+        demand=tuple(steps),
+        standstill_hold=_num(end, 'standstill_hold', f'{where}.end', default=2.0, lo=0.0),
+        max_duration=_num(end, 'max_duration', f'{where}.end', default=60.0, positive=True),
+        v_stop=_num(end, 'v_stop', f'{where}.end', default=0.01, positive=True),
+    )
 
 
 def scenario_dir() -> Path:
-    return package_share() / "config" / "scenarios"
+    return package_share() / 'config' / 'scenarios'
 
 
 def shipped_scenarios() -> list[str]:
-    return sorted(p.stem for p in scenario_dir().glob("*.yaml"))
+    return sorted(p.stem for p in scenario_dir().glob('*.yaml'))
 
 
 def load_scenario(spec: str | os.PathLike) -> Scenario:
-    """A shipped scenario by name (``fig6``) or any scenario file."""
+    """Load a shipped scenario by name (``fig6``) or any scenario file."""
     p = Path(spec)
-    # a name is a shipped scenario unless it looks like a path or is a file (a folder named fig6 does not shadow it)
-    looks_like_path = p.suffix in (".yaml", ".yml") or os.sep in str(spec) or p.is_file()
+    # a name is a shipped scenario unless it looks like a path or is a file (a folder named fig6
+    # does not shadow it)
+    looks_like_path = p.suffix in ('.yaml', '.yml') or os.sep in str(spec) or p.is_file()
     if not looks_like_path:
-        p = scenario_dir() / f"{spec}.yaml"
+        p = scenario_dir() / f'{spec}.yaml'
         if not p.exists():
-            raise ConfigError(f"unknown scenario {str(spec)!r}; shipped: {', '.join(shipped_scenarios())}, or give a file")
+            raise ConfigError(
+                f'unknown scenario {str(spec)!r}; shipped: {", ".join(shipped_scenarios())}, or '
+                'give a file'
+            )
     sc = scenario_from_mapping(load_yaml(p), where=str(p))
     return dataclasses.replace(sc, source=str(p.resolve()))
 
 
-def node_overrides(sc: Scenario, scenario_ref: str, *, sim_time: bool, real_time_factor: float = 1.0,
-                   record: bool = False) -> dict[str, dict]:
-    """The node parameters a scenario run needs, as ``{node: {name: value}}`` (flat names).
+def node_overrides(
+    sc: Scenario,
+    scenario_ref: str,
+    *,
+    sim_time: bool,
+    real_time_factor: float = 1.0,
+    record: bool = False,
+) -> dict[str, dict]:
+    """
+    Return the node parameters a scenario run needs, as ``{node: {name: value}}`` (flat names).
 
     The one place where a scenario reaches the nodes: the plant gets the
     scenario's rail condition and initial speed, the driver the scenario
@@ -159,17 +191,22 @@ def node_overrides(sc: Scenario, scenario_ref: str, *, sim_time: bool, real_time
     ``lockstep`` for the others in simulated time).  ``sdbm launch`` and
     launch/sdbm.launch.py both use it.
     """
-    creep = {f"creep.{k}": float(v) for k, v in sc.creep.as_dict().items()}
-    out = {
-        "plant": {**creep, "initial_v": float(sc.v0), "publish_clock": bool(sim_time),
-                  "real_time_factor": float(real_time_factor), "wait_for_recorder": bool(record and sim_time)},
-        "driver": {"scenario": str(scenario_ref), "lockstep": bool(sim_time)},
+    creep = {f'creep.{k}': float(v) for k, v in sc.creep.as_dict().items()}
+    out: dict[str, dict] = {
+        'plant': {
+            **creep,
+            'initial_v': float(sc.v0),
+            'publish_clock': bool(sim_time),
+            'real_time_factor': float(real_time_factor),
+            'wait_for_recorder': bool(record and sim_time),
+        },
+        'driver': {'scenario': str(scenario_ref), 'lockstep': bool(sim_time)},
     }
-    for n in ("brake", "drive", "controller"):
-        out[n] = {"lockstep": bool(sim_time)}
+    for n in ('brake', 'drive', 'controller'):
+        out[n] = {'lockstep': bool(sim_time)}
     return out
 
 
 def ros_params_sections(over: dict[str, dict]) -> dict:
     """``node_overrides`` as a ROS 2 parameter file body (``/**/node: ros__parameters:``)."""
-    return {f"/**/{n}": {"ros__parameters": dict(v)} for n, v in over.items()}
+    return {f'/**/{n}': {'ros__parameters': dict(v)} for n, v in over.items()}

@@ -1,4 +1,5 @@
-"""When a node computes and which inputs it uses: plain Python, no ROS.
+"""
+When a node computes and which inputs it uses: plain Python, no ROS.
 
 The graph is an event-driven chain with one clock, the plant's:
 
@@ -27,69 +28,86 @@ and a later good sample is always taken (no "newest stamp wins" rule: a
 sender whose clock steps back is still heard).  Watchdogs are the slots'
 ages against deadlines that the node's parameters give.
 """
+
 from __future__ import annotations
 
-import math
 from collections import OrderedDict
 from dataclasses import dataclass, field
+import math
 
 #: samples between the plant's sample and the tick from which the torque answering it acts
 LOOP_DELAY_SAMPLES = 1
 
 
 def loop_delay_from_latency(latency_ns: float, period_ns: float) -> int:
-    """Loop delay [samples] of the chain when the answer to a sample takes ``latency_ns``.
+    """
+    Loop delay [samples] of the chain when the answer to a sample takes ``latency_ns``.
 
     The plant latches the torques at its tick: an answer that is back within
     one period acts one sample after the sample it answers; each further
     period the answer takes adds a sample.
     """
     if not latency_ns >= 0.0:
-        raise ValueError(f"latency must be >= 0 ns, got {latency_ns}")
+        raise ValueError(f'latency must be >= 0 ns, got {latency_ns}')
     return max(LOOP_DELAY_SAMPLES, int(math.ceil(latency_ns / period_ns)))
 
 
-REASONS = ("non-finite", "implausible", "stamp", "malformed")
+REASONS = ('non-finite', 'implausible', 'stamp', 'malformed')
 
 
 class InputSlot:
-    """One input topic of a node: the newest accepted sample, and samples by stamp for the lockstep.
+    """
+    One input topic of a node: the newest accepted sample, and samples by stamp for the lockstep.
 
     ``bounds`` is one (lo, hi) pair per value; a value outside is
     "implausible".  ``max_skew_ns`` bounds |stamp - now| when the node knows
     its time (wall time); samples outside are rejected as "stamp".
     """
 
-    def __init__(self, name: str, bounds: tuple[tuple[float, float], ...], *, max_skew_ns: int | None = None,
-                 keep: int = 64):
+    def __init__(
+        self,
+        name: str,
+        bounds: tuple[tuple[float, float], ...],
+        *,
+        max_skew_ns: int | None = None,
+        keep: int = 64,
+    ):
         self.name = name
         self.bounds = bounds
         self.max_skew_ns = max_skew_ns
-        self._by_stamp: OrderedDict[int, tuple] = OrderedDict()
+        self._by_stamp: OrderedDict[int, tuple | None] = OrderedDict()
         self._keep = keep
         self.latest: tuple | None = None
         self.latest_stamp: int | None = None
-        self.latest_rx_ns: int | None = None  # monotonic receive time of the newest accepted sample
+        self.latest_rx_ns: int | None = (
+            None  # monotonic receive time of the newest accepted sample
+        )
         self.accepted = 0
         self.rejected = dict.fromkeys(REASONS, 0)
         self.last_reject: str | None = None
 
-    def offer(self, stamp_ns: int, values: tuple, rx_ns: int, now_ns: int | None = None) -> str | None:
+    def offer(
+        self, stamp_ns: int, values: tuple, rx_ns: int, now_ns: int | None = None
+    ) -> str | None:
         """Take a sample, or reject it; returns the reason of a rejection (None when taken)."""
         reason = None
         for x, (lo, hi) in zip(values, self.bounds):
             if not math.isfinite(x):
-                reason = "non-finite"
+                reason = 'non-finite'
                 break
             if not lo <= x <= hi:
-                reason = "implausible"
+                reason = 'implausible'
                 break
-        if reason is None and now_ns is not None and self.max_skew_ns is not None \
-                and abs(stamp_ns - now_ns) > self.max_skew_ns:
-            reason = "stamp"
+        if (
+            reason is None
+            and now_ns is not None
+            and self.max_skew_ns is not None
+            and abs(stamp_ns - now_ns) > self.max_skew_ns
+        ):
+            reason = 'stamp'
         if reason is not None:
             self.reject(reason)
-            if reason != "stamp":
+            if reason != 'stamp':
                 # the lockstep must not wait for ever on a tick whose sample came but was bad:
                 # the stamp is known and its value is "rejected" (at() gives None)
                 self._store(stamp_ns, None)
@@ -109,7 +127,11 @@ class InputSlot:
         self.last_reject = reason
 
     def at(self, stamp_ns: int) -> tuple | None:
-        """The sample stamped ``stamp_ns``; None if it was rejected or never came (see :meth:`has`)."""
+        """
+        Return the sample stamped ``stamp_ns``.
+
+        None if it was rejected or never came (see :meth:`has`).
+        """
         return self._by_stamp.get(stamp_ns)
 
     def has(self, stamp_ns: int) -> bool:
@@ -130,14 +152,15 @@ class InputSlot:
 
 def _pct(a: list[float], q: float) -> float:
     if not a:
-        return float("nan")
+        return float('nan')
     s = sorted(a)
     return s[min(len(s) - 1, int(round(q / 100.0 * (len(s) - 1))))]
 
 
 @dataclass
 class TimingStats:
-    """Timing health of a node: ticks, late and missed ticks, callback time, latency.
+    """
+    Timing health of a node: ticks, late and missed ticks, callback time, latency.
 
     ``late``: a tick that ran more than half a period after its schedule;
     ``missed``: schedule slots that got no tick at all (the node skipped them).
@@ -170,20 +193,25 @@ class TimingStats:
     def window(self) -> dict:
         """Figures of the samples since the last call (and the totals), then start a new window."""
         out = {
-            "ticks": self.ticks, "late_ticks": self.late, "missed_ticks": self.missed,
-            "on_time": 1.0 - (self.late + self.missed) / max(1, self.ticks + self.missed),
-            "callback_p50_us": _pct(self._cb, 50) / 1e3, "callback_p99_us": _pct(self._cb, 99) / 1e3,
-            "callback_max_us": self.max_cb_ns / 1e3,
-            "lateness_p99_us": _pct(self._lateness, 99) / 1e3,
-            "latency_p50_us": _pct(self._lat, 50) / 1e3, "latency_p99_us": _pct(self._lat, 99) / 1e3,
-            "latency_max_us": self.max_latency_ns / 1e3,
+            'ticks': self.ticks,
+            'late_ticks': self.late,
+            'missed_ticks': self.missed,
+            'on_time': 1.0 - (self.late + self.missed) / max(1, self.ticks + self.missed),
+            'callback_p50_us': _pct(self._cb, 50) / 1e3,
+            'callback_p99_us': _pct(self._cb, 99) / 1e3,
+            'callback_max_us': self.max_cb_ns / 1e3,
+            'lateness_p99_us': _pct(self._lateness, 99) / 1e3,
+            'latency_p50_us': _pct(self._lat, 50) / 1e3,
+            'latency_p99_us': _pct(self._lat, 99) / 1e3,
+            'latency_max_us': self.max_latency_ns / 1e3,
         }
         self._cb, self._lat, self._lateness = [], [], []
         return out
 
 
 class PeriodicSchedule:
-    """The plant's wall-time schedule: slot k at t0 + k period.
+    """
+    The plant's wall-time schedule: slot k at t0 + k period.
 
     :meth:`due` maps the time a timer callback really ran to the newest slot
     that is due, the slots skipped before it and the lateness of the slot.
@@ -195,7 +223,11 @@ class PeriodicSchedule:
         self.k = -1  # last slot served
 
     def due(self, now_ns: int) -> tuple[int, int, int] | None:
-        """(slot k, skipped slots, lateness [ns]) for a callback at ``now_ns``; None if no new slot is due."""
+        """
+        (slot k, skipped slots, lateness [ns]) for a callback at ``now_ns``.
+
+        None if no new slot is due.
+        """
         k = (now_ns - self.t0_ns) // self.period_ns
         if k <= self.k:
             return None

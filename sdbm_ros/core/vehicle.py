@@ -1,4 +1,5 @@
-"""The n-th part vehicle model of one SDBM, eqs. (1)-(11), and its stiff integrator.
+"""
+The n-th part vehicle model of one SDBM, eqs. (1)-(11), and its stiff integrator.
 
 State is the vehicle velocity ``v`` [m/s] and the wheel angular velocity
 ``omega`` [rad/s].  Inputs are the actual driving torque ``T_D`` and brake
@@ -33,21 +34,23 @@ Physical limits
 * The vehicle stops at v = 0 and stays stopped under braking: with omega >= 0
   and v = 0 the creep force cannot pull backwards; v is clamped at 0.
 """
+
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
+import math
 from typing import Mapping
 
-from .creep import PolachParams, creep_force_partials
-from .errors import ConfigError, check_keys
+from .creep import creep_force_partials, PolachParams
+from .errors import check_keys, ConfigError
 
 G = 9.81  # m/s^2, acceleration of gravity
 
 
 @dataclass(frozen=True)
 class VehicleParams:
-    """Parameters of the n-th part vehicle model (Fig. 3).
+    """
+    Parameters of the n-th part vehicle model (Fig. 3).
 
     Attributes
     ----------
@@ -58,6 +61,7 @@ class VehicleParams:
     k : normal-force factor [-] (pitching during braking changes the load)
     g : acceleration of gravity [m/s^2]
     v_reg : creepage regularisation speed [m/s] (see module docstring)
+
     """
 
     M: float = 30000.0
@@ -71,53 +75,67 @@ class VehicleParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             val = getattr(self, f.name)
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-                raise ConfigError(f"vehicle parameter {f.name!r} must be a finite number, got {val!r}")
+            if (
+                isinstance(val, bool)
+                or not isinstance(val, (int, float))
+                or not math.isfinite(val)
+            ):
+                raise ConfigError(
+                    f'vehicle parameter {f.name!r} must be a finite number, got {val!r}'
+                )
         checks = [
-            (self.M > 0, "M (vehicle mass, kg) must be > 0"),
-            (self.n >= 1 and float(self.n).is_integer(), "n (number of SDBMs) must be a whole number >= 1"),
-            (self.R > 0, "R (wheel radius, m) must be > 0"),
-            (self.lam > 1.0, "lam (rotation factor, eq. 9) must be > 1: I_C > 0"),
-            (self.k > 0, "k (normal-force factor) must be > 0"),
-            (self.g > 0, "g must be > 0"),
-            (self.v_reg > 0, "v_reg (creepage regularisation, m/s) must be > 0"),
+            (self.M > 0, 'M (vehicle mass, kg) must be > 0'),
+            (
+                self.n >= 1 and float(self.n).is_integer(),
+                'n (number of SDBMs) must be a whole number >= 1',
+            ),
+            (self.R > 0, 'R (wheel radius, m) must be > 0'),
+            (self.lam > 1.0, 'lam (rotation factor, eq. 9) must be > 1: I_C > 0'),
+            (self.k > 0, 'k (normal-force factor) must be > 0'),
+            (self.g > 0, 'g must be > 0'),
+            (self.v_reg > 0, 'v_reg (creepage regularisation, m/s) must be > 0'),
         ]
         for ok, msg in checks:
             if not ok:
-                raise ConfigError(f"vehicle: {msg}, got {self}")
+                raise ConfigError(f'vehicle: {msg}, got {self}')
 
     @classmethod
-    def from_inertia(cls, I_C: float, **kw) -> "VehicleParams":
+    def from_inertia(cls, I_C: float, **kw) -> 'VehicleParams':
         """Build from the SDBM's moment of inertia I_C [kg m^2] instead of lambda (eq. 9)."""
-        M = kw.get("M", cls.M)
-        n = kw.get("n", cls.n)
-        R = kw.get("R", cls.R)
+        M = kw.get('M', cls.M)
+        n = kw.get('n', cls.n)
+        R = kw.get('R', cls.R)
         if I_C <= 0:
-            raise ConfigError(f"vehicle: I_C (moment of inertia, kg m^2) must be > 0, got {I_C}")
+            raise ConfigError(f'vehicle: I_C (moment of inertia, kg m^2) must be > 0, got {I_C}')
         return cls(lam=1.0 + I_C * n / (M * R * R), **kw)
 
     @classmethod
-    def from_mapping(cls, data: Mapping, *, where: str = "vehicle") -> "VehicleParams":
+    def from_mapping(cls, data: Mapping, *, where: str = 'vehicle') -> 'VehicleParams':
         """From a YAML mapping; accepts ``I_C`` in place of ``lam``."""
-        check_keys(data, known={f.name for f in fields(cls)} | {"I_C"}, where=where, what="vehicle parameter")
+        check_keys(
+            data,
+            known={f.name for f in fields(cls)} | {'I_C'},
+            where=where,
+            what='vehicle parameter',
+        )
         data = dict(data)
         try:
-            if "I_C" in data:
-                if "lam" in data:
-                    raise ConfigError("give either I_C or lam, not both (they are tied by eq. 9)")
-                return cls.from_inertia(data.pop("I_C"), **data)
+            if 'I_C' in data:
+                if 'lam' in data:
+                    raise ConfigError('give either I_C or lam, not both (they are tied by eq. 9)')
+                return cls.from_inertia(data.pop('I_C'), **data)
             return cls(**data)
         except (ConfigError, TypeError) as exc:
-            raise ConfigError(f"{where}: {exc}") from None
+            raise ConfigError(f'{where}: {exc}') from None
 
     @property
     def I_C(self) -> float:
         """SDBM moment of inertia [kg m^2] from eq. (9): (lambda - 1) M R^2 / n."""
-        return (self.lam - 1.0) * self.M * self.R ** 2 / self.n
+        return (self.lam - 1.0) * self.M * self.R**2 / self.n
 
     @property
     def eta(self) -> float:
-        """eta = n / (M R (lambda - 1)) [1/(kg m)], eq. (34)."""
+        """Return the factor eta = n / (M R (lambda - 1)) [1/(kg m)], eq. (34)."""
         return self.n / (self.M * self.R * (self.lam - 1.0))
 
     @property
@@ -134,18 +152,22 @@ class VehicleState:
     omega: float
 
     @classmethod
-    def rolling(cls, v: float, vp: VehicleParams) -> "VehicleState":
+    def rolling(cls, v: float, vp: VehicleParams) -> 'VehicleState':
         """Pure rolling at speed v (v_s = 0)."""
         return cls(v=float(v), omega=float(v) / vp.R)
 
     @classmethod
-    def from_creep_velocity(cls, v: float, v_s: float, vp: VehicleParams) -> "VehicleState":
+    def from_creep_velocity(cls, v: float, v_s: float, vp: VehicleParams) -> 'VehicleState':
         return cls(v=float(v), omega=(float(v) - float(v_s)) / vp.R)
 
 
 @dataclass(frozen=True)
 class Kinematics:
-    """Derived quantities of a state: creep velocity v_s [m/s] (3), creepage s [-] (4), f_x [-] (12)."""
+    """
+    Derived quantities of a state.
+
+    Creep velocity v_s [m/s] (3), creepage s [-] (4), f_x [-] (12).
+    """
 
     v_s: float
     s: float
@@ -164,9 +186,18 @@ def kinematics(x: VehicleState, vp: VehicleParams, cp: PolachParams) -> Kinemati
     return Kinematics(v_s=v_s, s=s, f_x=f)
 
 
-def _rhs(v: float, w: float, T_D: float, T_B: float, vp: VehicleParams, cp: PolachParams,
-         held: bool | None, jac: bool):
-    """Right-hand side of eqs. (1)-(2); optional 2x2 Jacobian (row-major tuple).
+def _rhs(
+    v: float,
+    w: float,
+    T_D: float,
+    T_B: float,
+    vp: VehicleParams,
+    cp: PolachParams,
+    held: bool | None,
+    jac: bool,
+):
+    """
+    Right-hand side of eqs. (1)-(2); optional 2x2 Jacobian (row-major tuple).
 
     ``held`` fixes the brake's friction mode: True means the wheel is held at
     omega = 0 (domega/dt = 0), False means it turns and eq. (2) applies as is
@@ -196,7 +227,9 @@ def _rhs(v: float, w: float, T_D: float, T_B: float, vp: VehicleParams, cp: Pola
     return dv, dw, J, held
 
 
-def derivatives(x: VehicleState, T_D: float, T_B: float, vp: VehicleParams, cp: PolachParams) -> tuple[float, float]:
+def derivatives(
+    x: VehicleState, T_D: float, T_B: float, vp: VehicleParams, cp: PolachParams
+) -> tuple[float, float]:
     """(dv/dt [m/s^2], domega/dt [rad/s^2]) of eqs. (1)-(2) with the friction limits."""
     dv, dw, _, _ = _rhs(x.v, x.omega, max(T_D, 0.0), max(T_B, 0.0), vp, cp, None, False)
     return dv, dw
@@ -214,7 +247,8 @@ class StepInfo:
 
 @dataclass(frozen=True)
 class Tolerances:
-    """Local error tolerances of the adaptive integrator.
+    """
+    Local error tolerances of the adaptive integrator.
 
     rtol [-]; atol_v [m/s]; atol_omega [rad/s].  The defaults keep the
     global error on the paper's cases below 1e-4 relative (test_vehicle).
@@ -227,7 +261,8 @@ class Tolerances:
     max_substeps: int = 2000  # work bound per call (accepted + rejected); see integrate()
 
 
-#: torques beyond this are refused by :func:`integrate` [N m] (a plant node bounds its inputs far lower)
+# : torques beyond this are refused by :func:`integrate` [N m] (a plant node bounds its inputs far
+# lower)
 TORQUE_LIMIT = 1e7
 
 
@@ -235,9 +270,19 @@ _D = 1.0 / (2.0 + math.sqrt(2.0))
 _E32 = 6.0 + math.sqrt(2.0)
 
 
-def integrate(x: VehicleState, T_D: float, T_B: float, dt: float, vp: VehicleParams, cp: PolachParams,
-              *, h0: float | None = None, tol: Tolerances = Tolerances()) -> tuple[VehicleState, StepInfo]:
-    """Advance the state by ``dt`` [s] with torques held constant (zero-order hold).
+def integrate(
+    x: VehicleState,
+    T_D: float,
+    T_B: float,
+    dt: float,
+    vp: VehicleParams,
+    cp: PolachParams,
+    *,
+    h0: float | None = None,
+    tol: Tolerances = Tolerances(),
+) -> tuple[VehicleState, StepInfo]:
+    """
+    Advance the state by ``dt`` [s] with torques held constant (zero-order hold).
 
     Method: the L-stable Rosenbrock pair of order 2(3) by Shampine and
     Reichelt (MATLAB's ode23s) with the analytic 2x2 Jacobian and adaptive
@@ -246,8 +291,7 @@ def integrate(x: VehicleState, T_D: float, T_B: float, dt: float, vp: VehiclePar
     error control keeps it accurate through the fast transients of a wheel
     that becomes unstable.  The substeps always end exactly at ``dt``.
 
-    Parameters
-    ----------
+    Inputs (the others as named):
     x : state at the start of the interval
     T_D, T_B : actual drive and brake torque [N m], clipped at 0
     dt : interval [s], > 0
@@ -264,15 +308,19 @@ def integrate(x: VehicleState, T_D: float, T_B: float, dt: float, vp: VehiclePar
     accurate), and ``StepInfo.forced`` says so.  Non-finite torques or state,
     or torques beyond ``TORQUE_LIMIT``, raise ValueError: they are not a
     physical input, and the caller (the plant node) refuses them.
+
     """
     if not dt > 0.0 or not math.isfinite(dt):
-        raise ValueError(f"integrate: dt must be > 0 s, got {dt}")
+        raise ValueError(f'integrate: dt must be > 0 s, got {dt}')
     T_D = max(float(T_D), 0.0)
     T_B = max(float(T_B), 0.0)
     if not (T_D <= TORQUE_LIMIT and T_B <= TORQUE_LIMIT):  # also catches NaN
-        raise ValueError(f"integrate: torques must be finite and <= {TORQUE_LIMIT:g} N m, got T_D={T_D}, T_B={T_B}")
+        raise ValueError(
+            f'integrate: torques must be finite and <= {TORQUE_LIMIT:g} N m, got T_D={T_D}, '
+            f'T_B={T_B}'
+        )
     if not (math.isfinite(x.v) and math.isfinite(x.omega)):
-        raise ValueError(f"integrate: state is not finite: {x}")
+        raise ValueError(f'integrate: state is not finite: {x}')
     v, w = float(x.v), float(x.omega)
     t = 0.0
     h = min(h0 if h0 else dt, dt)
@@ -309,11 +357,19 @@ def integrate(x: VehicleState, T_D: float, T_B: float, dt: float, vp: VehiclePar
         k3w = ic * rv + id_ * rw
         ev = h / 6.0 * (k1v - 2.0 * k2v + k3v)
         ew = h / 6.0 * (k1w - 2.0 * k2w + k3w)
-        err = max(abs(ev) / (atv + rtol * max(abs(v), abs(vn))),
-                  abs(ew) / (atw + rtol * max(abs(w), abs(wn))))
+        err = max(
+            abs(ev) / (atv + rtol * max(abs(v), abs(vn))),
+            abs(ew) / (atw + rtol * max(abs(w), abs(wn))),
+        )
         if forced:
             err = 0.0
-        if (err <= 1.0 or h <= tol.h_min) and wn < 0.0 and w > atw and not forced and h > 10.0 * tol.h_min:
+        if (
+            (err <= 1.0 or h <= tol.h_min)
+            and wn < 0.0
+            and w > atw
+            and not forced
+            and h > 10.0 * tol.h_min
+        ):
             # the wheel would turn backwards inside this step: the brake locks it
             # at omega = 0 first.  Redo the step up to the (secant) crossing
             # time, so the next substep starts held; no Zeno chain of tiny steps.
@@ -334,4 +390,6 @@ def integrate(x: VehicleState, T_D: float, T_B: float, dt: float, vp: VehiclePar
         else:
             rejected += 1
             h = max(h * max(0.2, 0.8 * err ** (-1.0 / 3.0)), tol.h_min)
-    return VehicleState(v=v, omega=w), StepInfo(steps=steps, rejected=rejected, h_next=min(h_next, dt), forced=forced)
+    return VehicleState(v=v, omega=w), StepInfo(
+        steps=steps, rejected=rejected, h_next=min(h_next, dt), forced=forced
+    )

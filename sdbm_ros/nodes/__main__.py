@@ -1,4 +1,5 @@
 """``python -m sdbm_ros.nodes NAME [--ros-args ...]``: start one executable by name."""
+
 import importlib
 import sys
 
@@ -7,12 +8,15 @@ from . import EXECUTABLES
 
 def main() -> None:
     if len(sys.argv) < 2 or sys.argv[1] not in EXECUTABLES:
-        print(f"usage: python -m sdbm_ros.nodes {{{','.join(EXECUTABLES)}}} [--ros-args ...]", file=sys.stderr)
+        print(
+            f'usage: python -m sdbm_ros.nodes {{{",".join(EXECUTABLES)}}} [--ros-args ...]',
+            file=sys.stderr,
+        )
         raise SystemExit(2)
-    mod, func = EXECUTABLES[sys.argv[1]].split(":")
+    mod, func = EXECUTABLES[sys.argv[1]].split(':')
     args = [sys.argv[1]] + sys.argv[2:]  # argv[0]: the executable's name (its --help says it)
     getattr(importlib.import_module(mod), func)(args)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

@@ -1,4 +1,5 @@
-"""``brake`` (hydraulic brake, eq. 20) and ``drive`` (SR drive, eq. 19).
+"""
+``brake`` (hydraulic brake, eq. 20) and ``drive`` (SR drive, eq. 19).
 
 Subscribes ``<kind>/torque_ref``, publishes ``<kind>/torque`` (actual torque,
 >= 0) through the core's exact first-order lag.  Event driven: each
@@ -12,16 +13,17 @@ default, to the driver's braking demand (it subscribes to
 leaves the brake to the driver), the drive to 0.  When references come back
 the lag continues from the torque it has (bumpless).
 """
+
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
+import time
 
-from ..core.actuators import ActuatorParams, lag_step
-from ..core.interface import WRENCH, StampedCodec
-from ..core.param_specs import actuator_from
-from .base import PERIODIC_PUB_QOS, SdbmNode, run
+from .base import PERIODIC_PUB_QOS, run, SdbmNode
 from .msgs import WrenchStamped
+from ..core.actuators import ActuatorParams, lag_step
+from ..core.interface import StampedCodec, WRENCH
+from ..core.param_specs import actuator_from
 
 
 @dataclass(frozen=True)
@@ -38,11 +40,23 @@ class ActuatorNode(SdbmNode):
         super().__init__(kind, **kw)
         self.kind = kind
         lim = 100.0 * self.cfg.lag.T_max  # beyond this a reference is nonsense, not a large demand
-        self.add_input("ref", WrenchStamped, f"{kind}/torque_ref", ("wrench.torque.y",), [(-lim, lim)], self._on_ref)
-        if self.cfg.failsafe == "demand":
-            self.add_input("demand", WrenchStamped, "driver/torque_demand", ("wrench.torque.y",),
-                           [(-1e7, 1e7)])
-        self.pub = self.create_publisher(WrenchStamped, f"{kind}/torque", PERIODIC_PUB_QOS)
+        self.add_input(
+            'ref',
+            WrenchStamped,
+            f'{kind}/torque_ref',
+            ('wrench.torque.y',),
+            [(-lim, lim)],
+            self._on_ref,
+        )
+        if self.cfg.failsafe == 'demand':
+            self.add_input(
+                'demand',
+                WrenchStamped,
+                'driver/torque_demand',
+                ('wrench.torque.y',),
+                [(-1e7, 1e7)],
+            )
+        self.pub = self.create_publisher(WrenchStamped, f'{kind}/torque', PERIODIC_PUB_QOS)
         self._codec = StampedCodec(WRENCH)
         self.T = 0.0
         self.last_t = None
@@ -51,12 +65,15 @@ class ActuatorNode(SdbmNode):
         self.start_supervision(self._watchdog)
 
     def build(self, vals):
-        return ActuatorConfig(lag=actuator_from(vals, where=self.SPEC_KEY),
-                              ref_timeout_ns=int(vals["ref_timeout"] * 1e9), failsafe=vals["failsafe"],
-                              failsafe_torque=float(vals["failsafe_torque"]))
+        return ActuatorConfig(
+            lag=actuator_from(vals, where=self.SPEC_KEY),
+            ref_timeout_ns=int(vals['ref_timeout'] * 1e9),
+            failsafe=vals['failsafe'],
+            failsafe_torque=float(vals['failsafe_torque']),
+        )
 
     def _on_ref(self, stamp: int) -> None:
-        slot = self.slots["ref"]
+        slot = self.slots['ref']
         if self.lockstep:
             self.in_order(slot, lambda t, r: self._answer(t, r[0] if r is not None else None))
         elif self.last_t is None or stamp != self.last_t:
@@ -66,12 +83,15 @@ class ActuatorNode(SdbmNode):
         t0 = time.monotonic_ns()
         if self.failsafe_since is not None:
             self.failsafe_since = None
-            self.set_fault("reference", None)
-        if ref is None:  # lockstep: this tick's reference was rejected: hold the last torque's reference
+            self.set_fault('reference', None)
+        if (
+            ref is None
+        ):  # lockstep: this tick's reference was rejected: hold the last torque's reference
             ref = self.T
         dt = self.dt
         if not self.lockstep and self.last_t is not None:
-            # wall time: the lag runs over the time that really passed since the last reference (the
+            # wall time: the lag runs over the time that really passed since the last reference
+            # (the
             # controller's watchdog sends them at 40 Hz while the plant is silent), at most 0.1 s
             dt = min(max((t_ns - self.last_t) * 1e-9, self.dt), 0.1)
         self.T = lag_step(self.T, ref, dt, self.cfg.lag)
@@ -80,8 +100,8 @@ class ActuatorNode(SdbmNode):
         self.stats.tick(0, time.monotonic_ns() - t0)
 
     def failsafe_target(self) -> float:
-        if self.cfg.failsafe == "demand":
-            d = self.slots["demand"].latest
+        if self.cfg.failsafe == 'demand':
+            d = self.slots['demand'].latest
             return max(-d[0], 0.0) if d is not None else self.cfg.failsafe_torque
         return self.cfg.failsafe_torque
 
@@ -89,32 +109,40 @@ class ActuatorNode(SdbmNode):
         if self.lockstep or self.last_t is None:
             return  # lockstep: the plant waits for us; before the first reference: nothing to hold
         now = time.monotonic_ns()
-        if self.slots["ref"].fresh(now, self.cfg.ref_timeout_ns):
+        if self.slots['ref'].fresh(now, self.cfg.ref_timeout_ns):
             return
         target = self.failsafe_target()
         if self.failsafe_since is None:
             self.failsafe_since = now
             self._fs_last = now
-            self.set_fault("reference", f"no valid {self.kind}/torque_ref for more than "
-                                        f"{self.cfg.ref_timeout_ns / 1e6:.0f} ms: fail-safe torque {target:.0f} N m "
-                                        f"({self.cfg.failsafe})")
+            self.set_fault(
+                'reference',
+                f'no valid {self.kind}/torque_ref for more than '
+                f'{self.cfg.ref_timeout_ns / 1e6:.0f} ms: fail-safe torque {target:.0f} N m '
+                f'({self.cfg.failsafe})',
+            )
         dt = max((now - self._fs_last) * 1e-9, 1e-6)
         self._fs_last = now
         self.T = lag_step(self.T, target, dt, self.cfg.lag)
-        self.emit(self.pub, self._codec.pack(self.get_clock().now().nanoseconds, (0.0, 0.0, 0.0, 0.0, self.T, 0.0)))
+        self.emit(
+            self.pub,
+            self._codec.pack(
+                self.get_clock().now().nanoseconds, (0.0, 0.0, 0.0, 0.0, self.T, 0.0)
+            ),
+        )
 
     def diagnostic_values(self):
-        return {"torque": self.T, "failsafe": self.failsafe_since is not None}
+        return {'torque': self.T, 'failsafe': self.failsafe_since is not None}
 
 
 class BrakeNode(ActuatorNode):
     def __init__(self, **kw):
-        super().__init__("brake", **kw)
+        super().__init__('brake', **kw)
 
 
 class DriveNode(ActuatorNode):
     def __init__(self, **kw):
-        super().__init__("drive", **kw)
+        super().__init__('drive', **kw)
 
 
 def main_brake(args=None):

@@ -1,4 +1,5 @@
-"""What every sdbm_ros node shares: parameters from the spec table, QoS, inputs, timing health.
+"""
+What every sdbm_ros node shares: parameters from the spec table, QoS, inputs, timing health.
 
 Parameters
 ----------
@@ -25,7 +26,9 @@ local, keep last 100 (a recorder that matches late or falls behind catches
 up); the nodes subscribe reliable and volatile, so any publisher can feed a
 node.  State topics (mode, status) are transient-local, depth 1,
 so a late subscriber gets the current state.
+
 """
+
 from __future__ import annotations
 
 import functools
@@ -34,8 +37,13 @@ import sys
 import time
 from typing import Any, Callable
 
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -46,27 +54,56 @@ from ..core.interface import PARAMETERS, StampedCodec
 from ..core.param_specs import NODE_PARAMS, ParamSpec
 from ..core.schedule import InputSlot, TimingStats
 
-#: publishers of periodic topics: transient local, so that a recorder that matches a little late (discovery
-#: is not instant) still gets the run from its first sample; offering it refuses nobody (only a subscription
+# : publishers of periodic topics: transient local, so that a recorder that matches a little late
+# (discovery
+# : is not instant) still gets the run from its first sample; offering it refuses nobody (only a
+# subscription
 #: that asks for it refuses volatile publishers, and no node subscription asks for it)
-PERIODIC_PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: subscriptions of the nodes to periodic topics: reliable, volatile (any publisher can feed a node).
-#: Best effort was tried for lossy links between hosts: on this machine it dropped 1.4 % of the plant's
-#: samples at the controller even on localhost, idle (reliable: none), so the graph stays reliable; keep
+PERIODIC_PUB_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+# : subscriptions of the nodes to periodic topics: reliable, volatile (any publisher can feed a
+# node).
+# : Best effort was tried for lossy links between hosts: on this machine it dropped 1.4 % of the
+# plant's
+# : samples at the controller even on localhost, idle (reliable: none), so the graph stays
+# reliable; keep
 #: last 10 bounds what a repair can hold back
-PERIODIC_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.VOLATILE)
+PERIODIC_SUB_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 #: what tools that must not lose a sample (recorders, tests) subscribe with
-RELIABLE_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.VOLATILE)
+RELIABLE_SUB_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 #: state topics (controller/mode, driver/status): the last value reaches late subscribers
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-DIAG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+STATE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+DIAG_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 #: kept for tools that subscribe to graph topics
 GRAPH_QOS = RELIABLE_SUB_QOS
 
@@ -76,11 +113,13 @@ STEADY = RclClock(clock_type=ClockType.STEADY_TIME)
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     d = ParameterDescriptor(name=spec.name, description=spec.doc(), read_only=spec.read_only)
     if spec.type is float and (spec.lo is not None or spec.hi is not None):
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)]
+        d.floating_point_range = [
+            FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)
+        ]
     elif spec.type is int and (spec.lo is not None or spec.hi is not None):
         d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
     if spec.choices:
-        d.additional_constraints = "one of: " + ", ".join(map(str, spec.choices))
+        d.additional_constraints = 'one of: ' + ', '.join(map(str, spec.choices))
     return d
 
 
@@ -98,7 +137,8 @@ FAILED = []  # (node name, traceback) of callbacks that raised; run() exits 1 th
 
 
 def guarded(fn):
-    """Wrap a callback: quiet when the context is already shut down, fatal otherwise.
+    """
+    Wrap a callback: quiet when the context is already shut down, fatal otherwise.
 
     An executor only logs what a callback raises and carries on; a node
     whose loop raised must instead stop, so its launcher sees it die.
@@ -124,7 +164,7 @@ def guarded(fn):
 class SdbmNode(Node):
     """Base of the plant, actuator, controller and driver nodes."""
 
-    SPEC_KEY = ""  # key into NODE_PARAMS
+    SPEC_KEY = ''  # key into NODE_PARAMS
     WATCHDOG_PERIOD = 0.025  # s, steady clock: the watchdogs look at the inputs this often
 
     def __init__(self, name: str, **kw):
@@ -136,24 +176,31 @@ class SdbmNode(Node):
         try:
             self.cfg = self.build(self._vals)
         except ConfigError as exc:
-            raise ConfigError(f"{self.get_fully_qualified_name()}: {exc}") from None
+            raise ConfigError(f'{self.get_fully_qualified_name()}: {exc}') from None
         self._pending = None
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
-        self.rate_hz = float(self._vals["rate_hz"])
+        self.rate_hz = float(self._vals['rate_hz'])
         self.period_ns = int(round(1e9 / self.rate_hz))
         self.dt = self.period_ns / 1e9
-        # simulated time: the lockstep (the plant as the clock master publishes the clock and is in it too)
-        self.lockstep = bool(self._vals.get("lockstep", self._vals.get("publish_clock", False)))
-        if self.get_parameter("use_sim_time").value and not self.lockstep:
-            # the graph's simulated time is the plant's own clock, computed tick by tick (lockstep); the
-            # wall-time graph checks stamps and watchdogs against the system clock: an external /clock
-            # would make every input look stale or skewed, and a plant that is not the clock never ticks
+        # simulated time: the lockstep (the plant as the clock master publishes the clock and is in
+        # it too)
+        self.lockstep = bool(self._vals.get('lockstep', self._vals.get('publish_clock', False)))
+        if self.get_parameter('use_sim_time').value and not self.lockstep:
+            # the graph's simulated time is the plant's own clock, computed tick by tick
+            # (lockstep); the
+            # wall-time graph checks stamps and watchdogs against the system clock: an external
+            # /clock
+            # would make every input look stale or skewed, and a plant that is not the clock never
+            # ticks
             raise ConfigError(
-                f"{self.get_fully_qualified_name()}: use_sim_time is true but the node is not in the lockstep: "
-                "simulated time is the plant's own clock (plant publish_clock: true, every other node "
-                "lockstep: true, as `sdbm launch` sets them); an external /clock is not supported")
-        self.skew_ns = int(self._vals.get("max_stamp_skew", 0.5) * 1e9)
+                f'{self.get_fully_qualified_name()}: use_sim_time is true but the node is not in '
+                'the lockstep: '
+                "simulated time is the plant's own clock (plant publish_clock: true, every other "
+                'node '
+                'lockstep: true, as `sdbm launch` sets them); an external /clock is not supported'
+            )
+        self.skew_ns = int(self._vals.get('max_stamp_skew', 0.5) * 1e9)
         self.stats = TimingStats(self.period_ns)
         self.slots: dict[str, InputSlot] = {}
         self.faults: dict[str, str] = {}  # active fault -> reason (diagnostics, WARN logs)
@@ -162,20 +209,26 @@ class SdbmNode(Node):
         self._diag_t = time.monotonic_ns()
         self._diag_ticks = 0
         self.k_next = 0  # lockstep: the next tick to compute
-        self._last_out: dict = {}  # publisher -> the bytes it sent last (the lockstep re-sends them)
+        # publisher -> the bytes it sent last (the lockstep re-sends them)
+        self._last_out: dict = {}
         self._progress_ns = time.monotonic_ns()
         from rcl_interfaces.msg import ParameterEvent
 
-        # the parameters as the node uses them, at start and after every change (interface: <node>/parameters)
-        self._pub_params = self.create_publisher(ParameterEvent, f"~/{PARAMETERS}", STATE_QOS)
+        # the parameters as the node uses them, at start and after every change (interface:
+        # <node>/parameters)
+        self._pub_params = self.create_publisher(ParameterEvent, f'~/{PARAMETERS}', STATE_QOS)
         self._publish_parameters(first=True)
 
     def node_time_ns(self) -> int:
-        """The node's time: lockstep, the next tick it computes; wall time, the system clock."""
+        """Return the node's time: the next tick (lockstep), else the system clock."""
         return self.k_next * self.period_ns if self.lockstep else time.time_ns()
 
     def _publish_parameters(self, first: bool = False) -> None:
-        """A full snapshot of the node's parameters, stamped with the time from which they apply."""
+        """
+        Publish a full snapshot of the node's parameters.
+
+        Stamped with the time from which they apply.
+        """
         from rcl_interfaces.msg import ParameterEvent
 
         ev = ParameterEvent()
@@ -199,9 +252,13 @@ class SdbmNode(Node):
     RESEND_NS = 300_000_000
 
     def _lockstep_resend(self) -> None:
-        """Volatile topics lose what was sent before a subscriber matched (start-up): in the lockstep a
-        lost sample would stop the clock for good, so a node that has not moved for a while re-sends its
-        last samples; receivers take a stamp once (duplicates are ignored), so the run stays bit-exact."""
+        """
+        Volatile topics lose what was sent before a subscriber matched (start-up).
+
+        In the lockstep a lost sample would stop the clock for good, so a node that has not moved
+        for a while re-sends its last samples; receivers take a stamp once (duplicates are
+        ignored), so the run stays bit-exact.
+        """
         now = time.monotonic_ns()
         if self._last_out and now - self._progress_ns > self.RESEND_NS:
             for pub, data in self._last_out.items():
@@ -209,10 +266,14 @@ class SdbmNode(Node):
             self._progress_ns = now
 
     def start_supervision(self, watchdog: Callable[[], None] | None = None) -> None:
-        """Diagnostics at 1 Hz and (optionally) a watchdog, both on the steady clock (they run in sim time too)."""
+        """
+        Diagnostics at 1 Hz and (optionally) a watchdog, both on the steady clock.
+
+        (they run in sim time too).
+        """
         from diagnostic_msgs.msg import DiagnosticArray
 
-        self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG_QOS)
+        self._diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
         self.create_timer(1.0, self._publish_diagnostics, clock=STEADY)
 
         def supervise(self_):
@@ -242,29 +303,42 @@ class SdbmNode(Node):
 
     def _post_set(self, params) -> None:
         if self._pending is not None:
-            self._vals, self.cfg = self._pending  # one assignment: the next cycle sees all or nothing
+            self._vals, self.cfg = (
+                self._pending
+            )  # one assignment: the next cycle sees all or nothing
             self._pending = None
-            self.skew_ns = int(self._vals.get("max_stamp_skew", 0.5) * 1e9)
+            self.skew_ns = int(self._vals.get('max_stamp_skew', 0.5) * 1e9)
             for slot in self.slots.values():
                 slot.max_skew_ns = self.skew_ns
-            self.get_logger().info("parameters changed: " + ", ".join(f"{p.name}={p.value}" for p in params))
+            self.get_logger().info(
+                'parameters changed: ' + ', '.join(f'{p.name}={p.value}' for p in params)
+            )
             self._publish_parameters()
 
     # ---------------------------------------------------------------- inputs
-    def add_input(self, name: str, msgtype, topic: str, fields: tuple[str, ...], bounds,
-                  on_sample: Callable[[int], None] | None = None) -> InputSlot:
-        """A raw subscription whose samples (``fields`` of the message) go through an InputSlot.
+    def add_input(
+        self,
+        name: str,
+        msgtype,
+        topic: str,
+        fields: tuple[str, ...],
+        bounds,
+        on_sample: Callable[[int], None] | None = None,
+    ) -> InputSlot:
+        """
+        Add a raw subscription whose samples (``fields`` of the message) go through an InputSlot.
 
         ``on_sample(stamp_ns)`` runs after an accepted sample (the event-driven trigger).
         """
         slot = InputSlot(name, tuple(bounds), max_skew_ns=self.skew_ns)
         self.slots[name] = slot
-        codec = StampedCodec(f"{msgtype.__module__.split('.')[0]}/msg/{msgtype.__name__}")
+        codec = StampedCodec(f'{msgtype.__module__.split(".")[0]}/msg/{msgtype.__name__}')
         idx = tuple(codec.index(f) for f in fields)
         unpack = codec.unpack
         mono = time.monotonic_ns
         wall = self.lockstep is False
-        # the node's clock in wall time is the system clock (ROS time without use_sim_time): time.time_ns
+        # the node's clock in wall time is the system clock (ROS time without use_sim_time):
+        # time.time_ns
         # is the same reading without rclpy's Time object (a tenth of this callback's cost)
         now_ns = time.time_ns
 
@@ -272,7 +346,7 @@ class SdbmNode(Node):
             try:
                 stamp, dbl = unpack(data)
             except ValueError:
-                slot.reject("malformed")
+                slot.reject('malformed')
                 self._note_reject(slot)
                 return
             now = now_ns() if wall else None
@@ -282,26 +356,37 @@ class SdbmNode(Node):
             if on_sample is not None:
                 on_sample(stamp)
 
-        self.create_subscription(msgtype, topic, guarded(lambda self_, d: cb(d)).__get__(self), PERIODIC_SUB_QOS,
-                                 raw=True)
+        self.create_subscription(
+            msgtype,
+            topic,
+            guarded(lambda self_, d: cb(d)).__get__(self),
+            PERIODIC_SUB_QOS,
+            raw=True,
+        )
         return slot
 
     def in_order(self, slot: InputSlot, fn: Callable[[int, tuple | None], None]) -> None:
-        """Lockstep: ``fn(t_k, sample or None)`` for every next tick k that the slot has, in order."""
+        """
+        Lockstep: ``fn(t_k, sample or None)`` for every next tick k that the slot has.
+
+        In order.
+        """
         while slot.has(self.k_next * self.period_ns):
             t = self.k_next * self.period_ns
             fn(t, slot.at(t))
             self.k_next += 1
 
     def _note_reject(self, slot: InputSlot) -> None:
-        self.warn_limited(f"reject:{slot.name}", f"{slot.name}: rejected a sample ({slot.last_reject}); "
-                          f"{slot.n_rejected} so far")
+        self.warn_limited(
+            f'reject:{slot.name}',
+            f'{slot.name}: rejected a sample ({slot.last_reject}); {slot.n_rejected} so far',
+        )
 
     # ---------------------------------------------------------------- health
     def warn_limited(self, key: str, text: str, every_s: float = 5.0) -> None:
-        """A WARN log at most every ``every_s`` per key (faults can repeat at the full rate)."""
+        """Log a WARN at most every ``every_s`` per key (faults can repeat at the full rate)."""
         now = time.monotonic_ns()
-        if now - self._warned.get(key, -10**18) >= every_s * 1e9:
+        if now - self._warned.get(key, -(10**18)) >= every_s * 1e9:
             self._warned[key] = now
             self.get_logger().warning(text)
 
@@ -309,10 +394,10 @@ class SdbmNode(Node):
         """Raise (reason) or clear (None) a named fault; changes are logged."""
         if reason is None:
             if self.faults.pop(key, None) is not None:
-                self.get_logger().info(f"fault cleared: {key}")
+                self.get_logger().info(f'fault cleared: {key}')
         elif key not in self.faults:
             self.faults[key] = reason
-            self.get_logger().warning(f"fault: {key}: {reason}")
+            self.get_logger().warning(f'fault: {key}: {reason}')
 
     def diagnostic_values(self) -> dict[str, Any]:
         """Node-specific figures for /diagnostics (override)."""
@@ -324,26 +409,29 @@ class SdbmNode(Node):
 
         now = time.monotonic_ns()
         w = self.stats.window()
-        rate = (w["ticks"] - self._diag_ticks) / max(1e-9, (now - self._diag_t) * 1e-9)
-        self._diag_t, self._diag_ticks = now, w["ticks"]
-        vals = {"rate_hz": rate, **w}
+        rate = (w['ticks'] - self._diag_ticks) / max(1e-9, (now - self._diag_t) * 1e-9)
+        self._diag_t, self._diag_ticks = now, w['ticks']
+        vals = {'rate_hz': rate, **w}
         for name, slot in self.slots.items():
             age = slot.age_ns(now)
-            vals[f"{name}.age_ms"] = float("nan") if age is None else age / 1e6
-            vals[f"{name}.rejected"] = slot.n_rejected
+            vals[f'{name}.age_ms'] = float('nan') if age is None else age / 1e6
+            vals[f'{name}.rejected'] = slot.n_rejected
         vals.update(self.diagnostic_values())
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         st = DiagnosticStatus()
-        st.name = f"{self.get_fully_qualified_name()}: health"
-        st.hardware_id = self.get_namespace().strip("/") or "sdbm"
+        st.name = f'{self.get_fully_qualified_name()}: health'
+        st.hardware_id = self.get_namespace().strip('/') or 'sdbm'
         if self.faults:
             st.level = DiagnosticStatus.WARN
-            st.message = "; ".join(f"{k}: {v}" for k, v in self.faults.items())
+            st.message = '; '.join(f'{k}: {v}' for k, v in self.faults.items())
         else:
             st.level = DiagnosticStatus.OK
-            st.message = "ok"
-        st.values = [KeyValue(key=k, value=(f"{v:.6g}" if isinstance(v, float) else str(v))) for k, v in vals.items()]
+            st.message = 'ok'
+        st.values = [
+            KeyValue(key=k, value=(f'{v:.6g}' if isinstance(v, float) else str(v)))
+            for k, v in vals.items()
+        ]
         msg.status = [st]
         self._diag.publish(msg)
 
@@ -353,19 +441,25 @@ def node_help(prog: str) -> str:
     import os
 
     name = os.path.basename(prog)
-    keys = {"sdbm_graph": ("plant", "brake", "drive", "controller", "driver")}.get(name, (name,))
-    lines = [f"usage: {name} [--ros-args -r __ns:=/sdbm1 --params-file FILE -p NAME:=VALUE ...]", "",
-             "An sdbm_ros node (docs/interface.md: topics, QoS, timing, watchdogs).",
-             "Parameters (docs/parameters.md; `sdbm param describe` on a running node):"]
+    keys = {'sdbm_graph': ('plant', 'brake', 'drive', 'controller', 'driver')}.get(name, (name,))
+    lines = [
+        f'usage: {name} [--ros-args -r __ns:=/sdbm1 --params-file FILE -p NAME:=VALUE ...]',
+        '',
+        'An sdbm_ros node (docs/interface.md: topics, QoS, timing, watchdogs).',
+        'Parameters (docs/parameters.md; `sdbm param describe` on a running node):',
+    ]
     for key in keys:
         for sp in NODE_PARAMS.get(key, []):
-            lines.append(f"  {key + '.' if len(keys) > 1 else ''}{sp.name} = {sp.default!r}: {sp.doc()}"
-                         + (" (read-only)" if sp.read_only else ""))
-    return "\n".join(lines)
+            lines.append(
+                f'  {key + "." if len(keys) > 1 else ""}{sp.name} = {sp.default!r}: {sp.doc()}'
+                + (' (read-only)' if sp.read_only else '')
+            )
+    return '\n'.join(lines)
 
 
 def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
-    """Start rclpy, spin the node(s) with the :class:`~.executor.LeanExecutor`, shut down cleanly.
+    """
+    Start rclpy, spin the node(s) with the :class:`~.executor.LeanExecutor`, shut down cleanly.
 
     SIGINT, SIGTERM and SIGHUP end the spin (exit code 0); a ConfigError at start-up is
     printed as one line naming the parameter (exit code 2); a callback that
@@ -374,16 +468,20 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     argv = list(args if args is not None else sys.argv)
-    ours = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
-    if "-h" in ours or "--help" in ours:  # before rclpy: a node executable answers --help without starting
+    ours = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
+    if (
+        '-h' in ours or '--help' in ours
+    ):  # before rclpy: a node executable answers --help without starting
         print(node_help(argv[0]))
         return 0
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stopping = []
 
     def on_signal(signum, _frame):
-        # only a flag: rclpy calls here could re-enter rclpy's own shutdown (a second signal during the
-        # first one's clean-up deadlocked on its lock); the loop wakes at least every 50 ms and sees it
+        # only a flag: rclpy calls here could re-enter rclpy's own shutdown (a second signal during
+        # the
+        # first one's clean-up deadlocked on its lock); the loop wakes at least every 50 ms and
+        # sees it
         stopping.append(signum)
 
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
@@ -393,13 +491,18 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
     try:
         nodes = node_factory()
     except SdbmError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f'error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    except (rclpy.exceptions.ParameterException, rclpy.exceptions.InvalidParameterTypeException,
-            rclpy.exceptions.InvalidParameterValueException, TypeError, ValueError) as exc:
+    except (
+        rclpy.exceptions.ParameterException,
+        rclpy.exceptions.InvalidParameterTypeException,
+        rclpy.exceptions.InvalidParameterValueException,
+        TypeError,
+        ValueError,
+    ) as exc:
         # e.g. an integer in a params file where a float goes: rclpy refuses it at declaration
-        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+        print(f'error: {" ".join(str(exc).split())}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     nodes = nodes if isinstance(nodes, list) else [nodes]
@@ -418,11 +521,14 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
     finally:
         for n in nodes:
             try:
-                n.on_shutdown()  # the recorder closes its bag here: nothing below may cut that short
+                # the recorder closes its bag here: nothing below may cut that short
+                n.on_shutdown()
             except AttributeError:
                 pass
-        # Fast DDS can block for good in a DataWriter's deletion when its peers die at the same moment
-        # (seen when the launcher is killed and every node gets SIGTERM at once): what is left of the
+        # Fast DDS can block for good in a DataWriter's deletion when its peers die at the same
+        # moment
+        # (seen when the launcher is killed and every node gets SIGTERM at once): what is left of
+        # the
         # clean-up has 3 s, then the process exits anyway (never a leftover process)
         import os
         import threading
@@ -435,7 +541,6 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
         rclpy.try_shutdown()
         t.cancel()
     for name, tb in FAILED:
-        print(f"error: node {name} stopped: a callback raised\n{tb}", file=sys.stderr)
+        print(f'error: node {name} stopped: a callback raised\n{tb}', file=sys.stderr)
         rc = 1
     return rc
-

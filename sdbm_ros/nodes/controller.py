@@ -1,4 +1,5 @@
-"""``controller``: wheelslide (WSP) and wheelskid (WKP) protection, thin over the core.
+"""
+``controller``: wheelslide (WSP) and wheelskid (WKP) protection, thin over the core.
 
 Subscribes ``driver/torque_demand``, ``vehicle/velocity`` and ``wheel/creep``;
 publishes ``drive/torque_ref``, ``brake/torque_ref`` (every tick) and
@@ -11,34 +12,55 @@ sample y_k (vehicle/velocity and wheel/creep stamped t_k) is in; with
 loop in ``fault`` when the measurements stop (so the brake still gets the
 full demand), and flags the demand stale after ``demand_timeout``.
 """
+
 from __future__ import annotations
 
 import math
 import time
 
-from ..core.controller import ControllerState, controller_step
-from ..core.interface import WRENCH, StampedCodec, pack_string
-from ..core.param_specs import controller_from
-from .base import PERIODIC_PUB_QOS, STATE_QOS, SdbmNode, run
+from .base import PERIODIC_PUB_QOS, run, SdbmNode, STATE_QOS
 from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped
+from ..core.controller import controller_step, ControllerState
+from ..core.interface import pack_string, StampedCodec, WRENCH
+from ..core.param_specs import controller_from
 
-BIG = 1e12  # slot bounds: only non-finite is rejected there; plausibility is the core's (a fault, not a drop)
+# slot bounds: only non-finite is rejected there; plausibility is the core's (a fault, not a drop)
+BIG = 1e12
 
 
 class ControllerNode(SdbmNode):
-    SPEC_KEY = "controller"
+    SPEC_KEY = 'controller'
 
     def __init__(self, **kw):
-        super().__init__("controller", **kw)
+        super().__init__('controller', **kw)
         dmax = self.cfg[0].demand_max
-        self.add_input("demand", WrenchStamped, "driver/torque_demand", ("wrench.torque.y",), [(-dmax, dmax)],
-                       self._on_demand)
-        self.add_input("v", TwistStamped, "vehicle/velocity", ("twist.linear.x",), [(-BIG, BIG)], self._on_sample)
-        self.add_input("creep", Vector3Stamped, "wheel/creep", ("vector.x", "vector.y"), [(-BIG, BIG)] * 2,
-                       self._on_sample)
-        self.pub_d = self.create_publisher(WrenchStamped, "drive/torque_ref", PERIODIC_PUB_QOS)
-        self.pub_b = self.create_publisher(WrenchStamped, "brake/torque_ref", PERIODIC_PUB_QOS)
-        self.pub_mode = self.create_publisher(String, "controller/mode", STATE_QOS)
+        self.add_input(
+            'demand',
+            WrenchStamped,
+            'driver/torque_demand',
+            ('wrench.torque.y',),
+            [(-dmax, dmax)],
+            self._on_demand,
+        )
+        self.add_input(
+            'v',
+            TwistStamped,
+            'vehicle/velocity',
+            ('twist.linear.x',),
+            [(-BIG, BIG)],
+            self._on_sample,
+        )
+        self.add_input(
+            'creep',
+            Vector3Stamped,
+            'wheel/creep',
+            ('vector.x', 'vector.y'),
+            [(-BIG, BIG)] * 2,
+            self._on_sample,
+        )
+        self.pub_d = self.create_publisher(WrenchStamped, 'drive/torque_ref', PERIODIC_PUB_QOS)
+        self.pub_b = self.create_publisher(WrenchStamped, 'brake/torque_ref', PERIODIC_PUB_QOS)
+        self.pub_mode = self.create_publisher(String, 'controller/mode', STATE_QOS)
         self._codec = StampedCodec(WRENCH)
         self.state = ControllerState()
         self._last_mode = None
@@ -50,8 +72,11 @@ class ControllerNode(SdbmNode):
         self.start_supervision(self._watchdog)
 
     def build(self, vals):
-        return (controller_from(vals), int(float(vals["stale_timeout"]) * 1e9),
-                int(float(vals["demand_timeout"]) * 1e9))
+        return (
+            controller_from(vals),
+            int(float(vals['stale_timeout']) * 1e9),
+            int(float(vals['demand_timeout']) * 1e9),
+        )
 
     # ------------------------------------------------------------- triggers
     def _on_demand(self, stamp: int) -> None:
@@ -63,31 +88,42 @@ class ControllerNode(SdbmNode):
         if self.lockstep:
             self._advance()
             return
-        # wall time: every sample pair (vehicle/velocity and wheel/creep of one stamp) is computed once, in
-        # order, also when a burst brings two ticks at once: the loop's filters assume one sample per tick
-        v, c = self.slots["v"], self.slots["creep"]
-        if not (v.has(stamp) and c.has(stamp)) or (self.last_t is not None and stamp <= self.last_t):
+        # wall time: every sample pair (vehicle/velocity and wheel/creep of one stamp) is computed
+        # once, in
+        # order, also when a burst brings two ticks at once: the loop's filters assume one sample
+        # per tick
+        v, c = self.slots['v'], self.slots['creep']
+        if not (v.has(stamp) and c.has(stamp)) or (
+            self.last_t is not None and stamp <= self.last_t
+        ):
             return
         if self.last_t is not None and stamp > self.last_t + self.period_ns:
             self.stats.missed += (stamp - self.last_t) // self.period_ns - 1
         vv, cc = v.at(stamp), c.at(stamp)
-        nan = float("nan")
+        nan = float('nan')
         self._tick(stamp, vv[0] if vv else nan, cc if cc else (nan, nan))
 
     def _advance(self) -> None:
         sl = self.slots
-        nan = float("nan")
+        nan = float('nan')
         while True:
             t = self.k_next * self.period_ns
-            if not (sl["v"].has(t) and sl["creep"].has(t) and sl["demand"].has(t)):
+            if not (sl['v'].has(t) and sl['creep'].has(t) and sl['demand'].has(t)):
                 return
-            v, c, d = sl["v"].at(t), sl["creep"].at(t), sl["demand"].at(t)
-            self._tick(t, v[0] if v else nan, c if c else (nan, nan), demand=(d[0] if d else nan, d is not None))
+            v, c, d = sl['v'].at(t), sl['creep'].at(t), sl['demand'].at(t)
+            self._tick(
+                t,
+                v[0] if v else nan,
+                c if c else (nan, nan),
+                demand=(d[0] if d else nan, d is not None),
+            )
             self.k_next += 1
 
     def _note_reject(self, slot) -> None:
-        if slot.name == "demand":
-            self.demand_bad = True  # until the next good demand: a bad demand is a fault, not a stale value
+        if slot.name == 'demand':
+            self.demand_bad = (
+                True  # until the next good demand: a bad demand is a fault, not a stale value
+            )
         super()._note_reject(slot)
 
     def _watchdog(self) -> None:
@@ -95,40 +131,62 @@ class ControllerNode(SdbmNode):
             return
         _, stale_ns, _ = self.cfg
         now = time.monotonic_ns()
-        if not (self.slots["v"].fresh(now, stale_ns) and self.slots["creep"].fresh(now, stale_ns)):
-            # the plant is silent: run the loop in fault (full brake demand) so the actuators keep a reference
-            self.set_fault("measurements", f"no valid vehicle/velocity and wheel/creep for more than "
-                                           f"{stale_ns / 1e6:.0f} ms")
-            nan = float("nan")
+        if not (self.slots['v'].fresh(now, stale_ns) and self.slots['creep'].fresh(now, stale_ns)):
+            # the plant is silent: run the loop in fault (full brake demand) so the actuators keep
+            # a reference
+            self.set_fault(
+                'measurements',
+                f'no valid vehicle/velocity and wheel/creep for more than {stale_ns / 1e6:.0f} ms',
+            )
+            nan = float('nan')
             self._tick(self.get_clock().now().nanoseconds, nan, (nan, nan))
 
     # ----------------------------------------------------------------- tick
-    def _tick(self, t_ns: int, v: float, creep, *, demand: tuple[float, bool] | None = None,
-              lateness: int = 0) -> None:
-        """One controller sample stamped ``t_ns``; ``demand`` = (value, valid) in lockstep, else the newest."""
+    def _tick(
+        self,
+        t_ns: int,
+        v: float,
+        creep,
+        *,
+        demand: tuple[float, bool] | None = None,
+        lateness: int = 0,
+    ) -> None:
+        """
+        One controller sample stamped ``t_ns``.
+
+        ``demand`` = (value, valid) in lockstep, else the newest.
+        """
         t0 = time.monotonic_ns()
         p, _stale_ns, demand_ns = self.cfg
-        dslot = self.slots["demand"]
+        dslot = self.slots['demand']
         if math.isfinite(v):
             self.measured = True
-        if demand is None:  # wall time: the newest demand, if it is fresh and the newest sample was good
+        if (
+            demand is None
+        ):  # wall time: the newest demand, if it is fresh and the newest sample was good
             have = dslot.latest is not None
             value = dslot.latest[0] if have else 0.0
-            # before the driver has ever spoken the controller idles (start-up); once heard, losing it is a fault
+            # before the driver has ever spoken the controller idles (start-up); once heard, losing
+            # it is a fault
             ok = not have or (not self.demand_bad and dslot.fresh(t0, demand_ns))
         else:
             value, ok = demand
         if not self.measured and dslot.latest is None:
-            T_D, T_B, mode = 0.0, 0.0, "idle"  # start-up: nothing measured and nothing asked
+            T_D, T_B, mode = 0.0, 0.0, 'idle'  # start-up: nothing measured and nothing asked
         else:
             s, v_s = creep
             out, self.state = controller_step(self.state, value, v, s, v_s, p, demand_valid=ok)
             T_D, T_B, mode = out.T_D_ref, out.T_B_ref, out.mode
         if math.isfinite(v):
-            self.set_fault("measurements", None)
-        self.set_fault("demand", None if ok else
-                       f"driver/torque_demand invalid or older than {demand_ns / 1e6:.0f} ms: braking with "
-                       f"{max(self.state.last_brake_demand, p.failsafe_brake):.0f} N m")
+            self.set_fault('measurements', None)
+        self.set_fault(
+            'demand',
+            None
+            if ok
+            else f'driver/torque_demand invalid or older than {demand_ns / 1e6:.0f} ms: braking '
+                 'with '
+            f'{max(self.state.last_brake_demand, p.failsafe_brake):.0f} N m',
+        )
         self.emit(self.pub_d, self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_D, 0.0)))
         self.emit(self.pub_b, self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_B, 0.0)))
         if mode != self._last_mode:
@@ -140,23 +198,29 @@ class ControllerNode(SdbmNode):
         self.stats.tick(lateness, time.monotonic_ns() - t0)
 
     def _log_mode(self, old, new) -> None:
-        # rate-limited: a loop at its limit can switch label every few samples (see docs/interface.md)
+        # rate-limited: a loop at its limit can switch label every few samples (see
+        # docs/interface.md)
         now = time.monotonic_ns()
         self._mode_log = [t for t in self._mode_log if now - t < 1_000_000_000]
         if len(self._mode_log) < 5:
-            self.get_logger().info(f"mode {old} -> {new}")
+            self.get_logger().info(f'mode {old} -> {new}')
         elif len(self._mode_log) == 5:
-            self.get_logger().info("mode changes: more than 5 in 1 s; logging paused (the count is on /diagnostics)")
+            self.get_logger().info(
+                'mode changes: more than 5 in 1 s; logging paused (the count is on /diagnostics)'
+            )
         self._mode_log.append(now)
 
     def diagnostic_values(self):
-        return {"mode": self._last_mode or "", "mode_changes": self.mode_changes,
-                "vent_time_s": self.state.vent_time}
+        return {
+            'mode': self._last_mode or '',
+            'mode_changes': self.mode_changes,
+            'vent_time_s': self.state.vent_time,
+        }
 
 
 def main(args=None):
     raise SystemExit(run(lambda: ControllerNode(), args))
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

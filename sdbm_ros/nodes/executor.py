@@ -1,4 +1,5 @@
-"""A lean single-threaded executor over rclpy's wait-set API.
+"""
+A lean single-threaded executor over rclpy's wait-set API.
 
 Why not rclpy's executors (measured on the 2-core machine, rclpy 9.1.2 wheels;
 ``bench/executors.py``): ``SingleThreadedExecutor`` rebuilds a Python wait set
@@ -19,6 +20,7 @@ It does not patch rclpy: it only uses rclpy's public handles
 (``Subscription.handle``, ``Timer.handle``, ``Service.handle``), the same
 ones rclpy's own executors use.
 """
+
 from __future__ import annotations
 
 import inspect
@@ -32,7 +34,7 @@ from rclpy.timer import TimerInfo
 def _wants_info(cb: Callable) -> str | None:
     try:
         for p in inspect.signature(cb).parameters.values():
-            if p.annotation is TimerInfo or p.annotation == "TimerInfo":
+            if p.annotation is TimerInfo or p.annotation == 'TimerInfo':
                 return p.name
     except (TypeError, ValueError):
         pass
@@ -40,14 +42,17 @@ def _wants_info(cb: Callable) -> str | None:
 
 
 class LeanExecutor:
-    """Serve the entities of one or more nodes from one thread.
+    """
+    Serve the entities of one or more nodes from one thread.
 
     ``spin_until(stop)`` returns when ``stop()`` is true or the context shuts
     down; it wakes at least every ``max_wait`` seconds to look at ``stop``
     (Python signal handlers only run between waits).
     """
 
-    def __init__(self, nodes: Iterable, *, context=None, max_wait: float = 0.05, slow_period: float = 0.02):
+    def __init__(
+        self, nodes: Iterable, *, context=None, max_wait: float = 0.05, slow_period: float = 0.02
+    ):
         self.nodes = list(nodes)
         self.context = context or self.nodes[0].context
         self.max_wait_ns = int(max_wait * 1e9)
@@ -58,8 +63,17 @@ class LeanExecutor:
     def _signature(self):
         # rclpy's Node keeps its entities in these lists (the public properties are generators);
         # a change (a subscription destroyed, a timer added) rebuilds the wait sets
-        return tuple((len(n._subscriptions), len(n._timers), len(n._services), len(n._clients),
-                      len(n._guards), sum(1 for _ in n.waitables)) for n in self.nodes)
+        return tuple(
+            (
+                len(n._subscriptions),
+                len(n._timers),
+                len(n._services),
+                len(n._clients),
+                len(n._guards),
+                sum(1 for _ in n.waitables),
+            )
+            for n in self.nodes
+        )
 
     def _build(self) -> None:
         subs, timers, services, clients, guards, waitables = [], [], [], [], [], []
@@ -74,8 +88,11 @@ class LeanExecutor:
         self._sub_list = [(s.handle, s.msg_type, s.raw, s.callback) for s in subs]
         self._timers = {t.handle.pointer: (t, _wants_info(t.callback)) for t in timers}
         self._guards = {g.handle.pointer: g for g in guards}
-        self._fast = _rclpy.WaitSet(len(subs), len(guards), len(timers), 0, 0, 0, self.context.handle)
-        # the slow set: parameter services, clients and QoS event handlers, polled every slow_period
+        self._fast = _rclpy.WaitSet(
+            len(subs), len(guards), len(timers), 0, 0, 0, self.context.handle
+        )
+        # the slow set: parameter services, clients and QoS event handlers, polled every
+        # slow_period
         # (a parameter set answers within it); attaching them to every wait would cost more than
         # the callbacks themselves at 200 Hz
         n_ev = n_subs = n_gc = n_tmr = n_cli = n_srv = 0
@@ -90,8 +107,15 @@ class LeanExecutor:
         self._services = {s.handle.pointer: s for s in services}
         self._clients = {c.handle.pointer: c for c in clients}
         self._waitables = waitables
-        self._slow = _rclpy.WaitSet(n_subs, n_gc, n_tmr, len(clients) + n_cli, len(services) + n_srv, n_ev,
-                                    self.context.handle)
+        self._slow = _rclpy.WaitSet(
+            n_subs,
+            n_gc,
+            n_tmr,
+            len(clients) + n_cli,
+            len(services) + n_srv,
+            n_ev,
+            self.context.handle,
+        )
         self._sig = self._signature()
 
     def spin_once(self, timeout_ns: int | None = None) -> None:
@@ -110,7 +134,7 @@ class LeanExecutor:
         ws.wait(wait)
         if not self.context.ok():
             return
-        for p in ws.get_ready_entities("timer"):
+        for p in ws.get_ready_entities('timer'):
             t, info_arg = self._timers.get(p, (None, None))
             if t is None or not t.handle.is_timer_ready():
                 continue
@@ -123,10 +147,16 @@ class LeanExecutor:
             if info_arg is None:
                 t.callback()
             else:
-                t.callback(**{info_arg: TimerInfo(expected_call_time=info["expected_call_time"],
-                                                  actual_call_time=info["actual_call_time"],
-                                                  clock_type=t.clock.clock_type)})
-        ready = ws.get_ready_entities("subscription")
+                t.callback(
+                    **{
+                        info_arg: TimerInfo(
+                            expected_call_time=info['expected_call_time'],
+                            actual_call_time=info['actual_call_time'],
+                            clock_type=t.clock.clock_type,
+                        )
+                    }
+                )
+        ready = ws.get_ready_entities('subscription')
         if ready:
             for h, typ, raw, cb in self._sub_list:
                 if h.pointer in ready:
@@ -154,14 +184,14 @@ class LeanExecutor:
         ws.wait(0)
         if not self.context.ok():
             return
-        for p in ws.get_ready_entities("service"):
+        for p in ws.get_ready_entities('service'):
             srv = self._services.get(p)
             if srv is None:
                 continue
             req, header = srv.handle.service_take_request(srv.srv_type.Request)
             if header is not None:
                 srv.send_response(srv.callback(req, srv.srv_type.Response()), header)
-        for p in ws.get_ready_entities("client"):
+        for p in ws.get_ready_entities('client'):
             cli = self._clients.get(p)
             if cli is None:
                 continue

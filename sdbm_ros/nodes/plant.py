@@ -1,4 +1,5 @@
-"""``plant``: the wheel-rail/vehicle model of one SDBM (eqs. 1-15), thin over the core.
+"""
+``plant``: the wheel-rail/vehicle model of one SDBM (eqs. 1-15), thin over the core.
 
 Subscribes ``drive/torque`` and ``brake/torque`` (actual torques); publishes
 ``vehicle/velocity``, ``wheel/velocity`` and ``wheel/creep`` every tick.  The
@@ -19,20 +20,21 @@ Torques that are non-finite, negative beyond rounding or above
 ``torque_max`` are rejected (the last good ones stay); without torques for
 ``torque_timeout`` the plant reports the fault on /diagnostics.
 """
+
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
+import time
 
 from rclpy.timer import TimerInfo
 from rosgraph_msgs.msg import Clock
 
-from ..core.interface import PERIODIC, TWIST, VECTOR3, StampedCodec
+from .base import CLOCK_QOS, guarded, PERIODIC_PUB_QOS, run, SdbmNode, STATE_QOS, STEADY
+from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped
+from ..core.interface import PERIODIC, StampedCodec, TWIST, VECTOR3
 from ..core.param_specs import creep_from, vehicle_from
 from ..core.schedule import PeriodicSchedule
-from ..core.vehicle import VehicleState, integrate, kinematics
-from .base import CLOCK_QOS, PERIODIC_PUB_QOS, STATE_QOS, STEADY, SdbmNode, guarded, run
-from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped
+from ..core.vehicle import integrate, kinematics, VehicleState
 
 
 @dataclass(frozen=True)
@@ -45,23 +47,27 @@ class PlantConfig:
 
 
 class PlantNode(SdbmNode):
-    SPEC_KEY = "plant"
+    SPEC_KEY = 'plant'
 
     def __init__(self, **kw):
-        super().__init__("plant", **kw)
-        self.master = bool(self._vals["publish_clock"])
+        super().__init__('plant', **kw)
+        self.master = bool(self._vals['publish_clock'])
         self.lockstep = self.master
-        self.rtf = float(self._vals["real_time_factor"])
-        self.wait_recorder = bool(self._vals["wait_for_recorder"])
+        self.rtf = float(self._vals['real_time_factor'])
+        self.wait_recorder = bool(self._vals['wait_for_recorder'])
         self._recorder_seen = False
         hi = self.cfg.torque_max
         trig = self._on_torque if self.master else None
-        self.add_input("T_D", WrenchStamped, "drive/torque", ("wrench.torque.y",), [(-1e-6, hi)], trig)
-        self.add_input("T_B", WrenchStamped, "brake/torque", ("wrench.torque.y",), [(-1e-6, hi)], trig)
-        self.pub_v = self.create_publisher(TwistStamped, "vehicle/velocity", PERIODIC_PUB_QOS)
-        self.pub_w = self.create_publisher(TwistStamped, "wheel/velocity", PERIODIC_PUB_QOS)
-        self.pub_c = self.create_publisher(Vector3Stamped, "wheel/creep", PERIODIC_PUB_QOS)
-        self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS) if self.master else None
+        self.add_input(
+            'T_D', WrenchStamped, 'drive/torque', ('wrench.torque.y',), [(-1e-6, hi)], trig
+        )
+        self.add_input(
+            'T_B', WrenchStamped, 'brake/torque', ('wrench.torque.y',), [(-1e-6, hi)], trig
+        )
+        self.pub_v = self.create_publisher(TwistStamped, 'vehicle/velocity', PERIODIC_PUB_QOS)
+        self.pub_w = self.create_publisher(TwistStamped, 'wheel/velocity', PERIODIC_PUB_QOS)
+        self.pub_c = self.create_publisher(Vector3Stamped, 'wheel/creep', PERIODIC_PUB_QOS)
+        self.pub_clock = self.create_publisher(Clock, '/clock', CLOCK_QOS) if self.master else None
         self._twist = StampedCodec(TWIST)
         self._vec = StampedCodec(VECTOR3)
         self.x = VehicleState.rolling(self.cfg.initial_v, self.cfg.vehicle)
@@ -73,19 +79,27 @@ class PlantNode(SdbmNode):
         self.schedule = None
         self.scenario_finished = False
         if self.master:
-            # simulated time: the SDBM's clock stops where its scenario ends, so each SDBM's record ends
-            # there too (in wall time the plant, a simulated vehicle, goes on running until stopped)
-            self.create_subscription(String, "driver/status", self._on_driver_status, STATE_QOS)
-            period = self.dt / self.rtf if self.rtf > 0 else 0.05  # rtf 0: torques trigger; the timer only restarts
+            # simulated time: the SDBM's clock stops where its scenario ends, so each SDBM's record
+            # ends
+            # there too (in wall time the plant, a simulated vehicle, goes on running until
+            # stopped)
+            self.create_subscription(String, 'driver/status', self._on_driver_status, STATE_QOS)
+            period = (
+                self.dt / self.rtf if self.rtf > 0 else 0.05
+            )  # rtf 0: torques trigger; the timer only restarts
             self.timer = self.create_timer(period, self._master_timer, clock=STEADY)
         else:
             self.timer = self.create_timer(self.dt, self._wall_timer)
         self.start_supervision(self._watchdog)
 
     def build(self, vals):
-        return PlantConfig(vehicle=vehicle_from(vals), creep=creep_from(vals), initial_v=vals["initial_v"],
-                           torque_max=float(vals["torque_max"]),
-                           torque_timeout_ns=int(vals["torque_timeout"] * 1e9))
+        return PlantConfig(
+            vehicle=vehicle_from(vals),
+            creep=creep_from(vals),
+            initial_v=vals['initial_v'],
+            torque_max=float(vals['torque_max']),
+            torque_timeout_ns=int(vals['torque_timeout'] * 1e9),
+        )
 
     # ------------------------------------------------------------ scheduling
     def _wall_timer(self, info: TimerInfo = None) -> None:
@@ -96,7 +110,7 @@ class PlantNode(SdbmNode):
         # the schedule is the timer's own grid (its expected call times), lateness the time past it
         now = self.get_clock().now().nanoseconds
         expected = info.expected_call_time if info is not None else now
-        if hasattr(expected, "nanoseconds"):
+        if hasattr(expected, 'nanoseconds'):
             expected = expected.nanoseconds
         if self.schedule is None:
             self.schedule = PeriodicSchedule(expected, self.period_ns)
@@ -107,12 +121,15 @@ class PlantNode(SdbmNode):
         t0 = time.monotonic_ns()
         self.tick(k, self.schedule.slot_ns(k))
         cb = time.monotonic_ns() - t0
-        if self.slots["T_B"].latest is None:
+        if self.slots['T_B'].latest is None:
             return  # start-up: the loop is not closed yet; its ticks are not counted
         self.stats.tick(lateness, cb, skipped)
         if skipped or lateness > self.period_ns:
-            self.warn_limited("late", f"tick {k} ran {lateness / 1e6:.1f} ms late ({skipped} slots skipped, "
-                                      f"tick took {cb / 1e6:.2f} ms)")
+            self.warn_limited(
+                'late',
+                f'tick {k} ran {lateness / 1e6:.1f} ms late ({skipped} slots skipped, '
+                f'tick took {cb / 1e6:.2f} ms)',
+            )
 
     @guarded
     def _master_timer(self) -> None:
@@ -122,18 +139,22 @@ class PlantNode(SdbmNode):
         if self.rtf == 0:
             self._step_master(paced=False)
 
-    #: every topic of the SDBM's graph; the clock waits until the recorder subscribes to all of them
-    GRAPH_TOPICS = PERIODIC + ("controller/mode",)
+    # : every topic of the SDBM's graph; the clock waits until the recorder subscribes to all of
+    # them
+    GRAPH_TOPICS = PERIODIC + ('controller/mode',)
 
     def _recorder_ready(self) -> bool:
         if self._recorder_seen:
             return True
-        ns = self.get_namespace().rstrip("/")
+        ns = self.get_namespace().rstrip('/')
         for rel in self.GRAPH_TOPICS:
-            if not any(i.node_name == "recorder" for i in self.get_subscriptions_info_by_topic(f"{ns}/{rel}")):
+            if not any(
+                i.node_name == 'recorder'
+                for i in self.get_subscriptions_info_by_topic(f'{ns}/{rel}')
+            ):
                 return False
         self._recorder_seen = True
-        self.get_logger().info("recorder subscribed: the clock starts")
+        self.get_logger().info('recorder subscribed: the clock starts')
         return True
 
     def _ready(self, k: int) -> bool:
@@ -141,12 +162,14 @@ class PlantNode(SdbmNode):
         if k == 0:
             return True
         st = (k - 1) * self.period_ns
-        return self.slots["T_D"].has(st) and self.slots["T_B"].has(st)
+        return self.slots['T_D'].has(st) and self.slots['T_B'].has(st)
 
     def _on_driver_status(self, msg) -> None:
-        if msg.data == "finished" and not self.scenario_finished:
+        if msg.data == 'finished' and not self.scenario_finished:
             self.scenario_finished = True
-            self.get_logger().info(f"scenario finished: the clock stops at t = {(self.t_x or 0) / 1e9:.3f} s")
+            self.get_logger().info(
+                f'scenario finished: the clock stops at t = {(self.t_x or 0) / 1e9:.3f} s'
+            )
 
     def _step_master(self, paced: bool) -> None:
         if self.k_next == 0 and self.wait_recorder and not self._recorder_ready():
@@ -168,14 +191,20 @@ class PlantNode(SdbmNode):
         if self.t_x is not None and t_ns > self.t_x:
             dt = (t_ns - self.t_x) * 1e-9
             try:
-                self.x, info = integrate(self.x, self.u[0], self.u[1], dt, cfg.vehicle, cfg.creep, h0=self.h)
-            except ValueError as exc:  # inputs are checked, so this is a model limit: keep the state, say so
-                self.set_fault("integration", str(exc))
+                self.x, info = integrate(
+                    self.x, self.u[0], self.u[1], dt, cfg.vehicle, cfg.creep, h0=self.h
+                )
+            except (
+                ValueError
+            ) as exc:  # inputs are checked, so this is a model limit: keep the state, say so
+                self.set_fault('integration', str(exc))
             else:
                 self.h = info.h_next
                 if info.forced:
                     self.integrations_forced += 1
-                    self.warn_limited("forced", f"integrator work bound reached at t = {t_ns / 1e9:.3f} s")
+                    self.warn_limited(
+                        'forced', f'integrator work bound reached at t = {t_ns / 1e9:.3f} s'
+                    )
         self.t_x = t_ns
         kin = kinematics(self.x, cfg.vehicle, cfg.creep)
         if self.pub_clock is not None:
@@ -192,7 +221,7 @@ class PlantNode(SdbmNode):
         if len(self.sent) > 64:
             self.sent.pop(next(iter(self.sent)))
         # latch the torques that answer the previous sample (lockstep: exactly those)
-        sd, sb = self.slots["T_D"], self.slots["T_B"]
+        sd, sb = self.slots['T_D'], self.slots['T_B']
         if self.lockstep:
             prev = (k - 1) * self.period_ns
             if k > 0:
@@ -203,7 +232,8 @@ class PlantNode(SdbmNode):
                 st = sd.latest_stamp
                 sent = self.sent.pop(st, None) if st == sb.latest_stamp else None
                 if sent is not None:
-                    # loop latency: from this plant's sample to both torques that answer it, back here
+                    # loop latency: from this plant's sample to both torques that answer it, back
+                    # here
                     self.stats.latency(max(sd.latest_rx_ns, sb.latest_rx_ns) - sent)
 
     # -------------------------------------------------------------- watchdog
@@ -212,17 +242,28 @@ class PlantNode(SdbmNode):
             return
         now = time.monotonic_ns()
         lim = self.cfg.torque_timeout_ns
-        stale = [n for n in ("T_D", "T_B") if self.t_x is not None and not self.slots[n].fresh(now, lim)]
-        self.set_fault("torques", f"no valid {' and '.join(stale)} for more than {lim / 1e6:.0f} ms; "
-                                  "holding the last ones" if stale else None)
+        stale = [
+            n for n in ('T_D', 'T_B') if self.t_x is not None and not self.slots[n].fresh(now, lim)
+        ]
+        self.set_fault(
+            'torques',
+            f'no valid {" and ".join(stale)} for more than {lim / 1e6:.0f} ms; '
+            'holding the last ones'
+            if stale
+            else None,
+        )
 
     def diagnostic_values(self):
-        return {"integrations_forced": self.integrations_forced, "t": (self.t_x or 0) / 1e9, "v": self.x.v}
+        return {
+            'integrations_forced': self.integrations_forced,
+            't': (self.t_x or 0) / 1e9,
+            'v': self.x.v,
+        }
 
 
 def main(args=None):
     raise SystemExit(run(lambda: PlantNode(), args))
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

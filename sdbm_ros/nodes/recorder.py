@@ -1,4 +1,5 @@
-"""``recorder``: record the graph's topics into a rosbag2 MCAP bag, generically.
+"""
+``recorder``: record the graph's topics into a rosbag2 MCAP bag, generically.
 
 Discovers topics and their types every ``discovery_period`` seconds (so
 topics that appear later are picked up), subscribes with raw CDR (no
@@ -10,6 +11,7 @@ callbacks take the message only, not its MessageInfo).
 SIGINT/SIGTERM close the bag: nothing that arrived is lost; a SIGKILL loses
 at most ``flush_period`` seconds (``sdbm bag repair``).
 """
+
 from __future__ import annotations
 
 import importlib
@@ -19,55 +21,74 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .base import descriptor, run
 from ..bag.errors import BagError
 from ..bag.writer import BagWriter
 from ..core.param_specs import NODE_PARAMS
-from .base import descriptor, run
 
 _NS = 1_000_000_000
 
 
 def qos_dict(q) -> dict:
     """rosbag2 v9 metadata form of an rclpy QoSProfile."""
+
     def dur(d):
         ns = d.nanoseconds
         if ns >= 2**63 - 1:
-            return {"sec": 2147483647, "nsec": 4294967295}  # rosbag2's "infinite"
-        return {"sec": ns // _NS, "nsec": ns % _NS}
+            return {'sec': 2147483647, 'nsec': 4294967295}  # rosbag2's "infinite"
+        return {'sec': ns // _NS, 'nsec': ns % _NS}
 
-    return {"history": q.history.name.lower(), "depth": q.depth, "reliability": q.reliability.name.lower(),
-            "durability": q.durability.name.lower(), "deadline": dur(q.deadline), "lifespan": dur(q.lifespan),
-            "liveliness": q.liveliness.name.lower(), "liveliness_lease_duration": dur(q.liveliness_lease_duration),
-            "avoid_ros_namespace_conventions": q.avoid_ros_namespace_conventions}
+    return {
+        'history': q.history.name.lower(),
+        'depth': q.depth,
+        'reliability': q.reliability.name.lower(),
+        'durability': q.durability.name.lower(),
+        'deadline': dur(q.deadline),
+        'lifespan': dur(q.lifespan),
+        'liveliness': q.liveliness.name.lower(),
+        'liveliness_lease_duration': dur(q.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': q.avoid_ros_namespace_conventions,
+    }
 
 
 class RecorderNode(Node):
     def __init__(self, **kw):
-        super().__init__("recorder", **kw)
-        for sp in NODE_PARAMS["recorder"]:
+        super().__init__('recorder', **kw)
+        for sp in NODE_PARAMS['recorder']:
             if sp.type is list:
-                self.declare_parameter(sp.name, [""], ParameterDescriptor(description=sp.doc(), read_only=True))
+                self.declare_parameter(
+                    sp.name, [''], ParameterDescriptor(description=sp.doc(), read_only=True)
+                )
             else:
                 self.declare_parameter(sp.name, sp.default, descriptor(sp))
-        v = {sp.name: self.get_parameter(sp.name).value for sp in NODE_PARAMS["recorder"]}
-        if not v["output"]:
+        v = {sp.name: self.get_parameter(sp.name).value for sp in NODE_PARAMS['recorder']}
+        if not v['output']:
             raise BagError("recorder: parameter 'output' (bag directory) is required")
-        self.only = {t for t in (v["topics"] or []) if t}
+        self.only = {t for t in (v['topics'] or []) if t}
         try:
-            self.regex = re.compile(v["regex"]) if v["regex"] else None
+            self.regex = re.compile(v['regex']) if v['regex'] else None
         except re.error as exc:
-            raise BagError(f"recorder: parameter 'regex' is not a regular expression: {exc}") from None
-        self.writer = BagWriter(v["output"], compression=v["compression"], split_duration=v["split_duration"],
-                                split_size=int(v["split_size_mib"] * 1024 * 1024), flush_period=v["flush_period"])
+            raise BagError(
+                f"recorder: parameter 'regex' is not a regular expression: {exc}"
+            ) from None
+        self.writer = BagWriter(
+            v['output'],
+            compression=v['compression'],
+            split_duration=v['split_duration'],
+            split_size=int(v['split_size_mib'] * 1024 * 1024),
+            flush_period=v['flush_period'],
+        )
         self.subs = {}
-        self.log_time = v["log_time"]
+        self.log_time = v['log_time']
         self._latest: dict[str, int] = {}  # namespace -> latest stamp seen (log_time: stamp)
         self.skipped = set()
         self.received = 0
-        self.create_timer(v["discovery_period"], self._discover)
-        self.create_timer(v["flush_period"], self.writer.flush)  # the disk write happens here, not per message
+        self.create_timer(v['discovery_period'], self._discover)
+        self.create_timer(
+            v['flush_period'], self.writer.flush
+        )  # the disk write happens here, not per message
         self._discover()
-        self.get_logger().info(f"recording to {v['output']}")
+        self.get_logger().info(f'recording to {v["output"]}')
 
     def _wanted(self, topic: str) -> bool:
         if self.only and topic not in self.only:
@@ -85,44 +106,60 @@ class RecorderNode(Node):
             if not infos:
                 continue  # only subscribers so far; come back when someone publishes
             try:
-                pkg, _, name = msgtype.split("/")
-                cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
-                self.writer.add_topic(topic, msgtype, qos_profiles=[qos_dict(i.qos_profile) for i in infos],
-                                      type_hash=_hash_str(infos[0]))
+                pkg, _, name = msgtype.split('/')
+                cls = getattr(importlib.import_module(f'{pkg}.msg'), name)
+                self.writer.add_topic(
+                    topic,
+                    msgtype,
+                    qos_profiles=[qos_dict(i.qos_profile) for i in infos],
+                    type_hash=_hash_str(infos[0]),
+                )
             except (ImportError, AttributeError, ValueError, BagError) as exc:
-                self.get_logger().warning(f"not recording {topic} ({msgtype}): {exc}")
+                self.get_logger().warning(f'not recording {topic} ({msgtype}): {exc}')
                 self.skipped.add(topic)
                 continue
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-            self.subs[topic] = self.create_subscription(cls, topic, self._callback(topic), qos, raw=True)
+            latched = all(
+                i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
+            )
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=1000,
+                reliability=ReliabilityPolicy.RELIABLE
+                if reliable
+                else ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL
+                if latched
+                else DurabilityPolicy.VOLATILE,
+            )
+            self.subs[topic] = self.create_subscription(
+                cls, topic, self._callback(topic), qos, raw=True
+            )
 
     def _callback(self, topic: str):
         writer = self.writer
         clock = self.get_clock()
-        if self.log_time == "stamp":
+        if self.log_time == 'stamp':
             from ..bag.writer import stamp_from_cdr
 
-            # the bag's timeline is the nodes' clock: a stamped message at its stamp, an unstamped one
+            # the bag's timeline is the nodes' clock: a stamped message at its stamp, an unstamped
+            # one
             # at the latest stamp seen in its namespace (topics outside one: the latest of all)
-            parts = topic.strip("/").split("/")
-            ns = parts[0] if len(parts) > 1 else ""
+            parts = topic.strip('/').split('/')
+            ns = parts[0] if len(parts) > 1 else ''
             latest = self._latest
             stamped = self.writer.topics[topic].header
 
             def cb(data):
                 st = stamp_from_cdr(data) if stamped else None
-                if st is not None and (ns or topic != "/diagnostics"):
+                if st is not None and (ns or topic != '/diagnostics'):
                     if st > latest.get(ns, -1):
                         latest[ns] = st
-                    if st > latest.get("", -1):
-                        latest[""] = st
+                    if st > latest.get('', -1):
+                        latest[''] = st
                     t = st
                 else:
-                    t = latest.get(ns, latest.get("", 0))
+                    t = latest.get(ns, latest.get('', 0))
                 writer.write(topic, data, t)
                 self.received += 1
 
@@ -136,20 +173,19 @@ class RecorderNode(Node):
 
         return cb
 
-
     def on_shutdown(self) -> None:
         self.writer.close()
-        self.get_logger().info(f"bag closed: {self.received} messages on {len(self.subs)} topics")
+        self.get_logger().info(f'bag closed: {self.received} messages on {len(self.subs)} topics')
 
 
 def _hash_str(info) -> str | None:
-    h = getattr(info, "topic_type_hash", None)
+    h = getattr(info, 'topic_type_hash', None)
     if h is None:
         return None
     if isinstance(h, str):
         return h
     try:  # a TypeHash structure: version + 32 bytes
-        return f"RIHS{int(h.version):02d}_" + bytes(h.value).hex()
+        return f'RIHS{int(h.version):02d}_' + bytes(h.value).hex()
     except Exception:  # noqa: BLE001
         return str(h)
 
@@ -158,5 +194,5 @@ def main(args=None):
     raise SystemExit(run(lambda: RecorderNode(), args))
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

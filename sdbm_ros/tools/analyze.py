@@ -1,13 +1,15 @@
-"""``sdbm analyze ...``: the paper's analysis as command-line tools.
+"""
+``sdbm analyze ...``: the paper's analysis as command-line tools.
 
 Thin layer: argument parsing, printing and plotting over ``sdbm_ros.core``.
 """
+
 from __future__ import annotations
 
 import argparse
+from dataclasses import asdict
 import json
 import os
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +24,7 @@ from ..core.vehicle import VehicleParams
 def _plt():
     import matplotlib
 
-    matplotlib.use("Agg")
+    matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     return plt
@@ -36,171 +38,285 @@ def _ensure_parent(path: str | os.PathLike) -> Path:
 
 # ---------------------------------------------------------------- creep-curve
 def add_creep_curve(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("creep-curve", help="Fig. 4: creep force f_x vs creepage s (eqs. 12-15)",
-                       description="Draw the Polach creep-force curve f_x(s) at fixed vehicle speed "
-                                   "(eqs. 12-13) with the approximation (15), for the dry set of "
-                                   "Fig. 4 and any set or YAML file given.")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME|FILE",
-                   help=f"creep set ({', '.join(cr.NAMED_SETS)}) or YAML file; repeatable (default: dry)")
-    p.add_argument("--speed", type=float, action="append", default=[], metavar="V",
-                   help="vehicle speed v [m/s] of the curve (v_s = s v); repeatable (default: 20)")
-    p.add_argument("--s-max", type=float, default=1.0, help="creepage range [-s_max, s_max] (default 1)")
-    p.add_argument("-o", "--output", default="creep_curve.png", help="PNG file to write")
-    p.add_argument("--json", action="store_true", help="print the curve peaks as JSON")
+    p = sub.add_parser(
+        'creep-curve',
+        help='Fig. 4: creep force f_x vs creepage s (eqs. 12-15)',
+        description='Draw the Polach creep-force curve f_x(s) at fixed vehicle speed '
+        '(eqs. 12-13) with the approximation (15), for the dry set of '
+        'Fig. 4 and any set or YAML file given.',
+    )
+    p.add_argument(
+        '--set',
+        dest='sets',
+        action='append',
+        default=[],
+        metavar='NAME|FILE',
+        help=f'creep set ({", ".join(cr.NAMED_SETS)}) or YAML file; repeatable (default: dry)',
+    )
+    p.add_argument(
+        '--speed',
+        type=float,
+        action='append',
+        default=[],
+        metavar='V',
+        help='vehicle speed v [m/s] of the curve (v_s = s v); repeatable (default: 20)',
+    )
+    p.add_argument(
+        '--s-max', type=float, default=1.0, help='creepage range [-s_max, s_max] (default 1)'
+    )
+    p.add_argument('-o', '--output', default='creep_curve.png', help='PNG file to write')
+    p.add_argument('--json', action='store_true', help='print the curve peaks as JSON')
     p.set_defaults(func=cmd_creep_curve)
 
 
 def creep_figure(sets: dict, speeds: list, s_max: float):
-    """Fig. 4: the full curves (12)-(13) and approximation (15) per set and speed; returns (Figure, peaks)."""
+    """
+    Fig. 4: the full curves (12)-(13) and approximation (15) per set and speed.
+
+    Returns (Figure, peaks).
+    """
     plt = _plt()
     fig, ax = plt.subplots(figsize=(9, 5.5))
     s = np.linspace(-s_max, s_max, 4001)
     peaks = []
-    styles = ["-", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1))]
+    styles = ['-', '-.', ':', (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1))]
     for j, (name, p) in enumerate(sets.items()):
-        colour = f"C{j % 10}"
+        colour = f'C{j % 10}'
         for k, v in enumerate(speeds):
-            ls = styles[k % len(styles)] if len(speeds) > 1 else "-"
-            ax.plot(s, cr.creep_force_curve(s, v, p), ls, color=colour, lw=1.6,
-                    label=f"{name}, v = {v:g} m/s: full curve (12)-(13)")
+            ls = styles[k % len(styles)] if len(speeds) > 1 else '-'
+            ax.plot(
+                s,
+                cr.creep_force_curve(s, v, p),
+                ls=ls,
+                color=colour,
+                lw=1.6,
+                label=f'{name}, v = {v:g} m/s: full curve (12)-(13)',
+            )
             mask = np.abs(s) >= 0.1  # where the approximation is meant to hold
             approx = np.where(mask, cr.creep_force_approx(s, v, p), np.nan)
-            ax.plot(s, approx, ls=ls, color=colour, lw=0.8, alpha=0.9, marker="x", markevery=250, ms=4,
-                    label=f"{name}, v = {v:g} m/s: approximation (15), |s| >= 0.1")
+            ax.plot(
+                s,
+                approx,
+                ls=ls,
+                color=colour,
+                lw=0.8,
+                alpha=0.9,
+                marker='x',
+                markevery=250,
+                ms=4,
+                label=f'{name}, v = {v:g} m/s: approximation (15), |s| >= 0.1',
+            )
             for sign in (1.0, -1.0):
                 s_pk, f_pk = cr.peak(v, p, sign=sign)
-                ax.plot([s_pk], [f_pk], "o", color=colour, ms=4)
-                peaks.append({"set": name, "v_mps": v, "branch": "braking" if sign > 0 else "driving",
-                              "s_peak": s_pk, "f_peak": f_pk, **p.as_dict()})
-    ax.plot([], [], "o", color="0.4", ms=4, label="peak of the full curve (adhesion limit)")
-    ax.axhline(0, color="k", lw=0.5)
-    ax.axvline(0, color="k", lw=0.5)
-    ax.set_xlabel("longitudinal creepage s [-]")
-    ax.set_ylabel("non-dimensional creep force f_x [-]")
-    ax.set_title("Polach creep force (Fig. 4): s > 0 braking, s < 0 driving")
+                ax.plot([s_pk], [f_pk], 'o', color=colour, ms=4)
+                peaks.append(
+                    {
+                        'set': name,
+                        'v_mps': v,
+                        'branch': 'braking' if sign > 0 else 'driving',
+                        's_peak': s_pk,
+                        'f_peak': f_pk,
+                        **p.as_dict(),
+                    }
+                )
+    ax.plot([], [], 'o', color='0.4', ms=4, label='peak of the full curve (adhesion limit)')
+    ax.axhline(0, color='k', lw=0.5)
+    ax.axvline(0, color='k', lw=0.5)
+    ax.set_xlabel('longitudinal creepage s [-]')
+    ax.set_ylabel('non-dimensional creep force f_x [-]')
+    ax.set_title('Polach creep force (Fig. 4): s > 0 braking, s < 0 driving')
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
     return fig, peaks
 
 
 def cmd_creep_curve(args: argparse.Namespace) -> int:
     sets: dict[str, cr.PolachParams] = {}
-    for spec in args.sets or ["dry"]:
+    for spec in args.sets or ['dry']:
         sets.update(resolve_creep(spec))
     speeds = args.speed or [20.0]
     if not args.s_max > 0:
-        raise ConfigError("--s-max must be > 0")
+        raise ConfigError('--s-max must be > 0')
     fig, peaks = creep_figure(sets, speeds, args.s_max)
     plt = _plt()
     out = _ensure_parent(args.output)
-    fig.savefig(out, dpi=120, bbox_inches="tight")
+    fig.savefig(out, dpi=120, bbox_inches='tight')
     plt.close(fig)
     if args.json:
-        print(json.dumps({"output": str(out), "peaks": peaks}, indent=2))
+        print(json.dumps({'output': str(out), 'peaks': peaks}, indent=2))
     else:
-        print(f"{'set':>8} {'v [m/s]':>8} {'branch':>8} {'s_peak':>9} {'f_peak':>8}")
+        print(f'{"set":>8} {"v [m/s]":>8} {"branch":>8} {"s_peak":>9} {"f_peak":>8}')
         for r in peaks:
-            print(f"{r['set']:>8} {r['v_mps']:8.2f} {r['branch']:>8} {r['s_peak']:9.4f} {r['f_peak']:8.4f}")
-        print(f"wrote {out}")
+            print(
+                f'{r["set"]:>8} {r["v_mps"]:8.2f} {r["branch"]:>8} {r["s_peak"]:9.4f} '
+                f'{r["f_peak"]:8.4f}'
+            )
+        print(f'wrote {out}')
     return 0
 
 
 # ------------------------------------------------------------- phase-portrait
 def add_phase_portrait(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("phase-portrait", help="Fig. 5: v_s vs v for constant brake/drive torques",
-                       description="Integrate the second-order system (1), (10) with constant torque "
-                                   "from v = 20 m/s, v_s = 0 (the paper's Fig. 5 case by default), "
-                                   "draw v_s against v and say per torque whether the run stayed "
-                                   "stable, became unstable, or became unstable only later.")
-    p.add_argument("--brake", type=float, nargs="*", default=list(FIG5_BRAKE_TORQUES), metavar="T_B",
-                   help="brake torques [N m] (default: %(default)s)")
-    p.add_argument("--drive", type=float, nargs="*", default=list(FIG5_DRIVE_TORQUES), metavar="T_D",
-                   help="drive torques [N m] (default: %(default)s)")
-    p.add_argument("--set", default="fig5", metavar="NAME|FILE", help="creep set or YAML (default fig5)")
-    p.add_argument("--v0", type=float, default=20.0, help="initial speed [m/s] (default 20)")
-    p.add_argument("--horizon", type=float, default=200.0, help="longest run [s] (default 200)")
-    p.add_argument("--v-max", type=float, default=100.0, help="stop driving runs at this speed [m/s]")
-    p.add_argument("--dt", type=float, default=0.01, help="sample interval [s] (default 0.01)")
-    p.add_argument("-o", "--output", default="phase_portrait.png", help="PNG file to write")
-    p.add_argument("--json", action="store_true", help="print the stability table as JSON")
+    p = sub.add_parser(
+        'phase-portrait',
+        help='Fig. 5: v_s vs v for constant brake/drive torques',
+        description='Integrate the second-order system (1), (10) with constant torque '
+        "from v = 20 m/s, v_s = 0 (the paper's Fig. 5 case by default), "
+        'draw v_s against v and say per torque whether the run stayed '
+        'stable, became unstable, or became unstable only later.',
+    )
+    p.add_argument(
+        '--brake',
+        type=float,
+        nargs='*',
+        default=list(FIG5_BRAKE_TORQUES),
+        metavar='T_B',
+        help='brake torques [N m] (default: %(default)s)',
+    )
+    p.add_argument(
+        '--drive',
+        type=float,
+        nargs='*',
+        default=list(FIG5_DRIVE_TORQUES),
+        metavar='T_D',
+        help='drive torques [N m] (default: %(default)s)',
+    )
+    p.add_argument(
+        '--set', default='fig5', metavar='NAME|FILE', help='creep set or YAML (default fig5)'
+    )
+    p.add_argument('--v0', type=float, default=20.0, help='initial speed [m/s] (default 20)')
+    p.add_argument('--horizon', type=float, default=200.0, help='longest run [s] (default 200)')
+    p.add_argument(
+        '--v-max', type=float, default=100.0, help='stop driving runs at this speed [m/s]'
+    )
+    p.add_argument('--dt', type=float, default=0.01, help='sample interval [s] (default 0.01)')
+    p.add_argument('-o', '--output', default='phase_portrait.png', help='PNG file to write')
+    p.add_argument('--json', action='store_true', help='print the stability table as JSON')
     p.set_defaults(func=cmd_phase_portrait)
 
 
 def phase_figure(runs, name: str, v0: float):
-    """Fig. 5: v_s against v for every constant-torque run, the outcome in words; returns the Figure."""
+    """
+    Fig. 5: v_s against v for every constant-torque run, the outcome in words.
+
+    Returns the Figure.
+    """
     plt = _plt()
     fig, ax = plt.subplots(figsize=(10, 6))
-    words = {"stable": "stable to the end", "unstable": "unstable at once", "unstable_later": "unstable later"}
-    brakes = [r for r in runs if r.mode == "braking"]
-    drives = [r for r in runs if r.mode != "braking"]
-    for group, cmap, ls in ((brakes, plt.cm.autumn, "-"), (drives, plt.cm.winter, "--")):
+    words = {
+        'stable': 'stable to the end',
+        'unstable': 'unstable at once',
+        'unstable_later': 'unstable later',
+    }
+    brakes = [r for r in runs if r.mode == 'braking']
+    drives = [r for r in runs if r.mode != 'braking']
+    for group, cmap, ls in ((brakes, plt.cm.autumn, '-'), (drives, plt.cm.winter, '--')):
         for k, r in enumerate(group):
             colour = cmap(k / max(1, len(group) - 1) * 0.85)
             # heavier lines below: traces that run on top of each other stay distinguishable
             lw = 3.2 - 2.4 * k / max(1, len(group) - 1)
-            what = f"{'T_B' if r.mode == 'braking' else 'T_D'} = {r.torque:g} N m: {words.get(r.outcome, r.outcome)}"
+            what = (f'{"T_B" if r.mode == "braking" else "T_D"} = {r.torque:g} N m: '
+                    f'{words.get(r.outcome, r.outcome)}')
             if r.onset_time is not None:
-                what += f" (from t = {r.onset_time:.1f} s)"
-            ln, = ax.plot(r.v, r.v_s, ls=ls, color=colour, lw=lw, label=what, alpha=0.9)
+                what += f' (from t = {r.onset_time:.1f} s)'
+            (ln,) = ax.plot(r.v, r.v_s, ls=ls, color=colour, lw=lw, label=what, alpha=0.9)
             if r.onset_time is not None:
                 i = int(np.searchsorted(r.t, r.onset_time))
-                ax.plot(r.v[i], r.v_s[i], "o", color=colour, ms=7, mec="k", mew=0.6)
-    ax.plot([], [], "o", color="w", mec="k", ms=7, label="onset of instability (falling branch reached)")
-    ax.axvline(v0, color="0.5", lw=0.6, ls=":")
-    ax.set_xlabel("vehicle velocity v [m/s]")
-    ax.set_ylabel("creep velocity v_s = v - R omega [m/s]")
-    ax.set_title(f"Phase portrait, creep set {name} (Fig. 5): from v = {v0:g} m/s, v_s = 0; "
-                 f"braking solid (v_s > 0), driving dashed (v_s < 0)", fontsize=10)
+                ax.plot(r.v[i], r.v_s[i], 'o', color=colour, ms=7, mec='k', mew=0.6)
+    ax.plot(
+        [],
+        [],
+        'o',
+        color='w',
+        mec='k',
+        ms=7,
+        label='onset of instability (falling branch reached)',
+    )
+    ax.axvline(v0, color='0.5', lw=0.6, ls=':')
+    ax.set_xlabel('vehicle velocity v [m/s]')
+    ax.set_ylabel('creep velocity v_s = v - R omega [m/s]')
+    ax.set_title(
+        f'Phase portrait, creep set {name} (Fig. 5): from v = {v0:g} m/s, v_s = 0; '
+        f'braking solid (v_s > 0), driving dashed (v_s < 0)',
+        fontsize=10,
+    )
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
     return fig
 
 
 def cmd_phase_portrait(args: argparse.Namespace) -> int:
     sets = resolve_creep(args.set)
     if len(sets) != 1:
-        raise ConfigError(f"--set must name one creep set, {args.set} has {len(sets)}")
-    (name, cp), = sets.items()
-    for label, vals in (("--brake", args.brake), ("--drive", args.drive)):
+        raise ConfigError(f'--set must name one creep set, {args.set} has {len(sets)}')
+    ((name, cp),) = sets.items()
+    for label, vals in (('--brake', args.brake), ('--drive', args.drive)):
         bad = [x for x in vals if not x > 0]
         if bad:
-            raise ConfigError(f"{label} torques must be > 0 N m, got {bad}")
+            raise ConfigError(f'{label} torques must be > 0 N m, got {bad}')
     if not (args.dt > 0 and args.horizon > 0 and args.v0 > 0):
-        raise ConfigError("--dt, --horizon and --v0 must be > 0")
+        raise ConfigError('--dt, --horizon and --v0 must be > 0')
     vp: VehicleParams = FIG5_VEHICLE
-    kw = dict(v0=args.v0, dt=args.dt, horizon=args.horizon, v_max=args.v_max)
+    kw = {'v0': args.v0, 'dt': args.dt, 'horizon': args.horizon, 'v_max': args.v_max}
     runs = [run_constant_torque(0.0, tb, vp, cp, **kw) for tb in args.brake]
     runs += [run_constant_torque(td, 0.0, vp, cp, **kw) for td in args.drive]
     fig = phase_figure(runs, name, args.v0)
     plt = _plt()
     out = _ensure_parent(args.output)
-    fig.savefig(out, dpi=120, bbox_inches="tight")
+    fig.savefig(out, dpi=120, bbox_inches='tight')
     plt.close(fig)
     table = [r.summary() for r in runs]
     from ..core.phase import quasi_static_limit
 
     limit = quasi_static_limit(args.v0, vp, cp)
     if args.json:
-        print(json.dumps({"creep_set": name, "creep": cp.as_dict(), "vehicle": asdict(vp),
-                          "quasi_static_limit_Nm": limit, "output": str(out), "runs": table}, indent=2, default=float))
+        print(
+            json.dumps(
+                {
+                    'creep_set': name,
+                    'creep': cp.as_dict(),
+                    'vehicle': asdict(vp),
+                    'quasi_static_limit_Nm': limit,
+                    'output': str(out),
+                    'runs': table,
+                },
+                indent=2,
+                default=float,
+            )
+        )
     else:
-        print(f"creep set {name}: mu0={cp.mu0} A={cp.A} B={cp.B} KA={cp.KA} KS={cp.KS}; from v0 = {args.v0} m/s, v_s = 0")
-        print(f"{'mode':>8} {'torque':>7} {'outcome':>15} {'onset [s]':>9} {'at v':>7} {'end':>12} {'t_end':>7}")
+        print(
+            f'creep set {name}: mu0={cp.mu0} A={cp.A} B={cp.B} KA={cp.KA} KS={cp.KS}; from v0 = '
+            f'{args.v0} m/s, v_s = 0'
+        )
+        print(
+            f'{"mode":>8} {"torque":>7} {"outcome":>15} {"onset [s]":>9} {"at v":>7} {"end":>12} '
+            f'{"t_end":>7}'
+        )
         for r in table:
-            on = "-" if r["onset_time_s"] is None else f"{r['onset_time_s']:.2f}"
-            ov = "-" if r["onset_v_mps"] is None else f"{r['onset_v_mps']:.1f}"
-            print(f"{r['mode']:>8} {r['torque_Nm']:7.0f} {r['outcome']:>15} {on:>9} {ov:>7} {r['end']:>12} {r['end_time_s']:7.1f}")
-        print(f"quasi-static limit at v0 = {args.v0:g} m/s: {limit:.0f} N m = (k + lambda - 1) Q R f_x,peak(v0) "
-              "(braking and driving); it rises as v falls")
-        print(f"wrote {out}")
+            on = '-' if r['onset_time_s'] is None else f'{r["onset_time_s"]:.2f}'
+            ov = '-' if r['onset_v_mps'] is None else f'{r["onset_v_mps"]:.1f}'
+            print(
+                f'{r["mode"]:>8} {r["torque_Nm"]:7.0f} {r["outcome"]:>15} {on:>9} {ov:>7} '
+                f'{r["end"]:>12} {r["end_time_s"]:7.1f}'
+            )
+        print(
+            f'quasi-static limit at v0 = {args.v0:g} m/s: {limit:.0f} N m = (k + lambda - 1) Q R '
+            'f_x,peak(v0) '
+            '(braking and driving); it rises as v falls'
+        )
+        print(f'wrote {out}')
     return 0
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Register ``analyze`` and its subcommands."""
-    p = sub.add_parser("analyze", help="the paper's analysis: creep curves, phase portraits, poles, design",
-                       description="Offline analysis tools (no ROS needed).")
-    s = p.add_subparsers(dest="analysis", metavar="TOOL", required=True)
+    p = sub.add_parser(
+        'analyze',
+        help="the paper's analysis: creep curves, phase portraits, poles, design",
+        description='Offline analysis tools (no ROS needed).',
+    )
+    s = p.add_subparsers(dest='analysis', metavar='TOOL', required=True)
     add_creep_curve(s)
     add_phase_portrait(s)
     from . import design_cli

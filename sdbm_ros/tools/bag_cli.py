@@ -1,15 +1,17 @@
-"""``sdbm bag info|plot|export|check|repair``: recorded runs, offline (no rclpy needed).
+"""
+``sdbm bag info|plot|export|check|repair``: recorded runs, offline (no rclpy needed).
 
 Exit codes: 0 fine (check: every criterion holds), 1 a check criterion
 fails (named), 2 the bag cannot be read (the message says why).
 """
+
 from __future__ import annotations
 
 import csv
 import json
 import math
-import sys
 from pathlib import Path
+import sys
 
 import numpy as np
 
@@ -17,38 +19,56 @@ from ..bag.errors import BagError
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("bag", help="inspect, plot, export, check or repair a recorded run",
-                       description="Offline tools for rosbag2 MCAP bags of the SDBM graph.")
-    s = p.add_subparsers(dest="verb", metavar="VERB", required=True)
-    q = s.add_parser("info", help="duration, topics, types, counts, rates, gaps")
-    q.add_argument("bag", metavar="DIR")
-    q.add_argument("--json", action="store_true")
+    p = sub.add_parser(
+        'bag',
+        help='inspect, plot, export, check or repair a recorded run',
+        description='Offline tools for rosbag2 MCAP bags of the SDBM graph.',
+    )
+    s = p.add_subparsers(dest='verb', metavar='VERB', required=True)
+    q = s.add_parser('info', help='duration, topics, types, counts, rates, gaps')
+    q.add_argument('bag', metavar='DIR')
+    q.add_argument('--json', action='store_true')
     q.set_defaults(func=cmd_info)
-    q = s.add_parser("plot", help="the paper's Fig. 6/7 layout, one figure per SDBM")
-    q.add_argument("bag", metavar="DIR")
-    q.add_argument("--sdbm", type=int, default=None, help="only this SDBM (number, e.g. 1)")
-    q.add_argument("-o", "--output", default=None, help="PNG file (several SDBMs: _sdbmN is added); default DIR/plot.png")
-    q.add_argument("--s-ref", type=float, default=None,
-                   help="creepage reference drawn (default: what the run used, from its recorded parameters)")
-    q.add_argument("--v-s-ref", type=float, default=None,
-                   help="creep velocity reference drawn (default: what the run used)")
+    q = s.add_parser('plot', help="the paper's Fig. 6/7 layout, one figure per SDBM")
+    q.add_argument('bag', metavar='DIR')
+    q.add_argument('--sdbm', type=int, default=None, help='only this SDBM (number, e.g. 1)')
+    q.add_argument(
+        '-o',
+        '--output',
+        default=None,
+        help='PNG file (several SDBMs: _sdbmN is added); default DIR/plot.png',
+    )
+    q.add_argument(
+        '--s-ref',
+        type=float,
+        default=None,
+        help='creepage reference drawn (default: what the run used, from its recorded parameters)',
+    )
+    q.add_argument(
+        '--v-s-ref',
+        type=float,
+        default=None,
+        help='creep velocity reference drawn (default: what the run used)',
+    )
     q.set_defaults(func=cmd_plot)
-    q = s.add_parser("export", help="CSV, one table per SDBM, aligned on the plant's sample times")
-    q.add_argument("bag", metavar="DIR")
-    q.add_argument("--csv", required=True, metavar="OUT", help="output file (several SDBMs: _sdbmN is added)")
+    q = s.add_parser('export', help="CSV, one table per SDBM, aligned on the plant's sample times")
+    q.add_argument('bag', metavar='DIR')
+    q.add_argument(
+        '--csv', required=True, metavar='OUT', help='output file (several SDBMs: _sdbmN is added)'
+    )
     q.set_defaults(func=cmd_export)
-    q = s.add_parser("check", help="acceptance checks of a wheelslide/wheelskid protection run")
-    q.add_argument("bag", metavar="DIR")
-    q.add_argument("--criteria", default=None, help="criteria YAML (defaults: docs/bag_checks.md)")
-    q.add_argument("--json", action="store_true")
+    q = s.add_parser('check', help='acceptance checks of a wheelslide/wheelskid protection run')
+    q.add_argument('bag', metavar='DIR')
+    q.add_argument('--criteria', default=None, help='criteria YAML (defaults: docs/bag_checks.md)')
+    q.add_argument('--json', action='store_true')
     q.set_defaults(func=cmd_check)
-    q = s.add_parser("repair", help="rebuild metadata.yaml and a readable file after a crash")
-    q.add_argument("bag", metavar="DIR")
+    q = s.add_parser('repair', help='rebuild metadata.yaml and a readable file after a crash')
+    q.add_argument('bag', metavar='DIR')
     q.set_defaults(func=cmd_repair)
 
 
 def _fail(exc: Exception) -> int:
-    print(f"sdbm bag: error: {exc}", file=sys.stderr)
+    print(f'sdbm bag: error: {exc}', file=sys.stderr)
     return 2
 
 
@@ -66,8 +86,11 @@ def _clean(x):
 
 def _warn_skipped(bag) -> None:
     for note in bag.skipped:
-        print(f"sdbm bag: warning: {bag.path}: read around damage: {note} (`sdbm bag repair` keeps the rest)",
-              file=sys.stderr)
+        print(
+            f'sdbm bag: warning: {bag.path}: read around damage: {note} (`sdbm bag repair` keeps '
+            'the rest)',
+            file=sys.stderr,
+        )
 
 
 # ---------------------------------------------------------------- info
@@ -82,71 +105,107 @@ def cmd_info(args) -> int:
     m = bag.metadata
     rows = []
     for name, st in sorted(bag.topics.items()):
-        # stamped topics on their stamps (the sample times: the simulated clock in a sim-time bag), the
+        # stamped topics on their stamps (the sample times: the simulated clock in a sim-time bag),
+        # the
         # others on receive time; a late recorder's transient-local history can repeat stamps
-        base = "stamp" if st.stamps is not None else "receive"
+        base = 'stamp' if st.stamps is not None else 'receive'
         lt = np.unique(st.stamps) * 1e-9 if st.stamps is not None else np.sort(st.log_times) * 1e-9
         span = lt[-1] - lt[0] if lt.size > 1 else 0.0
         gaps = np.diff(lt) if lt.size > 1 else np.array([0.0])
-        rows.append({"topic": name, "type": st.msgtype, "count": st.count, "time_base": base,
-                     "rate_hz": (lt.size - 1) / span if span > 0 else None,
-                     "max_gap_s": float(gaps.max()), "gaps_over_3_periods": int((gaps > 3 * np.median(gaps)).sum())
-                     if lt.size > 2 else 0})
+        rows.append(
+            {
+                'topic': name,
+                'type': st.msgtype,
+                'count': st.count,
+                'time_base': base,
+                'rate_hz': (lt.size - 1) / span if span > 0 else None,
+                'max_gap_s': float(gaps.max()),
+                'gaps_over_3_periods': int((gaps > 3 * np.median(gaps)).sum())
+                if lt.size > 2
+                else 0,
+            }
+        )
     timing = {}
     for who, h in sorted(bag.health.items()):
-        if who.endswith("/plant") and h.reports:
+        if who.endswith('/plant') and h.reports:
             last = h.last
-            lat = [r[3].get("latency_p99_us") for r in h.reports]
+            lat = [r[3].get('latency_p99_us') for r in h.reports]
             lat = [x for x in lat if isinstance(x, float) and math.isfinite(x)]
-            timing[who.rsplit("/", 1)[0]] = {"ticks": last.get("ticks"), "late_ticks": last.get("late_ticks"),
-                                             "missed_ticks": last.get("missed_ticks"),
-                                             "loop_latency_p99_us": max(lat) if lat else None}
-    info = {"bag": str(bag.path), "storage": m.get("storage_identifier"), "version": m.get("version"),
-            "files": m.get("relative_file_paths"), "duration_s": m["duration"]["nanoseconds"] * 1e-9,
-            "start_s": m["starting_time"]["nanoseconds_since_epoch"] * 1e-9, "messages": m.get("message_count"),
-            "topics": rows, "timing": timing}
+            timing[who.rsplit('/', 1)[0]] = {
+                'ticks': last.get('ticks'),
+                'late_ticks': last.get('late_ticks'),
+                'missed_ticks': last.get('missed_ticks'),
+                'loop_latency_p99_us': max(lat) if lat else None,
+            }
+    info = {
+        'bag': str(bag.path),
+        'storage': m.get('storage_identifier'),
+        'version': m.get('version'),
+        'files': m.get('relative_file_paths'),
+        'duration_s': m['duration']['nanoseconds'] * 1e-9,
+        'start_s': m['starting_time']['nanoseconds_since_epoch'] * 1e-9,
+        'messages': m.get('message_count'),
+        'topics': rows,
+        'timing': timing,
+    }
     if args.json:
         print(json.dumps(_clean(info), indent=2))
         return 0
-    print(f"bag {info['bag']}: {info['storage']} v{info['version']}, files {', '.join(info['files'])}")
-    print(f"duration {info['duration_s']:.3f} s, {info['messages']} messages, {len(rows)} topics")
-    print(f"{'topic':<34} {'type':<34} {'count':>7} {'rate [Hz]':>9} {'max gap [s]':>11} {'gaps':>5} {'time base':>9}")
+    print(
+        f'bag {info["bag"]}: {info["storage"]} v{info["version"]}, files '
+        f'{", ".join(info["files"])}'
+    )
+    print(f'duration {info["duration_s"]:.3f} s, {info["messages"]} messages, {len(rows)} topics')
+    print(
+        f'{"topic":<34} {"type":<34} {"count":>7} {"rate [Hz]":>9} {"max gap [s]":>11} '
+        f'{"gaps":>5} {"time base":>9}'
+    )
     for r in rows:
-        rate = "-" if r["rate_hz"] is None else f"{r['rate_hz']:.1f}"
-        print(f"{r['topic']:<34} {r['type']:<34} {r['count']:>7} {rate:>9} {r['max_gap_s']:>11.3f} "
-              f"{r['gaps_over_3_periods']:>5} {r['time_base']:>9}")
-    print("rates and gaps: stamped topics on their stamps (the nodes' clock, simulated in a sim-time run), "
-          "the others on receive time; gaps: intervals over 3x the median")
+        rate = '-' if r['rate_hz'] is None else f'{r["rate_hz"]:.1f}'
+        print(
+            f'{r["topic"]:<34} {r["type"]:<34} {r["count"]:>7} {rate:>9} {r["max_gap_s"]:>11.3f} '
+            f'{r["gaps_over_3_periods"]:>5} {r["time_base"]:>9}'
+        )
+    print(
+        "rates and gaps: stamped topics on their stamps (the nodes' clock, simulated in a "
+        'sim-time run), '
+        'the others on receive time; gaps: intervals over 3x the median'
+    )
     for ns, t in timing.items():
-        lat = "-" if t["loop_latency_p99_us"] is None else f"{t['loop_latency_p99_us']:.0f} us"
-        print(f"{ns}: plant ticks {t['ticks']:.0f}, late {t['late_ticks']:.0f}, missed {t['missed_ticks']:.0f}, "
-              f"loop latency p99 {lat} (from /diagnostics)")
+        lat = '-' if t['loop_latency_p99_us'] is None else f'{t["loop_latency_p99_us"]:.0f} us'
+        print(
+            f'{ns}: plant ticks {t["ticks"]:.0f}, late {t["late_ticks"]:.0f}, missed '
+            f'{t["missed_ticks"]:.0f}, '
+            f'loop latency p99 {lat} (from /diagnostics)'
+        )
     return 0
 
 
 def _runs(bag, sdbm):
     runs = sorted(bag.runs.items())
     if sdbm is not None:
-        runs = [(ns, r) for ns, r in runs if ns.rstrip("/").endswith(f"sdbm{sdbm}")]
+        runs = [(ns, r) for ns, r in runs if ns.rstrip('/').endswith(f'sdbm{sdbm}')]
         if not runs:
-            raise BagError(f"{bag.path}: no /sdbm{sdbm} topics; namespaces in the bag: "
-                           f"{', '.join(sorted(bag.runs)) or 'none'}")
+            raise BagError(
+                f'{bag.path}: no /sdbm{sdbm} topics; namespaces in the bag: '
+                f'{", ".join(sorted(bag.runs)) or "none"}'
+            )
     if not runs:
-        raise BagError(f"{bag.path}: no SDBM topics (…/wheel/creep, …) in this bag")
+        raise BagError(f'{bag.path}: no SDBM topics (…/wheel/creep, …) in this bag')
     return runs
 
 
 def _out(base: str, ns: str, many: bool) -> Path:
     p = Path(base)
     if many:
-        p = p.with_name(f"{p.stem}_{ns.strip('/').replace('/', '_')}{p.suffix}")
+        p = p.with_name(f'{p.stem}_{ns.strip("/").replace("/", "_")}{p.suffix}')
     p.parent.mkdir(parents=True, exist_ok=True)
     return p
 
 
 # ---------------------------------------------------------------- plot
 def cmd_plot(args) -> int:
-    from ..bag.reader import missing_topics, read_bag, resample
+    from ..bag.reader import missing_topics, read_bag
 
     try:
         bag = read_bag(args.bag)
@@ -155,94 +214,154 @@ def cmd_plot(args) -> int:
         for ns, r in runs:
             miss = missing_topics(r)
             if miss:
-                raise BagError(f"{ns}: missing topic(s) {', '.join(miss)}")
+                raise BagError(f'{ns}: missing topic(s) {", ".join(miss)}')
     except BagError as exc:
         return _fail(exc)
     import matplotlib
 
-    matplotlib.use("Agg")
+    matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    base = args.output or str(Path(args.bag) / "plot.png")
+    base = args.output or str(Path(args.bag) / 'plot.png')
     # one time axis for every SDBM of the bag: from the earliest sample of any of them
-    firsts = [r.series["wheel/creep"].t[0] for _, r in runs]
-    lasts = [r.series["wheel/creep"].t[-1] for _, r in runs]
+    firsts = [r.series['wheel/creep'].t[0] for _, r in runs]
+    lasts = [r.series['wheel/creep'].t[-1] for _, r in runs]
     origin = min(firsts)
-    simulated = origin < 1e6  # stamps of a simulated clock start near 0; the wall clock is ~1.7e9 s
+    simulated = (
+        origin < 1e6
+    )  # stamps of a simulated clock start near 0; the wall clock is ~1.7e9 s
     if simulated:
         origin = 0.0
     span = (min(firsts) - origin, max(lasts) - origin)
     for ns, run in runs:
         fig = plot_run(ns, run, origin, span, simulated, s_ref=args.s_ref, v_s_ref=args.v_s_ref)
         out = _out(base, ns, len(runs) > 1)
-        fig.savefig(out, dpi=110, bbox_inches="tight")
+        fig.savefig(out, dpi=110, bbox_inches='tight')
         plt.close(fig)
-        print(f"wrote {out}")
+        print(f'wrote {out}')
     return 0
 
 
 #: colours of the controller modes in the run plots' mode band (docs/interface.md#modes)
-MODE_COLOURS = {"idle": "0.85", "traction": "#9ecae1", "skid_protection": "#3182bd", "braking": "#fdae6b",
-                "slide_protection": "#e6550d", "low_speed": "#bdbdbd", "fault": "#de2d26",
-                "release_lockout": "#756bb1"}
+MODE_COLOURS = {
+    'idle': '0.85',
+    'traction': '#9ecae1',
+    'skid_protection': '#3182bd',
+    'braking': '#fdae6b',
+    'slide_protection': '#e6550d',
+    'low_speed': '#bdbdbd',
+    'fault': '#de2d26',
+    'release_lockout': '#756bb1',
+}
 
 
-def plot_run(ns: str, run, origin: float, span: tuple[float, float], simulated: bool, *, s_ref=None,
-             v_s_ref=None):
-    """One SDBM in the paper's Fig. 6/7 layout, with the controller's mode as a band; returns the Figure."""
+def plot_run(
+    ns: str,
+    run,
+    origin: float,
+    span: tuple[float, float],
+    simulated: bool,
+    *,
+    s_ref=None,
+    v_s_ref=None,
+):
+    """
+    One SDBM in the paper's Fig. 6/7 layout, with the controller's mode as a band.
+
+    Returns the Figure.
+    """
     import matplotlib.pyplot as plt
 
     from ..bag.check import Criteria, references
     from ..bag.reader import resample
 
     d = resample(run)
-    t = d["t"] - origin
-    ref, info = references(run, Criteria(s_ref=s_ref, v_s_ref=v_s_ref), d["t"])
-    src = "given" if s_ref is not None else info["s_ref"]["source"].split(" of ")[0]
-    fig, ax = plt.subplots(4, 1, figsize=(11, 10), sharex=True, constrained_layout=True,
-                           gridspec_kw={"height_ratios": [3, 3, 3, 0.6]})
-    driving, braking = d["demand"] > 0, d["demand"] < 0
-    below = braking & (d["v"] <= ref["v_cutoff"])
-    ax[0].plot(t, d["v"], label="v (vehicle)")
-    ax[0].plot(t, d["R_omega"], "--", label="R omega (wheel)")
-    ax[0].plot(t, ref["v_cutoff"], ":", color="0.3",
-               label=f"cut-off {ref['v_cutoff'][0] * 3.6:.0f} km/h: below it the brake\ngets the full demand "
-                     "(no protection)")
-    ax[0].set_ylabel("velocity [m/s]")
+    t = d['t'] - origin
+    ref, info = references(run, Criteria(s_ref=s_ref, v_s_ref=v_s_ref), d['t'])
+    src = 'given' if s_ref is not None else info['s_ref']['source'].split(' of ')[0]
+    fig, ax = plt.subplots(
+        4,
+        1,
+        figsize=(11, 10),
+        sharex=True,
+        constrained_layout=True,
+        gridspec_kw={'height_ratios': [3, 3, 3, 0.6]},
+    )
+    driving, braking = d['demand'] > 0, d['demand'] < 0
+    below = braking & (d['v'] <= ref['v_cutoff'])
+    ax[0].plot(t, d['v'], label='v (vehicle)')
+    ax[0].plot(t, d['R_omega'], '--', label='R omega (wheel)')
+    ax[0].plot(
+        t,
+        ref['v_cutoff'],
+        ':',
+        color='0.3',
+        label=f'cut-off {ref["v_cutoff"][0] * 3.6:.0f} km/h: below it the brake\ngets the full '
+              'demand '
+        '(no protection)',
+    )
+    ax[0].set_ylabel('velocity [m/s]')
     ax1 = ax[1]
-    ax1.plot(t, np.where(driving, d["v_s"], np.nan), "C0", label="v_s (driving)")
-    ax1.plot(t, np.where(driving, ref["v_s_ref"], np.nan), color="C0", ls=":",
-             label=f"v_s,R ({src}) [m/s]")
-    ax1.set_ylabel("creep velocity v_s [m/s]", color="C0")
+    ax1.plot(t, np.where(driving, d['v_s'], np.nan), 'C0', label='v_s (driving)')
+    ax1.plot(
+        t,
+        np.where(driving, ref['v_s_ref'], np.nan),
+        color='C0',
+        ls=':',
+        label=f'v_s,R ({src}) [m/s]',
+    )
+    ax1.set_ylabel('creep velocity v_s [m/s]', color='C0')
     ax2 = ax1.twinx()
-    ax2.plot(t, np.where(braking & ~below, d["s"], np.nan), "C3", label="s (braking)")
-    ax2.plot(t, np.where(below, d["s"], np.nan), "C3", lw=0.8, alpha=0.5,
-             label="s below the cut-off speed (unprotected;\nnear standstill s is not meaningful)")
-    ax2.plot(t, np.where(braking, ref["s_ref"], np.nan), color="C3", ls=":", label=f"s_R ({src})")
-    ax2.set_ylabel("creepage s [-]", color="C3")
+    ax2.plot(t, np.where(braking & ~below, d['s'], np.nan), 'C3', label='s (braking)')
+    ax2.plot(
+        t,
+        np.where(below, d['s'], np.nan),
+        'C3',
+        lw=0.8,
+        alpha=0.5,
+        label='s below the cut-off speed (unprotected;\nnear standstill s is not meaningful)',
+    )
+    ax2.plot(t, np.where(braking, ref['s_ref'], np.nan), color='C3', ls=':', label=f's_R ({src})')
+    ax2.set_ylabel('creepage s [-]', color='C3')
     h1, l1 = ax1.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax1.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper left", bbox_to_anchor=(1.08, 1.0))
-    ax[2].plot(t, d["demand"], "k--", label="desired T_D,des - T_B,des")
-    ax[2].plot(t, d["T_D"] - d["T_B"], "C2", label="actual T_D - T_B")
-    ax[2].plot(t, d["T_D_ref"] - d["T_B_ref"], "C1", lw=0.7, alpha=0.8, label="reference T_D,ref - T_B,ref")
-    ax[2].set_ylabel("torque [N m]")
+    ax1.legend(h1 + h2, l1 + l2, fontsize=8, loc='upper left', bbox_to_anchor=(1.08, 1.0))
+    ax[2].plot(t, d['demand'], 'k--', label='desired T_D,des - T_B,des')
+    ax[2].plot(t, d['T_D'] - d['T_B'], 'C2', label='actual T_D - T_B')
+    ax[2].plot(
+        t,
+        d['T_D_ref'] - d['T_B_ref'],
+        'C1',
+        lw=0.7,
+        alpha=0.8,
+        label='reference T_D,ref - T_B,ref',
+    )
+    ax[2].set_ylabel('torque [N m]')
     for a in (ax[0], ax[2]):
-        a.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.08, 1.0))
+        a.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.08, 1.0))
     # the controller's mode as a band: one coloured span per interval
-    mode = np.asarray(d["mode"]).astype(str)
+    mode = np.asarray(d['mode']).astype(str)
     change = np.r_[0, np.nonzero(mode[1:] != mode[:-1])[0] + 1, mode.size]
     seen = {}
     for a, b in zip(change[:-1], change[1:]):
         m = mode[a]
         t1 = t[b] if b < t.size else t[-1]
-        seen[m] = ax[3].axvspan(t[a], t1, color=MODE_COLOURS.get(m, "0.5"), lw=0)
+        seen[m] = ax[3].axvspan(t[a], t1, color=MODE_COLOURS.get(m, '0.5'), lw=0)
     ax[3].set_yticks([])
-    ax[3].set_ylabel("mode", rotation=0, ha="right", va="center")
-    ax[3].legend(list(seen.values()), [m.replace("_", " ") for m in seen], fontsize=8, ncol=1,
-                 loc="upper left", bbox_to_anchor=(1.08, 1.6))
-    ax[3].set_xlabel("time [s], simulated clock" if simulated else
-                     "time [s] from the bag's first sample, wall clock")
+    ax[3].set_ylabel('mode', rotation=0, ha='right', va='center')
+    ax[3].legend(
+        list(seen.values()),
+        [m.replace('_', ' ') for m in seen],
+        fontsize=8,
+        ncol=1,
+        loc='upper left',
+        bbox_to_anchor=(1.08, 1.6),
+    )
+    ax[3].set_xlabel(
+        'time [s], simulated clock'
+        if simulated
+        else "time [s] from the bag's first sample, wall clock"
+    )
     ax[3].set_xlim(span[0], span[1] + 0.01 * (span[1] - span[0] + 1))
     for a in ax[:3]:
         a.grid(True, alpha=0.3)
@@ -251,7 +370,21 @@ def plot_run(ns: str, run, origin: float, span: tuple[float, float], simulated: 
 
 
 # ---------------------------------------------------------------- export
-COLUMNS = ["t", "v", "omega", "R_omega", "s", "v_s", "f_x", "demand", "T_D_ref", "T_B_ref", "T_D", "T_B", "mode"]
+COLUMNS = [
+    't',
+    'v',
+    'omega',
+    'R_omega',
+    's',
+    'v_s',
+    'f_x',
+    'demand',
+    'T_D_ref',
+    'T_B_ref',
+    'T_D',
+    'T_B',
+    'mode',
+]
 
 
 def cmd_export(args) -> int:
@@ -264,31 +397,39 @@ def cmd_export(args) -> int:
     except BagError as exc:
         return _fail(exc)
     for ns, run in runs:
-        if "wheel/creep" not in run.series:
+        if 'wheel/creep' not in run.series:
             return _fail(BagError(f"{ns}: missing topic wheel/creep (the table's time base)"))
         d = resample(run)
         out = _out(args.csv, ns, len(runs) > 1)
         cols = [c for c in COLUMNS if c in d]
         from ..core.interface import TOPICS
 
-        units = {"t": "s", **{f.column: f.unit for t in TOPICS for f in t.fields}}
+        units = {'t': 's', **{f.column: f.unit for t in TOPICS for f in t.fields}}
 
         def num(x: float) -> str:  # 9 significant digits; no denormal noise such as 4.94e-324
-            return "0" if abs(x) < 1e-12 else f"{x:.9g}"
+            return '0' if abs(x) < 1e-12 else f'{x:.9g}'
 
-        with open(out, "w", newline="") as f:
+        with open(out, 'w', newline='') as f:
             w = csv.writer(f)
-            w.writerow([f"{c} [{units[c]}]" if units.get(c) else c for c in cols])
-            for i in range(d["t"].size):
-                w.writerow([d[c][i] if c == "mode" else f"{d[c][i]:.6f}" if c == "t" else num(float(d[c][i]))
-                            for c in cols])
-        print(f"wrote {out} ({d['t'].size} rows: {', '.join(cols)})")
+            w.writerow([f'{c} [{units[c]}]' if units.get(c) else c for c in cols])
+            for i in range(d['t'].size):
+                w.writerow(
+                    [
+                        d[c][i]
+                        if c == 'mode'
+                        else f'{d[c][i]:.6f}'
+                        if c == 't'
+                        else num(float(d[c][i]))
+                        for c in cols
+                    ]
+                )
+        print(f'wrote {out} ({d["t"].size} rows: {", ".join(cols)})')
     return 0
 
 
 # ---------------------------------------------------------------- check
 def cmd_check(args) -> int:
-    from ..bag.check import Criteria, check_bag
+    from ..bag.check import check_bag, Criteria
     from ..bag.reader import read_bag
     from ..core.errors import ConfigError
 
@@ -305,52 +446,99 @@ def cmd_check(args) -> int:
     if args.json:
         print(json.dumps(_clean(report), indent=2))
     else:
-        for r in report["sdbms"]:
-            print(f"{r['namespace']}: {r['duration_s']:.2f} s, {r['samples']} samples")
-            sp, kp, st = r["slide_protection"], r["skid_protection"], r["stopping"]
+        for r in report['sdbms']:
+            print(f'{r["namespace"]}: {r["duration_s"]:.2f} s, {r["samples"]} samples')
+            sp, kp, st = r['slide_protection'], r['skid_protection'], r['stopping']
             if sp:
-                print(f"  slide protection: s mean {sp['mean_s']:.3f} (p5 {sp['p5_s']:.3f}, p95 {sp['p95_s']:.3f}), "
-                      f"|s - s_R| mean {sp['mean_abs_error']:.4f}, rms {sp['rms_error']:.4f}")
+                print(
+                    f'  slide protection: s mean {sp["mean_s"]:.3f} (p5 {sp["p5_s"]:.3f}, p95 '
+                    f'{sp["p95_s"]:.3f}), '
+                    f'|s - s_R| mean {sp["mean_abs_error"]:.4f}, rms {sp["rms_error"]:.4f}'
+                )
             if kp:
-                print(f"  skid protection: v_s mean {kp['mean_v_s']:.3f} m/s, |v_s - v_s,R| mean {kp['mean_abs_error']:.4f} m/s")
-            if st and st.get("time_s") is not None:
-                print(f"  stop from {st['v_onset_mps']:.2f} m/s: {st['time_s']:.2f} s, {st['distance_m']:.1f} m")
-            au = r["adhesion_utilisation"]
-            if au["mean"] is not None:
-                print(f"  adhesion utilisation {au['mean']:.3f} (f_x / Polach peak of the rail condition, "
-                      f"from the {au['rail_condition_from']})")
+                print(
+                    f'  skid protection: v_s mean {kp["mean_v_s"]:.3f} m/s, |v_s - v_s,R| mean '
+                    f'{kp["mean_abs_error"]:.4f} m/s'
+                )
+            if st and st.get('time_s') is not None:
+                print(
+                    f'  stop from {st["v_onset_mps"]:.2f} m/s: {st["time_s"]:.2f} s, '
+                    f'{st["distance_m"]:.1f} m'
+                )
+            au = r['adhesion_utilisation']
+            if au['mean'] is not None:
+                print(
+                    f'  adhesion utilisation {au["mean"]:.3f} (f_x / Polach peak of the rail '
+                    'condition, '
+                    f'from the {au["rail_condition_from"]})'
+                )
             else:
-                print(f"  adhesion utilisation: not measurable ({au['not_measurable']})")
-            se = r.get("scenario_end")
+                print(f'  adhesion utilisation: not measurable ({au["not_measurable"]})')
+            se = r.get('scenario_end')
             if se:
-                print(f"  scenario ended at t = {se['t_s']:.2f} s" + (
-                    f"; {se['recorded_after_s']:.2f} s recorded after it (judged too: standstill, brake applied)"
-                    if se["recorded_after_s"] > 0.05 else ""))
-            refs = r["references"]
-            print("  references: " + ", ".join(
-                f"{name} {' -> '.join(f'{x:g}' for x in info['values'])}" for name, info in refs.items())
-                + f" ({next(iter(refs.values()))['source']})")
-            u = r["uic_share_s_above_0p1"]
-            if u["all_braking"] is not None:
-                print(f"  braking above cut-off with s > 0.1: {u['all_braking']:.2%} of all, "
-                      + (f"{u['adhesion_limited']:.2%} of adhesion-limited" if u["adhesion_limited"] is not None else "none adhesion-limited"))
-            tm = r.get("timing")
+                print(
+                    f'  scenario ended at t = {se["t_s"]:.2f} s'
+                    + (
+                        f'; {se["recorded_after_s"]:.2f} s recorded after it (judged too: '
+                        'standstill, brake applied)'
+                        if se['recorded_after_s'] > 0.05
+                        else ''
+                    )
+                )
+            refs = r['references']
+            print(
+                '  references: '
+                + ', '.join(
+                    f'{name} {" -> ".join(f"{x:g}" for x in info["values"])}'
+                    for name, info in refs.items()
+                )
+                + f' ({next(iter(refs.values()))["source"]})'
+            )
+            u = r['uic_share_s_above_0p1']
+            if u['all_braking'] is not None:
+                print(
+                    f'  braking above cut-off with s > 0.1: {u["all_braking"]:.2%} of all, '
+                    + (
+                        f'{u["adhesion_limited"]:.2%} of adhesion-limited'
+                        if u['adhesion_limited'] is not None
+                        else 'none adhesion-limited'
+                    )
+                )
+            tm = r.get('timing')
             if tm:
-                lat = ("" if tm["loop_latency_p50_us"] is None else
-                       f", loop latency p50 {tm['loop_latency_p50_us']:.0f} us, p99 {tm['loop_latency_p99_us']:.0f} us")
-                print(f"  plant ticks: {tm['ticks']}, late {tm['late_ticks']}, missed {tm['missed_ticks']}{lat}")
-            for node, eps in (r.get("faults") or {}).items():
+                lat = (
+                    ''
+                    if tm['loop_latency_p50_us'] is None
+                    else f', loop latency p50 {tm["loop_latency_p50_us"]:.0f} us, p99 '
+                         f'{tm["loop_latency_p99_us"]:.0f} us'
+                )
+                print(
+                    f'  plant ticks: {tm["ticks"]}, late {tm["late_ticks"]}, missed '
+                    f'{tm["missed_ticks"]}{lat}'
+                )
+            for node, eps in (r.get('faults') or {}).items():
                 for e in eps[:5]:
-                    print(f"  fault episode {node}: {e['message']} ({e['end_s'] - e['start_s'] + 1:.0f} s)")
+                    print(
+                        f'  fault episode {node}: {e["message"]} '
+                        f'({e["end_s"] - e["start_s"] + 1:.0f} s)'
+                    )
                 if len(eps) > 5:
-                    print(f"  ... {len(eps) - 5} more fault episodes of {node}")
-            for v in r["verdicts"]:
-                val = v["value"]
-                val = f"{val:.4g}" if isinstance(val, float) else str(val)
-                print(f"  [{'PASS' if v['passed'] else 'FAIL'}] {v['criterion']}: {val} {v['unit']} (limit {v['limit']})")
-        failed = [f"{r['namespace']}: {v['criterion']}" for r in report["sdbms"] for v in r["verdicts"] if not v["passed"]]
-        print("PASSED" if not failed else "FAILED: " + "; ".join(failed))
-    return 0 if report["passed"] else 1
+                    print(f'  ... {len(eps) - 5} more fault episodes of {node}')
+            for v in r['verdicts']:
+                val = v['value']
+                val = f'{val:.4g}' if isinstance(val, float) else str(val)
+                print(
+                    f'  [{"PASS" if v["passed"] else "FAIL"}] {v["criterion"]}: {val} {v["unit"]} '
+                    f'(limit {v["limit"]})'
+                )
+        failed = [
+            f'{r["namespace"]}: {v["criterion"]}'
+            for r in report['sdbms']
+            for v in r['verdicts']
+            if not v['passed']
+        ]
+        print('PASSED' if not failed else 'FAILED: ' + '; '.join(failed))
+    return 0 if report['passed'] else 1
 
 
 # ---------------------------------------------------------------- repair
@@ -361,8 +549,14 @@ def cmd_repair(args) -> int:
         rep = repair(args.bag)
     except BagError as exc:
         return _fail(exc)
-    for f in rep["files"]:
-        print(f"{f['file']}: {f['messages']} messages recovered ({f.get('note', '')}); the original is kept as "
-              f"{f['file']}.damaged")
-    print(f"wrote {Path(args.bag) / 'metadata.yaml'}: {rep['messages']} messages on {len(rep['topics'])} topics")
+    for f in rep['files']:
+        print(
+            f'{f["file"]}: {f["messages"]} messages recovered ({f.get("note", "")}); the original '
+            'is kept as '
+            f'{f["file"]}.damaged'
+        )
+    print(
+        f'wrote {Path(args.bag) / "metadata.yaml"}: {rep["messages"]} messages on '
+        f'{len(rep["topics"])} topics'
+    )
     return 0

@@ -1,8 +1,10 @@
-"""The ``sdbm`` command: one entry point with subcommands.
+"""
+The ``sdbm`` command: one entry point with subcommands.
 
 ``sdbm analyze ...`` works without ROS; subcommands that talk to a running
 graph import rclpy only when they run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -15,20 +17,21 @@ def _version() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
     try:
-        return version("sdbm_ros")
+        return version('sdbm_ros')
     except PackageNotFoundError:
-        return "unknown (not installed)"
+        return 'unknown (not installed)'
 
 
 def build_parser() -> argparse.ArgumentParser:
     from . import analyze, bag_cli, compare, demo, launch, param, sweep
 
     parser = argparse.ArgumentParser(
-        prog="sdbm",
-        description="sdbm_ros: simulation, analysis and wheelslide/wheelskid protection "
-                    "of a single-wheel drive and brake module (SDBM).")
-    parser.add_argument("--version", action="version", version=f"sdbm_ros {_version()}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+        prog='sdbm',
+        description='sdbm_ros: simulation, analysis and wheelslide/wheelskid protection '
+        'of a single-wheel drive and brake module (SDBM).',
+    )
+    parser.add_argument('--version', action='version', version=f'sdbm_ros {_version()}')
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     analyze.add_parsers(sub)
     launch.add_parser(sub)
     param.add_parser(sub)
@@ -45,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except SdbmError as exc:
-        print(f"sdbm {args.command}: error: {exc}", file=sys.stderr)
+        print(f'sdbm {args.command}: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
@@ -57,5 +60,5 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

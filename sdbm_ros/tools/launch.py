@@ -1,4 +1,5 @@
-"""``sdbm launch``: bring up N SDBMs (what ``ros2 launch`` would do, without launch_ros).
+"""
+``sdbm launch``: bring up N SDBMs (what ``ros2 launch`` would do, without launch_ros).
 
 Simulated time is the default: each plant owns its SDBM's clock and the
 nodes run in lockstep (docs/interface.md), so every tick is computed and a
@@ -12,16 +13,17 @@ every driver reports ``finished`` (or at ``--duration``, or on Ctrl-C/SIGTERM)
 by sending SIGINT to every process.  Exit code: 0 on a clean run, 1 if a
 process died or failed to stop, 2 for bad input, 130 on Ctrl-C.
 """
+
 from __future__ import annotations
 
+from dataclasses import dataclass
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import yaml
 
@@ -30,35 +32,73 @@ from ..core.errors import ConfigError
 from ..core.param_specs import check_node_configs, read_params_files
 from ..core.scenario import load_scenario, node_overrides, ros_params_sections
 
-NODES = ("plant", "brake", "drive", "controller", "driver")
+NODES = ('plant', 'brake', 'drive', 'controller', 'driver')
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("launch", help="start the SDBM graph: every node of N SDBMs, with a scenario",
-                       description="Start plant, brake, drive, controller and driver for each of N SDBMs "
-                                   "(namespaces /sdbm1 ... /sdbmN), run a scenario and shut down cleanly.")
-    p.add_argument("--sdbms", type=int, default=1, help="number of SDBMs (default 1)")
-    p.add_argument("--scenario", default="fig6", help="shipped scenario name or scenario YAML (default fig6)")
-    p.add_argument("--params", default=None, help="parameter YAML on top of config/sdbm.yaml")
-    p.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
-    p.add_argument("--composed", action="store_true", help="one process per SDBM (all five nodes on one executor)")
+    p = sub.add_parser(
+        'launch',
+        help='start the SDBM graph: every node of N SDBMs, with a scenario',
+        description='Start plant, brake, drive, controller and driver for each of N SDBMs '
+        '(namespaces /sdbm1 ... /sdbmN), run a scenario and shut down cleanly.',
+    )
+    p.add_argument('--sdbms', type=int, default=1, help='number of SDBMs (default 1)')
+    p.add_argument(
+        '--scenario', default='fig6', help='shipped scenario name or scenario YAML (default fig6)'
+    )
+    p.add_argument('--params', default=None, help='parameter YAML on top of config/sdbm.yaml')
+    p.add_argument(
+        '--duration', type=float, default=None, help='stop after this many wall seconds'
+    )
+    p.add_argument(
+        '--composed',
+        action='store_true',
+        help='one process per SDBM (all five nodes on one executor)',
+    )
     clock = p.add_mutually_exclusive_group()
-    clock.add_argument("--sim-time", dest="sim_time", action="store_true", default=True,
-                       help="simulated time (the default): each plant owns its SDBM's /clock; every tick is "
-                            "computed, however loaded the machine, and runs are reproducible")
-    clock.add_argument("--wall-time", dest="sim_time", action="store_false",
-                       help="run against the wall clock (timing studies, hardware in the loop): a loaded "
-                            "machine makes nodes miss ticks")
-    p.add_argument("--bag-time", choices=("stamp", "receive"), default=None,
-                   help="with --record, the bag's timeline: 'stamp' (the default in simulated time: the "
-                        "simulated clock, as Foxglove and PlotJuggler then show it) or 'receive' (the wall "
-                        "clock at reception, the default in wall time)")
-    p.add_argument("--real-time-factor", type=float, default=1.0,
-                   help="with --sim-time: simulated s per wall s (default 1; 0 = as fast as the graph answers, "
-                        "which a recorder or observer on a 2-core machine cannot follow without losses)")
-    p.add_argument("--record", metavar="DIR", default=None, help="record every topic to a rosbag2 MCAP bag in DIR")
-    p.add_argument("--log-dir", default=None, help="where node output goes (default: a temp dir; kept on failure)")
-    p.add_argument("--quiet", action="store_true", help="less output")
+    clock.add_argument(
+        '--sim-time',
+        dest='sim_time',
+        action='store_true',
+        default=True,
+        help="simulated time (the default): each plant owns its SDBM's /clock; every tick is "
+        'computed, however loaded the machine, and runs are reproducible',
+    )
+    clock.add_argument(
+        '--wall-time',
+        dest='sim_time',
+        action='store_false',
+        help='run against the wall clock (timing studies, hardware in the loop): a loaded '
+        'machine makes nodes miss ticks',
+    )
+    p.add_argument(
+        '--bag-time',
+        choices=('stamp', 'receive'),
+        default=None,
+        help="with --record, the bag's timeline: 'stamp' (the default in simulated time: the "
+        "simulated clock, as Foxglove and PlotJuggler then show it) or 'receive' (the wall "
+        'clock at reception, the default in wall time)',
+    )
+    p.add_argument(
+        '--real-time-factor',
+        type=float,
+        default=1.0,
+        help='with --sim-time: simulated s per wall s (default 1; 0 = as fast as the graph '
+             'answers, '
+        'which a recorder or observer on a 2-core machine cannot follow without losses)',
+    )
+    p.add_argument(
+        '--record',
+        metavar='DIR',
+        default=None,
+        help='record every topic to a rosbag2 MCAP bag in DIR',
+    )
+    p.add_argument(
+        '--log-dir',
+        default=None,
+        help='where node output goes (default: a temp dir; kept on failure)',
+    )
+    p.add_argument('--quiet', action='store_true', help='less output')
     p.set_defaults(func=cmd_launch)
 
 
@@ -70,51 +110,60 @@ class Proc:
 
 
 def _node_cmd(name: str) -> list[str]:
-    return [sys.executable, "-m", "sdbm_ros.nodes", name]
+    return [sys.executable, '-m', 'sdbm_ros.nodes', name]
 
 
 def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
     """Validate the inputs and return (label, argv) of every process to start."""
     if args.sdbms < 1 or args.sdbms > 64:
-        raise ConfigError(f"--sdbms must be between 1 and 64, got {args.sdbms}")
+        raise ConfigError(f'--sdbms must be between 1 and 64, got {args.sdbms}')
     sc = load_scenario(args.scenario)
-    base = config_path("sdbm.yaml")
+    base = config_path('sdbm.yaml')
     files = [base]
     if args.params:
         if not Path(args.params).exists():
-            raise ConfigError(f"--params: {args.params}: no such file")
+            raise ConfigError(f'--params: {args.params}: no such file')
         files.append(Path(args.params).resolve())
     # fail here, with the field named, not in six processes
     vals = read_params_files(files)
     check_node_configs(vals)
-    rates = {n: vals[n]["rate_hz"] for n in NODES}
+    rates = {n: vals[n]['rate_hz'] for n in NODES}
     if args.sim_time and len(set(rates.values())) > 1:
-        raise ConfigError(f"simulated time runs the nodes in lockstep and needs one rate_hz for all of them, got {rates}")
+        raise ConfigError(
+            'simulated time runs the nodes in lockstep and needs one rate_hz for all of them, got '
+            f'{rates}'
+        )
     scenario_file = sc.source if sc.source else args.scenario
-    over = ros_params_sections(node_overrides(sc, scenario_file, sim_time=args.sim_time,
-                                              real_time_factor=args.real_time_factor,
-                                              record=bool(args.record)))
-    over_file = run_dir / "launch_overrides.yaml"
+    over = ros_params_sections(
+        node_overrides(
+            sc,
+            scenario_file,
+            sim_time=args.sim_time,
+            real_time_factor=args.real_time_factor,
+            record=bool(args.record),
+        )
+    )
+    over_file = run_dir / 'launch_overrides.yaml'
     over_file.write_text(yaml.safe_dump(over, sort_keys=False))
     files.append(over_file)
-    params = [a for f in files for a in ("--params-file", str(f))]
+    params = [a for f in files for a in ('--params-file', str(f))]
     cmds = []
     for i in range(1, args.sdbms + 1):
-        ns = f"/sdbm{i}"
-        ros = ["--ros-args", "-r", f"__ns:={ns}", *params]
+        ns = f'/sdbm{i}'
+        ros = ['--ros-args', '-r', f'__ns:={ns}', *params]
         if args.sim_time:
-            ros += ["-r", f"/clock:={ns}/clock"]  # one simulated clock per SDBM
+            ros += ['-r', f'/clock:={ns}/clock']  # one simulated clock per SDBM
         if args.composed:
-            cmds.append((f"{ns}/sdbm_graph", _node_cmd("sdbm_graph") + ros))
+            cmds.append((f'{ns}/sdbm_graph', _node_cmd('sdbm_graph') + ros))
         else:
-            cmds.extend((f"{ns}/{n}", _node_cmd(n) + ros) for n in NODES)
+            cmds.extend((f'{ns}/{n}', _node_cmd(n) + ros) for n in NODES)
     return cmds
 
 
 def _env() -> dict:
     env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # discovery stays on this machine
-    env.setdefault("PYTHONUNBUFFERED", "1")
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')  # discovery stays on this machine
+    env.setdefault('PYTHONUNBUFFERED', '1')
     return env
 
 
@@ -134,86 +183,131 @@ def _check_args(args) -> None:
     import math
 
     if not (math.isfinite(args.real_time_factor) and args.real_time_factor >= 0):
-        raise ConfigError(f"--real-time-factor must be a number >= 0, got {args.real_time_factor}")
+        raise ConfigError(f'--real-time-factor must be a number >= 0, got {args.real_time_factor}')
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise ConfigError(f"--duration must be a number of seconds > 0, got {args.duration}")
+        raise ConfigError(f'--duration must be a number of seconds > 0, got {args.duration}')
     if args.record:
         bag = Path(args.record)
         if bag.exists() and not bag.is_dir():
-            raise ConfigError(f"--record {bag}: exists and is a file; give a new bag directory")
+            raise ConfigError(f'--record {bag}: exists and is a file; give a new bag directory')
         if bag.is_dir() and any(bag.iterdir()):
-            raise ConfigError(f"--record {bag}: exists and is not empty; give a new bag directory")
+            raise ConfigError(f'--record {bag}: exists and is not empty; give a new bag directory')
 
 
 def cmd_launch(args) -> int:
     _check_args(args)
-    run_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="sdbm_launch_"))
+    run_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix='sdbm_launch_'))
     run_dir.mkdir(parents=True, exist_ok=True)
     cmds = build_commands(args, run_dir)
     if not args.sim_time:
         # measured here at 200 Hz (make bench): 0.7 cores per SDBM as five processes, 0.3 composed,
         # about 0.2 per SDBM for the recorder; linear in the rate
-        rate = 200.0  # the shipped rate; a --params file may change it (the nodes' own figures say)
-        need = args.sdbms * ((0.3 if args.composed else 0.7) + (0.2 if args.record else 0.0)) * rate / 200.0
+        rate = (
+            200.0  # the shipped rate; a --params file may change it (the nodes' own figures say)
+        )
+        need = (
+            args.sdbms
+            * ((0.3 if args.composed else 0.7) + (0.2 if args.record else 0.0))
+            * rate
+            / 200.0
+        )
         cores = os.cpu_count() or 1
         if need > 0.75 * cores:
-            print(f"sdbm launch: warning: this run needs about {need:.1f} of {cores} cores in wall time; nodes will "
-                  f"miss ticks (`sdbm bag check` reports them). "
-                  + ("Use --composed, or " if not args.composed else "")
-                  + "--sim-time, which computes every tick.", file=sys.stderr)
+            print(
+                f'sdbm launch: warning: this run needs about {need:.1f} of {cores} cores in wall '
+                'time; nodes will '
+                f'miss ticks (`sdbm bag check` reports them). '
+                + ('Use --composed, or ' if not args.composed else '')
+                + '--sim-time, which computes every tick.',
+                file=sys.stderr,
+            )
     env = _env()
-    env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
-    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR")})
+    env.setdefault('ROS_LOG_DIR', str(run_dir / 'ros_log'))
+    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR')})
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     if args.record:
         bag = Path(args.record)
         # started first, so it subscribes while the nodes come up; stopped last
-        # simulated time: the bag's timeline is the simulated clock (--bag-time receive: the wall clock)
-        log_time = getattr(args, "bag_time", None) or ("stamp" if args.sim_time else "receive")
-        cmds.insert(0, ("recorder", _node_cmd("recorder") + ["--ros-args", "-p", f"output:={bag.resolve()}",
-                                                             "-p", f"log_time:={log_time}"]))
+        # simulated time: the bag's timeline is the simulated clock (--bag-time receive: the wall
+        # clock)
+        log_time = getattr(args, 'bag_time', None) or ('stamp' if args.sim_time else 'receive')
+        cmds.insert(
+            0,
+            (
+                'recorder',
+                _node_cmd('recorder')
+                + ['--ros-args', '-p', f'output:={bag.resolve()}', '-p', f'log_time:={log_time}'],
+            ),
+        )
     procs: list[Proc] = []
-    stop = {"why": None}
+    stop = {'why': None}
 
     def on_signal(signum, _frame):
-        stop["why"] = "interrupted" if signum == signal.SIGINT else "terminated"  # SIGTERM, SIGHUP
+        stop['why'] = 'interrupted' if signum == signal.SIGINT else 'terminated'  # SIGTERM, SIGHUP
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     rc = 0
     graph = _Graph(args)
     try:
-        live = graph.live_namespaces([f"/sdbm{i}" for i in range(1, args.sdbms + 1)] + ["/"])
+        live = graph.live_namespaces([f'/sdbm{i}' for i in range(1, args.sdbms + 1)] + ['/'])
         if live:
-            raise ConfigError(f"namespace(s) {', '.join(sorted(live))} already live on ROS_DOMAIN_ID="
-                              f"{os.environ.get('ROS_DOMAIN_ID', '0')} (nodes: {', '.join(sorted(live.values()))}); "
-                              "stop that run or use another ROS_DOMAIN_ID")
+            raise ConfigError(
+                f'namespace(s) {", ".join(sorted(live))} already live on ROS_DOMAIN_ID='
+                f'{os.environ.get("ROS_DOMAIN_ID", "0")} (nodes: '
+                f'{", ".join(sorted(live.values()))}); '
+                'stop that run or use another ROS_DOMAIN_ID'
+            )
         for label, argv in cmds:
-            log = run_dir / (label.strip("/").replace("/", "_") + ".log")
-            fh = open(log, "w")
-            # own process group: Ctrl-C in the terminal reaches the launcher only, which stops the rest in order
+            log = run_dir / (label.strip('/').replace('/', '_') + '.log')
+            fh = open(log, 'w')
+            # own process group: Ctrl-C in the terminal reaches the launcher only, which stops the
+            # rest in order
             # and a parent-death signal: the children die with the launcher, even on SIGKILL
-            procs.append(Proc(label, subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT, env=env,
-                                                      start_new_session=True, preexec_fn=_die_with_parent), log))
-        say(f"sdbm launch: {len(procs)} processes for {args.sdbms} SDBM(s), scenario {args.scenario}, "
-            f"{'sim time' if args.sim_time else 'wall time'}; logs in {run_dir}")
+            procs.append(
+                Proc(
+                    label,
+                    subprocess.Popen(
+                        argv,
+                        stdout=fh,
+                        stderr=subprocess.STDOUT,
+                        env=env,
+                        start_new_session=True,
+                        preexec_fn=_die_with_parent,
+                    ),
+                    log,
+                )
+            )
+        say(
+            f'sdbm launch: {len(procs)} processes for {args.sdbms} SDBM(s), scenario '
+            f'{args.scenario}, '
+            f'{"sim time" if args.sim_time else "wall time"}; logs in {run_dir}'
+        )
         rc = _supervise(args, procs, stop, say, graph)
     finally:
         graph.close()
         rc = max(rc, _shutdown(procs, say))
         for s, h in old.items():
             signal.signal(s, h)
-    if rc == 0 and stop["why"] in ("interrupted", "terminated"):
-        return 130 if stop["why"] == "interrupted" else 143
+    if rc == 0 and stop['why'] in ('interrupted', 'terminated'):
+        return 130 if stop['why'] == 'interrupted' else 143
     if rc:
         for p in procs:
             if p.popen.returncode not in (0, None):
                 tail = p.log.read_text().strip().splitlines()[-5:]
-                print(f"sdbm launch: {p.name} exited with {p.popen.returncode}:\n  " + "\n  ".join(tail), file=sys.stderr)
+                print(
+                    f'sdbm launch: {p.name} exited with {p.popen.returncode}:\n  '
+                    + '\n  '.join(tail),
+                    file=sys.stderr,
+                )
     return rc
 
 
 class _Graph:
-    """The launcher's own rclpy node: sees what is live on the domain, the drivers' status, /diagnostics."""
+    """
+    The launcher's own rclpy node.
+
+    Sees what is live on the domain, the drivers' status, /diagnostics.
+    """
 
     def __init__(self, args):
         import rclpy
@@ -222,22 +316,30 @@ class _Graph:
 
         # keep the launcher's own SIGINT/SIGTERM handling: it must stop the nodes in order
         self.ctx = rclpy.Context()
-        rclpy.init(args=["--ros-args", "--disable-rosout-logs"], context=self.ctx,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node("sdbm_launch", context=self.ctx, enable_rosout=False, start_parameter_services=False)
+        rclpy.init(
+            args=['--ros-args', '--disable-rosout-logs'],
+            context=self.ctx,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
+        self.node = Node(
+            'sdbm_launch', context=self.ctx, enable_rosout=False, start_parameter_services=False
+        )
         self.t0 = time.monotonic()
 
     def spin(self, timeout: float) -> None:
         import rclpy
 
-        ex = getattr(self, "_ex", None)
+        ex = getattr(self, '_ex', None)
         if ex is None:
             ex = self._ex = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
             ex.add_node(self.node)
         ex.spin_once(timeout_sec=timeout)
 
     def live_namespaces(self, namespaces, wait: float = 3.5) -> dict[str, str]:
-        """Namespaces of ``namespaces`` that already have nodes on this domain (after a discovery wait).
+        """
+        Return the namespaces of ``namespaces`` that have nodes on this domain already.
+
+        After a discovery wait.
 
         Fast DDS with localhost discovery finds a participant beyond the first few only at its
         periodic announcement (every 3 s, measured), hence the wait; it ends early on a find.
@@ -247,10 +349,10 @@ class _Graph:
         while time.monotonic() < end:
             self.spin(0.1)
             for name, ns in self.node.get_node_names_and_namespaces():
-                if name == "sdbm_launch":
+                if name == 'sdbm_launch':
                     continue
-                if ns in namespaces and (ns != "/" or name in ("recorder",)):
-                    found[ns] = f"{ns.rstrip('/')}/{name}"
+                if ns in namespaces and (ns != '/' or name in ('recorder',)):
+                    found[ns] = f'{ns.rstrip("/")}/{name}'
             if found:
                 break
         return found
@@ -269,7 +371,11 @@ STARTUP_TIMEOUT = 25.0
 
 
 def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
-    """Watch the drivers' status, the nodes' /diagnostics and the processes; return 1 if one died or hung."""
+    """
+    Watch the drivers' status, the nodes' /diagnostics and the processes.
+
+    Return 1 if one died or hung.
+    """
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import String
 
@@ -280,32 +386,41 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
     seen: dict[str, float] = {}  # node -> last /diagnostics (monotonic)
     info: dict[str, dict] = {}
     for i in range(1, args.sdbms + 1):
-        node.create_subscription(String, f"/sdbm{i}/driver/status", lambda m, i=i: status.__setitem__(i, m.data),
-                                 STATE_QOS)
+        node.create_subscription(
+            String,
+            f'/sdbm{i}/driver/status',
+            lambda m, i=i: status.__setitem__(i, m.data),
+            STATE_QOS,
+        )
 
     def on_diag(msg):
         now = time.monotonic()
         for st in msg.status:
-            who = st.name.split(":")[0]
-            if who.startswith("/sdbm"):
+            who = st.name.split(':')[0]
+            if who.startswith('/sdbm'):
                 seen[who] = now
-                faults = info.get(who, {}).get("_faults", [])
-                level = int.from_bytes(st.level, "little") if isinstance(st.level, bytes) else int(st.level)
+                faults = info.get(who, {}).get('_faults', [])
+                level = (
+                    int.from_bytes(st.level, 'little')
+                    if isinstance(st.level, bytes)
+                    else int(st.level)
+                )
                 if level > 0 and st.message not in faults:
                     faults = faults + [st.message]
                 info[who] = {kv.key: kv.value for kv in st.values}
-                info[who]["_message"] = st.message
-                info[who]["_faults"] = faults
+                info[who]['_message'] = st.message
+                info[who]['_faults'] = faults
 
-    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, DIAG_QOS)
-    # DDS is served from a thread of its own: the supervision below must go on even if a DDS call blocks
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAG_QOS)
+    # DDS is served from a thread of its own: the supervision below must go on even if a DDS call
+    # blocks
     # (a child stopped while it holds a shared-memory lock of the transport can stall its peers)
     import threading
 
-    spinning = {"on": True}
+    spinning = {'on': True}
 
     def spin():
-        while spinning["on"]:
+        while spinning['on']:
             try:
                 graph.spin(0.05)
             except Exception:  # noqa: BLE001 - the context is shutting down
@@ -317,7 +432,7 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
     try:
         return _watch(args, procs, stop, say, status, seen, info, board)
     finally:
-        spinning["on"] = False
+        spinning['on'] = False
         th.join(timeout=1.0)
         board.close()
         if not args.quiet:
@@ -333,14 +448,20 @@ def _num(d: dict, key: str) -> float | None:
 
 
 class _Board:
-    """Per-SDBM progress: redrawn in place every second on a terminal, plain lines every 5 s otherwise."""
+    """
+    Per-SDBM progress: redrawn in place every second on a terminal.
+
+    Plain lines every 5 s otherwise.
+    """
 
     def __init__(self, n: int, quiet: bool):
         self.n, self.quiet = n, quiet
-        self.tty = sys.stdout.isatty() and os.environ.get("TERM", "") != "dumb"
+        self.tty = sys.stdout.isatty() and os.environ.get('TERM', '') != 'dumb'
         self.drawn = 0
         self.last = 0.0
-        self.first: dict[int, tuple[float, float]] = {}  # SDBM -> (wall, simulated t) of the first report
+        self.first: dict[
+            int, tuple[float, float]
+        ] = {}  # SDBM -> (wall, simulated t) of the first report
 
     def rtf(self, i: int, t_sim: float | None, now: float) -> float | None:
         if t_sim is None:
@@ -349,29 +470,40 @@ class _Board:
         return (t_sim - t0) / (now - w0) if now - w0 > 2.0 else None
 
     def line(self, i: int, st: str, info: dict, now: float) -> str:
-        d, pl, c = (info.get(f"/sdbm{i}/{n}", {}) for n in ("driver", "plant", "controller"))
-        t_sc, v, t_sim = _num(d, "scenario_t"), _num(pl, "v"), _num(pl, "t")
+        d, pl, c = (info.get(f'/sdbm{i}/{n}', {}) for n in ('driver', 'plant', 'controller'))
+        t_sc, v, t_sim = _num(d, 'scenario_t'), _num(pl, 'v'), _num(pl, 't')
         rtf = self.rtf(i, t_sim, now)
-        late = int((_num(pl, "late_ticks") or 0) + (_num(pl, "missed_ticks") or 0))
-        faults = sorted({f for who, x in info.items() if who.startswith(f"/sdbm{i}/") for f in x.get("_faults", [])})
-        return (f"/sdbm{i} {st:<9} t {'-' if t_sc is None else f'{t_sc:7.2f}'} s  "
-                f"v {'-' if v is None else f'{v:6.2f}'} m/s  mode {c.get('mode') or '-':<16} "
-                f"{'' if rtf is None else f'x{rtf:.1f} real time  '}late+missed ticks {late}"
-                + (f"  FAULTS {len(faults)}" if faults else ""))
+        late = int((_num(pl, 'late_ticks') or 0) + (_num(pl, 'missed_ticks') or 0))
+        faults = sorted(
+            {
+                f
+                for who, x in info.items()
+                if who.startswith(f'/sdbm{i}/')
+                for f in x.get('_faults', [])
+            }
+        )
+        return (
+            f'/sdbm{i} {st:<9} t {"-" if t_sc is None else f"{t_sc:7.2f}"} s  '
+            f'v {"-" if v is None else f"{v:6.2f}"} m/s  mode {c.get("mode") or "-":<16} '
+            f'{"" if rtf is None else f"x{rtf:.1f} real time  "}late+missed ticks {late}'
+            + (f'  FAULTS {len(faults)}' if faults else '')
+        )
 
     def update(self, status: dict, info: dict, say) -> None:
         now = time.monotonic()
         if self.quiet or now - self.last < (1.0 if self.tty else 5.0):
             return
         self.last = now
-        lines = [self.line(i, status.get(i, "starting"), info, now) for i in range(1, self.n + 1)]
+        lines = [self.line(i, status.get(i, 'starting'), info, now) for i in range(1, self.n + 1)]
         if self.tty:  # move up over the previous board and redraw it
-            sys.stdout.write(("\033[F\033[K" * self.drawn) + "\n".join("  " + ln for ln in lines) + "\n")
+            sys.stdout.write(
+                ('\033[F\033[K' * self.drawn) + '\n'.join('  ' + ln for ln in lines) + '\n'
+            )
             sys.stdout.flush()
             self.drawn = len(lines)
         else:
             for ln in lines:
-                say("sdbm launch: " + ln)
+                say('sdbm launch: ' + ln)
 
     def forget(self) -> None:
         """Something else was printed: the next board starts below it."""
@@ -382,33 +514,55 @@ class _Board:
 
 
 def _summary(args, status: dict, info: dict, board: _Board) -> list[str]:
-    """One screen at the end: per SDBM where its scenario got to, its timing and the faults seen."""
-    out = ["sdbm launch: summary"]
+    """
+    One screen at the end.
+
+    Per SDBM where its scenario got to, its timing and the faults seen.
+    """
+    out = ['sdbm launch: summary']
     for i in range(1, args.sdbms + 1):
-        pl, c = info.get(f"/sdbm{i}/plant", {}), info.get(f"/sdbm{i}/controller", {})
-        d = info.get(f"/sdbm{i}/driver", {})
-        t_sc = _num(d, "scenario_t")
-        ticks = _num(pl, "ticks")
-        p99 = _num(pl, "latency_p99_us")
-        out.append(f"  /sdbm{i}: {status.get(i, 'never started')}, scenario t = "
-                   f"{'-' if t_sc is None else f'{t_sc:.2f}'} s, v = {pl.get('v', '-')} m/s, mode changes "
-                   f"{c.get('mode_changes', '-')}")
-        out.append(f"    plant ticks {'-' if ticks is None else int(ticks)}, late {pl.get('late_ticks', '-')}, "
-                   f"missed {pl.get('missed_ticks', '-')}"
-                   + ("" if p99 is None or p99 != p99 else f", loop latency p99 {p99:.0f} us"))
-        faults = [(who.rsplit("/", 1)[1], f) for who, x in sorted(info.items()) if who.startswith(f"/sdbm{i}/")
-                  for f in x.get("_faults", [])]
+        pl, c = info.get(f'/sdbm{i}/plant', {}), info.get(f'/sdbm{i}/controller', {})
+        d = info.get(f'/sdbm{i}/driver', {})
+        t_sc = _num(d, 'scenario_t')
+        ticks = _num(pl, 'ticks')
+        p99 = _num(pl, 'latency_p99_us')
+        out.append(
+            f'  /sdbm{i}: {status.get(i, "never started")}, scenario t = '
+            f'{"-" if t_sc is None else f"{t_sc:.2f}"} s, v = {pl.get("v", "-")} m/s, '
+            'mode changes '
+            f'{c.get("mode_changes", "-")}'
+        )
+        out.append(
+            f'    plant ticks {"-" if ticks is None else int(ticks)}, late '
+            f'{pl.get("late_ticks", "-")}, '
+            f'missed {pl.get("missed_ticks", "-")}'
+            + ('' if p99 is None or p99 != p99 else f', loop latency p99 {p99:.0f} us')
+        )
+        faults = [
+            (who.rsplit('/', 1)[1], f)
+            for who, x in sorted(info.items())
+            if who.startswith(f'/sdbm{i}/')
+            for f in x.get('_faults', [])
+        ]
         for who, f in faults[:6]:
-            out.append(f"    fault seen at {who}: {f}")
+            out.append(f'    fault seen at {who}: {f}')
         if len(faults) > 6:
-            out.append(f"    ... {len(faults) - 6} more faults (the bag's /diagnostics has them all)")
+            out.append(
+                f"    ... {len(faults) - 6} more faults (the bag's /diagnostics has them all)"
+            )
     if args.record:
-        out.append(f"  bag: {args.record} (sdbm bag check {args.record}; sdbm bag plot {args.record})")
+        out.append(
+            f'  bag: {args.record} (sdbm bag check {args.record}; sdbm bag plot {args.record})'
+        )
     return out
 
 
 def _watch(args, procs, stop, say, status, seen, info, board) -> int:
-    """The launcher's main loop: processes, liveness (last /diagnostics), progress, the end of the run."""
+    """
+    Run the launcher's main loop.
+
+    Processes, liveness (last /diagnostics), progress, the end of the run.
+    """
     plain = say
 
     def say(*a):  # a line of its own: the progress board is redrawn below it
@@ -416,55 +570,71 @@ def _watch(args, procs, stop, say, status, seen, info, board) -> int:
         board.forget()
 
     t_start = time.monotonic()
-    expected = {f"/sdbm{i}/{n}" for i in range(1, args.sdbms + 1) for n in NODES}  # every node reports
+    expected = {
+        f'/sdbm{i}/{n}' for i in range(1, args.sdbms + 1) for n in NODES
+    }  # every node reports
     announced = set()
-    while stop["why"] is None:
+    while stop['why'] is None:
         time.sleep(0.05)
         now = time.monotonic()
         for p in procs:
             if p.popen.poll() is not None:
-                say(f"sdbm launch: {p.name} died (exit code {p.popen.returncode}); stopping the graph")
+                say(
+                    f'sdbm launch: {p.name} died (exit code {p.popen.returncode}); stopping the '
+                    'graph'
+                )
                 return 1
         for who, t in list(seen.items()):
             if now - t > LIVENESS_TIMEOUT:
-                say(f"sdbm launch: {who} stopped reporting (no /diagnostics for {now - t:.0f} s: hung?); "
-                    "stopping the graph")
+                say(
+                    f'sdbm launch: {who} stopped reporting (no /diagnostics for {now - t:.0f} s: '
+                    'hung?); '
+                    'stopping the graph'
+                )
                 return 1
         if now - t_start > STARTUP_TIMEOUT:
             silent = sorted(expected - set(seen))
             if silent:
-                say(f"sdbm launch: {', '.join(silent)} stopped reporting (no /diagnostics in the "
-                    f"{STARTUP_TIMEOUT:.0f} s since the start: hung at start-up?); stopping the graph")
+                say(
+                    f'sdbm launch: {", ".join(silent)} stopped reporting (no /diagnostics in the '
+                    f'{STARTUP_TIMEOUT:.0f} s since the start: hung at start-up?); stopping the '
+                    'graph'
+                )
                 return 1
         for i, st in status.items():
-            if st != "waiting" and i not in announced:
+            if st != 'waiting' and i not in announced:
                 announced.add(i)
-                say(f"sdbm launch: /sdbm{i} connected, scenario running")
+                say(f'sdbm launch: /sdbm{i} connected, scenario running')
         board.update(status, info, say)
-        if len(status) == args.sdbms and all(s == "finished" for s in status.values()):
-            say("sdbm launch: every scenario finished")
-            stop["why"] = "finished"
+        if len(status) == args.sdbms and all(s == 'finished' for s in status.values()):
+            say('sdbm launch: every scenario finished')
+            stop['why'] = 'finished'
         elif args.duration is not None and now - t_start >= args.duration:
-            say(f"sdbm launch: --duration {args.duration:g} s reached")
-            stop["why"] = "duration"
+            say(f'sdbm launch: --duration {args.duration:g} s reached')
+            stop['why'] = 'duration'
     return 0
 
 
 def _shutdown(procs: list[Proc], say, timeout: float = 4.0) -> int:
     """SIGINT everything (recorder last, so it sees the final samples), wait, escalate."""
     rc = 0
-    groups = ([p for p in procs if p.name != "recorder"], [p for p in procs if p.name == "recorder"])
+    groups = (
+        [p for p in procs if p.name != 'recorder'],
+        [p for p in procs if p.name == 'recorder'],
+    )
     for group in groups:
         for p in group:
             if p.popen.poll() is None:
                 p.popen.send_signal(signal.SIGINT)
-                p.popen.send_signal(signal.SIGCONT)  # a stopped (SIGSTOP) child must get to its handler too
+                p.popen.send_signal(
+                    signal.SIGCONT
+                )  # a stopped (SIGSTOP) child must get to its handler too
         deadline = time.monotonic() + timeout
         for p in group:
             try:
                 p.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                say(f"sdbm launch: {p.name} did not stop on SIGINT; killing it")
+                say(f'sdbm launch: {p.name} did not stop on SIGINT; killing it')
                 p.popen.kill()
                 p.popen.wait()
                 rc = 1

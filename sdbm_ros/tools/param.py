@@ -1,9 +1,11 @@
-"""``sdbm param list|get|set|describe NODE [NAME [VALUE]]`` over the standard parameter services.
+"""
+``sdbm param list|get|set|describe NODE [NAME [VALUE]]`` over the standard parameter services.
 
 Works on any ROS 2 node (what ``ros2 param`` does, which is not on this machine).
 Exit codes: 0 done, 1 the node refused the change (its reason is printed),
 2 bad input or the node is not there.
 """
+
 from __future__ import annotations
 
 import sys
@@ -12,24 +14,45 @@ import yaml
 
 from ..core.errors import SdbmError
 
-TYPE_NAMES = {1: "bool", 2: "integer", 3: "double", 4: "string", 5: "byte_array", 6: "bool_array",
-              7: "integer_array", 8: "double_array", 9: "string_array"}
+TYPE_NAMES = {
+    1: 'bool',
+    2: 'integer',
+    3: 'double',
+    4: 'string',
+    5: 'byte_array',
+    6: 'bool_array',
+    7: 'integer_array',
+    8: 'double_array',
+    9: 'string_array',
+}
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("param", help="list, get, set or describe a running node's parameters",
-                       description="Talk to a running node's parameter services (like `ros2 param`).")
-    s = p.add_subparsers(dest="verb", metavar="VERB", required=True)
-    for verb, hlp in (("list", "list parameter names (and values)"), ("get", "print one parameter's value"),
-                      ("set", "set one parameter (the node may refuse, with a reason)"),
-                      ("describe", "print a parameter's type, description and range")):
+    p = sub.add_parser(
+        'param',
+        help="list, get, set or describe a running node's parameters",
+        description="Talk to a running node's parameter services (like `ros2 param`).",
+    )
+    s = p.add_subparsers(dest='verb', metavar='VERB', required=True)
+    for verb, hlp in (
+        ('list', 'list parameter names (and values)'),
+        ('get', "print one parameter's value"),
+        ('set', 'set one parameter (the node may refuse, with a reason)'),
+        ('describe', "print a parameter's type, description and range"),
+    ):
         q = s.add_parser(verb, help=hlp, description=hlp)
-        q.add_argument("node", metavar="NODE", help="fully qualified node name, e.g. /sdbm1/controller")
-        if verb != "list":
-            q.add_argument("name", metavar="NAME", help="parameter name, e.g. wsp.K_R")
-        if verb == "set":
-            q.add_argument("value", metavar="VALUE", help="new value (YAML syntax: 20000.0, true, speed)")
-        q.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the node (default 5)")
+        q.add_argument(
+            'node', metavar='NODE', help='fully qualified node name, e.g. /sdbm1/controller'
+        )
+        if verb != 'list':
+            q.add_argument('name', metavar='NAME', help='parameter name, e.g. wsp.K_R')
+        if verb == 'set':
+            q.add_argument(
+                'value', metavar='VALUE', help='new value (YAML syntax: 20000.0, true, speed)'
+            )
+        q.add_argument(
+            '--timeout', type=float, default=5.0, help='seconds to wait for the node (default 5)'
+        )
         q.set_defaults(func=cmd_param)
 
 
@@ -37,11 +60,11 @@ def _did_you_mean(name: str, candidates) -> str:
     import difflib
 
     close = difflib.get_close_matches(name, list(candidates), n=3, cutoff=0.6)
-    return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+    return f'; did you mean {" or ".join(repr(c) for c in close)}?' if close else ''
 
 
 def _type_names(reason: str) -> str:
-    """rcl's refusals name types by number ("expected '3' got '4'"): say double, string, ..."""
+    """Name the types in rcl's refusals, which give numbers ("expected '3' got '4'")."""
     import re
 
     def name(m):
@@ -52,10 +75,14 @@ def _type_names(reason: str) -> str:
 
 
 def _find_node(node, fqn: str, timeout: float) -> str | None:
-    """None when ``fqn`` is on the graph; else why not (with a did-you-mean), as soon as the graph can tell.
+    """
+    Return None when ``fqn`` is on the graph, else why not (with a did-you-mean).
+
+    As soon as the graph can tell.
 
     Discovery of the other participants takes a moment: wait until the node shows up, or until the
-    graph has shown other nodes for a second and not this one (then it is not there), or ``timeout``.
+    graph has shown other nodes for a second and not this one (then it is not there), or
+    ``timeout``.
     """
     import time
 
@@ -65,14 +92,16 @@ def _find_node(node, fqn: str, timeout: float) -> str | None:
     others_since = None
     while time.monotonic() - t0 < timeout:
         rclpy.spin_once(node, timeout_sec=0.05)
-        names = {f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()} - {"/sdbm_param_cli"}
+        names = {f'{ns.rstrip("/")}/{n}' for n, ns in node.get_node_names_and_namespaces()} - {
+            '/sdbm_param_cli'
+        }
         if fqn in names:
             return None
         if names and others_since is None:
             others_since = time.monotonic()
         if others_since is not None and time.monotonic() - others_since > 1.5:
-            return f"node {fqn} is not on the graph" + _did_you_mean(fqn, names)
-    return f"node {fqn} not found (no node on ROS_DOMAIN_ID within {timeout:g} s)"
+            return f'node {fqn} is not on the graph' + _did_you_mean(fqn, names)
+    return f'node {fqn} not found (no node on ROS_DOMAIN_ID within {timeout:g} s)'
 
 
 def _value_of(pv):
@@ -87,55 +116,67 @@ def cmd_param(args) -> int:
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
-    if not args.node.startswith("/"):
-        raise SdbmError(f"NODE must be a fully qualified name like /sdbm1/controller, got {args.node!r}")
-    rclpy.init(args=["--ros-args", "--disable-rosout-logs"])
-    node = Node("sdbm_param_cli", enable_rosout=False, start_parameter_services=False)
+    if not args.node.startswith('/'):
+        raise SdbmError(
+            f'NODE must be a fully qualified name like /sdbm1/controller, got {args.node!r}'
+        )
+    rclpy.init(args=['--ros-args', '--disable-rosout-logs'])
+    node = Node('sdbm_param_cli', enable_rosout=False, start_parameter_services=False)
     try:
         missing = _find_node(node, args.node, args.timeout)
         if missing:
-            print(f"sdbm param: {missing}", file=sys.stderr)
+            print(f'sdbm param: {missing}', file=sys.stderr)
             return 2
         cli = AsyncParameterClient(node, args.node)
         if not cli.wait_for_services(timeout_sec=args.timeout):
-            print(f"sdbm param: node {args.node} not found (no parameter services within {args.timeout:g} s)",
-                  file=sys.stderr)
+            print(
+                f'sdbm param: node {args.node} not found (no parameter services within '
+                f'{args.timeout:g} s)',
+                file=sys.stderr,
+            )
             return 2
 
         def call(fut):
             rclpy.spin_until_future_complete(node, fut, timeout_sec=args.timeout)
             if not fut.done():
-                raise SdbmError(f"{args.node} did not answer within {args.timeout:g} s")
+                raise SdbmError(f'{args.node} did not answer within {args.timeout:g} s')
             return fut.result()
 
-        if args.verb == "list":
+        if args.verb == 'list':
             names = sorted(call(cli.list_parameters()).result.names)
             values = call(cli.get_parameters(names)).values
             for n, v in zip(names, values):
-                print(f"  {n}: {_value_of(v)!r}")
+                print(f'  {n}: {_value_of(v)!r}')
             return 0
+
         def no_such_parameter() -> int:
             names = call(cli.list_parameters()).result.names
-            print(f"sdbm param: {args.node} has no parameter {args.name!r}" + _did_you_mean(args.name, names),
-                  file=sys.stderr)
+            print(
+                f'sdbm param: {args.node} has no parameter {args.name!r}'
+                + _did_you_mean(args.name, names),
+                file=sys.stderr,
+            )
             return 2
 
-        if args.verb in ("get", "describe"):
+        if args.verb in ('get', 'describe'):
             descs = call(cli.describe_parameters([args.name])).descriptors
             if not descs or descs[0].type == 0:
                 return no_such_parameter()
-            if args.verb == "get":
+            if args.verb == 'get':
                 print(_value_of(call(cli.get_parameters([args.name])).values[0]))
                 return 0
             d = descs[0]
-            print(f"Parameter name: {d.name}\n  Type: {TYPE_NAMES.get(d.type, d.type)}\n  Description: {d.description}")
+            print(
+                f'Parameter name: {d.name}\n  Type: {TYPE_NAMES.get(d.type, d.type)}\n  '
+                f'Description: {d.description}'
+            )
             for r in d.floating_point_range:
-                print(f"  Range: [{r.from_value}, {r.to_value}]")
+                print(f'  Range: [{r.from_value}, {r.to_value}]')
             for r in d.integer_range:
-                print(f"  Range: [{r.from_value}, {r.to_value}]")
+                print(f'  Range: [{r.from_value}, {r.to_value}]')
             if d.additional_constraints:
-                print(f"  Constraints: {d.additional_constraints}")
-            print(f"  Read only: {d.read_only}")
+                print(f'  Constraints: {d.additional_constraints}')
+            print(f'  Read only: {d.read_only}')
             return 0
         # set
         descs = call(cli.describe_parameters([args.name])).descriptors
@@ -151,12 +192,15 @@ def cmd_param(args) -> int:
             value = args.value
         res = call(cli.set_parameters([Parameter(args.name, value=value)])).results[0]
         if res.successful:
-            print(f"Set parameter {args.name} of {args.node} to {value!r}")
+            print(f'Set parameter {args.name} of {args.node} to {value!r}')
             return 0
-        print(f"sdbm param: {args.node} refused {args.name} = {value!r}: {_type_names(res.reason)}"
-              f" ({args.name} is a {TYPE_NAMES.get(descs[0].type, descs[0].type)})"
-              if "type" in res.reason.lower() else
-              f"sdbm param: {args.node} refused {args.name} = {value!r}: {res.reason}", file=sys.stderr)
+        print(
+            f'sdbm param: {args.node} refused {args.name} = {value!r}: {_type_names(res.reason)}'
+            f' ({args.name} is a {TYPE_NAMES.get(descs[0].type, descs[0].type)})'
+            if 'type' in res.reason.lower()
+            else f'sdbm param: {args.node} refused {args.name} = {value!r}: {res.reason}',
+            file=sys.stderr,
+        )
         return 1
     finally:
         node.destroy_node()

@@ -1,62 +1,80 @@
 """Bags without ROS: writer format, both readers, repair after SIGKILL, checks, bad input."""
+
+from dataclasses import replace
 import json
 import os
 import signal
 import subprocess
 import sys
-from dataclasses import replace
 
 import numpy as np
 import pytest
-import yaml
-
 from sdbm_ros.bag.from_trace import trace_to_bag
 from sdbm_ros.bag.writer import BagWriter, typestore
 from sdbm_ros.core.closed_loop import simulate_scenario
 from sdbm_ros.core.config import config_path
 from sdbm_ros.core.design import load_design_config
 from sdbm_ros.core.scenario import load_scenario
+import yaml
 
-_, SETUP, _ = load_design_config(config_path("design.yaml"))
-META_FIELDS = ("version", "storage_identifier", "duration", "starting_time", "message_count",
-               "topics_with_message_count", "relative_file_paths", "files")
+_, SETUP, _ = load_design_config(config_path('design.yaml'))
+META_FIELDS = (
+    'version',
+    'storage_identifier',
+    'duration',
+    'starting_time',
+    'message_count',
+    'topics_with_message_count',
+    'relative_file_paths',
+    'files',
+)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def fig6_bag(tmp_path_factory):
-    """The core's offline closed loop on fig6, written as a bag of the interface."""
+    """Write the core's offline closed loop on fig6, written as a bag of the interface."""
     from sdbm_ros.bag.from_trace import setup_parameters
-    sc = load_scenario("fig6")
+
+    sc = load_scenario('fig6')
     tr = simulate_scenario(SETUP, sc)
-    return trace_to_bag(tr, tmp_path_factory.mktemp("b") / "fig6", params=setup_parameters(SETUP, sc.creep)), tr
+    return trace_to_bag(
+        tr, tmp_path_factory.mktemp('b') / 'fig6', params=setup_parameters(SETUP, sc.creep)
+    ), tr
 
 
 def sdbm(*args):
-    return subprocess.run([os.path.join(os.path.dirname(sys.executable), "sdbm"), *args], capture_output=True,
-                          text=True, timeout=300)
+    return subprocess.run(
+        [os.path.join(os.path.dirname(sys.executable), 'sdbm'), *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def test_metadata_has_every_rosbag2_v9_field(fig6_bag):
     bag, tr = fig6_bag
-    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     for f in META_FIELDS:
         assert f in info, f
-    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
-    assert info["message_count"] == 9 * tr.t.size + 2  # + the plant's and controller's parameters
-    for t in info["topics_with_message_count"]:
-        md = t["topic_metadata"]
-        assert md["serialization_format"] == "cdr" and md["type_description_hash"].startswith("RIHS01_")
-        assert "offered_qos_profiles" in md
-        assert t["message_count"] == (1 if md["name"].endswith("/parameters") else tr.t.size)
-        assert md["type_description_hash"] == typestore().hash_rihs01(md["type"])
-    assert info["duration"]["nanoseconds"] == pytest.approx(tr.t[-1] * 1e9, abs=1e3)
+    assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
+    assert info['message_count'] == 9 * tr.t.size + 2  # + the plant's and controller's parameters
+    for t in info['topics_with_message_count']:
+        md = t['topic_metadata']
+        assert md['serialization_format'] == 'cdr' and md['type_description_hash'].startswith(
+            'RIHS01_'
+        )
+        assert 'offered_qos_profiles' in md
+        assert t['message_count'] == (1 if md['name'].endswith('/parameters') else tr.t.size)
+        assert md['type_description_hash'] == typestore().hash_rihs01(md['type'])
+    assert info['duration']['nanoseconds'] == pytest.approx(tr.t[-1] * 1e9, abs=1e3)
 
 
 def test_rosbags_anyreader_reads_every_message(fig6_bag):
     from rosbags.highlevel import AnyReader
+
     bag, tr = fig6_bag
     with AnyReader([bag]) as r:
-        conns = [c for c in r.connections if c.topic == "/sdbm1/wheel/creep"]
+        conns = [c for c in r.connections if c.topic == '/sdbm1/wheel/creep']
         s = [r.deserialize(d, c.msgtype).vector.x for c, _, d in r.messages(connections=conns)]
     np.testing.assert_allclose(s, tr.s)
 
@@ -64,19 +82,28 @@ def test_rosbags_anyreader_reads_every_message(fig6_bag):
 def test_mcap_reader_with_ros2_decoder_reads_schemas_and_times(fig6_bag):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     bag, tr = fig6_bag
-    with open(bag / "fig6_0.mcap", "rb") as f:
+    with open(bag / 'fig6_0.mcap', 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
-        assert reader.get_header().profile == "ros2"
+        assert reader.get_header().profile == 'ros2'
         for sch in summary.schemas.values():
-            assert sch.encoding == "ros2msg"
-            if sch.name.endswith("Stamped"):
-                assert "MSG: std_msgs/Header" in sch.data.decode() and "MSG: builtin_interfaces/Time" in sch.data.decode()
+            assert sch.encoding == 'ros2msg'
+            if sch.name.endswith('Stamped'):
+                assert (
+                    'MSG: std_msgs/Header' in sch.data.decode()
+                    and 'MSG: builtin_interfaces/Time' in sch.data.decode()
+                )
         assert summary.statistics.message_count == 9 * tr.t.size + 2
-        assert all(ch.message_encoding == "cdr" and "offered_qos_profiles" in ch.metadata for ch in summary.channels.values())
+        assert all(
+            ch.message_encoding == 'cdr' and 'offered_qos_profiles' in ch.metadata
+            for ch in summary.channels.values()
+        )
         n = 0
-        for schema, channel, message, decoded in reader.iter_decoded_messages(topics=["/sdbm1/wheel/creep"]):
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+            topics=['/sdbm1/wheel/creep']
+        ):
             stamp = decoded.header.stamp.sec * 1_000_000_000 + decoded.header.stamp.nanosec
             assert message.publish_time == stamp  # publish time = the message's stamp
             n += 1
@@ -85,48 +112,58 @@ def test_mcap_reader_with_ros2_decoder_reads_schemas_and_times(fig6_bag):
 
 def test_check_passes_on_the_core_loop_and_plot_export_work(fig6_bag, tmp_path):
     bag, tr = fig6_bag
-    r = sdbm("bag", "check", str(bag), "--json")
+    r = sdbm('bag', 'check', str(bag), '--json')
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr
     import json
-    rep = json.loads(r.stdout)["sdbms"][0]
-    assert rep["lockups"] == [] and abs(rep["slide_protection"]["mean_error"]) < 0.02
-    assert abs(rep["skid_protection"]["mean_error"]) < 0.05
-    assert rep["stopping"]["time_s"] > 0 and rep["stopping"]["distance_m"] > 0
+
+    rep = json.loads(r.stdout)['sdbms'][0]
+    assert rep['lockups'] == [] and abs(rep['slide_protection']['mean_error']) < 0.02
+    assert abs(rep['skid_protection']['mean_error']) < 0.05
+    assert rep['stopping']['time_s'] > 0 and rep['stopping']['distance_m'] > 0
     # the check's own numbers against the trace
     from sdbm_ros.core.creep import NAMED_SETS, peak
-    sl = (tr.mode == "slide_protection") & (tr.v > 3 / 3.6)
-    f_pk = np.array([peak(float(v), NAMED_SETS["fig6"])[1] for v in tr.v[sl]])
-    assert rep["adhesion_utilisation"]["mean"] == pytest.approx(np.mean(tr.f_x[sl] / f_pk), rel=2e-3)
-    r = sdbm("bag", "plot", str(bag), "-o", str(tmp_path / "p.png"))
-    assert r.returncode == 0 and (tmp_path / "p.png").stat().st_size > 20000
-    r = sdbm("bag", "export", str(bag), "--csv", str(tmp_path / "x.csv"))
+
+    sl = (tr.mode == 'slide_protection') & (tr.v > 3 / 3.6)
+    f_pk = np.array([peak(float(v), NAMED_SETS['fig6'])[1] for v in tr.v[sl]])
+    assert rep['adhesion_utilisation']['mean'] == pytest.approx(
+        np.mean(tr.f_x[sl] / f_pk), rel=2e-3
+    )
+    r = sdbm('bag', 'plot', str(bag), '-o', str(tmp_path / 'p.png'))
+    assert r.returncode == 0 and (tmp_path / 'p.png').stat().st_size > 20000
+    r = sdbm('bag', 'export', str(bag), '--csv', str(tmp_path / 'x.csv'))
     assert r.returncode == 0
-    lines = (tmp_path / "x.csv").read_text().splitlines()
-    assert lines[0].startswith("t [s],v [m/s],omega [rad/s]") and len(lines) == tr.t.size + 1
-    assert "e-3" not in (tmp_path / "x.csv").read_text()  # no denormal noise (4.94e-324)
-    r = sdbm("bag", "info", str(bag))
-    assert r.returncode == 0 and "/sdbm1/wheel/creep" in r.stdout
+    lines = (tmp_path / 'x.csv').read_text().splitlines()
+    assert lines[0].startswith('t [s],v [m/s],omega [rad/s]') and len(lines) == tr.t.size + 1
+    assert 'e-3' not in (tmp_path / 'x.csv').read_text()  # no denormal noise (4.94e-324)
+    r = sdbm('bag', 'info', str(bag))
+    assert r.returncode == 0 and '/sdbm1/wheel/creep' in r.stdout
 
 
 def test_check_fails_a_run_that_locks_the_wheel(tmp_path):
-    """Slide protection set to s_R = 0.97: the wheel slides at s > 0.9 -> lock-up events, exit 1."""
+    """
+    Slide protection set to s_R = 0.97.
+
+    The wheel slides at s > 0.9 -> lock-up events, exit 1.
+    """
     bad = replace(SETUP, controller=replace(SETUP.controller, s_ref=0.97))
-    tr = simulate_scenario(bad, load_scenario("fig6"))
-    bag = trace_to_bag(tr, tmp_path / "locked")
-    r = sdbm("bag", "check", str(bag))
+    tr = simulate_scenario(bad, load_scenario('fig6'))
+    bag = trace_to_bag(tr, tmp_path / 'locked')
+    r = sdbm('bag', 'check', str(bag))
     assert r.returncode == 1
-    assert "FAIL] lock-up events" in r.stdout
+    assert 'FAIL] lock-up events' in r.stdout
 
 
 def test_criteria_file_sets_thresholds_and_bad_criteria_are_named(fig6_bag, tmp_path):
     bag, _ = fig6_bag
-    c = tmp_path / "c.yaml"
-    c.write_text("max_stopping_distance_m: 1.0\ncreep: fig6\nmin_adhesion_utilisation: 0.5\n")
-    r = sdbm("bag", "check", str(bag), "--criteria", str(c))
-    assert r.returncode == 1 and "FAIL] stopping distance" in r.stdout and "Polach peak" in r.stdout
-    c.write_text("max_lockupz: 1\n")
-    r = sdbm("bag", "check", str(bag), "--criteria", str(c))
-    assert r.returncode == 2 and "max_lockupz" in r.stderr
+    c = tmp_path / 'c.yaml'
+    c.write_text('max_stopping_distance_m: 1.0\ncreep: fig6\nmin_adhesion_utilisation: 0.5\n')
+    r = sdbm('bag', 'check', str(bag), '--criteria', str(c))
+    assert (
+        r.returncode == 1 and 'FAIL] stopping distance' in r.stdout and 'Polach peak' in r.stdout
+    )
+    c.write_text('max_lockupz: 1\n')
+    r = sdbm('bag', 'check', str(bag), '--criteria', str(c))
+    assert r.returncode == 2 and 'max_lockupz' in r.stderr
 
 
 WRITER_CHILD = r"""
@@ -137,7 +174,8 @@ S = ts.types["std_msgs/msg/String"]
 w = BagWriter(sys.argv[1], flush_period=3600.0)
 w.add_topic("/x", "std_msgs/msg/String")
 for i in range(1000):
-    w.write("/x", ts.serialize_cdr(S(data=str(i)), "std_msgs/msg/String"), 1_000_000_000 + i * 1_000_000)
+    w.write("/x", ts.serialize_cdr(S(data=str(i)), "std_msgs/msg/String"), 1_000_000_000 + i *
+    1_000_000)
     if i == 699:
         w.flush()
         print("flushed 700", flush=True)
@@ -146,99 +184,122 @@ time.sleep(60)
 
 
 def test_sigkill_then_repair_keeps_everything_flushed(tmp_path):
-    bag = tmp_path / "crashed"
-    p = subprocess.Popen([sys.executable, "-c", WRITER_CHILD, str(bag)], stdout=subprocess.PIPE, text=True)
-    assert p.stdout.readline().strip() == "flushed 700"
+    bag = tmp_path / 'crashed'
+    p = subprocess.Popen(
+        [sys.executable, '-c', WRITER_CHILD, str(bag)], stdout=subprocess.PIPE, text=True
+    )
+    assert p.stdout.readline().strip() == 'flushed 700'
     os.kill(p.pid, signal.SIGKILL)
     p.wait()
-    assert not (bag / "metadata.yaml").exists()
-    r = sdbm("bag", "check", str(bag))
-    assert r.returncode == 2 and "sdbm bag repair" in r.stderr and "Traceback" not in r.stderr
-    r = sdbm("bag", "repair", str(bag))
+    assert not (bag / 'metadata.yaml').exists()
+    r = sdbm('bag', 'check', str(bag))
+    assert r.returncode == 2 and 'sdbm bag repair' in r.stderr and 'Traceback' not in r.stderr
+    r = sdbm('bag', 'repair', str(bag))
     assert r.returncode == 0, r.stderr
     from rosbags.highlevel import AnyReader
+
     with AnyReader([bag]) as rd:
         vals = [rd.deserialize(d, c.msgtype).data for c, _, d in rd.messages()]
-    assert vals == [str(i) for i in range(700)]  # all flushed ones, in order; the 300 unflushed are lost
-    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    assert info["message_count"] == 700
+    assert vals == [
+        str(i) for i in range(700)
+    ]  # all flushed ones, in order; the 300 unflushed are lost
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['message_count'] == 700
 
 
 def test_corrupt_and_truncated_bags_give_a_clear_error(fig6_bag, tmp_path):
     import shutil
+
     src, _ = fig6_bag
-    bag = tmp_path / "corrupt"
+    bag = tmp_path / 'corrupt'
     shutil.copytree(src, bag)
-    f = bag / "fig6_0.mcap"
+    f = bag / 'fig6_0.mcap'
     data = bytearray(f.read_bytes())
-    data[len(data) // 3: len(data) // 3 + 4000] = os.urandom(4000)
+    data[len(data) // 3:len(data) // 3 + 4000] = os.urandom(4000)
     f.write_bytes(bytes(data))
-    for verb in ("check", "info", "plot", "export"):
+    for verb in ('check', 'info', 'plot', 'export'):
         # the readers read around the damaged chunk and say so; the check fails the run (data lost)
-        args = ["bag", verb, str(bag)] + (["--csv", str(tmp_path / "o.csv")] if verb == "export" else []) \
-            + (["-o", str(tmp_path / "p.png")] if verb == "plot" else [])
+        args = (
+            ['bag', verb, str(bag)]
+            + (['--csv', str(tmp_path / 'o.csv')] if verb == 'export' else [])
+            + (['-o', str(tmp_path / 'p.png')] if verb == 'plot' else [])
+        )
         r = sdbm(*args)
-        assert r.returncode == (1 if verb == "check" else 0), (verb, r.stdout, r.stderr)
-        assert "Traceback" not in r.stderr and str(bag) in r.stderr and "damaged chunk" in r.stderr
-    assert "[FAIL] bag read without damage" in sdbm("bag", "check", str(bag)).stdout
-    cut = tmp_path / "cut"
+        assert r.returncode == (1 if verb == 'check' else 0), (verb, r.stdout, r.stderr)
+        assert 'Traceback' not in r.stderr and str(bag) in r.stderr and 'damaged chunk' in r.stderr
+    assert '[FAIL] bag read without damage' in sdbm('bag', 'check', str(bag)).stdout
+    cut = tmp_path / 'cut'
     shutil.copytree(src, cut)
-    g = cut / "fig6_0.mcap"
+    g = cut / 'fig6_0.mcap'
     g.write_bytes(g.read_bytes()[: g.stat().st_size // 2])
-    r = sdbm("bag", "check", str(cut))
-    assert r.returncode == 1 and "cut off" in r.stderr and "repair" in r.stderr
-    r = sdbm("bag", "repair", str(cut))
+    r = sdbm('bag', 'check', str(cut))
+    assert r.returncode == 1 and 'cut off' in r.stderr and 'repair' in r.stderr
+    r = sdbm('bag', 'repair', str(cut))
     assert r.returncode == 0
-    r = sdbm("bag", "info", str(cut))
+    r = sdbm('bag', 'info', str(cut))
     assert r.returncode == 0
 
 
 def test_missing_topic_and_wrong_type_are_named(tmp_path):
     ts = typestore()
-    S = ts.types["std_msgs/msg/String"]
-    with BagWriter(tmp_path / "wrong") as w:
-        w.add_topic("/sdbm1/wheel/creep", "std_msgs/msg/String")
-        w.write("/sdbm1/wheel/creep", ts.serialize_cdr(S(data="x"), "std_msgs/msg/String"), 1_000)
-    r = sdbm("bag", "check", str(tmp_path / "wrong"))
-    assert r.returncode == 2 and "/sdbm1/wheel/creep has type std_msgs/msg/String" in r.stderr
-    tr = simulate_scenario(SETUP, load_scenario("fig6"))
-    bag = trace_to_bag(tr, tmp_path / "partial")
+    S = ts.types['std_msgs/msg/String']
+    with BagWriter(tmp_path / 'wrong') as w:
+        w.add_topic('/sdbm1/wheel/creep', 'std_msgs/msg/String')
+        w.write('/sdbm1/wheel/creep', ts.serialize_cdr(S(data='x'), 'std_msgs/msg/String'), 1_000)
+    r = sdbm('bag', 'check', str(tmp_path / 'wrong'))
+    assert r.returncode == 2 and '/sdbm1/wheel/creep has type std_msgs/msg/String' in r.stderr
+    tr = simulate_scenario(SETUP, load_scenario('fig6'))
+    bag = trace_to_bag(tr, tmp_path / 'partial')
     # drop a topic by rewriting the bag without it
     from rosbags.highlevel import AnyReader
-    with AnyReader([bag]) as rd, BagWriter(tmp_path / "nomode") as w:
+
+    with AnyReader([bag]) as rd, BagWriter(tmp_path / 'nomode') as w:
         for c in rd.connections:
-            if not c.topic.endswith("controller/mode"):
+            if not c.topic.endswith('controller/mode'):
                 w.add_topic(c.topic, c.msgtype)
         for c, t, d in rd.messages():
-            if not c.topic.endswith("controller/mode"):
+            if not c.topic.endswith('controller/mode'):
                 w.write(c.topic, d, t)
-    r = sdbm("bag", "check", str(tmp_path / "nomode"))
-    assert r.returncode == 2 and "/sdbm1/controller/mode" in r.stderr
-    r = sdbm("bag", "check", str(tmp_path / "nothing"))
-    assert r.returncode == 2 and "no such bag directory" in r.stderr
+    r = sdbm('bag', 'check', str(tmp_path / 'nomode'))
+    assert r.returncode == 2 and '/sdbm1/controller/mode' in r.stderr
+    r = sdbm('bag', 'check', str(tmp_path / 'nothing'))
+    assert r.returncode == 2 and 'no such bag directory' in r.stderr
 
 
 def test_split_by_size_and_compression(tmp_path):
     ts = typestore()
-    S = ts.types["std_msgs/msg/String"]
-    with BagWriter(tmp_path / "split", split_size=20000, compression="zstd") as w:
-        w.add_topic("/x", "std_msgs/msg/String")
+    S = ts.types['std_msgs/msg/String']
+    with BagWriter(tmp_path / 'split', split_size=20000, compression='zstd') as w:
+        w.add_topic('/x', 'std_msgs/msg/String')
         for i in range(3000):
-            w.write("/x", ts.serialize_cdr(S(data=f"message {i}"), "std_msgs/msg/String"), 1_000 + i * 1000)
-    info = yaml.safe_load((tmp_path / "split" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    assert len(info["relative_file_paths"]) > 1 and info["message_count"] == 3000
+            w.write(
+                '/x',
+                ts.serialize_cdr(S(data=f'message {i}'), 'std_msgs/msg/String'),
+                1_000 + i * 1000,
+            )
+    info = yaml.safe_load((tmp_path / 'split' / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information'
+    ]
+    assert len(info['relative_file_paths']) > 1 and info['message_count'] == 3000
     from rosbags.highlevel import AnyReader
-    with AnyReader([tmp_path / "split"]) as rd:
-        assert [rd.deserialize(d, c.msgtype).data for c, _, d in rd.messages()] == [f"message {i}" for i in range(3000)]
+
+    with AnyReader([tmp_path / 'split']) as rd:
+        assert [rd.deserialize(d, c.msgtype).data for c, _, d in rd.messages()] == [
+            f'message {i}' for i in range(3000)
+        ]
 
 
 def _chunked_bag(path, n=11000, per_chunk=500):
     ts = typestore()
-    S = ts.types["std_msgs/msg/String"]
+    S = ts.types['std_msgs/msg/String']
     with BagWriter(path) as w:
-        w.add_topic("/t", "std_msgs/msg/String")
+        w.add_topic('/t', 'std_msgs/msg/String')
         for i in range(n):
-            w.write("/t", ts.serialize_cdr(S(data=f"m{i:05d}"), "std_msgs/msg/String"), 1_000_000_000 + i)
+            w.write(
+                '/t',
+                ts.serialize_cdr(S(data=f'm{i:05d}'), 'std_msgs/msg/String'),
+                1_000_000_000 + i,
+            )
             if (i + 1) % per_chunk == 0:
                 w.flush()  # ends the chunk
     return path
@@ -247,57 +308,80 @@ def _chunked_bag(path, n=11000, per_chunk=500):
 def test_repair_keeps_every_intact_chunk_and_never_overwrites_the_original(tmp_path):
     """Issue #12, finding 8: one damaged chunk of 22 used to cost every chunk after it."""
     import hashlib
-    bag = _chunked_bag(tmp_path / "b")
-    f = next(bag.glob("*.mcap"))
+
+    bag = _chunked_bag(tmp_path / 'b')
+    f = next(bag.glob('*.mcap'))
     data = bytearray(f.read_bytes())
-    i = data.find(b"m05250")
-    data[i:i + 6] = b"XXXXXX"  # inside chunk 11 of 22: its CRC no longer matches
+    i = data.find(b'm05250')
+    data[i:i + 6] = b'XXXXXX'  # inside chunk 11 of 22: its CRC no longer matches
     f.write_bytes(bytes(data))
     digest = hashlib.sha256(bytes(data)).hexdigest()
     # the reader reads around the damage and says what it skipped
-    r = sdbm("bag", "info", str(bag), "--json")
-    assert r.returncode == 0 and "read around damage" in r.stderr and "1 damaged chunk" in r.stderr, r.stderr
-    assert json.loads(r.stdout)["topics"][0]["count"] == 10500
+    r = sdbm('bag', 'info', str(bag), '--json')
+    assert (
+        r.returncode == 0 and 'read around damage' in r.stderr and '1 damaged chunk' in r.stderr
+    ), r.stderr
+    assert json.loads(r.stdout)['topics'][0]['count'] == 10500
     for _ in range(2):  # a second repair reads the kept original again and never overwrites it
-        r = sdbm("bag", "repair", str(bag))
+        r = sdbm('bag', 'repair', str(bag))
         assert r.returncode == 0, r.stderr
-        assert "10500 messages" in r.stdout and "1 damaged chunk(s) skipped" in r.stdout
-        assert hashlib.sha256((bag / (f.name + ".damaged")).read_bytes()).hexdigest() == digest
+        assert '10500 messages' in r.stdout and '1 damaged chunk(s) skipped' in r.stdout
+        assert hashlib.sha256((bag / (f.name + '.damaged')).read_bytes()).hexdigest() == digest
     from rosbags.highlevel import AnyReader
+
     with AnyReader([bag]) as rd:
         vals = [rd.deserialize(d, c.msgtype).data for c, _, d in rd.messages()]
-    assert vals == [f"m{i:05d}" for i in range(11000) if not 5000 <= i < 5500]
+    assert vals == [f'm{i:05d}' for i in range(11000) if not 5000 <= i < 5500]
 
 
-def test_adhesion_utilisation_is_never_nan_and_references_come_from_the_recorded_parameters(tmp_path):
-    """Without recorded parameters or a rail condition in the criteria the utilisation is "not measurable"
-    (with the reason); with the nodes' parameters in the bag it and the references are the run's own."""
+def test_adhesion_utilisation_is_never_nan_and_references_come_from_the_recorded_parameters(
+    tmp_path,
+):
+    """
+    Say "not measurable" (with the reason) without recorded parameters or a rail condition.
+
+    With the nodes' parameters in the bag, the utilisation and the references are the run's own.
+    """
     import warnings
 
-    from sdbm_ros.bag.check import Criteria, check_bag
+    from sdbm_ros.bag.check import check_bag, Criteria
     from sdbm_ros.bag.from_trace import setup_parameters
     from sdbm_ros.bag.reader import read_bag
-    sc = load_scenario("fig7")
+
+    sc = load_scenario('fig7')
     retuned = replace(SETUP, controller=replace(SETUP.controller, s_ref=0.22))
     tr = simulate_scenario(retuned, sc)
-    bare = trace_to_bag(tr, tmp_path / "bare")
+    bare = trace_to_bag(tr, tmp_path / 'bare')
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # no RuntimeWarning (mean of an empty slice, 0/0)
-        r = check_bag(read_bag(bare), Criteria())["sdbms"][0]
-    assert r["adhesion_utilisation"]["mean"] is None and "rail condition is unknown" in r["adhesion_utilisation"]["not_measurable"]
-    assert r["references"]["s_ref"]["source"].startswith("default")
-    assert any(v["criterion"].startswith("slide protection") and not v["passed"] for v in r["verdicts"])  # 0.22 vs 0.3
-    out = sdbm("bag", "check", str(bare)).stdout
-    assert "adhesion utilisation: not measurable (the rail condition is unknown" in out and "nan" not in out.lower()
-    rec = trace_to_bag(tr, tmp_path / "rec", params=setup_parameters(retuned, sc.creep))
-    r = check_bag(read_bag(rec), Criteria())["sdbms"][0]
-    assert r["references"]["s_ref"] == {"values": [0.22], "from_s": [1000.0],
-                                        "source": "recorded parameters of /sdbm1/controller"}
-    assert all(v["passed"] for v in r["verdicts"]), [v for v in r["verdicts"] if not v["passed"]]
-    assert 0.2 < r["adhesion_utilisation"]["mean"] < 1.0
-    assert r["adhesion_utilisation"]["rail_condition_from"] == "recorded parameters of /sdbm1/plant"
+        warnings.simplefilter('error')  # no RuntimeWarning (mean of an empty slice, 0/0)
+        r = check_bag(read_bag(bare), Criteria())['sdbms'][0]
+    assert (
+        r['adhesion_utilisation']['mean'] is None
+        and 'rail condition is unknown' in r['adhesion_utilisation']['not_measurable']
+    )
+    assert r['references']['s_ref']['source'].startswith('default')
+    assert any(
+        v['criterion'].startswith('slide protection') and not v['passed'] for v in r['verdicts']
+    )  # 0.22 vs 0.3
+    out = sdbm('bag', 'check', str(bare)).stdout
+    assert (
+        'adhesion utilisation: not measurable (the rail condition is unknown' in out
+        and 'nan' not in out.lower()
+    )
+    rec = trace_to_bag(tr, tmp_path / 'rec', params=setup_parameters(retuned, sc.creep))
+    r = check_bag(read_bag(rec), Criteria())['sdbms'][0]
+    assert r['references']['s_ref'] == {
+        'values': [0.22],
+        'from_s': [1000.0],
+        'source': 'recorded parameters of /sdbm1/controller',
+    }
+    assert all(v['passed'] for v in r['verdicts']), [v for v in r['verdicts'] if not v['passed']]
+    assert 0.2 < r['adhesion_utilisation']['mean'] < 1.0
+    assert (
+        r['adhesion_utilisation']['rail_condition_from'] == 'recorded parameters of /sdbm1/plant'
+    )
     # a limit on a figure that cannot be measured fails, saying why
-    c = tmp_path / "c.yaml"
-    c.write_text("min_adhesion_utilisation: 0.5\n")
-    res = sdbm("bag", "check", str(bare), "--criteria", str(c))
-    assert res.returncode == 1 and "FAIL] adhesion utilisation: not measurable" in res.stdout
+    c = tmp_path / 'c.yaml'
+    c.write_text('min_adhesion_utilisation: 0.5\n')
+    res = sdbm('bag', 'check', str(bare), '--criteria', str(c))
+    assert res.returncode == 1 and 'FAIL] adhesion utilisation: not measurable' in res.stdout

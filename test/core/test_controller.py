@@ -1,16 +1,26 @@
 """Tier (a): the lead compensator (54), its discretisation and the WSP/WKP supervisor."""
+
 import numpy as np
 import pytest
 from scipy import signal
-
-from sdbm_ros.core.controller import (ControllerParams, ControllerState, LoopParams, LoopState, controller_step,
-                                      controller_tf_z, lead_tustin, loop_step)
+from sdbm_ros.core.controller import (
+    controller_step,
+    controller_tf_z,
+    ControllerParams,
+    ControllerState,
+    lead_tustin,
+    loop_step,
+    LoopParams,
+    LoopState,
+)
 from sdbm_ros.core.errors import ConfigError
 
 
-@pytest.mark.parametrize("TV,T,Ts", [(0.13, 0.0065, 0.005), (0.021, 0.005, 0.005), (0.5, 0.05, 0.001)])
+@pytest.mark.parametrize(
+    'TV,T,Ts', [(0.13, 0.0065, 0.005), (0.021, 0.005, 0.005), (0.5, 0.05, 0.001)]
+)
 def test_tustin_lead_matches_scipy_bilinear(TV, T, Ts):
-    numd, dend, _ = signal.cont2discrete(([TV, 1.0], [T, 1.0]), Ts, method="bilinear")
+    numd, dend, _ = signal.cont2discrete(([TV, 1.0], [T, 1.0]), Ts, method='bilinear')
     numd = np.ravel(numd) / dend[0]
     dend = np.ravel(dend) / dend[0]
     b0, b1, a1 = lead_tustin(TV, T, Ts)
@@ -19,8 +29,12 @@ def test_tustin_lead_matches_scipy_bilinear(TV, T, Ts):
 
 
 def test_implemented_loop_equals_its_transfer_function():
-    """loop_step while limiting (unclipped) is the LTI system controller_tf_z the design tool analyses."""
-    lp = LoopParams(K_R=5000.0, T_V=0.1, T=0.01, T_I=0.4, schedule="speed", v_ref=5.0)
+    """
+    loop_step while limiting.
+
+    (unclipped) is the LTI system controller_tf_z the design tool analyses.
+    """
+    lp = LoopParams(K_R=5000.0, T_V=0.1, T=0.01, T_I=0.4, schedule='speed', v_ref=5.0)
     Ts, v, offset = 0.005, 10.0, 1e6
     num, den = controller_tf_z(lp, v, Ts)
     rng = np.random.default_rng(3)
@@ -30,34 +44,40 @@ def test_implemented_loop_equals_its_transfer_function():
     for ek in e:
         out, st = loop_step(st, ek, 1e9, v, lp, Ts)
         u.append(out)
-    np.testing.assert_allclose(np.array(u) - offset, signal.lfilter(num, den, e), rtol=1e-8, atol=1e-6)
+    np.testing.assert_allclose(
+        np.array(u) - offset, signal.lfilter(num, den, e), rtol=1e-8, atol=1e-6
+    )
     b0, b1, a1 = lead_tustin(lp.T_V, lp.T, Ts)
-    np.testing.assert_allclose(np.roots(den), sorted([1.0, -a1], reverse=True))  # integrator pole at z = 1
+    np.testing.assert_allclose(
+        np.roots(den), sorted([1.0, -a1], reverse=True)
+    )  # integrator pole at z = 1
 
 
 def test_lead_compensator_rules_are_enforced():
-    with pytest.raises(ConfigError, match="T_V > T"):
+    with pytest.raises(ConfigError, match='T_V > T'):
         LoopParams(K_R=1.0, T_V=0.01, T=0.02)
-    with pytest.raises(ConfigError, match="T > 0"):
+    with pytest.raises(ConfigError, match='T > 0'):
         LoopParams(K_R=1.0, T_V=0.01, T=0.0)
-    with pytest.raises(ConfigError, match="schedule"):
-        LoopParams(K_R=1.0, T_V=0.1, T=0.01, schedule="fast")
-    lp = LoopParams(K_R=1000.0, T_V=0.1, T=0.01, schedule="speed", v_ref=10.0)
+    with pytest.raises(ConfigError, match='schedule'):
+        LoopParams(K_R=1.0, T_V=0.1, T=0.01, schedule='fast')
+    lp = LoopParams(K_R=1000.0, T_V=0.1, T=0.01, schedule='speed', v_ref=10.0)
     assert lp.gain(20.0) == pytest.approx(2000.0) and lp.gain(0.0) == pytest.approx(50.0)
 
 
-CP = ControllerParams(wsp=LoopParams(K_R=62000.0, T_V=0.13, T=0.0065, T_I=0.5, schedule="speed"),
-                      wkp=LoopParams(K_R=9100.0, T_V=0.021, T=0.005, T_I=0.5))
+CP = ControllerParams(
+    wsp=LoopParams(K_R=62000.0, T_V=0.13, T=0.0065, T_I=0.5, schedule='speed'),
+    wkp=LoopParams(K_R=9100.0, T_V=0.021, T=0.005, T_I=0.5),
+)
 
 
 def test_good_adhesion_gets_exactly_the_demand():
     st = ControllerState()
     for _ in range(200):
         out, st = controller_step(st, -1500.0, 15.0, 0.01, 0.15, CP)
-    assert out.T_B_ref == 1500.0 and out.T_D_ref == 0.0 and out.mode == "braking"
+    assert out.T_B_ref == 1500.0 and out.T_D_ref == 0.0 and out.mode == 'braking'
     for _ in range(200):
         out, st = controller_step(st, 2000.0, 15.0, -0.005, -0.075, CP)
-    assert out.T_D_ref == 2000.0 and out.T_B_ref == 0.0 and out.mode == "traction"
+    assert out.T_D_ref == 2000.0 and out.T_B_ref == 0.0 and out.mode == 'traction'
 
 
 def test_takeover_is_bumpless_and_never_exceeds_the_demand():
@@ -72,27 +92,35 @@ def test_takeover_is_bumpless_and_never_exceeds_the_demand():
     first = int(np.argmax(us < 4000.0))
     steps = np.abs(np.diff(us))
     # no jump at the takeover: the first limited sample moves no more than the loop moves later
-    assert 4000.0 - us[first] <= 1.5 * steps[first:first + 20].max() and 4000.0 - us[first] < 100.0
-    assert us[-1] < 1000.0 and st.mode == "slide_protection"
+    assert (
+        4000.0 - us[first] <= 1.5 * steps[first:first + 20].max() and 4000.0 - us[first] < 100.0
+    )
+    assert us[-1] < 1000.0 and st.mode == 'slide_protection'
 
 
 def test_low_speed_gets_full_brake_demand_and_fault_is_fail_safe():
     st = ControllerState()
     out, st = controller_step(st, -4000.0, 0.5, 0.9, 0.45, CP)
-    assert out.T_B_ref == 4000.0 and out.mode == "low_speed"
-    out, st = controller_step(ControllerState(), -3000.0, 10.0, float("nan"), 0.0, CP)
-    assert out.mode == "fault" and out.T_B_ref == 3000.0
+    assert out.T_B_ref == 4000.0 and out.mode == 'low_speed'
+    out, st = controller_step(ControllerState(), -3000.0, 10.0, float('nan'), 0.0, CP)
+    assert out.mode == 'fault' and out.T_B_ref == 3000.0
     out, st = controller_step(ControllerState(), 3000.0, 10.0, 0.0, 0.0, CP, valid=False)
-    assert out.mode == "fault" and out.T_D_ref == 0.0
+    assert out.mode == 'fault' and out.T_D_ref == 0.0
     out, st = controller_step(ControllerState(), 0.0, 10.0, 0.0, 0.0, CP)
-    assert out.mode == "idle" and out.T_B_ref == 0.0 == out.T_D_ref
+    assert out.mode == 'idle' and out.T_B_ref == 0.0 == out.T_D_ref
 
 
 def test_a_brake_vented_too_long_gets_the_full_demand_until_the_driver_releases():
-    """Issue #12, finding 11: release supervision (max_vent_time, vent_fraction), not adhesion-limited braking."""
+    """
+    Issue #12, finding 11.
+
+    Release supervision (max_vent_time, vent_fraction), not adhesion-limited braking.
+    """
     st = ControllerState()
     refs, modes = [], []
-    for k in range(int(9.0 * CP.rate_hz)):  # a wheel that keeps sliding (s stuck far above s_R): the WSP vents
+    for k in range(
+        int(9.0 * CP.rate_hz)
+    ):  # a wheel that keeps sliding (s stuck far above s_R): the WSP vents
         out, st = controller_step(st, -4000.0, 15.0, 0.8, 12.0, CP)
         refs.append(out.T_B_ref)
         modes.append(out.mode)
@@ -101,25 +129,33 @@ def test_a_brake_vented_too_long_gets_the_full_demand_until_the_driver_releases(
     vented = refs < CP.vent_fraction * 4000.0
     first = int(np.argmax(vented))
     trip = first + int(CP.max_vent_time * CP.rate_hz)
-    assert vented[first:trip].all() and "slide_protection" in modes[:trip]
-    assert np.all(refs[trip + 2:] == 4000.0) and modes[-1] == "release_lockout"
+    assert vented[first:trip].all() and 'slide_protection' in modes[:trip]
+    assert np.all(refs[trip + 2:] == 4000.0) and modes[-1] == 'release_lockout'
     assert t[trip] - t[first] == pytest.approx(CP.max_vent_time, abs=2.0 / CP.rate_hz)
-    out, st = controller_step(st, 0.0, 15.0, 0.8, 12.0, CP)  # the driver releases: supervision resets
+    out, st = controller_step(
+        st, 0.0, 15.0, 0.8, 12.0, CP
+    )  # the driver releases: supervision resets
     assert not st.lockout and st.vent_time == 0.0
     out, st = controller_step(st, -4000.0, 15.0, 0.8, 12.0, CP)
-    assert out.mode != "release_lockout"
+    assert out.mode != 'release_lockout'
 
 
 def test_a_lost_or_invalid_demand_brakes_with_the_last_braking_demand_never_less():
     st = ControllerState()
     for _ in range(50):
         out, st = controller_step(st, -2500.0, 15.0, 0.01, 0.15, CP)
-    for bad in (float("nan"), -float("inf"), -1e9, 1e9):
+    for bad in (float('nan'), -float('inf'), -1e9, 1e9):
         out, s2 = controller_step(st, bad, 15.0, 0.01, 0.15, CP)
-        assert out.mode == "fault" and out.T_B_ref == max(2500.0, CP.failsafe_brake) and out.T_D_ref == 0.0
+        assert (
+            out.mode == 'fault'
+            and out.T_B_ref == max(2500.0, CP.failsafe_brake)
+            and out.T_D_ref == 0.0
+        )
     out, s2 = controller_step(st, -2500.0, 15.0, 0.01, 0.15, CP, demand_valid=False)  # stale
-    assert out.mode == "fault" and out.T_B_ref == max(2500.0, CP.failsafe_brake)
+    assert out.mode == 'fault' and out.T_B_ref == max(2500.0, CP.failsafe_brake)
     out, s3 = controller_step(s2, -2500.0, 15.0, 0.01, 0.15, CP)  # back: bumpless to the demand
-    assert out.mode == "braking" and out.T_B_ref == 2500.0
-    out, _ = controller_step(ControllerState(), -2000.0, -1e9, 0.01, 0.15, CP)  # implausible speed: fault
-    assert out.mode == "fault" and out.T_B_ref == 2000.0
+    assert out.mode == 'braking' and out.T_B_ref == 2500.0
+    out, _ = controller_step(
+        ControllerState(), -2000.0, -1e9, 0.01, 0.15, CP
+    )  # implausible speed: fault
+    assert out.mode == 'fault' and out.T_B_ref == 2000.0

@@ -1,75 +1,99 @@
 """Tier (a): the design check over the box and speed range; the shipped config passes."""
+
 from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from sdbm_ros.core.config import config_path
-from sdbm_ros.core.design import analyse_point, load_design_config, nonlinear_tracking, open_loop, verify_loop
 from sdbm_ros.core.creep import NAMED_SETS
+from sdbm_ros.core.design import (
+    analyse_point,
+    load_design_config,
+    nonlinear_tracking,
+    open_loop,
+    verify_loop,
+)
 from sdbm_ros.core.errors import ConfigError
 from sdbm_ros.core.schedule import LOOP_DELAY_SAMPLES
 
-SPEC, SETUP, CHECK = load_design_config(config_path("design.yaml"))
+SPEC, SETUP, CHECK = load_design_config(config_path('design.yaml'))
 
 
-@pytest.mark.parametrize("kind", ["wsp", "wkp"])
+@pytest.mark.parametrize('kind', ['wsp', 'wkp'])
 def test_shipped_config_passes_over_the_whole_box_and_speed_range(kind):
     rep = verify_loop(kind, SPEC)
-    assert SPEC.controller.rate_hz == 200.0 and SPEC.loop_delay == LOOP_DELAY_SAMPLES == 1  # the graph's delay
+    assert (
+        SPEC.controller.rate_hz == 200.0 and SPEC.loop_delay == LOOP_DELAY_SAMPLES == 1
+    )  # the graph's delay
     assert len(rep.points) == SPEC.n_v * 33  # every corner plus the sigma_max point at every speed
     assert rep.passed, rep.worst.as_dict()
     assert rep.worst.bandwidth_rad_s > rep.worst_pole  # the paper's rule of thumb
-    assert SPEC.box.contains(NAMED_SETS["fig6"]) and SPEC.box.contains(NAMED_SETS["fig7"])
+    assert SPEC.box.contains(NAMED_SETS['fig6']) and SPEC.box.contains(NAMED_SETS['fig7'])
 
 
 def test_closed_loop_poles_agree_with_a_time_domain_simulation_of_the_linear_loop():
     """An independent check of the z-domain algebra: iterate the difference equations."""
-    kind, v = "wsp", 3.0
-    params = {"mu0": 0.15, "A": 0.15, "B": 0.95, "k": 1.1, "s0": 0.1}
+    kind, v = 'wsp', 3.0
+    params = {'mu0': 0.15, 'A': 0.15, 'B': 0.95, 'k': 1.1, 's0': 0.1}
     pr = analyse_point(kind, v, params, SPEC)
     num, den = open_loop(kind, v, pr.pole, SPEC)
     char = np.polyadd(den, num)
     # impulse response of 1/char decays like the largest root
     from scipy import signal
+
     y = signal.lfilter([1.0], char, np.r_[1.0, np.zeros(3000)])
     rate = np.exp(np.log(np.abs(y[2000:2800]).max() / np.abs(y[1000:1800]).max()) / 1000)
     assert rate == pytest.approx(pr.max_pole_radius, abs=2e-3)
 
 
 def test_design_stable_at_v_min_but_unstable_at_higher_speed_is_flagged():
-    lp = replace(SPEC.controller.wsp, schedule="none", K_R=SPEC.controller.wsp.K_R * SPEC.box.v[0] / SPEC.controller.wsp.v_ref)
-    worst = {"mu0": 0.15, "A": 0.15, "B": 0.95, "k": 1.1, "s0": 0.1}
-    assert analyse_point("wsp", SPEC.box.v[0], worst, SPEC, loop=lp).stable  # fine at v_min ...
-    rep = verify_loop("wsp", SPEC, lp)
+    lp = replace(
+        SPEC.controller.wsp,
+        schedule='none',
+        K_R=SPEC.controller.wsp.K_R * SPEC.box.v[0] / SPEC.controller.wsp.v_ref,
+    )
+    worst = {'mu0': 0.15, 'A': 0.15, 'B': 0.95, 'k': 1.1, 's0': 0.1}
+    assert analyse_point('wsp', SPEC.box.v[0], worst, SPEC, loop=lp).stable  # fine at v_min ...
+    rep = verify_loop('wsp', SPEC, lp)
     assert not rep.passed and not rep.worst.stable  # ... but not over the speed range
     assert rep.worst.v > 2 * SPEC.box.v[0]
-    assert rep.worst.params["mu0"] == 0.15 and rep.worst.params["A"] == 0.15  # the most unstable corner
+    assert (
+        rep.worst.params['mu0'] == 0.15 and rep.worst.params['A'] == 0.15
+    )  # the most unstable corner
     # the speed schedule removes the failure (the shipped design)
-    assert verify_loop("wsp", SPEC, replace(lp, schedule="speed", K_R=SPEC.controller.wsp.K_R)).passed
+    assert verify_loop(
+        'wsp', SPEC, replace(lp, schedule='speed', K_R=SPEC.controller.wsp.K_R)
+    ).passed
 
 
 def test_lead_only_leaves_a_steady_state_error_that_integral_action_removes():
-    cp = NAMED_SETS["fig6"]
-    with_i = nonlinear_tracking(SETUP, cp, "wsp", 4000.0)
-    lead = replace(SETUP, controller=replace(SETUP.controller, wsp=replace(SETUP.controller.wsp, T_I=0.0)))
-    without = nonlinear_tracking(lead, cp, "wsp", 4000.0)
-    assert with_i["active"] and without["active"]
-    assert abs(without["mean_error"]) > 0.01  # > 3 % of s_R
-    assert abs(with_i["mean_error"]) < 0.1 * abs(without["mean_error"])
-    wkp = nonlinear_tracking(SETUP, cp, "wkp", 6000.0)
-    assert wkp["active"] and abs(wkp["mean_error"]) < 0.05  # m/s
+    cp = NAMED_SETS['fig6']
+    with_i = nonlinear_tracking(SETUP, cp, 'wsp', 4000.0)
+    lead = replace(
+        SETUP, controller=replace(SETUP.controller, wsp=replace(SETUP.controller.wsp, T_I=0.0))
+    )
+    without = nonlinear_tracking(lead, cp, 'wsp', 4000.0)
+    assert with_i['active'] and without['active']
+    assert abs(without['mean_error']) > 0.01  # > 3 % of s_R
+    assert abs(with_i['mean_error']) < 0.1 * abs(without['mean_error'])
+    wkp = nonlinear_tracking(SETUP, cp, 'wkp', 6000.0)
+    assert wkp['active'] and abs(wkp['mean_error']) < 0.05  # m/s
 
 
 def test_design_config_errors_name_the_field(tmp_path):
-    f = tmp_path / "d.yaml"
-    f.write_text(f"params: {config_path('sdbm.yaml')}\nbox: {config_path('box_slippery.yaml')}\nloop_delay_samples: 1.5\n")
-    with pytest.raises(ConfigError, match="loop_delay_samples"):
+    f = tmp_path / 'd.yaml'
+    f.write_text(
+        f'params: {config_path("sdbm.yaml")}\nbox: '
+        f'{config_path("box_slippery.yaml")}\nloop_delay_samples: 1.5\n'
+    )
+    with pytest.raises(ConfigError, match='loop_delay_samples'):
         load_design_config(f)
-    f.write_text(f"params: {config_path('sdbm.yaml')}\nbox: {config_path('box_slippery.yaml')}\n"
-                 "controller: {wsp: {T: 0.5}}\n")
-    with pytest.raises(ConfigError, match="T_V > T"):
+    f.write_text(
+        f'params: {config_path("sdbm.yaml")}\nbox: {config_path("box_slippery.yaml")}\n'
+        'controller: {wsp: {T: 0.5}}\n'
+    )
+    with pytest.raises(ConfigError, match='T_V > T'):
         load_design_config(f)
-    f.write_text("box: x.yaml\n")
+    f.write_text('box: x.yaml\n')
     with pytest.raises(ConfigError, match="missing field.*'params'"):
         load_design_config(f)

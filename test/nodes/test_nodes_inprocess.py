@@ -1,8 +1,8 @@
 """Tier (b): nodes in this process, with parameter overrides and the shipped YAML."""
+
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
-
 from sdbm_ros.core.config import config_path
 from sdbm_ros.core.errors import ConfigError
 from sdbm_ros.core.param_specs import NODE_PARAMS
@@ -10,98 +10,118 @@ from sdbm_ros.core.param_specs import NODE_PARAMS
 
 @pytest.fixture
 def ctx(request, domain_id):
-    args = getattr(request, "param", [])
+    args = getattr(request, 'param', [])
     c = rclpy.Context()
-    rclpy.init(context=c, args=["--ros-args", *args], domain_id=domain_id)
+    rclpy.init(context=c, args=['--ros-args', *args], domain_id=domain_id)
     yield c
     c.try_shutdown()
 
 
 def test_every_parameter_is_declared_with_description_unit_and_range(ctx):
     from sdbm_ros.nodes.controller import ControllerNode
+
     node = ControllerNode(context=ctx)
     try:
-        for spec in NODE_PARAMS["controller"]:
+        for spec in NODE_PARAMS['controller']:
             d = node.describe_parameter(spec.name)
             assert d.description and spec.description in d.description
             if spec.type is float and spec.lo is not None:
                 assert d.floating_point_range[0].from_value == spec.lo
                 assert d.floating_point_range[0].to_value == spec.hi
-        assert node.describe_parameter("rate_hz").read_only
+        assert node.describe_parameter('rate_hz').read_only
     finally:
         node.destroy_node()
 
 
 def test_out_of_range_and_inconsistent_sets_are_refused_with_a_reason(ctx):
     from sdbm_ros.nodes.controller import ControllerNode
+
     node = ControllerNode(context=ctx)
     try:
         before = node.cfg
-        r = node.set_parameters([Parameter("s_ref", value=1.5)])[0]
-        assert not r.successful and "s_ref" in r.reason
-        r = node.set_parameters([Parameter("wsp.T", value=0.2)])[0]  # T_V = 0.13
-        assert not r.successful and "T_V > T" in r.reason
+        r = node.set_parameters([Parameter('s_ref', value=1.5)])[0]
+        assert not r.successful and 's_ref' in r.reason
+        r = node.set_parameters([Parameter('wsp.T', value=0.2)])[0]  # T_V = 0.13
+        assert not r.successful and 'T_V > T' in r.reason
         assert node.cfg is before  # nothing half-applied
         # an atomic change of two parameters that are only consistent together
-        r = node.set_parameters_atomically([Parameter("wsp.T_V", value=0.4), Parameter("wsp.T", value=0.2)])
+        r = node.set_parameters_atomically(
+            [Parameter('wsp.T_V', value=0.4), Parameter('wsp.T', value=0.2)]
+        )
         assert r.successful
         assert node.cfg[0].wsp.T_V == 0.4 and node.cfg[0].wsp.T == 0.2
     finally:
         node.destroy_node()
 
 
-@pytest.mark.parametrize("ctx", [["--params-file", str(config_path("sdbm.yaml"))]], indirect=True)
+@pytest.mark.parametrize('ctx', [['--params-file', str(config_path('sdbm.yaml'))]], indirect=True)
 def test_shipped_yaml_is_what_the_nodes_run_with(ctx):
     from sdbm_ros.nodes.actuator import BrakeNode
     from sdbm_ros.nodes.controller import ControllerNode
     from sdbm_ros.nodes.plant import PlantNode
+
     nodes = [ControllerNode(context=ctx), BrakeNode(context=ctx), PlantNode(context=ctx)]
     try:
         c, b, p = nodes
-        assert c.cfg[0].wsp.K_R == 62000.0 and c.cfg[0].wsp.schedule == "speed"
-        assert b.cfg.lag.tau == 0.07 and b.cfg.failsafe == "demand"
+        assert c.cfg[0].wsp.K_R == 62000.0 and c.cfg[0].wsp.schedule == 'speed'
+        assert b.cfg.lag.tau == 0.07 and b.cfg.failsafe == 'demand'
         assert p.cfg.vehicle.lam == 1.1 and p.cfg.vehicle.n == 4
     finally:
         for n in nodes:
             n.destroy_node()
 
 
-@pytest.mark.parametrize("ctx", [["-p", "wsp.T:=0.5"]], indirect=True)
+@pytest.mark.parametrize('ctx', [['-p', 'wsp.T:=0.5']], indirect=True)
 def test_inconsistent_start_up_parameters_name_the_node_and_rule(ctx):
     from sdbm_ros.nodes.controller import ControllerNode
-    with pytest.raises(ConfigError, match=r"controller.*T_V > T"):
+
+    with pytest.raises(ConfigError, match=r'controller.*T_V > T'):
         ControllerNode(context=ctx)
 
 
-@pytest.mark.parametrize("ctx", [["-r", "__ns:=/sdbm7"]], indirect=True)
+@pytest.mark.parametrize('ctx', [['-r', '__ns:=/sdbm7']], indirect=True)
 def test_topics_are_relative_to_the_namespace(ctx):
     from sdbm_ros.nodes.plant import PlantNode
+
     node = PlantNode(context=ctx)
     try:
-        names = {n for n, _ in node.get_publisher_names_and_types_by_node("plant", "/sdbm7")}
-        assert {"/sdbm7/vehicle/velocity", "/sdbm7/wheel/velocity", "/sdbm7/wheel/creep"} <= names
+        names = {n for n, _ in node.get_publisher_names_and_types_by_node('plant', '/sdbm7')}
+        assert {'/sdbm7/vehicle/velocity', '/sdbm7/wheel/velocity', '/sdbm7/wheel/creep'} <= names
     finally:
         node.destroy_node()
 
 
 def _scenario_overrides_file(tmp_path_factory, sim_time):
+    from sdbm_ros.core.scenario import load_scenario, node_overrides, ros_params_sections
     import yaml
 
-    from sdbm_ros.core.scenario import load_scenario, node_overrides, ros_params_sections
-    sc = load_scenario("fig7")
-    f = tmp_path_factory.mktemp("over") / "over.yaml"
-    f.write_text(yaml.safe_dump(ros_params_sections(node_overrides(sc, sc.source, sim_time=sim_time))))
+    sc = load_scenario('fig7')
+    f = tmp_path_factory.mktemp('over') / 'over.yaml'
+    f.write_text(
+        yaml.safe_dump(ros_params_sections(node_overrides(sc, sc.source, sim_time=sim_time)))
+    )
     return f
 
 
 @pytest.fixture
 def composed_ctx(tmp_path_factory, domain_id):
-    """One process with the shipped file and a scenario's overrides, as `sdbm launch --composed` and
-    launch/sdbm.launch.py (composed:=true) give them."""
+    """
+    One process with the shipped file and a scenario's overrides.
+
+    As `sdbm launch --composed` and launch/sdbm.launch.py (composed:=true) give them.
+    """
     c = rclpy.Context()
-    rclpy.init(context=c, domain_id=domain_id,
-               args=["--ros-args", "--params-file", str(config_path("sdbm.yaml")),
-                     "--params-file", str(_scenario_overrides_file(tmp_path_factory, True))])
+    rclpy.init(
+        context=c,
+        domain_id=domain_id,
+        args=[
+            '--ros-args',
+            '--params-file',
+            str(config_path('sdbm.yaml')),
+            '--params-file',
+            str(_scenario_overrides_file(tmp_path_factory, True)),
+        ],
+    )
     yield c
     c.try_shutdown()
 
@@ -110,89 +130,126 @@ def test_composed_in_simulated_time_the_plant_is_the_clock_and_the_others_follow
     from sdbm_ros.nodes.controller import ControllerNode
     from sdbm_ros.nodes.driver import DriverNode
     from sdbm_ros.nodes.plant import PlantNode
-    nodes = [PlantNode(context=composed_ctx), ControllerNode(context=composed_ctx), DriverNode(context=composed_ctx)]
+
+    nodes = [
+        PlantNode(context=composed_ctx),
+        ControllerNode(context=composed_ctx),
+        DriverNode(context=composed_ctx),
+    ]
     try:
         p, c, d = nodes
         assert p.master and p.pub_clock is not None and p.lockstep
-        assert not p.get_parameter("use_sim_time").value  # its timer must not wait on the clock it publishes
+        assert not p.get_parameter(
+            'use_sim_time'
+        ).value  # its timer must not wait on the clock it publishes
         assert c.lockstep and d.lockstep
-        assert p.cfg.creep.mu0 == 0.15 and d.scenario.name == "fig7"  # each node read its own section
+        assert (
+            p.cfg.creep.mu0 == 0.15 and d.scenario.name == 'fig7'
+        )  # each node read its own section
     finally:
         for n in nodes:
             n.destroy_node()
 
 
-@pytest.mark.parametrize("ctx", [["-p", "use_sim_time:=true"]], indirect=True)
-@pytest.mark.parametrize("which", ["plant", "controller"])
+@pytest.mark.parametrize('ctx', [['-p', 'use_sim_time:=true']], indirect=True)
+@pytest.mark.parametrize('which', ['plant', 'controller'])
 def test_use_sim_time_outside_the_lockstep_is_refused_with_the_reason(ctx, which):
-    """A plant that is not the clock would never tick under use_sim_time, silently: refused at start."""
+    """
+    A plant that is not the clock would never tick under use_sim_time, silently.
+
+    Refused at start.
+    """
     from sdbm_ros.nodes.controller import ControllerNode
     from sdbm_ros.nodes.plant import PlantNode
-    cls = {"plant": PlantNode, "controller": ControllerNode}[which]
-    with pytest.raises(ConfigError, match=rf"/{which}: use_sim_time is true but the node is not in the lockstep"):
+
+    cls = {'plant': PlantNode, 'controller': ControllerNode}[which]
+    with pytest.raises(
+        ConfigError, match=rf'/{which}: use_sim_time is true but the node is not in the lockstep'
+    ):
         cls(context=ctx)
 
 
 def test_every_node_publishes_its_parameters_at_start_and_after_a_change(ctx):
-    """<node>/parameters: the whole set, latched (a late recorder gets it), again after a change."""
+    """
+    <node>/parameters: the whole set, latched.
+
+    (a late recorder gets it), again after a change.
+    """
     from rcl_interfaces.msg import ParameterEvent
     from rclpy.executors import SingleThreadedExecutor
-
     from sdbm_ros.nodes.base import STATE_QOS
     from sdbm_ros.nodes.controller import ControllerNode
+
     c = ControllerNode(context=ctx)
-    probe = rclpy.create_node("probe", context=ctx)
+    probe = rclpy.create_node('probe', context=ctx)
     got = []
-    probe.create_subscription(ParameterEvent, "/controller/parameters", got.append, STATE_QOS)
+    probe.create_subscription(ParameterEvent, '/controller/parameters', got.append, STATE_QOS)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(c)
     ex.add_node(probe)
     try:
+
         def spin_until(n):
             import time
+
             t_end = time.monotonic() + 10
             while len(got) < n and time.monotonic() < t_end:
                 ex.spin_once(timeout_sec=0.05)
-            assert len(got) >= n, f"{len(got)} parameter snapshots"
+            assert len(got) >= n, f'{len(got)} parameter snapshots'
+
         spin_until(1)  # published before the probe existed: transient local
         first = {p.name: p.value.double_value for p in got[0].new_parameters}
-        assert first["s_ref"] == 0.3 and first["wsp.K_R"] == 62000.0 and got[0].node == "/controller"
-        assert len(got[0].new_parameters) == len(NODE_PARAMS["controller"])
-        assert c.set_parameters([Parameter("s_ref", value=0.25)])[0].successful
+        assert (
+            first['s_ref'] == 0.3 and first['wsp.K_R'] == 62000.0 and got[0].node == '/controller'
+        )
+        assert len(got[0].new_parameters) == len(NODE_PARAMS['controller'])
+        assert c.set_parameters([Parameter('s_ref', value=0.25)])[0].successful
         spin_until(2)
         snap = {p.name: p.value.double_value for p in got[1].changed_parameters}
-        assert snap["s_ref"] == 0.25 and snap["wsp.K_R"] == 62000.0  # the whole set again
+        assert snap['s_ref'] == 0.25 and snap['wsp.K_R'] == 62000.0  # the whole set again
     finally:
         ex.shutdown()
         probe.destroy_node()
         c.destroy_node()
 
 
-@pytest.mark.parametrize("ctx", [["-p", "scenario:=fig7"]], indirect=True)
+@pytest.mark.parametrize('ctx', [['-p', 'scenario:=fig7']], indirect=True)
 def test_a_driver_whose_scenario_is_not_the_plants_rail_condition_says_so(ctx):
-    """A plant on its default rails (fig6's) and a driver started by hand with fig7: a WARN fault, named."""
-    from rclpy.executors import SingleThreadedExecutor
+    """
+    A plant on its default rails (fig6's) and a driver started by hand with fig7.
 
+    A WARN fault, named.
+    """
+    from rclpy.executors import SingleThreadedExecutor
     from sdbm_ros.nodes.driver import DriverNode
     from sdbm_ros.nodes.plant import PlantNode
+
     p, d = PlantNode(context=ctx), DriverNode(context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(p)
     ex.add_node(d)
     try:
         import time
+
         t_end = time.monotonic() + 10
-        while "rail_condition" not in d.faults and time.monotonic() < t_end:
+        while 'rail_condition' not in d.faults and time.monotonic() < t_end:
             ex.spin_once(timeout_sec=0.05)
-        msg = d.faults.get("rail_condition", "")
-        assert "scenario 'fig7'" in msg and "mu0 0.1 (scenario 0.15)" in msg, d.faults
+        msg = d.faults.get('rail_condition', '')
+        assert "scenario 'fig7'" in msg and 'mu0 0.1 (scenario 0.15)' in msg, d.faults
         # the plant retuned to the scenario's rails: the fault clears
-        assert all(r.successful for r in p.set_parameters([Parameter(f"creep.{k}", value=float(v)) for k, v in
-                                                           d.scenario.creep.as_dict().items()]))
+        assert all(
+            r.successful
+            for r in p.set_parameters(
+                [
+                    Parameter(f'creep.{k}', value=float(v))
+                    for k, v in d.scenario.creep.as_dict().items()
+                ]
+            )
+        )
         t_end = time.monotonic() + 10
-        while "rail_condition" in d.faults and time.monotonic() < t_end:
+        while 'rail_condition' in d.faults and time.monotonic() < t_end:
             ex.spin_once(timeout_sec=0.05)
-        assert "rail_condition" not in d.faults
+        assert 'rail_condition' not in d.faults
     finally:
         ex.shutdown()
         d.destroy_node()

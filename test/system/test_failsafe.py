@@ -1,18 +1,19 @@
-"""Tier (c): faults and hostile input on real node processes (issue #12): braking is never lost.
+"""
+Tier (c): faults and hostile input on real node processes (issue #12): braking is never lost.
 
 Each test reproduces one finding of issue #12 on the nodes as they run; the
 test process is an outside sender (a hostile or broken publisher, or the
 driver itself) and watches the graph from outside.
 """
+
 import math
 import os
 import signal
 import subprocess
 import time
 
+from graph_helpers import DemandLoop, env_for, Injector, launch, Observer, start_nodes, stop_nodes
 import numpy as np
-
-from graph_helpers import DemandLoop, Injector, Observer, env_for, launch, start_nodes, stop_nodes
 
 BRAKE_DRY = """name: brake_dry
 creep: dry
@@ -21,8 +22,10 @@ demand:
   - {t: 0.0, torque: -4000.0}
 end: {standstill_hold: 1.0, max_duration: 40.0}
 """
-BRAKE_SLIDE = BRAKE_DRY.replace("creep: dry", "creep: fig6").replace("name: brake_dry", "name: brake_slide")
-NO_DRIVER = ("plant", "brake", "drive", "controller")
+BRAKE_SLIDE = BRAKE_DRY.replace('creep: dry', 'creep: fig6').replace(
+    'name: brake_dry', 'name: brake_slide'
+)
+NO_DRIVER = ('plant', 'brake', 'drive', 'controller')
 
 
 def _after(a: np.ndarray, t0: float) -> np.ndarray:
@@ -30,40 +33,50 @@ def _after(a: np.ndarray, t0: float) -> np.ndarray:
 
 
 def _scenario(tmp, text):
-    f = tmp / "sc.yaml"
+    f = tmp / 'sc.yaml'
     f.write_text(text)
     return str(f)
 
 
 def test_future_stamps_and_a_clock_stepping_back_never_disable_braking(tmp_path, domain_id):
     """Finding 1: 30 ms of zeros stamped 1e6 s ahead, on the demand and on the brake reference."""
-    obs = Observer(["/sdbm1"], domain_id)
+    obs = Observer(['/sdbm1'], domain_id)
     inj = Injector(obs)
     procs = start_nodes(tmp_path, domain_id, _scenario(tmp_path, BRAKE_DRY), nodes=NO_DRIVER)
     try:
         drv = DemandLoop(inj)
-        obs.wait_for(lambda: len(obs.array("/sdbm1", "brake/torque")) > 50, 30, "the brake to answer")
+        obs.wait_for(
+            lambda: len(obs.array('/sdbm1', 'brake/torque')) > 50, 30, 'the brake to answer'
+        )
         drv.value = -3000.0
-        obs.wait_for(lambda: obs.array("/sdbm1", "brake/torque")[-1, 1] > 2900.0, 10, "the brake to apply")
+        obs.wait_for(
+            lambda: obs.array('/sdbm1', 'brake/torque')[-1, 1] > 2900.0, 10, 'the brake to apply'
+        )
         future = inj.now_ns() + int(1e6 * 1e9)
         t_inj = inj.now_ns() * 1e-9
         for _ in range(6):  # 30 ms at 200 Hz
-            inj.torque("/sdbm1/driver/torque_demand", 0.0, future)
-            inj.torque("/sdbm1/brake/torque_ref", 0.0, future)
+            inj.torque('/sdbm1/driver/torque_demand', 0.0, future)
+            inj.torque('/sdbm1/brake/torque_ref', 0.0, future)
             time.sleep(0.005)
         drv.stamp_offset_ns = -int(0.2e9)  # the driver's clock steps back 0.2 s: still heard
         time.sleep(1.5)
-        ref = _after(obs.array("/sdbm1", "brake/torque_ref"), t_inj + 0.05)
-        ref = ref[ref[:, 0] < t_inj + 100.0]  # the observer also hears the injected samples themselves
-        tb = _after(obs.array("/sdbm1", "brake/torque"), t_inj + 0.3)
-        assert len(ref) > 100 and np.all(ref[:, 1] == 3000.0)  # the controller kept the real demand
+        ref = _after(obs.array('/sdbm1', 'brake/torque_ref'), t_inj + 0.05)
+        ref = ref[
+            ref[:, 0] < t_inj + 100.0
+        ]  # the observer also hears the injected samples themselves
+        tb = _after(obs.array('/sdbm1', 'brake/torque'), t_inj + 0.3)
+        assert len(ref) > 100 and np.all(
+            ref[:, 1] == 3000.0
+        )  # the controller kept the real demand
         assert len(tb) > 100 and tb[:, 1].min() > 2950.0  # the brake never released
         drv.value = -2000.0  # a later good sample is always taken
         time.sleep(0.5)
-        ref = obs.array("/sdbm1", "brake/torque_ref")
+        ref = obs.array('/sdbm1', 'brake/torque_ref')
         assert ref[ref[:, 0] < t_inj + 100.0][-1, 1] == 2000.0
         time.sleep(1.0)
-        rejected = [float(v.get("demand.rejected", 0)) for _, _, _, v in obs.diag["/sdbm1/controller"]]
+        rejected = [
+            float(v.get('demand.rejected', 0)) for _, _, _, v in obs.diag['/sdbm1/controller']
+        ]
         assert rejected and max(rejected) >= 6  # counted and reported on /diagnostics
         drv.stop()
     finally:
@@ -72,22 +85,30 @@ def test_future_stamps_and_a_clock_stepping_back_never_disable_braking(tmp_path,
 
 
 def test_controller_killed_mid_braking_leaves_the_brake_to_the_driver(tmp_path, domain_id):
-    """Finding 2: the brake goes to the driver's braking demand when its reference stops, and says so."""
-    obs = Observer(["/sdbm1"], domain_id)
+    """
+    Finding 2: the brake goes to the driver's braking demand when its reference stops.
+
+    And says so.
+    """
+    obs = Observer(['/sdbm1'], domain_id)
     procs = start_nodes(tmp_path, domain_id, _scenario(tmp_path, BRAKE_SLIDE))
     try:
-        obs.wait_for(lambda: any(m == "slide_protection" for _, m in obs.modes["/sdbm1"]), 40, "slide protection")
+        obs.wait_for(
+            lambda: any(m == 'slide_protection' for _, m in obs.modes['/sdbm1']),
+            40,
+            'slide protection',
+        )
         time.sleep(1.0)
-        tb = obs.array("/sdbm1", "brake/torque")
+        tb = obs.array('/sdbm1', 'brake/torque')
         assert tb[-1, 1] < 3000.0  # the WSP holds the brake below the 4000 N m demand
-        procs["controller"].send_signal(signal.SIGKILL)
+        procs['controller'].send_signal(signal.SIGKILL)
         t_kill = time.time()
         time.sleep(1.5)
-        tb = obs.array("/sdbm1", "brake/torque")
+        tb = obs.array('/sdbm1', 'brake/torque')
         late = tb[tb[:, 0] > t_kill + 0.5]
         assert len(late) > 20 and late[:, 1].min() > 3900.0  # within 0.5 s: the driver's 4000 N m
-        warn = [(lvl, msg) for _, lvl, msg, _ in obs.diag["/sdbm1/brake"] if lvl > 0]
-        assert warn and "fail-safe" in warn[-1][1]
+        warn = [(lvl, msg) for _, lvl, msg, _ in obs.diag['/sdbm1/brake'] if lvl > 0]
+        assert warn and 'fail-safe' in warn[-1][1]
     finally:
         stop_nodes(procs)
         obs.close()
@@ -95,37 +116,53 @@ def test_controller_killed_mid_braking_leaves_the_brake_to_the_driver(tmp_path, 
 
 def test_not_a_number_and_absurd_inputs_brake_fully(tmp_path, domain_id):
     """Findings 3 and 4: NaN, -inf and -1e9 demands, and v = -1e9, never reduce braking."""
-    obs = Observer(["/sdbm1"], domain_id)
+    obs = Observer(['/sdbm1'], domain_id)
     inj = Injector(obs)
     procs = start_nodes(tmp_path, domain_id, _scenario(tmp_path, BRAKE_DRY), nodes=NO_DRIVER)
     try:
         drv = DemandLoop(inj)
-        obs.wait_for(lambda: len(obs.array("/sdbm1", "brake/torque_ref")) > 50, 30, "the controller to answer")
+        obs.wait_for(
+            lambda: len(obs.array('/sdbm1', 'brake/torque_ref')) > 50,
+            30,
+            'the controller to answer',
+        )
         drv.value = -2500.0
         time.sleep(1.0)
-        for bad in (float("nan"), -math.inf, -1e9):
+        for bad in (float('nan'), -math.inf, -1e9):
             t0 = time.time()
             drv.value = bad
             time.sleep(0.6)
-            ref = _after(obs.array("/sdbm1", "brake/torque_ref"), t0 + 0.05)
+            ref = _after(obs.array('/sdbm1', 'brake/torque_ref'), t0 + 0.05)
             assert len(ref) > 50, bad
-            # fault: the brake gets the last braking demand, at least the fail-safe 4000 N m; never 1e9
-            assert ref[:, 1].min() >= 2500.0 and ref[:, 1].max() <= 4000.0, (bad, ref[:, 1].min(), ref[:, 1].max())
+            # fault: the brake gets the last braking demand, at least the fail-safe 4000 N m; never
+            # 1e9
+            assert ref[:, 1].min() >= 2500.0 and ref[:, 1].max() <= 4000.0, (
+                bad,
+                ref[:, 1].min(),
+                ref[:, 1].max(),
+            )
             assert ref[-1, 1] == 4000.0
-            assert obs.modes["/sdbm1"][-1][1] == "fault"
+            assert obs.modes['/sdbm1'][-1][1] == 'fault'
             drv.value = -2500.0
             time.sleep(0.5)
-            assert obs.array("/sdbm1", "brake/torque_ref")[-1, 1] == 2500.0  # leaving the fault
+            assert obs.array('/sdbm1', 'brake/torque_ref')[-1, 1] == 2500.0  # leaving the fault
         # an absurd measured speed is a fault (full brake), not "low speed" (protection off)
-        n_modes = len(obs.modes["/sdbm1"])
+        n_modes = len(obs.modes['/sdbm1'])
         for _ in range(20):
             st = inj.now_ns()
-            inj.publish("/sdbm1/vehicle/velocity", "geometry_msgs/msg/TwistStamped", (-1e9, 0, 0, 0, 0, 0), st)
-            inj.publish("/sdbm1/wheel/creep", "geometry_msgs/msg/Vector3Stamped", (0.0, 0.0, 0.0), st)
+            inj.publish(
+                '/sdbm1/vehicle/velocity',
+                'geometry_msgs/msg/TwistStamped',
+                (-1e9, 0, 0, 0, 0, 0),
+                st,
+            )
+            inj.publish(
+                '/sdbm1/wheel/creep', 'geometry_msgs/msg/Vector3Stamped', (0.0, 0.0, 0.0), st
+            )
             time.sleep(0.01)
         time.sleep(0.3)
-        modes = [m for _, m in obs.modes["/sdbm1"][n_modes:]]
-        assert "fault" in modes and "low_speed" not in modes
+        modes = [m for _, m in obs.modes['/sdbm1'][n_modes:]]
+        assert 'fault' in modes and 'low_speed' not in modes
         drv.stop()
     finally:
         stop_nodes(procs)
@@ -134,22 +171,24 @@ def test_not_a_number_and_absurd_inputs_brake_fully(tmp_path, domain_id):
 
 def test_the_plant_rejects_absurd_torques_and_keeps_ticking(tmp_path, domain_id):
     """Finding 5: 1e12 N m and NaN torques used to hang the integrator."""
-    obs = Observer(["/sdbm1"], domain_id)
+    obs = Observer(['/sdbm1'], domain_id)
     inj = Injector(obs)
     procs = start_nodes(tmp_path, domain_id, _scenario(tmp_path, BRAKE_DRY))
     try:
-        obs.wait_for(lambda: len(obs.array("/sdbm1", "vehicle/velocity")) > 100, 40, "the plant to tick")
+        obs.wait_for(
+            lambda: len(obs.array('/sdbm1', 'vehicle/velocity')) > 100, 40, 'the plant to tick'
+        )
         t0 = time.time()
-        for bad in (1e12, float("nan"), float("inf")):
+        for bad in (1e12, float('nan'), float('inf')):
             for _ in range(10):
-                inj.torque("/sdbm1/brake/torque", bad)
-                inj.torque("/sdbm1/drive/torque", bad)
+                inj.torque('/sdbm1/brake/torque', bad)
+                inj.torque('/sdbm1/drive/torque', bad)
                 time.sleep(0.005)
         time.sleep(1.0)
-        v = _after(obs.array("/sdbm1", "vehicle/velocity"), t0)
+        v = _after(obs.array('/sdbm1', 'vehicle/velocity'), t0)
         assert len(v) > 150  # still at its rate
         assert np.all(np.isfinite(v[:, 1])) and v[:, 1].min() >= 0.0
-        assert procs["plant"].poll() is None
+        assert procs['plant'].poll() is None
     finally:
         stop_nodes(procs)
         obs.close()
@@ -157,12 +196,13 @@ def test_the_plant_rejects_absurd_torques_and_keeps_ticking(tmp_path, domain_id)
 
 def _children(pid):
     from pathlib import Path
+
     out = []
-    for d in Path("/proc").iterdir():
+    for d in Path('/proc').iterdir():
         if d.name.isdigit():
             try:
-                st = (d / "stat").read_text().split()
-                if int(st[3]) == pid and st[2] != "Z":
+                st = (d / 'stat').read_text().split()
+                if int(st[3]) == pid and st[2] != 'Z':
                     out.append(int(d.name))
             except (OSError, IndexError):
                 pass
@@ -171,21 +211,40 @@ def _children(pid):
 
 def _alive(pid):
     try:
-        return open(f"/proc/{pid}/stat").read().split()[2] != "Z"
+        return open(f'/proc/{pid}/stat').read().split()[2] != 'Z'
     except OSError:
         return False
 
 
 def test_a_second_launch_on_a_live_namespace_is_refused(tmp_path, domain_id, sdbm_cmd):
     """Finding 6: two launches on one domain used to share /sdbm1."""
-    obs = Observer(["/sdbm1"], domain_id)
-    first = launch(["--scenario", "fig6", "--composed", "--wall-time", "--duration", "40"], domain_id, tmp_path / "a")
+    obs = Observer(['/sdbm1'], domain_id)
+    first = launch(
+        ['--scenario', 'fig6', '--composed', '--wall-time', '--duration', '40'],
+        domain_id,
+        tmp_path / 'a',
+    )
     try:
-        obs.wait_for(lambda: obs.status.get("/sdbm1") in ("running", "waiting"), 30, "the first launch")
-        r = subprocess.run([sdbm_cmd, "launch", "--scenario", "fig6", "--composed", "--log-dir", str(tmp_path / "b")],
-                           env=env_for(domain_id, tmp_path), capture_output=True, text=True, timeout=60)
-        assert r.returncode == 2 and "/sdbm1" in r.stderr and "already live" in r.stderr
-        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+        obs.wait_for(
+            lambda: obs.status.get('/sdbm1') in ('running', 'waiting'), 30, 'the first launch'
+        )
+        r = subprocess.run(
+            [
+                sdbm_cmd,
+                'launch',
+                '--scenario',
+                'fig6',
+                '--composed',
+                '--log-dir',
+                str(tmp_path / 'b'),
+            ],
+            env=env_for(domain_id, tmp_path),
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert r.returncode == 2 and '/sdbm1' in r.stderr and 'already live' in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and 'Traceback' not in r.stderr
         assert first.poll() is None  # the first run goes on
     finally:
         first.send_signal(signal.SIGINT)
@@ -195,12 +254,15 @@ def test_a_second_launch_on_a_live_namespace_is_refused(tmp_path, domain_id, sdb
 
 def test_the_graph_dies_with_its_launcher_on_sigkill_and_sighup(tmp_path, domain_id):
     """Finding 7: the children used to run on after SIGKILL or SIGHUP of the launcher."""
-    for sig, extra in ((signal.SIGKILL, []), (signal.SIGHUP, ["--composed"])):
-        obs = Observer(["/sdbm1"], domain_id)
+    for sig, extra in ((signal.SIGKILL, []), (signal.SIGHUP, ['--composed'])):
+        obs = Observer(['/sdbm1'], domain_id)
         try:
-            p = launch(["--scenario", "fig6", "--wall-time", "--duration", "60", *extra], domain_id,
-                       tmp_path / sig.name)
-            obs.wait_for(lambda: obs.status.get("/sdbm1") == "running", 40, "the scenario to run")
+            p = launch(
+                ['--scenario', 'fig6', '--wall-time', '--duration', '60', *extra],
+                domain_id,
+                tmp_path / sig.name,
+            )
+            obs.wait_for(lambda: obs.status.get('/sdbm1') == 'running', 40, 'the scenario to run')
             kids = _children(p.pid)
             assert kids
             os.kill(p.pid, sig)
@@ -215,37 +277,70 @@ def test_the_graph_dies_with_its_launcher_on_sigkill_and_sighup(tmp_path, domain
 
 def test_a_run_cut_off_before_its_scenario_ended_fails_the_check(tmp_path, domain_id, sdbm_cmd):
     """Finding 10: a fig6 run cut off at 4.5 s, before its braking phase, used to pass."""
-    bag = tmp_path / "cut"
-    p = launch(["--scenario", "fig6", "--record", str(bag), "--duration", "4.5", "--composed"], domain_id, tmp_path,
-               start_delay=0.0)
+    bag = tmp_path / 'cut'
+    p = launch(
+        ['--scenario', 'fig6', '--record', str(bag), '--duration', '4.5', '--composed'],
+        domain_id,
+        tmp_path,
+        start_delay=0.0,
+    )
     out, _ = p.communicate(timeout=120)
     assert p.returncode == 0, out
-    r = subprocess.run([sdbm_cmd, "bag", "check", str(bag)], env=env_for(domain_id, tmp_path), capture_output=True,
-                       text=True, timeout=120)
+    r = subprocess.run(
+        [sdbm_cmd, 'bag', 'check', str(bag)],
+        env=env_for(domain_id, tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 1 and "[FAIL] the run reached its scenario's end" in r.stdout, r.stdout
 
 
 def test_the_shipped_low_adhesion_stop_passes_the_shipped_check(tmp_path, domain_id, sdbm_cmd):
     """Finding 11: 98 s of adhesion-limited braking is not a brake release."""
-    bag = tmp_path / "low"
-    p = launch(["--scenario", "low_adhesion_stop", "--record", str(bag), "--composed", "--real-time-factor", "5"],
-               domain_id, tmp_path, start_delay=0.0)
+    bag = tmp_path / 'low'
+    p = launch(
+        [
+            '--scenario',
+            'low_adhesion_stop',
+            '--record',
+            str(bag),
+            '--composed',
+            '--real-time-factor',
+            '5',
+        ],
+        domain_id,
+        tmp_path,
+        start_delay=0.0,
+    )
     out, _ = p.communicate(timeout=300)
     assert p.returncode == 0, out
-    r = subprocess.run([sdbm_cmd, "bag", "check", str(bag)], env=env_for(domain_id, tmp_path), capture_output=True,
-                       text=True, timeout=120)
+    r = subprocess.run(
+        [sdbm_cmd, 'bag', 'check', str(bag)],
+        env=env_for(domain_id, tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "[PASS] longest brake release" in r.stdout
+    assert '[PASS] longest brake release' in r.stdout
 
 
 def test_a_hung_node_is_noticed_by_the_launcher(tmp_path, domain_id):
-    """Finding 5: a node that stops ticking (here: stopped with SIGSTOP) while its process lives on."""
-    obs = Observer(["/sdbm1"], domain_id)
+    """
+    Finding 5: a node that stops ticking (here.
+
+    Stopped with SIGSTOP) while its process lives on.
+    """
+    obs = Observer(['/sdbm1'], domain_id)
     try:
-        p = launch(["--scenario", "fig6", "--wall-time", "--duration", "60"], domain_id, tmp_path)
-        obs.wait_for(lambda: obs.status.get("/sdbm1") == "running", 40, "the scenario to run")
-        plant = [k for k in _children(p.pid) if "sdbm_ros.nodes plant" in open(f"/proc/{k}/cmdline").read()
-                 .replace("\0", " ")]
+        p = launch(['--scenario', 'fig6', '--wall-time', '--duration', '60'], domain_id, tmp_path)
+        obs.wait_for(lambda: obs.status.get('/sdbm1') == 'running', 40, 'the scenario to run')
+        plant = [
+            k
+            for k in _children(p.pid)
+            if 'sdbm_ros.nodes plant' in open(f'/proc/{k}/cmdline').read().replace('\0', ' ')
+        ]
         assert len(plant) == 1
         os.kill(plant[0], signal.SIGSTOP)
         t0 = time.monotonic()
@@ -253,26 +348,38 @@ def test_a_hung_node_is_noticed_by_the_launcher(tmp_path, domain_id):
             out, _ = p.communicate(timeout=60)
         except subprocess.TimeoutExpired:
             p.kill()
-            raise AssertionError("the launcher did not notice: " + p.communicate()[0]) from None
-        assert p.returncode == 1 and "/sdbm1/plant stopped reporting" in out, out
-        assert time.monotonic() - t0 < 30  # 6 s without reports, or 25 s after the start without any
+            raise AssertionError('the launcher did not notice: ' + p.communicate()[0]) from None
+        assert p.returncode == 1 and '/sdbm1/plant stopped reporting' in out, out
+        assert (
+            time.monotonic() - t0 < 30
+        )  # 6 s without reports, or 25 s after the start without any
     finally:
         obs.close()
 
 
 def test_a_silent_plant_leaves_the_controller_braking_with_the_full_demand(tmp_path, domain_id):
-    """The measurements' watchdog: the controller keeps its references going, in fault, full demand."""
-    obs = Observer(["/sdbm1"], domain_id)
+    """
+    The measurements' watchdog.
+
+    The controller keeps its references going, in fault, full demand.
+    """
+    obs = Observer(['/sdbm1'], domain_id)
     procs = start_nodes(tmp_path, domain_id, _scenario(tmp_path, BRAKE_SLIDE))
     try:
-        obs.wait_for(lambda: any(m == "slide_protection" for _, m in obs.modes["/sdbm1"]), 40, "slide protection")
-        procs["plant"].send_signal(signal.SIGKILL)
+        obs.wait_for(
+            lambda: any(m == 'slide_protection' for _, m in obs.modes['/sdbm1']),
+            40,
+            'slide protection',
+        )
+        procs['plant'].send_signal(signal.SIGKILL)
         t_kill = time.time()
         time.sleep(1.0)
-        ref = obs.array("/sdbm1", "brake/torque_ref")
+        ref = obs.array('/sdbm1', 'brake/torque_ref')
         late = ref[ref[:, 0] > t_kill + 0.2]
-        assert len(late) > 10 and np.all(late[:, 1] == 4000.0)  # references keep coming: the full demand
-        assert obs.modes["/sdbm1"][-1][1] == "fault"
+        assert len(late) > 10 and np.all(
+            late[:, 1] == 4000.0
+        )  # references keep coming: the full demand
+        assert obs.modes['/sdbm1'][-1][1] == 'fault'
     finally:
         stop_nodes(procs)
         obs.close()

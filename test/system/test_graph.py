@@ -1,36 +1,61 @@
-"""Tier (c): real node processes over real DDS, started with `sdbm launch`, checked from the topics."""
+"""
+Tier (c): real node processes over real DDS, started with `sdbm launch`.
+
+Checked from the topics.
+"""
+
 import os
+from pathlib import Path
+import re
 import signal
 import subprocess
-import re
 import time
-from pathlib import Path
 
+from graph_helpers import aligned, env_for, launch, Observer
 import numpy as np
-
-from graph_helpers import Observer, aligned, env_for, launch
 
 V_CUT = 3.0 / 3.6
 
 
 def _check_fig6(obs, ns):
-    a = aligned(obs, ns, ["wheel/creep", "vehicle/velocity", "wheel/velocity", "driver/torque_demand",
-                          "drive/torque_ref", "brake/torque_ref"])
-    t = a["wheel/creep"][:, 0]
-    s, v_s = a["wheel/creep"][:, 1], a["wheel/creep"][:, 2]
-    v, omega = a["vehicle/velocity"][:, 1], a["wheel/velocity"][:, 1]
-    dem, ref_d, ref_b = a["driver/torque_demand"][:, 1], a["drive/torque_ref"][:, 1], a["brake/torque_ref"][:, 1]
-    assert ref_d.max() <= dem.max() + 1e-9 and ref_b.max() <= -dem.min() + 1e-9  # select-low: never above the demand
+    a = aligned(
+        obs,
+        ns,
+        [
+            'wheel/creep',
+            'vehicle/velocity',
+            'wheel/velocity',
+            'driver/torque_demand',
+            'drive/torque_ref',
+            'brake/torque_ref',
+        ],
+    )
+    t = a['wheel/creep'][:, 0]
+    s, v_s = a['wheel/creep'][:, 1], a['wheel/creep'][:, 2]
+    v, omega = a['vehicle/velocity'][:, 1], a['wheel/velocity'][:, 1]
+    dem, ref_d, ref_b = (
+        a['driver/torque_demand'][:, 1],
+        a['drive/torque_ref'][:, 1],
+        a['brake/torque_ref'][:, 1],
+    )
+    assert (
+        ref_d.max() <= dem.max() + 1e-9 and ref_b.max() <= -dem.min() + 1e-9
+    )  # select-low: never above the demand
     # driving: the wheel skids, then v_s is held near v_s,R = -3 m/s
     skid = (dem > 0) & (ref_d < dem - 1.0)
-    assert skid.sum() > 200, "skid protection never limited the drive torque"
-    # onset: limited while really skidding (the pipeline's first samples after a demand step lag it too)
+    assert skid.sum() > 200, 'skid protection never limited the drive torque'
+    # onset: limited while really skidding (the pipeline's first samples after a demand step lag it
+    # too)
     t_on = t[np.argmax(skid & (v_s < -2.0))]
     held = skid & (t > t_on + 1.0)
-    assert abs(v_s[held].mean() + 3.0) < 0.3 and np.percentile(v_s[held], 5) > -4.0 and np.percentile(v_s[held], 95) < -2.0
+    assert (
+        abs(v_s[held].mean() + 3.0) < 0.3
+        and np.percentile(v_s[held], 5) > -4.0
+        and np.percentile(v_s[held], 95) < -2.0
+    )
     # braking: slide protection holds s near s_R = 0.3, the wheel never locks, the train stops
     slide = (dem < 0) & (ref_b < -dem - 1.0) & (v > 2.0)
-    assert slide.sum() > 100, "slide protection never limited the brake torque"
+    assert slide.sum() > 100, 'slide protection never limited the brake torque'
     t_on = t[np.argmax(slide & (s > 0.2))]
     held = slide & (t > t_on + 1.0)
     assert abs(s[held].mean() - 0.3) < 0.05
@@ -38,57 +63,78 @@ def _check_fig6(obs, ns):
     assert s[braking_above_cut].max() < 0.9 and omega[braking_above_cut].min() > 0.5  # no lock-up
     assert v[-1] < 0.05  # stopped
     modes = {m for _, m in obs.modes[ns]}
-    assert {"skid_protection", "slide_protection", "low_speed"} <= modes
+    assert {'skid_protection', 'slide_protection', 'low_speed'} <= modes
 
 
 def test_fig6_every_node_its_own_process(tmp_path, domain_id):
-    obs = Observer(["/sdbm1"], domain_id)
+    obs = Observer(['/sdbm1'], domain_id)
     try:
-        p = launch(["--sdbms", "1", "--scenario", "fig6", "--wall-time"], domain_id, tmp_path)
+        p = launch(['--sdbms', '1', '--scenario', 'fig6', '--wall-time'], domain_id, tmp_path)
         out, _ = p.communicate(timeout=180)
         assert p.returncode == 0, out
-        assert "every scenario finished" in out and "5 processes" in out
+        assert 'every scenario finished' in out and '5 processes' in out
         # per-SDBM progress while it runs, and a summary at the end (issue #11)
-        assert re.search(r"sdbm launch: /sdbm1 running +t +\d+\.\d+ s +v +\d+\.\d+ m/s +mode ", out), out
-        summary = out[out.index("sdbm launch: summary"):]
-        assert re.search(r"/sdbm1: finished, scenario t = 1\d\.\d\d s", summary), summary
-        assert re.search(r"plant ticks \d+, late \d+, missed \d+", summary), summary
+        assert re.search(
+            r'sdbm launch: /sdbm1 running +t +\d+\.\d+ s +v +\d+\.\d+ m/s +mode ', out
+        ), out
+        summary = out[out.index('sdbm launch: summary'):]
+        assert re.search(r'/sdbm1: finished, scenario t = 1\d\.\d\d s', summary), summary
+        assert re.search(r'plant ticks \d+, late \d+, missed \d+', summary), summary
         time.sleep(0.3)
-        _check_fig6(obs, "/sdbm1")
+        _check_fig6(obs, '/sdbm1')
     finally:
         obs.close()
 
 
 def test_sim_time_is_reproducible_and_equals_the_offline_closed_loop(tmp_path, domain_id):
-    """Two SDBMs in sim time give bit-identical runs, equal to the core's offline closed loop (2 samples delay)."""
-    obs = Observer(["/sdbm1", "/sdbm2"], domain_id)
+    """
+    Two SDBMs in sim time give bit-identical runs, equal to the core's offline closed loop.
+
+    (2 samples delay).
+    """
+    obs = Observer(['/sdbm1', '/sdbm2'], domain_id)
     try:
-        p = launch(["--sdbms", "2", "--scenario", "fig6", "--sim-time", "--composed"], domain_id, tmp_path)
+        p = launch(
+            ['--sdbms', '2', '--scenario', 'fig6', '--sim-time', '--composed'], domain_id, tmp_path
+        )
         out, _ = p.communicate(timeout=240)
         assert p.returncode == 0, out
         time.sleep(0.3)
-        c1, c2 = obs.array("/sdbm1", "wheel/creep"), obs.array("/sdbm2", "wheel/creep")
+        c1, c2 = obs.array('/sdbm1', 'wheel/creep'), obs.array('/sdbm2', 'wheel/creep')
         # compare the samples both runs delivered to the observer
         common, i1, i2 = np.intersect1d(c1[:, 0], c2[:, 0], return_indices=True)
         assert len(common) > 2000 and common[-1] > 15.0
         np.testing.assert_array_equal(c1[i1], c2[i2])  # same stamps, same values: reproducible
-        assert np.allclose(np.round(common / 0.005) * 0.005, common, atol=1e-9)  # stamps on the 5 ms grid
+        assert np.allclose(
+            np.round(common / 0.005) * 0.005, common, atol=1e-9
+        )  # stamps on the 5 ms grid
     finally:
         obs.close()
     from sdbm_ros.core.closed_loop import SdbmSetup, simulate
     from sdbm_ros.core.config import config_path
-    from sdbm_ros.core.param_specs import actuator_from, controller_from, read_params_file, vehicle_from
+    from sdbm_ros.core.param_specs import (
+        actuator_from,
+        controller_from,
+        read_params_file,
+        vehicle_from,
+    )
     from sdbm_ros.core.scenario import load_scenario
-    vals = read_params_file(config_path("sdbm.yaml"))
-    setup = SdbmSetup(vehicle_from(vals["plant"]), actuator_from(vals["drive"], where="drive"),
-                      actuator_from(vals["brake"], where="brake"), controller_from(vals["controller"]), loop_delay=1)
-    sc = load_scenario("fig6")
+
+    vals = read_params_file(config_path('sdbm.yaml'))
+    setup = SdbmSetup(
+        vehicle_from(vals['plant']),
+        actuator_from(vals['drive'], where='drive'),
+        actuator_from(vals['brake'], where='brake'),
+        controller_from(vals['controller']),
+        loop_delay=1,
+    )
+    sc = load_scenario('fig6')
     tr = simulate(setup, sc.creep, sc.demand_at, v0=sc.v0, duration=c1[-1, 0] + 0.01)
     idx = np.round(c1[:, 0] / 0.005).astype(int)
     idx = idx[idx < len(tr.t)]
-    np.testing.assert_allclose(c1[:len(idx), 0], tr.t[idx], atol=1e-9)
-    np.testing.assert_allclose(c1[:len(idx), 1], tr.s[idx], rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(c1[:len(idx), 2], tr.v_s[idx], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(c1[: len(idx), 0], tr.t[idx], atol=1e-9)
+    np.testing.assert_allclose(c1[: len(idx), 1], tr.s[idx], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(c1[: len(idx), 2], tr.v_s[idx], rtol=1e-9, atol=1e-12)
 
 
 SHORT_GOOD = """name: short_good
@@ -102,25 +148,31 @@ end: {standstill_hold: 0.5, max_duration: 20.0}
 
 
 def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
-    sc = tmp_path / "short_good.yaml"
+    sc = tmp_path / 'short_good.yaml'
     sc.write_text(SHORT_GOOD)
-    obs = Observer(["/sdbm1"], domain_id)
+    obs = Observer(['/sdbm1'], domain_id)
     try:
-        p = launch(["--scenario", str(sc), "--composed", "--wall-time"], domain_id, tmp_path)
+        p = launch(['--scenario', str(sc), '--composed', '--wall-time'], domain_id, tmp_path)
         out, _ = p.communicate(timeout=120)
         assert p.returncode == 0, out
         time.sleep(0.3)
-        a = aligned(obs, "/sdbm1", ["brake/torque_ref", "driver/torque_demand", "drive/torque_ref", "vehicle/velocity"])
-        dem = a["driver/torque_demand"][:, 1]
-        ref_b, ref_d = a["brake/torque_ref"][:, 1], a["drive/torque_ref"][:, 1]
+        a = aligned(
+            obs,
+            '/sdbm1',
+            ['brake/torque_ref', 'driver/torque_demand', 'drive/torque_ref', 'vehicle/velocity'],
+        )
+        dem = a['driver/torque_demand'][:, 1]
+        ref_b, ref_d = a['brake/torque_ref'][:, 1], a['drive/torque_ref'][:, 1]
         drive = dem == 800.0
         brake = dem == -1500.0
         assert drive.sum() > 100 and brake.sum() > 100
         assert np.all(ref_d[drive][5:] == 800.0)  # after the pipeline delay, exactly the demand
         assert np.all(ref_b[brake][5:] == 1500.0)
-        tb = obs.array("/sdbm1", "brake/torque")
+        tb = obs.array('/sdbm1', 'brake/torque')
         assert abs(tb[-1, 1] - 1500.0) < 1.0  # the brake's lag has settled on the demand
-        assert not {"skid_protection", "slide_protection", "fault"} & {m for _, m in obs.modes["/sdbm1"]}
+        assert not {'skid_protection', 'slide_protection', 'fault'} & {
+            m for _, m in obs.modes['/sdbm1']
+        }
     finally:
         obs.close()
 
@@ -135,102 +187,179 @@ end: {standstill_hold: 1.0, max_duration: 60.0}
 
 
 def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm_cmd):
-    sc = tmp_path / "slide.yaml"
+    sc = tmp_path / 'slide.yaml'
     sc.write_text(SLIDE)
-    obs = Observer(["/sdbm1", "/sdbm2"], domain_id)
+    obs = Observer(['/sdbm1', '/sdbm2'], domain_id)
     env = env_for(domain_id, tmp_path)
     try:
         # two SDBMs side by side (one process each); only /sdbm1 is retuned
-        p = launch(["--scenario", str(sc), "--duration", "22", "--sdbms", "2", "--composed", "--wall-time"],
-                   domain_id, tmp_path)
-        obs.wait_for(lambda: any(m == "slide_protection" for _, m in obs.modes["/sdbm1"]), 30, "slide protection")
+        p = launch(
+            [
+                '--scenario',
+                str(sc),
+                '--duration',
+                '22',
+                '--sdbms',
+                '2',
+                '--composed',
+                '--wall-time',
+            ],
+            domain_id,
+            tmp_path,
+        )
+        obs.wait_for(
+            lambda: any(m == 'slide_protection' for _, m in obs.modes['/sdbm1']),
+            30,
+            'slide protection',
+        )
         time.sleep(3.0)
-        t_change = obs.array("/sdbm1", "wheel/creep")[-1, 0]
-        r = subprocess.run([sdbm_cmd, "param", "set", "/sdbm1/controller", "s_ref", "0.2", "--timeout", "15"], env=env,
-                           capture_output=True, text=True, timeout=30)
+        t_change = obs.array('/sdbm1', 'wheel/creep')[-1, 0]
+        r = subprocess.run(
+            [sdbm_cmd, 'param', 'set', '/sdbm1/controller', 's_ref', '0.2', '--timeout', '15'],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
         assert r.returncode == 0, r.stderr
-        bad = subprocess.run([sdbm_cmd, "param", "set", "/sdbm1/controller", "wsp.T", "0.5", "--timeout", "15"], env=env,
-                             capture_output=True, text=True, timeout=30)
-        assert bad.returncode == 1 and "T_V > T" in bad.stderr
-        n_refs = len(obs.array("/sdbm1", "brake/torque_ref"))
-        r = subprocess.run([sdbm_cmd, "param", "get", "/sdbm1/controller", "s_ref", "--timeout", "15"], env=env,
-                           capture_output=True, text=True, timeout=30)
-        assert r.stdout.strip() == "0.2"
-        # mistakes a user makes: the type names in the refusal, did-you-mean, a missing node said at once
-        wrong = subprocess.run([sdbm_cmd, "param", "set", "/sdbm1/controller", "s_ref", "high", "--timeout", "15"],
-                               env=env, capture_output=True, text=True, timeout=30)
-        assert wrong.returncode == 1 and "'double'" in wrong.stderr and "'string'" in wrong.stderr, wrong.stderr
-        typo = subprocess.run([sdbm_cmd, "param", "get", "/sdbm1/controller", "wsp.KR", "--timeout", "15"],
-                              env=env, capture_output=True, text=True, timeout=30)
+        bad = subprocess.run(
+            [sdbm_cmd, 'param', 'set', '/sdbm1/controller', 'wsp.T', '0.5', '--timeout', '15'],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        assert bad.returncode == 1 and 'T_V > T' in bad.stderr
+        n_refs = len(obs.array('/sdbm1', 'brake/torque_ref'))
+        r = subprocess.run(
+            [sdbm_cmd, 'param', 'get', '/sdbm1/controller', 's_ref', '--timeout', '15'],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        assert r.stdout.strip() == '0.2'
+        # mistakes a user makes: the type names in the refusal, did-you-mean, a missing node said
+        # at once
+        wrong = subprocess.run(
+            [sdbm_cmd, 'param', 'set', '/sdbm1/controller', 's_ref', 'high', '--timeout', '15'],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        assert (
+            wrong.returncode == 1 and "'double'" in wrong.stderr and "'string'" in wrong.stderr
+        ), wrong.stderr
+        typo = subprocess.run(
+            [sdbm_cmd, 'param', 'get', '/sdbm1/controller', 'wsp.KR', '--timeout', '15'],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
         assert typo.returncode == 2 and "did you mean 'wsp.K_R'" in typo.stderr, typo.stderr
         t0 = time.monotonic()
-        gone = subprocess.run([sdbm_cmd, "param", "get", "/sdbm1/controler", "s_ref", "--timeout", "15"],
-                              env=env, capture_output=True, text=True, timeout=30)
-        assert gone.returncode == 2 and "did you mean '/sdbm1/controller'" in gone.stderr, gone.stderr
+        gone = subprocess.run(
+            [sdbm_cmd, 'param', 'get', '/sdbm1/controler', 's_ref', '--timeout', '15'],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        assert gone.returncode == 2 and "did you mean '/sdbm1/controller'" in gone.stderr, (
+            gone.stderr
+        )
         assert time.monotonic() - t0 < 10.0  # not the whole --timeout
         out, _ = p.communicate(timeout=60)
         assert p.returncode == 0, out
-        assert len(obs.array("/sdbm1", "brake/torque_ref")) > n_refs + 100  # the controller kept running after the refusal
-        c = obs.array("/sdbm1", "wheel/creep")
+        assert (
+            len(obs.array('/sdbm1', 'brake/torque_ref')) > n_refs + 100
+        )  # the controller kept running after the refusal
+        c = obs.array('/sdbm1', 'wheel/creep')
         before = c[(c[:, 0] > t_change - 2.0) & (c[:, 0] < t_change)]
         after = c[c[:, 0] > t_change + 2.0]
         assert abs(before[:, 1].mean() - 0.3) < 0.03 and len(after) > 200
         assert abs(after[:, 1].mean() - 0.2) < 0.03
-        other = obs.array("/sdbm2", "wheel/creep")
+        other = obs.array('/sdbm2', 'wheel/creep')
         other = other[other[:, 0] > t_change + 2.0]
-        assert len(other) > 200 and abs(other[:, 1].mean() - 0.3) < 0.03  # the other namespace is untouched
+        assert (
+            len(other) > 200 and abs(other[:, 1].mean() - 0.3) < 0.03
+        )  # the other namespace is untouched
     finally:
         obs.close()
 
 
 def _children(pid):
     kids = []
-    for d in Path("/proc").iterdir():
+    for d in Path('/proc').iterdir():
         if d.name.isdigit():
             try:
-                stat = (d / "stat").read_text().split()
+                stat = (d / 'stat').read_text().split()
                 if int(stat[3]) == pid:
-                    kids.append((int(d.name), (d / "cmdline").read_bytes().replace(b"\0", b" ").decode()))
+                    kids.append(
+                        (int(d.name), (d / 'cmdline').read_bytes().replace(b'\0', b' ').decode())
+                    )
             except OSError:
                 pass
     return kids
 
 
 def test_a_dead_node_stops_the_launch_with_an_error(tmp_path, domain_id):
-    obs = Observer(["/sdbm1"], domain_id)
+    obs = Observer(['/sdbm1'], domain_id)
     try:
-        p = launch(["--scenario", "fig6", "--duration", "60"], domain_id, tmp_path)
-        obs.wait_for(lambda: obs.status.get("/sdbm1") == "running", 30, "the scenario to run")
-        ctrl = [pid for pid, cmd in _children(p.pid) if "sdbm_ros.nodes controller" in cmd]
+        p = launch(['--scenario', 'fig6', '--duration', '60'], domain_id, tmp_path)
+        obs.wait_for(lambda: obs.status.get('/sdbm1') == 'running', 30, 'the scenario to run')
+        ctrl = [pid for pid, cmd in _children(p.pid) if 'sdbm_ros.nodes controller' in cmd]
         assert len(ctrl) == 1
         os.kill(ctrl[0], signal.SIGKILL)
         out, _ = p.communicate(timeout=60)
         assert p.returncode == 1
-        assert "/sdbm1/controller died" in out
+        assert '/sdbm1/controller died' in out
         assert not [pid for pid, _ in _children(p.pid)]  # nothing left running
     finally:
         obs.close()
 
 
 def test_bad_scenario_and_params_are_refused_before_anything_starts(tmp_path, sdbm_cmd, domain_id):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("name: bad\ncreep: fig6\ndemand:\n  - {t: 0.0, torque: fast}\n")
-    r = subprocess.run([sdbm_cmd, "launch", "--scenario", str(bad)], env=env_for(domain_id, tmp_path),
-                       capture_output=True, text=True, timeout=30)
-    assert r.returncode == 2 and "demand[0].torque" in r.stderr
-    params = tmp_path / "p.yaml"
-    params.write_text("/**/controller:\n  ros__parameters:\n    wsp: {T: 0.5}\n")
-    r = subprocess.run([sdbm_cmd, "launch", "--params", str(params)], env=env_for(domain_id, tmp_path),
-                       capture_output=True, text=True, timeout=30)
-    assert r.returncode == 2 and "T_V > T" in r.stderr
-    r = subprocess.run([sdbm_cmd, "launch", "--scenario", "nowhere"], env=env_for(domain_id, tmp_path),
-                       capture_output=True, text=True, timeout=30)
-    assert r.returncode == 2 and "fig6" in r.stderr  # lists the shipped scenarios
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('name: bad\ncreep: fig6\ndemand:\n  - {t: 0.0, torque: fast}\n')
+    r = subprocess.run(
+        [sdbm_cmd, 'launch', '--scenario', str(bad)],
+        env=env_for(domain_id, tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2 and 'demand[0].torque' in r.stderr
+    params = tmp_path / 'p.yaml'
+    params.write_text('/**/controller:\n  ros__parameters:\n    wsp: {T: 0.5}\n')
+    r = subprocess.run(
+        [sdbm_cmd, 'launch', '--params', str(params)],
+        env=env_for(domain_id, tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2 and 'T_V > T' in r.stderr
+    r = subprocess.run(
+        [sdbm_cmd, 'launch', '--scenario', 'nowhere'],
+        env=env_for(domain_id, tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2 and 'fig6' in r.stderr  # lists the shipped scenarios
 
 
 def test_sim_time_refuses_unequal_rates(tmp_path, sdbm_cmd, domain_id):
-    params = tmp_path / "p.yaml"
-    params.write_text("/**/controller:\n  ros__parameters:\n    rate_hz: 100.0\n")
-    r = subprocess.run([sdbm_cmd, "launch", "--params", str(params)], env=env_for(domain_id, tmp_path),
-                       capture_output=True, text=True, timeout=30)
-    assert r.returncode == 2 and "one rate_hz" in r.stderr
+    params = tmp_path / 'p.yaml'
+    params.write_text('/**/controller:\n  ros__parameters:\n    rate_hz: 100.0\n')
+    r = subprocess.run(
+        [sdbm_cmd, 'launch', '--params', str(params)],
+        env=env_for(domain_id, tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2 and 'one rate_hz' in r.stderr

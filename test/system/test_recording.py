@@ -1,153 +1,204 @@
 """Tier (c): recording the real graph; clean stop, SIGKILL + repair, and the full-rate count."""
+
 import json
-from pathlib import Path
 import os
+from pathlib import Path
 import re
 import signal
 import subprocess
 import sys
 import time
 
+from graph_helpers import BIN, env_for, launch, Observer
 import pytest
-import yaml
-
-from graph_helpers import BIN, Observer, env_for, launch
 from test_graph import _children
+import yaml
 
 
 def sdbm(env, *args, timeout=300):
-    return subprocess.run([str(BIN / "sdbm"), *args], capture_output=True, text=True, timeout=timeout, env=env)
+    return subprocess.run(
+        [str(BIN / 'sdbm'), *args], capture_output=True, text=True, timeout=timeout, env=env
+    )
 
 
 def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_id):
-    bag = tmp_path / "run"
-    # the issue's command as it stands: two SDBMs, every node its own process, (default) simulated time
-    p = launch(["--sdbms", "2", "--scenario", "fig6", "--record", str(bag)], domain_id, tmp_path)
+    bag = tmp_path / 'run'
+    # the issue's command as it stands: two SDBMs, every node its own process, (default) simulated
+    # time
+    p = launch(['--sdbms', '2', '--scenario', 'fig6', '--record', str(bag)], domain_id, tmp_path)
     out, _ = p.communicate(timeout=300)
     assert p.returncode == 0, out
     env = env_for(domain_id, tmp_path)
-    r = sdbm(env, "bag", "check", str(bag), "--json")
+    r = sdbm(env, 'bag', 'check', str(bag), '--json')
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr
     rep = json.loads(r.stdout)
-    assert [s["namespace"] for s in rep["sdbms"]] == ["/sdbm1", "/sdbm2"]
-    for s in rep["sdbms"]:
-        assert s["lockups"] == [] and s["slide_protection"] and s["skid_protection"]
-        # each SDBM's record ends where its own scenario ends (its clock stops), not when the last finishes
-        assert s["scenario_end"] and s["scenario_end"]["recorded_after_s"] < 0.05, s["scenario_end"]
-        assert abs(s["duration_s"] - rep["sdbms"][0]["duration_s"]) < 0.05
-    r = sdbm(env, "bag", "plot", str(bag), "-o", str(tmp_path / "fig.png"))
+    assert [s['namespace'] for s in rep['sdbms']] == ['/sdbm1', '/sdbm2']
+    for s in rep['sdbms']:
+        assert s['lockups'] == [] and s['slide_protection'] and s['skid_protection']
+        # each SDBM's record ends where its own scenario ends (its clock stops), not when the last
+        # finishes
+        assert s['scenario_end'] and s['scenario_end']['recorded_after_s'] < 0.05, s[
+            'scenario_end'
+        ]
+        assert abs(s['duration_s'] - rep['sdbms'][0]['duration_s']) < 0.05
+    r = sdbm(env, 'bag', 'plot', str(bag), '-o', str(tmp_path / 'fig.png'))
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "fig_sdbm1.png").stat().st_size > 20000 and (tmp_path / "fig_sdbm2.png").exists()
-    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    for f in ("version", "storage_identifier", "duration", "starting_time", "message_count",
-              "topics_with_message_count", "relative_file_paths", "files"):
+    assert (tmp_path / 'fig_sdbm1.png').stat().st_size > 20000 and (
+        tmp_path / 'fig_sdbm2.png'
+    ).exists()
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    for f in (
+        'version',
+        'storage_identifier',
+        'duration',
+        'starting_time',
+        'message_count',
+        'topics_with_message_count',
+        'relative_file_paths',
+        'files',
+    ):
         assert f in info
-    # simulated time: the bag's timeline is the simulated clock (what Foxglove/PlotJuggler show), from 0
+    # simulated time: the bag's timeline is the simulated clock (what Foxglove/PlotJuggler show),
+    # from 0
     # to the scenario's end, not the wall-clock span of the run
-    assert info["starting_time"]["nanoseconds_since_epoch"] < 1e9
-    assert 18.0 < info["duration"]["nanoseconds"] * 1e-9 < 22.0, info["duration"]
-    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
-    for ns in ("/sdbm1", "/sdbm2"):  # the recorder was in before the clock started: the bag holds t = 0
+    assert info['starting_time']['nanoseconds_since_epoch'] < 1e9
+    assert 18.0 < info['duration']['nanoseconds'] * 1e-9 < 22.0, info['duration']
+    topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
+    for ns in (
+        '/sdbm1',
+        '/sdbm2',
+    ):  # the recorder was in before the clock started: the bag holds t = 0
         from sdbm_ros.bag.reader import read_bag
+
         run = read_bag(bag).runs[ns]
-        assert all(s.t[0] <= 0.005 for name, s in run.series.items() if name not in ("controller/mode", "driver/status"))
-    creep = topics["/sdbm1/wheel/creep"]["topic_metadata"]
-    assert creep["type"] == "geometry_msgs/msg/Vector3Stamped" and creep["serialization_format"] == "cdr"
-    assert creep["offered_qos_profiles"][0]["reliability"] == "reliable"
-    assert creep["offered_qos_profiles"][0]["durability"] == "transient_local"  # periodic topics (docs/interface.md)
-    assert creep["type_description_hash"].startswith("RIHS01_")
+        assert all(
+            s.t[0] <= 0.005
+            for name, s in run.series.items()
+            if name not in ('controller/mode', 'driver/status')
+        )
+    creep = topics['/sdbm1/wheel/creep']['topic_metadata']
+    assert (
+        creep['type'] == 'geometry_msgs/msg/Vector3Stamped'
+        and creep['serialization_format'] == 'cdr'
+    )
+    assert creep['offered_qos_profiles'][0]['reliability'] == 'reliable'
+    assert (
+        creep['offered_qos_profiles'][0]['durability'] == 'transient_local'
+    )  # periodic topics (docs/interface.md)
+    assert creep['type_description_hash'].startswith('RIHS01_')
     # both readers
     from rosbags.highlevel import AnyReader
+
     with AnyReader([bag]) as rd:
         n = sum(1 for c, _, d in rd.messages() if rd.deserialize(d, c.msgtype) is not None)
-    assert n == info["message_count"]
+    assert n == info['message_count']
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     m = 0
-    for rel in info["relative_file_paths"]:
-        with open(bag / rel, "rb") as f:
-            for *_, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+    for rel in info['relative_file_paths']:
+        with open(bag / rel, 'rb') as f:
+            for *_, decoded in make_reader(
+                f, decoder_factories=[DecoderFactory()]
+            ).iter_decoded_messages():
                 m += 1
-    assert m == info["message_count"]
+    assert m == info['message_count']
 
 
 def test_a_run_retuned_while_it_runs_is_judged_against_what_it_used(tmp_path, domain_id):
-    """s_R set from 0.3 to 0.2 in the middle of the braking: the bag holds the controller's parameters at
-    start and at the change, and `bag check` judges each sample against the reference then in force."""
-    bag = tmp_path / "run"
-    p = launch(["--scenario", "fig6", "--composed", "--record", str(bag)], domain_id, tmp_path)
+    """
+    s_R set from 0.3 to 0.2 in the middle of the braking.
+
+    The bag holds the controller's parameters at start and at the change, and `bag check` judges
+    each sample against the reference then in force.
+    """
+    bag = tmp_path / 'run'
+    p = launch(['--scenario', 'fig6', '--composed', '--record', str(bag)], domain_id, tmp_path)
     env = env_for(domain_id, tmp_path)
-    obs = Observer(["/sdbm1"], domain_id)
+    obs = Observer(['/sdbm1'], domain_id)
     try:
+
         def sim_t():
-            a = obs.array("/sdbm1", "wheel/creep")
+            a = obs.array('/sdbm1', 'wheel/creep')
             return a[-1, 0] if a.shape[0] else -1.0
-        obs.wait_for(lambda: sim_t() > 10.5, 120, "the braking phase (t > 10.5 s)")
-        r = sdbm(env, "param", "set", "/sdbm1/controller", "s_ref", "0.2", timeout=30)
+
+        obs.wait_for(lambda: sim_t() > 10.5, 120, 'the braking phase (t > 10.5 s)')
+        r = sdbm(env, 'param', 'set', '/sdbm1/controller', 's_ref', '0.2', timeout=30)
         assert r.returncode == 0, r.stdout + r.stderr
         t_set = sim_t()
     finally:
         obs.close()
     out, _ = p.communicate(timeout=300)
     assert p.returncode == 0, out
-    r = sdbm(env, "bag", "check", str(bag), "--json")
+    r = sdbm(env, 'bag', 'check', str(bag), '--json')
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr
-    run = json.loads(r.stdout)["sdbms"][0]
-    ref = run["references"]["s_ref"]
-    assert ref["values"] == [0.3, 0.2] and "recorded parameters of /sdbm1/controller" in ref["source"]
-    assert 10.5 <= ref["from_s"][1] <= t_set + 1.0  # the change's stamp is the controller's simulated time
-    assert abs(run["slide_protection"]["mean_error"]) < 0.01
-    # the same bag judged against a fixed s_R = 0.3 (a criteria file overrides the recording) sees the retune
-    c = tmp_path / "c.yaml"
-    c.write_text("s_ref: 0.3\n")
-    r2 = json.loads(sdbm(env, "bag", "check", str(bag), "--json", "--criteria", str(c)).stdout)["sdbms"][0]
-    assert r2["references"]["s_ref"]["source"] == "criteria"
-    assert r2["slide_protection"]["mean_error"] < run["slide_protection"]["mean_error"] - 0.01
+    run = json.loads(r.stdout)['sdbms'][0]
+    ref = run['references']['s_ref']
+    assert (
+        ref['values'] == [0.3, 0.2] and 'recorded parameters of /sdbm1/controller' in ref['source']
+    )
+    assert (
+        10.5 <= ref['from_s'][1] <= t_set + 1.0
+    )  # the change's stamp is the controller's simulated time
+    assert abs(run['slide_protection']['mean_error']) < 0.01
+    # the same bag judged against a fixed s_R = 0.3 (a criteria file overrides the recording) sees
+    # the retune
+    c = tmp_path / 'c.yaml'
+    c.write_text('s_ref: 0.3\n')
+    r2 = json.loads(sdbm(env, 'bag', 'check', str(bag), '--json', '--criteria', str(c)).stdout)[
+        'sdbms'
+    ][0]
+    assert r2['references']['s_ref']['source'] == 'criteria'
+    assert r2['slide_protection']['mean_error'] < run['slide_protection']['mean_error'] - 0.01
 
 
 def test_clean_stop_on_sigint_loses_nothing_that_arrived(tmp_path, domain_id):
-    bag = tmp_path / "sigint"
-    p = launch(["--scenario", "fig6", "--composed", "--record", str(bag)], domain_id, tmp_path)
-    obs = Observer(["/sdbm1"], domain_id)
+    bag = tmp_path / 'sigint'
+    p = launch(['--scenario', 'fig6', '--composed', '--record', str(bag)], domain_id, tmp_path)
+    obs = Observer(['/sdbm1'], domain_id)
     try:
-        obs.wait_for(lambda: obs.status.get("/sdbm1") == "running", 40, "the scenario to run")
+        obs.wait_for(lambda: obs.status.get('/sdbm1') == 'running', 40, 'the scenario to run')
         time.sleep(2.0)
         p.send_signal(signal.SIGINT)
         out, _ = p.communicate(timeout=60)
         assert p.returncode == 130, out
     finally:
         obs.close()
-    log = (tmp_path / "launch" / "recorder.log").read_text()
-    received = int(re.search(r"bag closed: (\d+) messages", log).group(1))
-    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    assert info["message_count"] == received > 1000
+    log = (tmp_path / 'launch' / 'recorder.log').read_text()
+    received = int(re.search(r'bag closed: (\d+) messages', log).group(1))
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['message_count'] == received > 1000
 
 
 def test_sigkill_of_the_recorder_then_repair(tmp_path, domain_id):
-    bag = tmp_path / "killed"
-    obs = Observer(["/sdbm1"], domain_id)
+    bag = tmp_path / 'killed'
+    obs = Observer(['/sdbm1'], domain_id)
     try:
-        p = launch(["--scenario", "fig6", "--composed", "--record", str(bag)], domain_id, tmp_path)
-        obs.wait_for(lambda: obs.status.get("/sdbm1") == "running", 40, "the scenario to run")
+        p = launch(['--scenario', 'fig6', '--composed', '--record', str(bag)], domain_id, tmp_path)
+        obs.wait_for(lambda: obs.status.get('/sdbm1') == 'running', 40, 'the scenario to run')
         time.sleep(3.0)
-        rec = [pid for pid, cmd in _children(p.pid) if "sdbm_ros.nodes recorder" in cmd]
+        rec = [pid for pid, cmd in _children(p.pid) if 'sdbm_ros.nodes recorder' in cmd]
         assert len(rec) == 1
-        seen = len(obs.array("/sdbm1", "wheel/creep"))
+        seen = len(obs.array('/sdbm1', 'wheel/creep'))
         os.kill(rec[0], signal.SIGKILL)
         out, _ = p.communicate(timeout=60)
-        assert p.returncode == 1 and "recorder died" in out
+        assert p.returncode == 1 and 'recorder died' in out
     finally:
         obs.close()
     env = env_for(domain_id, tmp_path)
-    r = sdbm(env, "bag", "info", str(bag))
-    assert r.returncode == 2 and "repair" in r.stderr
-    r = sdbm(env, "bag", "repair", str(bag))
+    r = sdbm(env, 'bag', 'info', str(bag))
+    assert r.returncode == 2 and 'repair' in r.stderr
+    r = sdbm(env, 'bag', 'repair', str(bag))
     assert r.returncode == 0, r.stderr
-    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    creep = [t for t in info["topics_with_message_count"] if t["topic_metadata"]["name"] == "/sdbm1/wheel/creep"][0]
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    creep = [
+        t
+        for t in info['topics_with_message_count']
+        if t['topic_metadata']['name'] == '/sdbm1/wheel/creep'
+    ][0]
     # at most the last second (flush period 0.5 s, 200 Hz) is lost
-    assert creep["message_count"] >= seen - 200
-    r = sdbm(env, "bag", "info", str(bag))
+    assert creep['message_count'] >= seen - 200
+    r = sdbm(env, 'bag', 'info', str(bag))
     assert r.returncode == 0
 
 
@@ -160,13 +211,18 @@ from sdbm_ros.nodes.base import GRAPH_QOS, set_stamp
 n_sdbm, seconds = int(sys.argv[1]), float(sys.argv[2])
 rclpy.init()
 node = Node("full_rate_publisher")
-topics = [("vehicle/velocity", TwistStamped), ("wheel/velocity", TwistStamped), ("wheel/creep", Vector3Stamped),
-          ("driver/torque_demand", WrenchStamped), ("drive/torque_ref", WrenchStamped), ("brake/torque_ref", WrenchStamped),
-          ("drive/torque", WrenchStamped), ("brake/torque", WrenchStamped), ("controller/mode", String),
+topics = [("vehicle/velocity", TwistStamped), ("wheel/velocity", TwistStamped), ("wheel/creep",
+Vector3Stamped),
+          ("driver/torque_demand", WrenchStamped), ("drive/torque_ref", WrenchStamped),
+          ("brake/torque_ref", WrenchStamped),
+          ("drive/torque", WrenchStamped), ("brake/torque", WrenchStamped), ("controller/mode",
+          String),
           ("driver/status", String)]
-pubs = [(node.create_publisher(cls, f"/sdbm{i}/{t}", GRAPH_QOS), cls) for i in range(1, n_sdbm + 1) for t, cls in topics]
+pubs = [(node.create_publisher(cls, f"/sdbm{i}/{t}", GRAPH_QOS), cls) for i in range(1, n_sdbm + 1)
+for t, cls in topics]
 t0 = time.time()
-while any(p.get_subscription_count() == 0 for p, _ in pubs):  # wait for the recorder on every topic
+# wait for the recorder on every topic
+while any(p.get_subscription_count() == 0 for p, _ in pubs):
     rclpy.spin_once(node, timeout_sec=0.05)
     if time.time() - t0 > 30:
         sys.exit("recorder never subscribed")
@@ -192,67 +248,110 @@ print(sent[0], len(pubs), flush=True)
 """
 
 
-@pytest.mark.parametrize("n_sdbm", [3])
+@pytest.mark.parametrize('n_sdbm', [3])
 def test_recorder_keeps_up_with_the_full_rate_of_several_sdbms(tmp_path, domain_id, n_sdbm):
     env = env_for(domain_id, tmp_path)
-    bag = tmp_path / "full"
-    rec = subprocess.Popen([sys.executable, "-m", "sdbm_ros.nodes", "recorder", "--ros-args", "-p", f"output:={bag}",
-                            "-p", "regex:=^/sdbm"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    bag = tmp_path / 'full'
+    rec = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'sdbm_ros.nodes',
+            'recorder',
+            '--ros-args',
+            '-p',
+            f'output:={bag}',
+            '-p',
+            'regex:=^/sdbm',
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
-        pub = subprocess.run([sys.executable, "-c", FULL_RATE_PUB, str(n_sdbm), "5.0"], env=env, capture_output=True,
-                             text=True, timeout=120)
+        pub = subprocess.run(
+            [sys.executable, '-c', FULL_RATE_PUB, str(n_sdbm), '5.0'],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert pub.returncode == 0, pub.stderr
         ticks, n_topics = map(int, pub.stdout.split())
     finally:
         rec.send_signal(signal.SIGINT)
         out, _ = rec.communicate(timeout=60)
     assert rec.returncode == 0, out
-    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    counts = {
+        t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']
+    }
     assert len(counts) == n_topics == 10 * n_sdbm
     assert ticks > 800  # ~200 Hz for 5 s
-    assert all(c == ticks for c in counts.values()), {k: v for k, v in counts.items() if v != ticks}
+    assert all(c == ticks for c in counts.values()), {
+        k: v for k, v in counts.items() if v != ticks
+    }
 
 
 def test_a_wall_time_run_as_processes_passes_the_check_on_time_and_complete(tmp_path, domain_id):
-    """Issue #8: the deployed shape (every node its own process) holds its rate; the bag shows it."""
-    bag = tmp_path / "wall"
-    p = launch(["--scenario", "fig6", "--wall-time", "--record", str(bag)], domain_id, tmp_path)
+    """
+    Issue #8: the deployed shape (every node its own process) holds its rate.
+
+    The bag shows it.
+    """
+    bag = tmp_path / 'wall'
+    p = launch(['--scenario', 'fig6', '--wall-time', '--record', str(bag)], domain_id, tmp_path)
     out, _ = p.communicate(timeout=180)
     assert p.returncode == 0, out
     env = env_for(domain_id, tmp_path)
-    crit = tmp_path / "crit.yaml"  # 99.9 % on time is a bench figure (make bench); a loaded CI machine gets 99 %
-    crit.write_text("min_on_time: 0.99\n")
-    r = sdbm(env, "bag", "check", str(bag), "--json", "--criteria", str(crit))
+    crit = (
+        tmp_path / 'crit.yaml'
+    )  # 99.9 % on time is a bench figure (make bench); a loaded CI machine gets 99 %
+    crit.write_text('min_on_time: 0.99\n')
+    r = sdbm(env, 'bag', 'check', str(bag), '--json', '--criteria', str(crit))
     rep = json.loads(r.stdout)
-    s = rep["sdbms"][0]
-    failed = [v for v in s["verdicts"] if not v["passed"]]
+    s = rep['sdbms'][0]
+    failed = [v for v in s['verdicts'] if not v['passed']]
     assert r.returncode == 0, failed
-    tm = s["timing"]
-    assert tm["ticks"] > 3000 and tm["on_time"] >= 0.99
-    assert tm["loop_latency_p50_us"] is not None  # measured (its size is a bench figure: make bench)
-    assert max(c["missing"] for c in s["completeness"].values()) <= 5  # none, or a few at the very end
-    # the loop does not chatter: the wall-time run changes mode as often as the offline (= sim-time) loop,
+    tm = s['timing']
+    assert tm['ticks'] > 3000 and tm['on_time'] >= 0.99
+    assert (
+        tm['loop_latency_p50_us'] is not None
+    )  # measured (its size is a bench figure: make bench)
+    assert (
+        max(c['missing'] for c in s['completeness'].values()) <= 5
+    )  # none, or a few at the very end
+    # the loop does not chatter: the wall-time run changes mode as often as the offline (=
+    # sim-time) loop,
     # within 2x (issue #11: 275 mode changes in one wall-time stop before the event-driven graph)
     from sdbm_ros.bag.reader import read_bag
     from sdbm_ros.core.closed_loop import simulate_scenario
     from sdbm_ros.core.config import config_path
     from sdbm_ros.core.design import load_design_config
     from sdbm_ros.core.scenario import load_scenario
-    modes = read_bag(bag).runs["/sdbm1"].series["controller/mode"].cols["mode"]
-    wall_changes = sum(1 for a, b in zip(modes[:-1], modes[1:]) if a != b and "idle" not in (a, b))
-    tr = simulate_scenario(load_design_config(config_path("design.yaml"))[1], load_scenario("fig6"))
+
+    modes = read_bag(bag).runs['/sdbm1'].series['controller/mode'].cols['mode']
+    wall_changes = sum(1 for a, b in zip(modes[:-1], modes[1:]) if a != b and 'idle' not in (a, b))
+    tr = simulate_scenario(
+        load_design_config(config_path('design.yaml'))[1], load_scenario('fig6')
+    )
     sim_changes = int((tr.mode[1:] != tr.mode[:-1]).sum())
     assert wall_changes <= 2 * sim_changes + 2, (wall_changes, sim_changes, list(modes))
 
 
-def test_sigint_stops_a_loaded_multi_sdbm_launch_quickly_with_the_bag_complete(tmp_path, domain_id):
+def test_sigint_stops_a_loaded_multi_sdbm_launch_quickly_with_the_bag_complete(
+    tmp_path, domain_id
+):
     """Issue #8, goal 5: Ctrl-C under full load; every process gone, the bag complete."""
-    bag = tmp_path / "busy"
-    p = launch(["--sdbms", "3", "--scenario", "low_adhesion_stop", "--wall-time", "--record", str(bag)], domain_id,
-               tmp_path)
+    bag = tmp_path / 'busy'
+    p = launch(
+        ['--sdbms', '3', '--scenario', 'low_adhesion_stop', '--wall-time', '--record', str(bag)],
+        domain_id,
+        tmp_path,
+    )
     time.sleep(12.0)
-    kids = [int(d.name) for d in Path("/proc").iterdir() if d.name.isdigit() and _ppid(d) == p.pid]
+    kids = [int(d.name) for d in Path('/proc').iterdir() if d.name.isdigit() and _ppid(d) == p.pid]
     assert len(kids) == 16  # 15 nodes and the recorder
     t0 = time.monotonic()
     p.send_signal(signal.SIGINT)
@@ -260,15 +359,19 @@ def test_sigint_stops_a_loaded_multi_sdbm_launch_quickly_with_the_bag_complete(t
     dt = time.monotonic() - t0
     assert p.returncode == 130, out
     assert dt < 5.0, dt
-    assert not [k for k in kids if Path(f"/proc/{k}").exists() and _ppid(Path(f"/proc/{k}")) is not None]
-    r = sdbm(env_for(domain_id, tmp_path), "bag", "info", str(bag), "--json")
-    assert r.returncode == 0 and "warning" not in r.stderr
-    assert json.loads(r.stdout)["messages"] > 5000  # several seconds of 30 topics at 200 Hz (how many: the load)
+    assert not [
+        k for k in kids if Path(f'/proc/{k}').exists() and _ppid(Path(f'/proc/{k}')) is not None
+    ]
+    r = sdbm(env_for(domain_id, tmp_path), 'bag', 'info', str(bag), '--json')
+    assert r.returncode == 0 and 'warning' not in r.stderr
+    assert (
+        json.loads(r.stdout)['messages'] > 5000
+    )  # several seconds of 30 topics at 200 Hz (how many: the load)
 
 
 def _ppid(d: Path):
     try:
-        st = (d / "stat").read_text().split()
-        return None if st[2] == "Z" else int(st[3])
+        st = (d / 'stat').read_text().split()
+        return None if st[2] == 'Z' else int(st[3])
     except (OSError, IndexError):
         return None
