@@ -81,7 +81,7 @@ def _find_node(node, fqn: str, timeout: float) -> str | None:
     As soon as the graph can tell.
 
     Discovery of the other participants takes a moment: wait until the node shows up, or until the
-    graph has shown other nodes for a second and not this one (then it is not there), or
+    graph has shown other nodes for 3.5 s and not this one (then it is not there), or
     ``timeout``.
     """
     import time
@@ -99,7 +99,8 @@ def _find_node(node, fqn: str, timeout: float) -> str | None:
             return None
         if names and others_since is None:
             others_since = time.monotonic()
-        if others_since is not None and time.monotonic() - others_since > 1.5:
+        # Fast DDS announces a participant every 3 s (measured): after that long it would be here
+        if others_since is not None and time.monotonic() - others_since > 3.5:
             return f'node {fqn} is not on the graph' + _did_you_mean(fqn, names)
     return f'node {fqn} not found (no node on ROS_DOMAIN_ID within {timeout:g} s)'
 
