@@ -99,6 +99,10 @@ class Criteria:
     max_stopping_distance_m: float | None = None
     max_stopping_time_s: float | None = None
     min_adhesion_utilisation: float | None = None
+    # a track's sudden drops: back in band |s - s_R| <= recovery_band for recovery_hold s
+    recovery_band: float = 0.05
+    recovery_hold: float = 0.5  # s
+    max_recovery_s: float | None = None  # s, optional limit on the time back to the band
 
     @classmethod
     def from_file(cls, path) -> 'Criteria':
@@ -138,7 +142,7 @@ DEFAULT_REFERENCES = {'s_ref': 0.3, 'v_s_ref': -3.0, 'v_cutoff': 3.0 / 3.6}
 
 def references(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[dict[str, np.ndarray], dict]:
     """
-    s_R, v_s,R and the cut-off speed at every sample time, and where each came from.
+    S_R, v_s,R and the cut-off speed at every sample time, and where each came from.
 
     A value in the criteria wins; else the controller's recorded parameters
     (``<ns>/controller/parameters``: the set at start and after every change,
@@ -197,6 +201,32 @@ def rail_conditions(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[list, 
     return out, (f'recorded parameters of {run.ns.rstrip("/")}/plant' if out else None)
 
 
+def run_track(run: SdbmRun, t: np.ndarray, v: np.ndarray):
+    """
+    Return (Track, wheel position [m] per sample, note) of a run on a track.
+
+    Without a track: (None, None, note).
+
+    The track is the plant's recorded ``track`` parameter; the wheel's position is the distance
+    run (trapezoid of v from the first sample, as the plant integrates it) minus its recorded
+    ``position_offset``.
+    """
+    snaps = run.params.get('plant', [])
+    vals = snaps[-1][1] if snaps else {}
+    spec = vals.get('track') or ''
+    if not spec:
+        return None, None, None
+    from ..core.track import load_track
+
+    try:
+        track = load_track(spec)
+    except ConfigError as exc:
+        return None, None, f"the run's track cannot be read here: {exc}"
+    offset = float(vals.get('position_offset') or 0.0)
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))]) - offset
+    return track, x, None
+
+
 def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
     """
     Mean of f_x / f_x,peak(v) over the slide-protection samples.
@@ -210,6 +240,28 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
             'mean': None,
             'not_measurable': 'slide protection was never active above the cut-off speed',
         }
+    track, x, _ = run_track(run, t, v) if crit.creep is None else (None, None, None)
+    if track is not None:  # the rail condition at the wheel's position, sample by sample
+        cache: dict = {}
+        f_pk = np.full(t.shape, np.nan)
+        for i in np.nonzero(slide_all)[0]:
+            cp = track.creep_at(float(x[i]))
+            key = (
+                tuple(round(getattr(cp, k), 5) for k in ('mu0', 'A', 'B', 'KA', 'KS')),
+                round(float(v[i]), 1),
+            )
+            if key not in cache:
+                cache[key] = peak(key[1], cp)[1]
+            f_pk[i] = cache[key]
+        ok = slide_all & np.isfinite(f_pk) & (f_pk > 0) & np.isfinite(f_x)
+        if ok.any():
+            return {
+                'mean': float(np.mean(f_x[ok] / f_pk[ok])),
+                'samples': int(ok.sum()),
+                'definition': 'mean f_x / f_x,peak(v) over slide protection above the cut-off; '
+                "f_x,peak: the Polach peak of the rail condition at the sample's speed",
+                'rail_condition_from': f"the track {track.name} at the wheel's position",
+            }
     rails, source = rail_conditions(run, crit, t)
     if not rails:
         return {
@@ -239,6 +291,40 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
         "peak of the rail condition at the sample's speed",
         'rail_condition_from': source,
     }
+
+
+def _drop_recovery(track, x, t, s, v, braking, s_ref, crit) -> list[dict]:
+    """
+    Return, per sudden drop of adhesion the wheel met while braking, the time to the band.
+
+    Back in band: |s - s_R| <= ``recovery_band`` held for ``recovery_hold`` s.
+    """
+    out = []
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.005
+    hold = max(1, int(round(crit.recovery_hold / dt)))
+    for pos, mu_a, mu_b in track.drops():
+        idx = np.nonzero(x >= pos)[0]
+        if not idx.size or not braking[idx[0]]:
+            continue
+        i0 = int(idx[0])
+        inband = np.abs(s - s_ref) <= crit.recovery_band
+        rec = None
+        for j in range(i0, t.size - hold):
+            if inband[j:j + hold].all():
+                rec = float(t[j] - t[i0])
+                break
+        out.append(
+            {
+                'position_m': float(pos),
+                'mu0_before': mu_a,
+                'mu0_after': mu_b,
+                't_s': float(t[i0]),
+                'v_mps': float(v[i0]),
+                'recovery_s': rec,
+                'max_s_after': float(s[i0:i0 + int(round(2.0 / dt))].max()),
+            }
+        )
+    return out
 
 
 def _intervals(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
@@ -350,6 +436,18 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
             }
     else:
         res['stopping'] = None
+    # a track: where the wheel met a sudden drop of adhesion, and how soon the creepage was back
+    track, x, note = run_track(run, t, v)
+    res['track'] = (
+        None
+        if track is None
+        else {
+            'name': track.name,
+            'drops': _drop_recovery(track, x, t, s, v, braking, ref['s_ref'], crit),
+        }
+    )
+    if note:
+        res['track'] = {'note': note}
     # adhesion utilisation
     res['adhesion_utilisation'] = _adhesion_utilisation(
         run, crit, t, v, f_x, (mode == 'slide_protection') & above
@@ -544,6 +642,16 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
             d is not None and d <= c.max_stopping_time_s,
             's',
         )
+    for dr in (r.get('track') or {}).get('drops', []):
+        if c.max_recovery_s is not None:
+            rec = dr['recovery_s']
+            add(
+                f'creepage back in band after the drop at {dr["position_m"]:g} m',
+                rec if rec is not None else 'never',
+                f'<= {c.max_recovery_s}',
+                rec is not None and rec <= c.max_recovery_s,
+                's',
+            )
     if c.min_adhesion_utilisation is not None:
         u = r['adhesion_utilisation']['mean']
         add(

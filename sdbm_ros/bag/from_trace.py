@@ -16,15 +16,18 @@ from .writer import BagWriter, typestore
 from ..core.interface import PARAMETER_EVENT, PARAMETERS, TOPICS
 
 
-def setup_parameters(setup, creep) -> dict[str, dict]:
+def setup_parameters(setup, creep, track=None, position_offset: float = 0.0) -> dict[str, dict]:
     """
-    Return the node parameters of an offline run that the checks read.
+    Return the node parameters of an offline run that the checks read, flat.
 
-    (references, rail condition), flat.
+    The references and the rail condition (with a track: its file and the wheel's offset).
     """
     c = setup.controller
+    plant: dict = {f'creep.{k}': float(v) for k, v in creep.as_dict().items()}
+    if track is not None:
+        plant.update(track=track.source, position_offset=float(position_offset))
     return {
-        'plant': {f'creep.{k}': float(v) for k, v in creep.as_dict().items()},
+        'plant': plant,
         'controller': {
             's_ref': float(c.s_ref),
             'v_s_ref': float(c.v_s_ref),

@@ -54,6 +54,7 @@ class Trace:
     T_D: np.ndarray
     T_B: np.ndarray
     mode: np.ndarray  # str
+    x: np.ndarray | None = None  # the wheel's position along the track [m]
 
 
 def simulate(
@@ -64,11 +65,16 @@ def simulate(
     v0: float,
     duration: float,
     scenario: Scenario | None = None,
+    track=None,
+    position_offset: float = 0.0,
 ) -> Trace:
     """
     Run the closed loop for ``duration`` s with ``demand(t)`` [N m].
 
-    With a ``scenario`` the run also stops as the scenario says (standstill hold).
+    With a ``scenario`` the run also stops as the scenario says (standstill hold).  With a
+    ``track`` (:class:`sdbm_ros.core.track.Track`) the rail condition is the track's at the
+    wheel's position: the distance run (trapezoidal in v, as the plant node integrates it)
+    minus ``position_offset`` [m behind the vehicle's front].
     """
     p = setup.controller
     dt = p.Ts
@@ -81,9 +87,14 @@ def simulate(
     rows, modes = [], []
     n = int(round(duration / dt))
     stopped_since = None
+    pos = 0.0
+    positions = []
     for i in range(n + 1):
         t = i * dt
+        if track is not None:
+            creep = track.creep_at(pos - position_offset)
         k = kinematics(x, vp, creep)
+        positions.append(pos)
         dem = demand(t)
         out, cst = controller_step(cst, dem, x.v, k.s, k.v_s, p)
         fifo.append((out.T_D_ref, out.T_B_ref))
@@ -99,12 +110,24 @@ def simulate(
                 stopped_since = None
             if scenario.is_finished(t, x.v, stopped_since):
                 break
+        v_before = x.v
         x, info = integrate(x, T_D, T_B, dt, vp, creep, h0=h)
         h = info.h_next
+        pos += 0.5 * (v_before + x.v) * dt
     a = np.asarray(rows)
-    cols = {f.name: a[:, j] for j, f in enumerate(fields(Trace)) if f.name != 'mode'}
-    return Trace(**cols, mode=np.asarray(modes))
+    cols = {f.name: a[:, j] for j, f in enumerate(fields(Trace)) if f.name not in ('mode', 'x')}
+    return Trace(**cols, mode=np.asarray(modes), x=np.asarray(positions) - position_offset)
 
 
-def simulate_scenario(setup: SdbmSetup, sc: Scenario) -> Trace:
-    return simulate(setup, sc.creep, sc.demand_at, v0=sc.v0, duration=sc.max_duration, scenario=sc)
+def simulate_scenario(setup: SdbmSetup, sc: Scenario, index: int = 1) -> Trace:
+    """Run a scenario offline; ``index``: which SDBM of the vehicle (its wheel position)."""
+    return simulate(
+        setup,
+        sc.creep,
+        sc.demand_at,
+        v0=sc.v0,
+        duration=sc.max_duration,
+        scenario=sc,
+        track=sc.track,
+        position_offset=sc.wheel_position(index),
+    )

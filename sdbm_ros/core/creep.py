@@ -110,6 +110,12 @@ NAMED_SETS: dict[str, PolachParams] = {
     'fig6': PolachParams(mu0=0.1, A=0.4, B=0.6),
     # Fig. 7: critical slippery rails (steeper falling branch)
     'fig7': PolachParams(mu0=0.15, A=0.15, B=0.95),
+    # rail conditions of the track files (sdbm_ros.core.track): illustrative values inside the
+    # ranges usually quoted for them (wet 0.15-0.25, leaves 0.05-0.1, oil or grease below 0.05),
+    # not measurements; the falling-branch shape (A, B) is the paper's Fig. 6 one
+    'wet': PolachParams(mu0=0.2, A=0.4, B=0.6),
+    'leaves': PolachParams(mu0=0.08, A=0.3, B=0.8),
+    'oil': PolachParams(mu0=0.05, A=0.4, B=0.6),
 }
 
 
@@ -141,7 +147,7 @@ def creep_force(s, v_s, p: PolachParams):
 
 def creep_force_partials(s: float, v_s: float, p: PolachParams) -> tuple[float, float, float]:
     """
-    f_x and its partial derivatives w.r.t. s and v_s, for scalars.
+    F_x and its partial derivatives w.r.t. s and v_s, for scalars.
 
     Returns ``(f_x, df_x/ds, df_x/dv_s)``.  This is the integrator's inner
     loop, so it uses :mod:`math` on floats; it evaluates the same eqs. (12)

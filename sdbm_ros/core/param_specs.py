@@ -246,6 +246,23 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ParamSpec('creep.KS', 100.0, 'Polach K_S, eq. (12)', '', 0.1, 1e5),
         ParamSpec('initial_v', 0.0, 'initial vehicle speed (wheel rolling)', 'm/s', 0.0, 150.0),
         ParamSpec(
+            'track',
+            '',
+            "rail conditions along the line: a track name or file (config/tracks/); '' = the "
+            'creep set above everywhere',
+            read_only=True,
+        ),
+        ParamSpec(
+            'position_offset',
+            0.0,
+            "this wheel's distance behind the vehicle's front (with a track: a trailing wheel "
+            'meets a patch later)',
+            'm',
+            0.0,
+            1000.0,
+            read_only=True,
+        ),
+        ParamSpec(
             'publish_clock',
             False,
             "simulated time: the plant is the clock (the lockstep's master) and publishes /clock",
@@ -602,7 +619,7 @@ def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
 
 def markdown() -> str:
     """
-    docs/parameters.md: every node's parameters from the table.
+    Docs/parameters.md: every node's parameters from the table.
 
     (a test compares the file with this).
     """

@@ -12,7 +12,10 @@ A scenario file (YAML)::
       - {t: 20.0, torque: -2000.0, ramp: 1.0}   # optional: reach it linearly within 1 s
     end: {standstill_hold: 2.0, max_duration: 60.0}
 
-``creep`` may also be the name of a shipped set (``creep: fig6``).  The run
+``creep`` may also be the name of a shipped set (``creep: fig6``); ``track: NAME|FILE``
+names rail conditions along the line instead (:mod:`sdbm_ros.core.track`), and
+``wheel_positions: [0.0, 2.5, ...]`` places the SDBMs along the vehicle [m behind its
+front; SDBM i gets entry i, cycled], so the leading wheel meets a patch first.  The run
 ends ``standstill_hold`` seconds after the vehicle stopped under a braking
 demand, or at ``max_duration``.
 """
@@ -48,6 +51,14 @@ class Scenario:
     max_duration: float = 60.0  # s
     v_stop: float = 0.01  # m/s, counts as standstill
     source: str = ''  # the file it came from
+    track: object = None  # a sdbm_ros.core.track.Track: rail conditions along the line, or None
+    wheel_positions: tuple[float, ...] = ()  # m behind the vehicle's front, per SDBM (cycled)
+
+    def wheel_position(self, index: int) -> float:
+        """Return the position [m behind the front] of SDBM ``index`` (1-based)."""
+        if not self.wheel_positions:
+            return 0.0
+        return self.wheel_positions[(index - 1) % len(self.wheel_positions)]
 
     def demand_at(self, t: float) -> float:
         """T_des(t) [N m]: piecewise constant, with optional linear ramps."""
@@ -91,12 +102,45 @@ def scenario_from_mapping(data, *, where: str) -> Scenario:
         raise ConfigError(
             f'{where}: a scenario must be a mapping with name, creep, initial, demand, end'
         )
-    unknown = set(data) - {'name', 'creep', 'initial', 'demand', 'end', 'description'}
+    unknown = set(data) - {
+        'name',
+        'creep',
+        'track',
+        'wheel_positions',
+        'initial',
+        'demand',
+        'end',
+        'description',
+    }
     if unknown:
         raise ConfigError(f'{where}: unknown field(s) {sorted(unknown)}')
     name = str(data.get('name', Path(where).stem))
+    track = None
+    if 'track' in data:
+        from .track import load_track
+
+        if 'creep' in data:
+            raise ConfigError(
+                f"{where}: give either 'creep' (one rail condition) or 'track', not both"
+            )
+        spec = data['track']
+        if not isinstance(spec, str):
+            raise ConfigError(f'{where}.track: expected a track name or file, got {spec!r}')
+        if spec.endswith(('.yaml', '.yml')) and not Path(spec).is_absolute():
+            spec = str(Path(where).parent / spec)
+        try:
+            track = load_track(spec)
+        except ConfigError as exc:
+            raise ConfigError(f'{where}.track: {exc}') from None
+        data = {**data, 'creep': track.segments[0].creep.as_dict()}
+    pos = data.get('wheel_positions', [])
+    if not isinstance(pos, list) or not all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
+        for x in pos
+    ):
+        raise ConfigError(f'{where}.wheel_positions: expected a list of distances >= 0 [m]')
     if 'creep' not in data:
-        raise ConfigError(f"{where}: missing field 'creep'")
+        raise ConfigError(f"{where}: missing field 'creep' (or 'track')")
     creep = data['creep']
     if isinstance(creep, str):
         if creep not in NAMED_SETS:
@@ -146,6 +190,8 @@ def scenario_from_mapping(data, *, where: str) -> Scenario:
         standstill_hold=_num(end, 'standstill_hold', f'{where}.end', default=2.0, lo=0.0),
         max_duration=_num(end, 'max_duration', f'{where}.end', default=60.0, positive=True),
         v_stop=_num(end, 'v_stop', f'{where}.end', default=0.01, positive=True),
+        track=track,
+        wheel_positions=tuple(float(x) for x in pos),
     )
 
 
@@ -192,9 +238,11 @@ def node_overrides(
     launch/sdbm.launch.py both use it.
     """
     creep = {f'creep.{k}': float(v) for k, v in sc.creep.as_dict().items()}
+    track = getattr(sc.track, 'source', '') if sc.track is not None else ''
     out: dict[str, dict] = {
         'plant': {
             **creep,
+            'track': track,
             'initial_v': float(sc.v0),
             'publish_clock': bool(sim_time),
             'real_time_factor': float(real_time_factor),

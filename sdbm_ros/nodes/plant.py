@@ -34,6 +34,7 @@ from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped
 from ..core.interface import PERIODIC, StampedCodec, TWIST, VECTOR3
 from ..core.param_specs import creep_from, vehicle_from
 from ..core.schedule import PeriodicSchedule
+from ..core.track import load_track
 from ..core.vehicle import integrate, kinematics, VehicleState
 
 
@@ -44,6 +45,8 @@ class PlantConfig:
     initial_v: float
     torque_max: float
     torque_timeout_ns: int
+    track: object = None  # sdbm_ros.core.track.Track or None
+    position_offset: float = 0.0
 
 
 class PlantNode(SdbmNode):
@@ -71,6 +74,9 @@ class PlantNode(SdbmNode):
         self._twist = StampedCodec(TWIST)
         self._vec = StampedCodec(VECTOR3)
         self.x = VehicleState.rolling(self.cfg.initial_v, self.cfg.vehicle)
+        self.pos = (
+            0.0  # distance run [m] (the vehicle's front; the wheel is position_offset behind)
+        )
         self.t_x = None  # time of self.x [ns]
         self.u = (0.0, 0.0)  # latched (T_D, T_B) [N m]
         self.h = None
@@ -99,7 +105,16 @@ class PlantNode(SdbmNode):
             initial_v=vals['initial_v'],
             torque_max=float(vals['torque_max']),
             torque_timeout_ns=int(vals['torque_timeout'] * 1e9),
+            track=load_track(vals['track']) if vals['track'] else None,
+            position_offset=float(vals['position_offset']),
         )
+
+    def creep_now(self):
+        """Return the creep-force set at the wheel's position (the track's, else the fixed set)."""
+        cfg = self.cfg
+        if cfg.track is None:
+            return cfg.creep
+        return cfg.track.creep_at(self.pos - cfg.position_offset)
 
     # ------------------------------------------------------------ scheduling
     def _wall_timer(self, info: TimerInfo = None) -> None:
@@ -190,9 +205,10 @@ class PlantNode(SdbmNode):
         cfg = self.cfg
         if self.t_x is not None and t_ns > self.t_x:
             dt = (t_ns - self.t_x) * 1e-9
+            v_before = self.x.v
             try:
                 self.x, info = integrate(
-                    self.x, self.u[0], self.u[1], dt, cfg.vehicle, cfg.creep, h0=self.h
+                    self.x, self.u[0], self.u[1], dt, cfg.vehicle, self.creep_now(), h0=self.h
                 )
             except (
                 ValueError
@@ -200,13 +216,14 @@ class PlantNode(SdbmNode):
                 self.set_fault('integration', str(exc))
             else:
                 self.h = info.h_next
+                self.pos += 0.5 * (v_before + self.x.v) * dt  # as the offline loop integrates it
                 if info.forced:
                     self.integrations_forced += 1
                     self.warn_limited(
                         'forced', f'integrator work bound reached at t = {t_ns / 1e9:.3f} s'
                     )
         self.t_x = t_ns
-        kin = kinematics(self.x, cfg.vehicle, cfg.creep)
+        kin = kinematics(self.x, cfg.vehicle, self.creep_now())
         if self.pub_clock is not None:
             c = Clock()
             c.clock.sec, c.clock.nanosec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
@@ -258,6 +275,7 @@ class PlantNode(SdbmNode):
             'integrations_forced': self.integrations_forced,
             't': (self.t_x or 0) / 1e9,
             'v': self.x.v,
+            'x': self.pos - self.cfg.position_offset,
         }
 
 

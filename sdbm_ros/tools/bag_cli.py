@@ -297,10 +297,26 @@ def plot_run(
         ':',
         color='0.3',
         label=f'cut-off {ref["v_cutoff"][0] * 3.6:.0f} km/h: below it the brake\ngets the full '
-              'demand '
+        'demand '
         '(no protection)',
     )
     ax[0].set_ylabel('velocity [m/s]')
+    from ..bag.check import run_track
+
+    track, x, _ = run_track(run, d['t'], d['v'])
+    if track is not None:  # the rail under the wheel: the track's adhesion at its position
+        ax0r = ax[0].twinx()
+        ax0r.fill_between(
+            t,
+            [track.creep_at(float(p)).mu0 for p in x],
+            color='0.6',
+            alpha=0.25,
+            step='post',
+            label=f'mu0 of the rail under the wheel (track {track.name})',
+        )
+        ax0r.set_ylabel('rail: mu0 at the wheel [-]', color='0.4')
+        ax0r.set_ylim(0, None)
+        ax0r.legend(fontsize=8, loc='lower left', bbox_to_anchor=(1.08, 0.0))
     ax1 = ax[1]
     ax1.plot(t, np.where(driving, d['v_s'], np.nan), 'C0', label='v_s (driving)')
     ax1.plot(
@@ -510,7 +526,7 @@ def cmd_check(args) -> int:
                     ''
                     if tm['loop_latency_p50_us'] is None
                     else f', loop latency p50 {tm["loop_latency_p50_us"]:.0f} us, p99 '
-                         f'{tm["loop_latency_p99_us"]:.0f} us'
+                    f'{tm["loop_latency_p99_us"]:.0f} us'
                 )
                 print(
                     f'  plant ticks: {tm["ticks"]}, late {tm["late_ticks"]}, missed '

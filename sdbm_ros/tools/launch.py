@@ -84,7 +84,7 @@ def add_parser(sub) -> None:
         type=float,
         default=1.0,
         help='with --sim-time: simulated s per wall s (default 1; 0 = as fast as the graph '
-             'answers, '
+        'answers, '
         'which a recorder or observer on a 2-core machine cannot follow without losses)',
     )
     p.add_argument(
@@ -153,10 +153,19 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
         ros = ['--ros-args', '-r', f'__ns:={ns}', *params]
         if args.sim_time:
             ros += ['-r', f'/clock:={ns}/clock']  # one simulated clock per SDBM
+        # where this SDBM sits along the vehicle (a track's patch reaches the trailing wheels
+        # later)
+        wheel = (
+            ['-p', f'position_offset:={float(sc.wheel_position(i))!r}']
+            if sc.wheel_positions
+            else []
+        )
         if args.composed:
-            cmds.append((f'{ns}/sdbm_graph', _node_cmd('sdbm_graph') + ros))
+            cmds.append((f'{ns}/sdbm_graph', _node_cmd('sdbm_graph') + ros + wheel))
         else:
-            cmds.extend((f'{ns}/{n}', _node_cmd(n) + ros) for n in NODES)
+            cmds.extend(
+                (f'{ns}/{n}', _node_cmd(n) + ros + (wheel if n == 'plant' else [])) for n in NODES
+            )
     return cmds
 
 

@@ -1,0 +1,9 @@
+# Braking from 108 km/h over a low-adhesion stretch whose adhesion recovers
+# gradually (track low_adhesion_recovery).
+name: track_low_adhesion_recovery
+track: low_adhesion_recovery
+wheel_positions: [0.0, 0.0, 12.0, 12.0]
+initial: {v: 30.0}
+demand:
+  - {t: 0.0, torque: -4000.0, ramp: 0.5}
+end: {standstill_hold: 2.0, max_duration: 90.0}
