@@ -39,3 +39,22 @@ def test_the_core_type_checks():
         timeout=600,
     )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+
+
+def test_the_public_core_api_has_docstrings():
+    """Document every public class, function and method of sdbm_ros/core (pep257 does not ask)."""
+    import ast
+
+    missing = []
+    for f in sorted((REPO / 'sdbm_ros' / 'core').glob('*.py')):
+        tree = ast.parse(f.read_text())
+        for node in tree.body:
+            if isinstance(node, (ast.FunctionDef, ast.ClassDef)) and not node.name.startswith('_'):
+                if not ast.get_docstring(node):
+                    missing.append(f'{f.name}: {node.name}')
+                if isinstance(node, ast.ClassDef):
+                    for m in node.body:
+                        public = isinstance(m, ast.FunctionDef) and not m.name.startswith('_')
+                        if public and not ast.get_docstring(m):
+                            missing.append(f'{f.name}: {node.name}.{m.name}')
+    assert not missing, missing

@@ -56,6 +56,7 @@ class ActuatorParams:
 
     @classmethod
     def from_mapping(cls, data: Mapping, *, where: str) -> 'ActuatorParams':
+        """Build from a YAML mapping (tau, T_max, rate_limit); errors name ``where``."""
         check_keys(
             data,
             known=('tau', 'T_max', 'rate_limit'),

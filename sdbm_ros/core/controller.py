@@ -126,6 +126,7 @@ class LoopParams:
 
     @classmethod
     def from_mapping(cls, data: Mapping, *, where: str) -> 'LoopParams':
+        """Build one loop from a mapping (K_R, T_V, T, T_I, schedule, v_ref, v_sched_min)."""
         check_keys(
             data,
             known=('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min'),
@@ -149,6 +150,7 @@ class LoopParams:
         return self.K_R
 
     def as_dict(self) -> dict:
+        """Return the loop parameters as a plain mapping (the YAML form)."""
         return {
             k: getattr(self, k)
             for k in ('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min')
@@ -286,11 +288,14 @@ class ControllerParams:
 
     @property
     def Ts(self) -> float:
+        """Return the sample interval 1 / rate_hz [s]."""
         return 1.0 / self.rate_hz
 
 
 @dataclass(frozen=True)
 class ControllerState:
+    """The controller between samples: both loops, the mode, the cut-off and vent supervision."""
+
     wsp: LoopState = field(default_factory=LoopState)
     wkp: LoopState = field(default_factory=LoopState)
     low_speed: bool = False
@@ -302,6 +307,8 @@ class ControllerState:
 
 @dataclass(frozen=True)
 class ControllerOutput:
+    """One sample of the controller: drive and brake torque references [N m] and the mode."""
+
     T_D_ref: float  # N m, >= 0
     T_B_ref: float  # N m, >= 0
     mode: str
@@ -323,6 +330,7 @@ def measurements_plausible(v: float, s: float, v_s: float, p: ControllerParams) 
 
 
 def demand_plausible(demand: float, p: ControllerParams) -> bool:
+    """Return True if the demand is finite and within +-demand_max [N m]."""
     return math.isfinite(demand) and abs(demand) <= p.demand_max
 
 

@@ -97,6 +97,7 @@ class PolachParams:
             raise ConfigError(f'{where}: {exc}') from None
 
     def as_dict(self) -> dict:
+        """Return mu0, A, B, KA, KS as a plain mapping."""
         return asdict(self)
 
 

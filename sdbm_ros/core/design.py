@@ -35,12 +35,16 @@ from .vehicle import VehicleParams
 
 @dataclass(frozen=True)
 class Requirements:
+    """What a loop must meet at every point: phase margin [deg] and gain margin [dB]."""
+
     phase_margin_deg: float = 30.0  # minimum phase margin [deg]
     gain_margin_db: float = 3.0  # minimum gain margin, both directions [dB]
 
 
 @dataclass(frozen=True)
 class DesignSpec:
+    """Everything the design check needs: vehicle, actuators, controller, box, delay."""
+
     vehicle: VehicleParams
     drive: ActuatorParams
     brake: ActuatorParams
@@ -52,6 +56,7 @@ class DesignSpec:
 
     @property
     def Ts(self) -> float:
+        """Return the controller sample interval [s]."""
         return self.controller.Ts
 
 
@@ -71,10 +76,12 @@ def plant_z(kind: str, v: float, p: float, spec: DesignSpec) -> tuple[np.ndarray
 
 
 def loop_params(kind: str, spec: DesignSpec) -> LoopParams:
+    """Return the loop ``kind`` ('wsp' or 'wkp') of the spec's controller."""
     return spec.controller.wsp if kind == 'wsp' else spec.controller.wkp
 
 
 def open_loop(kind: str, v: float, p: float, spec: DesignSpec, loop: LoopParams | None = None):
+    """Return (num, den) in z of the sampled open loop at speed v and pole p [rad/s]."""
     loop = loop or loop_params(kind, spec)
     cn, cd = controller_tf_z(loop, v, spec.Ts)
     pn, pd = plant_z(kind, v, p, spec)
@@ -109,6 +116,7 @@ def nyquist_count(num, den, r: float = 1.0 - 1e-7) -> dict:
 
 
 def closed_loop_poles(num, den, k: float = 1.0) -> np.ndarray:
+    """Return the closed-loop poles in z of num/den with the loop gain scaled by k."""
     return np.roots(np.polyadd(den, k * np.asarray(num)))
 
 
@@ -136,6 +144,8 @@ def _gain_limit(num, den, up: bool) -> float:
 
 @dataclass
 class PointResult:
+    """The analysis of one loop at one speed and box point: stability and margins."""
+
     kind: str
     v: float
     pole: float  # rad/s, continuous-time s_P
@@ -150,6 +160,7 @@ class PointResult:
     poles_s: list = field(default_factory=list)  # closed-loop poles mapped to s = ln(z)/Ts [rad/s]
 
     def ok(self, req: Requirements) -> bool:
+        """Return True if the point is stable and meets the margin requirements."""
         return (
             self.stable
             and self.phase_margin_deg is not None
@@ -160,6 +171,7 @@ class PointResult:
         )
 
     def as_dict(self) -> dict:
+        """Return the point as a JSON-ready mapping (infinities as None)."""
         d = {
             k: getattr(self, k)
             for k in (
@@ -191,6 +203,7 @@ def analyse_point(
     margins: bool = True,
     loop: LoopParams | None = None,
 ) -> PointResult:
+    """Analyse loop ``kind`` at speed v and box point ``params``: poles, margins, bandwidth."""
     sig = float(
         sigma_approx(v, params['s0'], params['mu0'], params['A'], params['B'], params['k'])
     )
@@ -236,12 +249,15 @@ def _margins(res: PointResult, num, den, Ts: float) -> None:
 
 
 def speed_grid(spec: DesignSpec) -> np.ndarray:
+    """Return the log-spaced speeds [m/s] the check uses over the box's range."""
     lo, hi = spec.box.v
     return np.geomspace(lo, hi, spec.n_v) if hi > lo else np.array([lo])
 
 
 @dataclass
 class LoopReport:
+    """The check of one loop over the box and the speeds: every point, the worst, failures."""
+
     kind: str
     loop: LoopParams
     points: list[PointResult]  # every (v, box point) checked
@@ -251,6 +267,7 @@ class LoopReport:
     failures: list[PointResult]
 
     def summary(self, req: Requirements) -> dict:
+        """Return the report as a JSON-ready mapping (controller, worst case, failures)."""
         w = self.worst
         bw_ok = w.bandwidth_rad_s is not None and w.bandwidth_rad_s > self.worst_pole
         return {
@@ -450,6 +467,8 @@ def nonlinear_tracking(
 # ------------------------------------------------------------ config file
 @dataclass(frozen=True)
 class NonlinearCheck:
+    """Steady-state tracking runs with the nonlinear model: creep sets and demands."""
+
     sets: tuple[str, ...] = ('fig6', 'fig7')
     brake_demand: float = 4000.0
     drive_demand: float = 6000.0

@@ -51,6 +51,8 @@ DOUBLES = {
 
 @dataclass(frozen=True)
 class Field:
+    """One field of a topic: its column name, message path, unit and meaning."""
+
     column: str  # name in tables, CSVs and bag readers
     path: str  # field path in the message
     unit: str
@@ -59,6 +61,8 @@ class Field:
 
 @dataclass(frozen=True)
 class Topic:
+    """One topic of the interface, relative to the SDBM namespace."""
+
     name: str  # relative to the SDBM's namespace
     type: str  # noqa: A003 - the ROS type, as ROS names it
     fields: tuple[Field, ...]
@@ -69,6 +73,7 @@ class Topic:
 
     @property
     def kind(self) -> str:
+        """Return 'periodic' or 'on change'."""
         return 'periodic' if self.periodic else 'on change'
 
 
@@ -193,6 +198,7 @@ PARAMETERS = 'parameters'
 
 
 def topic(name: str) -> Topic:
+    """Return the interface entry of a relative topic name."""
     return BY_NAME[name]
 
 
@@ -229,6 +235,7 @@ class StampedCodec:
         self._ts = struct.Struct('<iI')
 
     def index(self, path: str) -> int:
+        """Return the position of field ``path`` among the doubles."""
         return self.paths.index(path)
 
     def pack(self, stamp_ns: int, values) -> bytes:
@@ -251,11 +258,13 @@ class StampedCodec:
 
 
 def pack_string(text: str) -> bytes:
+    """Return the CDR bytes of a std_msgs/String with ``text``."""
     b = text.encode() + b'\x00'
     return _LE + struct.pack('<I', len(b)) + b
 
 
 def unpack_string(data: bytes, limit: int = 256) -> str:
+    """Return the text of std_msgs/String CDR bytes."""
     end = '<' if data[1] == 1 else '>'
     (ln,) = struct.unpack_from(end + 'I', data, 4)
     if ln == 0 or ln > limit or len(data) < 8 + ln:

@@ -79,6 +79,7 @@ def g_lag(tau: float) -> TF:
 
 
 def tf_mul(*tfs: TF, gain: float = 1.0) -> TF:
+    """Multiply two transfer functions given as (num, den) polynomial pairs."""
     num, den = np.array([gain]), np.array([1.0])
     for n, d in tfs:
         num, den = np.polymul(num, n), np.polymul(den, d)
@@ -135,6 +136,7 @@ class ParameterBox:
 
     @classmethod
     def from_mapping(cls, data: Mapping, *, where: str = 'box') -> 'ParameterBox':
+        """Build the box from a mapping of [min, max] ranges; errors name ``where``."""
         check_keys(data, known=_BOX_FIELDS, required=_BOX_FIELDS, where=where)
         vals = {}
         for name in _BOX_FIELDS:
@@ -152,9 +154,11 @@ class ParameterBox:
             raise ConfigError(f'{where}: {exc}') from None
 
     def as_dict(self) -> dict:
+        """Return the ranges as a plain mapping."""
         return {f.name: list(getattr(self, f.name)) for f in fields(self)}
 
     def contains(self, cp: PolachParams) -> bool:
+        """Return True if the creep set lies inside the box (mu0, A, B)."""
         return (
             self.mu0[0] <= cp.mu0 <= self.mu0[1]
             and self.A[0] <= cp.A <= self.A[1]

@@ -25,6 +25,8 @@ from .vehicle import VehicleParams
 
 @dataclass(frozen=True)
 class ParamSpec:
+    """One node parameter: name, default, description, unit, range, choices."""
+
     name: str
     default: Any
     description: str
@@ -36,9 +38,11 @@ class ParamSpec:
 
     @property
     def type(self) -> type:  # noqa: A003 - the parameter's Python type
+        """Return the parameter's Python class, that of its default."""
         return type(self.default)
 
     def check(self, value: Any, where: str) -> Any:
+        """Return ``value`` if it fits the spec, else raise a ConfigError naming it."""
         t = self.type
         if t is float and isinstance(value, int) and not isinstance(value, bool):
             # rcl's parser makes `3` an integer and the node then refuses it: say so before
@@ -71,6 +75,7 @@ class ParamSpec:
         return value
 
     def doc(self) -> str:
+        """Return the description with unit and range, as the docs and descriptors show it."""
         rng = f' [{self.lo}, {self.hi}]' if self.lo is not None or self.hi is not None else ''
         return f'{self.description} ({self.unit}{rng})' if self.unit or rng else self.description
 
@@ -488,10 +493,12 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
 
 
 def defaults(node: str) -> dict[str, Any]:
+    """Return a node's parameters at their defaults."""
     return {p.name: p.default for p in NODE_PARAMS[node]}
 
 
 def flatten(d: Mapping, prefix: str = '') -> dict[str, Any]:
+    """Flatten nested mappings into dotted names (wsp: {K_R: ..} -> wsp.K_R)."""
     out: dict[str, Any] = {}
     for k, v in d.items():
         key = f'{prefix}{k}'
@@ -576,20 +583,24 @@ def _sub(vals: Mapping[str, Any], prefix: str) -> dict[str, Any]:
 
 
 def vehicle_from(vals: Mapping[str, Any]) -> VehicleParams:
+    """Build the VehicleParams from flat plant parameter values."""
     return VehicleParams.from_mapping(_sub(vals, 'vehicle'), where='vehicle')
 
 
 def creep_from(vals: Mapping[str, Any]) -> PolachParams:
+    """Build the PolachParams from flat plant parameter values."""
     return PolachParams.from_mapping(_sub(vals, 'creep'), where='creep')
 
 
 def actuator_from(vals: Mapping[str, Any], *, where: str) -> ActuatorParams:
+    """Build the ActuatorParams of the brake or the drive from flat values."""
     return ActuatorParams.from_mapping(
         {k: vals[k] for k in ('tau', 'T_max', 'rate_limit')}, where=where
     )
 
 
 def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
+    """Build the ControllerParams from flat controller parameter values."""
     try:
         return ControllerParams(
             wsp=LoopParams.from_mapping(_sub(vals, 'wsp'), where='wsp'),

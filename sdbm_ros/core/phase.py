@@ -53,13 +53,16 @@ class PhaseRun:
 
     @property
     def mode(self) -> str:
+        """Return 'braking' or 'driving'."""
         return 'braking' if self.T_B > 0.0 else 'driving'
 
     @property
     def torque(self) -> float:
+        """Return the constant torque of the run [N m]."""
         return self.T_B if self.T_B > 0.0 else self.T_D
 
     def summary(self) -> dict:
+        """Return the run as one row of the stability table."""
         return {
             'mode': self.mode,
             'torque_Nm': self.torque,

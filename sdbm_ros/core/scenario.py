@@ -36,6 +36,8 @@ from .errors import ConfigError
 
 @dataclass(frozen=True)
 class DemandStep:
+    """One step of the demand: from time t [s], torque [N m], optionally ramped."""
+
     t: float  # s, start of the step
     torque: float  # N m, T_D,des - T_B,des
     ramp: float = 0.0  # s, linear ramp from the previous value (0 = step)
@@ -43,6 +45,8 @@ class DemandStep:
 
 @dataclass(frozen=True)
 class Scenario:
+    """A driver scenario: rail condition (or track), initial speed, demand, end conditions."""
+
     name: str
     creep: PolachParams
     v0: float  # m/s, initial vehicle speed (wheel rolling)
@@ -73,6 +77,7 @@ class Scenario:
         return val
 
     def is_finished(self, t: float, v: float, stopped_since: float | None) -> bool:
+        """Return True when the scenario has ended (standstill hold or max duration)."""
         if t >= self.max_duration:
             return True
         return (
@@ -98,6 +103,7 @@ def _num(d: Mapping, key: str, where: str, *, default=None, lo=None, positive=Fa
 
 
 def scenario_from_mapping(data, *, where: str) -> Scenario:
+    """Build a Scenario from a YAML mapping; every error names the file and field."""
     if not isinstance(data, Mapping):
         raise ConfigError(
             f'{where}: a scenario must be a mapping with name, creep, initial, demand, end'
@@ -196,10 +202,12 @@ def scenario_from_mapping(data, *, where: str) -> Scenario:
 
 
 def scenario_dir() -> Path:
+    """Return the folder of the shipped scenarios (config/scenarios)."""
     return package_share() / 'config' / 'scenarios'
 
 
 def shipped_scenarios() -> list[str]:
+    """Return the names of the shipped scenarios."""
     return sorted(p.stem for p in scenario_dir().glob('*.yaml'))
 
 

@@ -123,6 +123,7 @@ class InputSlot:
             self._by_stamp.popitem(last=False)
 
     def reject(self, reason: str) -> None:
+        """Count a rejected sample and remember why."""
         self.rejected[reason] += 1
         self.last_reject = reason
 
@@ -135,6 +136,7 @@ class InputSlot:
         return self._by_stamp.get(stamp_ns)
 
     def has(self, stamp_ns: int) -> bool:
+        """Return True if the sample stamped ``stamp_ns`` came (accepted or rejected)."""
         return stamp_ns in self._by_stamp
 
     def age_ns(self, rx_now_ns: int) -> int | None:
@@ -142,11 +144,13 @@ class InputSlot:
         return None if self.latest_rx_ns is None else rx_now_ns - self.latest_rx_ns
 
     def fresh(self, rx_now_ns: int, timeout_ns: int) -> bool:
+        """Return True if an accepted sample arrived within ``limit_ns`` of ``now_ns``."""
         a = self.age_ns(rx_now_ns)
         return a is not None and a <= timeout_ns
 
     @property
     def n_rejected(self) -> int:
+        """Return how many samples were rejected so far."""
         return sum(self.rejected.values())
 
 
@@ -178,6 +182,7 @@ class TimingStats:
     max_latency_ns: int = 0
 
     def tick(self, lateness_ns: int, cb_ns: int, skipped: int = 0) -> None:
+        """Count one tick: its lateness [ns], callback time [ns] and skipped slots."""
         self.ticks += 1
         self.missed += skipped
         if lateness_ns > self.period_ns // 2:
@@ -187,6 +192,7 @@ class TimingStats:
         self.max_cb_ns = max(self.max_cb_ns, cb_ns)
 
     def latency(self, ns: int) -> None:
+        """Record one loop latency [ns]."""
         self._lat.append(ns)
         self.max_latency_ns = max(self.max_latency_ns, ns)
 
@@ -236,4 +242,5 @@ class PeriodicSchedule:
         return k, skipped, now_ns - (self.t0_ns + k * self.period_ns)
 
     def slot_ns(self, k: int) -> int:
+        """Return the scheduled time [ns] of slot k."""
         return self.t0_ns + k * self.period_ns

@@ -158,6 +158,7 @@ class VehicleState:
 
     @classmethod
     def from_creep_velocity(cls, v: float, v_s: float, vp: VehicleParams) -> 'VehicleState':
+        """Build a state from the vehicle speed and creep velocity [m/s]."""
         return cls(v=float(v), omega=(float(v) - float(v_s)) / vp.R)
 
 
@@ -180,6 +181,7 @@ def creepage(v: float, v_s: float, v_reg: float) -> float:
 
 
 def kinematics(x: VehicleState, vp: VehicleParams, cp: PolachParams) -> Kinematics:
+    """Return the creep velocity, creepage and creep force coefficient of a state."""
     v_s = x.v - vp.R * x.omega  # eq. (3)
     s = creepage(x.v, v_s, vp.v_reg)  # eq. (4), regularised
     f, _, _ = creep_force_partials(s, v_s, cp)

@@ -290,15 +290,15 @@ def cmd_phase_portrait(args: argparse.Namespace) -> int:
             f'{args.v0} m/s, v_s = 0'
         )
         print(
-            f'{"mode":>8} {"torque":>7} {"outcome":>15} {"onset [s]":>9} {"at v":>7} {"end":>12} '
-            f'{"t_end":>7}'
+            f'{"mode":>8} {"torque":>12} {"outcome":>15} {"onset [s]":>9} {"at v [m/s]":>10} '
+            f'{"end":>12} {"t_end [s]":>9}'
         )
         for r in table:
             on = '-' if r['onset_time_s'] is None else f'{r["onset_time_s"]:.2f}'
             ov = '-' if r['onset_v_mps'] is None else f'{r["onset_v_mps"]:.1f}'
             print(
-                f'{r["mode"]:>8} {r["torque_Nm"]:7.0f} {r["outcome"]:>15} {on:>9} {ov:>7} '
-                f'{r["end"]:>12} {r["end_time_s"]:7.1f}'
+                f'{r["mode"]:>8} {r["torque_Nm"]:8.0f} N m {r["outcome"]:>15} {on:>9} {ov:>10} '
+                f'{r["end"]:>12} {r["end_time_s"]:9.1f}'
             )
         print(
             f'quasi-static limit at v0 = {args.v0:g} m/s: {limit:.0f} N m = (k + lambda - 1) Q R '
