@@ -9,6 +9,7 @@ Exit codes: 0 done, 1 the node refused the change (its reason is printed),
 from __future__ import annotations
 
 import sys
+import time
 
 import yaml
 
@@ -81,7 +82,7 @@ def _find_node(node, fqn: str, timeout: float) -> str | None:
     As soon as the graph can tell.
 
     Discovery of the other participants takes a moment: wait until the node shows up, or until the
-    graph has shown other nodes for 3.5 s and not this one (then it is not there), or
+    graph has shown nothing new for 3.5 s and not this one (then it is not there), or
     ``timeout``.
     """
     import time
@@ -89,7 +90,8 @@ def _find_node(node, fqn: str, timeout: float) -> str | None:
     import rclpy
 
     t0 = time.monotonic()
-    others_since = None
+    seen: set[str] = set()
+    changed = None  # when the graph last showed a node it had not shown before
     while time.monotonic() - t0 < timeout:
         rclpy.spin_once(node, timeout_sec=0.05)
         names = {f'{ns.rstrip("/")}/{n}' for n, ns in node.get_node_names_and_namespaces()} - {
@@ -97,11 +99,13 @@ def _find_node(node, fqn: str, timeout: float) -> str | None:
         }
         if fqn in names:
             return None
-        if names and others_since is None:
-            others_since = time.monotonic()
-        # Fast DDS announces a participant every 3 s (measured): after that long it would be here
-        if others_since is not None and time.monotonic() - others_since > 3.5:
-            return f'node {fqn} is not on the graph' + _did_you_mean(fqn, names)
+        if names - seen:
+            seen |= names
+            changed = time.monotonic()
+        # Fast DDS announces a participant every 3 s (measured): once the graph has shown
+        # nothing new for longer than that, it is complete, and the node is not on it
+        if changed is not None and time.monotonic() - changed > 3.5:
+            return f'node {fqn} is not on the graph' + _did_you_mean(fqn, seen)
     return f'node {fqn} not found (no node on ROS_DOMAIN_ID within {timeout:g} s)'
 
 
@@ -137,21 +141,28 @@ def cmd_param(args) -> int:
             )
             return 2
 
-        def call(fut):
-            rclpy.spin_until_future_complete(node, fut, timeout_sec=args.timeout)
-            if not fut.done():
-                raise SdbmError(f'{args.node} did not answer within {args.timeout:g} s')
-            return fut.result()
+        def call(make):
+            # a request can go unanswered on a loaded graph (seen once in many runs): ask again,
+            # the whole within --timeout
+            t_end = time.monotonic() + args.timeout
+            while True:
+                fut = make()
+                left = t_end - time.monotonic()
+                rclpy.spin_until_future_complete(node, fut, timeout_sec=min(max(left, 0.1), 3.0))
+                if fut.done():
+                    return fut.result()
+                if time.monotonic() >= t_end:
+                    raise SdbmError(f'{args.node} did not answer within {args.timeout:g} s')
 
         if args.verb == 'list':
-            names = sorted(call(cli.list_parameters()).result.names)
-            values = call(cli.get_parameters(names)).values
+            names = sorted(call(lambda: cli.list_parameters()).result.names)
+            values = call(lambda: cli.get_parameters(names)).values
             for n, v in zip(names, values):
                 print(f'  {n}: {_value_of(v)!r}')
             return 0
 
         def no_such_parameter() -> int:
-            names = call(cli.list_parameters()).result.names
+            names = call(lambda: cli.list_parameters()).result.names
             print(
                 f'sdbm param: {args.node} has no parameter {args.name!r}'
                 + _did_you_mean(args.name, names),
@@ -160,11 +171,11 @@ def cmd_param(args) -> int:
             return 2
 
         if args.verb in ('get', 'describe'):
-            descs = call(cli.describe_parameters([args.name])).descriptors
+            descs = call(lambda: cli.describe_parameters([args.name])).descriptors
             if not descs or descs[0].type == 0:
                 return no_such_parameter()
             if args.verb == 'get':
-                print(_value_of(call(cli.get_parameters([args.name])).values[0]))
+                print(_value_of(call(lambda: cli.get_parameters([args.name])).values[0]))
                 return 0
             d = descs[0]
             print(
@@ -180,7 +191,7 @@ def cmd_param(args) -> int:
             print(f'  Read only: {d.read_only}')
             return 0
         # set
-        descs = call(cli.describe_parameters([args.name])).descriptors
+        descs = call(lambda: cli.describe_parameters([args.name])).descriptors
         if not descs or descs[0].type == 0:
             return no_such_parameter()
         try:
@@ -191,7 +202,7 @@ def cmd_param(args) -> int:
             value = float(value)  # "20000" for a double: what the user meant
         if descs[0].type == 4 and not isinstance(value, str):
             value = args.value
-        res = call(cli.set_parameters([Parameter(args.name, value=value)])).results[0]
+        res = call(lambda: cli.set_parameters([Parameter(args.name, value=value)])).results[0]
         if res.successful:
             print(f'Set parameter {args.name} of {args.node} to {value!r}')
             return 0
