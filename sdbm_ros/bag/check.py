@@ -260,7 +260,7 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
                 'samples': int(ok.sum()),
                 'definition': 'mean f_x / f_x,peak(v) over slide protection above the cut-off; '
                 "f_x,peak: the Polach peak of the rail condition at the sample's speed",
-                'rail_condition_from': f"the track {track.name} at the wheel's position",
+                'rail_condition_from': f"track {track.name} at the wheel's position",
             }
     rails, source = rail_conditions(run, crit, t)
     if not rails:
@@ -318,7 +318,7 @@ def _drop_recovery(track, x, t, s, v, braking, s_ref, crit) -> list[dict]:
                 'position_m': float(pos),
                 'mu0_before': mu_a,
                 'mu0_after': mu_b,
-                't_s': float(t[i0]),
+                't_s': float(t[i0] - t[0]),  # from the first sample (sim time: the clock)
                 'v_mps': float(v[i0]),
                 'recovery_s': rec,
                 'max_s_after': float(s[i0:i0 + int(round(2.0 / dt))].max()),
@@ -515,7 +515,7 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
         None
         if end is None
         else {
-            't_s': end,
+            't_s': end - float(t[0]),  # from the first sample (sim time: the clock)
             'recorded_after_s': max(0.0, float(t[-1]) - end) if t.size else 0.0,
             'note': "samples after the scenario's end are judged too "
             '(the train at standstill, brake applied)',

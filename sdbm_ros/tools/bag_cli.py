@@ -490,6 +490,22 @@ def cmd_check(args) -> int:
                 )
             else:
                 print(f'  adhesion utilisation: not measurable ({au["not_measurable"]})')
+            tk = r.get('track') or {}
+            if tk.get('note'):
+                print(f'  track: {tk["note"]}')
+            for dr in tk.get('drops', []):
+                rec = dr['recovery_s']
+                print(
+                    f'  track {tk["name"]}: drop at {dr["position_m"]:g} m (mu0 '
+                    f'{dr["mu0_before"]:g} -> '
+                    f'{dr["mu0_after"]:g}) met at t = {dr["t_s"]:.2f} s, {dr["v_mps"]:.1f} m/s; '
+                    'creepage '
+                    + (
+                        f'back in band after {rec:.2f} s'
+                        if rec is not None
+                        else 'never back in band'
+                    )
+                )
             se = r.get('scenario_end')
             if se:
                 print(
