@@ -40,6 +40,9 @@ way.  Definitions (all on the plant's sample times, other topics held):
 * scenario end: when the driver's ``driver/status`` is recorded, the run
   must have reached ``finished`` (a run cut off before its scenario's end,
   e.g. before the braking phase, fails).
+* track (the plant's recorded ``track``): per sudden drop the wheel met while
+  braking, the time until |s - s_R| <= ``recovery_band`` held for
+  ``recovery_hold`` s (``max_recovery_s`` makes it a criterion).
 * timing: the plant's ticks on time and the loop latency, from its
   recorded ``/diagnostics``; fault episodes of every node from the same.
 * completeness: per periodic interface topic (state topics such as

@@ -6,6 +6,7 @@ Pure Python + PyYAML; every error names the file and the field.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 import sys
@@ -137,3 +138,39 @@ def resolve_creep(spec: str) -> dict[str, PolachParams]:
     raise ConfigError(
         f'{spec!r} is neither a creep set ({", ".join(sorted(NAMED_SETS))}) nor a YAML file'
     )
+
+
+def number_field(
+    d: Mapping, key: str, where: str, *, default=None, lo=None, positive=False
+) -> float:
+    """Return field ``key`` of a YAML mapping as a finite float; errors name ``where.key``."""
+    if key not in d:
+        if default is None:
+            raise ConfigError(f'{where}: missing field {key!r}')
+        return default
+    val = d[key]
+    if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+        raise ConfigError(f'{where}.{key}: expected a number, got {val!r}')
+    if positive and not val > 0:
+        raise ConfigError(f'{where}.{key}: must be > 0, got {val}')
+    if lo is not None and val < lo:
+        raise ConfigError(f'{where}.{key}: must be >= {lo}, got {val}')
+    return float(val)
+
+
+def shipped_or_file(spec: str | os.PathLike, folder: str, kind: str) -> Path:
+    """
+    Return the file of a shipped ``kind`` by name (``config/<folder>/<name>.yaml``) or a file.
+
+    A name is a shipped one unless it looks like a path or is a file, so a folder named like
+    it in the working directory does not shadow it.
+    """
+    p = Path(spec)
+    if p.suffix in ('.yaml', '.yml') or os.sep in str(spec) or p.is_file():
+        return p
+    d = package_share() / 'config' / folder
+    p = d / f'{spec}.yaml'
+    if not p.exists():
+        shipped = ', '.join(sorted(x.stem for x in d.glob('*.yaml')))
+        raise ConfigError(f'unknown {kind} {str(spec)!r}; shipped: {shipped}, or give a file')
+    return p

@@ -29,7 +29,7 @@ import os
 from pathlib import Path
 from typing import Mapping
 
-from .config import load_yaml, package_share
+from .config import load_yaml, number_field, package_share, shipped_or_file
 from .creep import NAMED_SETS, PolachParams
 from .errors import ConfigError
 
@@ -87,21 +87,6 @@ class Scenario:
         )
 
 
-def _num(d: Mapping, key: str, where: str, *, default=None, lo=None, positive=False) -> float:
-    if key not in d:
-        if default is None:
-            raise ConfigError(f'{where}: missing field {key!r}')
-        return default
-    val = d[key]
-    if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-        raise ConfigError(f'{where}.{key}: expected a number, got {val!r}')
-    if positive and not val > 0:
-        raise ConfigError(f'{where}.{key}: must be > 0, got {val}')
-    if lo is not None and val < lo:
-        raise ConfigError(f'{where}.{key}: must be >= {lo}, got {val}')
-    return float(val)
-
-
 def scenario_from_mapping(data, *, where: str) -> Scenario:
     """Build a Scenario from a YAML mapping; every error names the file and field."""
     if not isinstance(data, Mapping):
@@ -157,7 +142,7 @@ def scenario_from_mapping(data, *, where: str) -> Scenario:
     init = data.get('initial', {})
     if not isinstance(init, Mapping):
         raise ConfigError(f'{where}.initial: expected a mapping like {{v: 0.0}}')
-    v0 = _num(init, 'v', f'{where}.initial', default=0.0, lo=0.0)
+    v0 = number_field(init, 'v', f'{where}.initial', default=0.0, lo=0.0)
     dem = data.get('demand')
     if not isinstance(dem, list) or not dem:
         raise ConfigError(
@@ -173,9 +158,9 @@ def scenario_from_mapping(data, *, where: str) -> Scenario:
             raise ConfigError(f'{w}: unknown field(s) {sorted(bad)}')
         steps.append(
             DemandStep(
-                t=_num(st, 't', w, lo=0.0),
-                torque=_num(st, 'torque', w),
-                ramp=_num(st, 'ramp', w, default=0.0, lo=0.0),
+                t=number_field(st, 't', w, lo=0.0),
+                torque=number_field(st, 'torque', w),
+                ramp=number_field(st, 'ramp', w, default=0.0, lo=0.0),
             )
         )
         if i and steps[-1].t <= steps[-2].t:
@@ -193,9 +178,11 @@ def scenario_from_mapping(data, *, where: str) -> Scenario:
         creep=cp,
         v0=v0,
         demand=tuple(steps),
-        standstill_hold=_num(end, 'standstill_hold', f'{where}.end', default=2.0, lo=0.0),
-        max_duration=_num(end, 'max_duration', f'{where}.end', default=60.0, positive=True),
-        v_stop=_num(end, 'v_stop', f'{where}.end', default=0.01, positive=True),
+        standstill_hold=number_field(end, 'standstill_hold', f'{where}.end', default=2.0, lo=0.0),
+        max_duration=number_field(
+            end, 'max_duration', f'{where}.end', default=60.0, positive=True
+        ),
+        v_stop=number_field(end, 'v_stop', f'{where}.end', default=0.01, positive=True),
         track=track,
         wheel_positions=tuple(float(x) for x in pos),
     )
@@ -213,17 +200,7 @@ def shipped_scenarios() -> list[str]:
 
 def load_scenario(spec: str | os.PathLike) -> Scenario:
     """Load a shipped scenario by name (``fig6``) or any scenario file."""
-    p = Path(spec)
-    # a name is a shipped scenario unless it looks like a path or is a file (a folder named fig6
-    # does not shadow it)
-    looks_like_path = p.suffix in ('.yaml', '.yml') or os.sep in str(spec) or p.is_file()
-    if not looks_like_path:
-        p = scenario_dir() / f'{spec}.yaml'
-        if not p.exists():
-            raise ConfigError(
-                f'unknown scenario {str(spec)!r}; shipped: {", ".join(shipped_scenarios())}, or '
-                'give a file'
-            )
+    p = shipped_or_file(spec, 'scenarios', 'scenario')
     sc = scenario_from_mapping(load_yaml(p), where=str(p))
     return dataclasses.replace(sc, source=str(p.resolve()))
 

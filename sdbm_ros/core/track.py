@@ -26,12 +26,11 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-import math
 import os
 from pathlib import Path
 from typing import Mapping
 
-from .config import load_yaml, package_share
+from .config import load_yaml, number_field, package_share, shipped_or_file
 from .creep import NAMED_SETS, PolachParams
 from .errors import ConfigError
 
@@ -103,17 +102,6 @@ def _condition(value, where: str) -> tuple[PolachParams, str]:
     raise ConfigError(f'{where}: expected a condition name or {{mu0: .., A: .., B: ..}}')
 
 
-def _number(d: Mapping, key: str, where: str, default=None, lo=None) -> float:
-    v = d.get(key, default)
-    if v is None:
-        raise ConfigError(f"{where}: missing field '{key}'")
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ConfigError(f'{where}.{key}: expected a number, got {v!r}')
-    if lo is not None and v < lo:
-        raise ConfigError(f'{where}.{key}: must be >= {lo}, got {v}')
-    return float(v)
-
-
 def track_from_mapping(data, *, where: str) -> Track:
     """Build a :class:`Track` from a YAML mapping; every error names the file and field."""
     if not isinstance(data, Mapping):
@@ -138,10 +126,10 @@ def track_from_mapping(data, *, where: str) -> Track:
             raise ConfigError(f"{w}: missing field 'condition'")
         cp, name = _condition(s['condition'], f'{w}.condition')
         seg = Segment(
-            start_m=_number(s, 'from', w),
+            start_m=number_field(s, 'from', w),
             creep=cp,
             condition=name,
-            transition_m=_number(s, 'transition', w, default=0.0, lo=0.0),
+            transition_m=number_field(s, 'transition', w, default=0.0, lo=0.0),
         )
         if segs and seg.start_m <= segs[-1].start_m:
             raise ConfigError(
@@ -163,14 +151,6 @@ def shipped_tracks() -> list[str]:
 
 def load_track(spec: str | os.PathLike) -> Track:
     """Load a shipped track by name (``sudden_drop``) or any track file."""
-    p = Path(spec)
-    looks_like_path = p.suffix in ('.yaml', '.yml') or os.sep in str(spec) or p.is_file()
-    if not looks_like_path:
-        p = track_dir() / f'{spec}.yaml'
-        if not p.exists():
-            raise ConfigError(
-                f'unknown track {str(spec)!r}; shipped: {", ".join(shipped_tracks())}, or give a '
-                'file'
-            )
+    p = shipped_or_file(spec, 'tracks', 'track')
     t = track_from_mapping(load_yaml(p), where=str(p))
     return dataclasses.replace(t, source=str(p.resolve()))
