@@ -352,7 +352,9 @@ def test_sigint_stops_a_loaded_multi_sdbm_launch_quickly_with_the_bag_complete(
     )
     time.sleep(12.0)
     kids = [int(d.name) for d in Path('/proc').iterdir() if d.name.isdigit() and _ppid(d) == p.pid]
-    assert len(kids) == 16  # 15 nodes and the recorder
+    if len(kids) != 16:  # say why: the launcher's own output
+        p.kill()
+        assert len(kids) == 16, p.communicate(timeout=30)[0][-3000:]  # 15 nodes and the recorder
     t0 = time.monotonic()
     p.send_signal(signal.SIGINT)
     out, _ = p.communicate(timeout=60)
