@@ -75,6 +75,23 @@ def _type_names(reason: str) -> str:
     return re.sub(r"'(\d)'", name, reason)
 
 
+def _unnamed_endpoints(node) -> int:
+    """
+    Count the endpoints on the graph whose node is not known yet.
+
+    A participant's endpoints can be discovered before the message that names its nodes: the
+    graph is not complete while any endpoint is still ``_NODE_NAME_UNKNOWN_`` (rmw_dds_common).
+    """
+    n = 0
+    for topic, _types in node.get_topic_names_and_types():
+        for info in node.get_publishers_info_by_topic(topic) + node.get_subscriptions_info_by_topic(
+            topic
+        ):
+            if info.node_name == '_NODE_NAME_UNKNOWN_':
+                n += 1
+    return n
+
+
 def _find_node(node, fqn: str, timeout: float) -> str | None:
     """
     Return None when ``fqn`` is on the graph, else why not (with a did-you-mean).
@@ -82,8 +99,8 @@ def _find_node(node, fqn: str, timeout: float) -> str | None:
     As soon as the graph can tell.
 
     Discovery of the other participants takes a moment: wait until the node shows up, or until the
-    graph has shown nothing new for 3.5 s and not this one (then it is not there), or
-    ``timeout``.
+    graph has shown nothing new for 4.5 s, names the node of every endpoint it shows, and not
+    this one (then it is not there), or ``timeout``.
     """
     import time
 
@@ -103,9 +120,15 @@ def _find_node(node, fqn: str, timeout: float) -> str | None:
             seen |= names
             changed = time.monotonic()
         # Fast DDS announces a participant every 3 s (measured): once the graph has shown
-        # nothing new for longer than that, it is complete, and the node is not on it
-        if changed is not None and time.monotonic() - changed > 3.5:
+        # nothing new for longer than that and knows the node of every endpoint, it is
+        # complete, and the node is not on it
+        if changed is not None and time.monotonic() - changed > 4.5:
+            if _unnamed_endpoints(node):
+                changed = time.monotonic() - 4.0  # look again in half a second
+                continue
             return f'node {fqn} is not on the graph' + _did_you_mean(fqn, seen)
+    if seen:
+        return f'node {fqn} not found within {timeout:g} s' + _did_you_mean(fqn, seen)
     return f'node {fqn} not found (no node on ROS_DOMAIN_ID within {timeout:g} s)'
 
 

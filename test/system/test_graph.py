@@ -261,16 +261,16 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         assert typo.returncode == 2 and "did you mean 'wsp.K_R'" in typo.stderr, typo.stderr
         t0 = time.monotonic()
         gone = subprocess.run(
-            [sdbm_cmd, 'param', 'get', '/sdbm1/controler', 's_ref', '--timeout', '15'],
+            [sdbm_cmd, 'param', 'get', '/sdbm1/controler', 's_ref', '--timeout', '30'],
             env=env,
             capture_output=True,
             text=True,
-            timeout=30,
+            timeout=45,
         )
         assert gone.returncode == 2 and "did you mean '/sdbm1/controller'" in gone.stderr, (
             gone.stderr
         )
-        assert time.monotonic() - t0 < 10.0  # not the whole --timeout
+        assert time.monotonic() - t0 < 15.0  # not the whole --timeout
         out, _ = p.communicate(timeout=60)
         assert p.returncode == 0, out
         assert (
