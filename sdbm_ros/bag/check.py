@@ -66,7 +66,7 @@ from .reader import BagData, missing_topics, resample, SdbmRun
 from ..core.config import load_yaml
 from ..core.creep import named_set, peak, PolachParams
 from ..core.errors import ConfigError
-from ..core.interface import PERIODIC
+from ..core.interface import OPTIONAL_PERIODIC, PERIODIC
 
 
 @dataclass(frozen=True)
@@ -189,7 +189,7 @@ def rail_conditions(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[list, 
     cp = crit.creep_params()
     if cp is not None:
         return [(np.ones(t.shape, bool), cp)], 'criteria'
-    snaps = run.params.get('plant', [])
+    snaps = simulator_params(run)
     keys = ('mu0', 'A', 'B', 'KA', 'KS')
     out = []
     for i, (ts, vals) in enumerate(snaps):
@@ -204,6 +204,23 @@ def rail_conditions(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[list, 
     return out, (f'recorded parameters of {run.ns.rstrip("/")}/plant' if out else None)
 
 
+def simulator_params(run: SdbmRun) -> list:
+    """Return the parameter snapshots of what simulated the wheel: its plant or the vehicle."""
+    return run.params.get('plant') or run.params.get('vehicle') or []
+
+
+def wheel_offset(run: SdbmRun, vals: dict) -> float:
+    """Return the run's wheel position behind the vehicle's front [m] from recorded parameters."""
+    if 'position_offset' in vals:
+        return float(vals.get('position_offset') or 0.0)
+    pos = list(vals.get('wheel_positions') or [0.0])
+    import re
+
+    m = re.fullmatch(r'/sdbm(\d+)', run.ns.rstrip('/'))
+    i = int(m.group(1)) - 1 if m else 0
+    return float(pos[i % len(pos)]) if pos else 0.0
+
+
 def run_track(run: SdbmRun, t: np.ndarray, v: np.ndarray):
     """
     Return (Track, wheel position [m] per sample, note) of a run on a track.
@@ -214,7 +231,7 @@ def run_track(run: SdbmRun, t: np.ndarray, v: np.ndarray):
     run (trapezoid of v from the first sample, as the plant integrates it) minus its recorded
     ``position_offset``.
     """
-    snaps = run.params.get('plant', [])
+    snaps = simulator_params(run)
     vals = snaps[-1][1] if snaps else {}
     spec = vals.get('track') or ''
     if not spec:
@@ -225,7 +242,7 @@ def run_track(run: SdbmRun, t: np.ndarray, v: np.ndarray):
         track = load_track(spec)
     except ConfigError as exc:
         return None, None, f"the run's track cannot be read here: {exc}"
-    offset = float(vals.get('position_offset') or 0.0)
+    offset = wheel_offset(run, vals)
     x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))]) - offset
     return track, x, None
 
@@ -293,6 +310,43 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
         'f_x,peak: the Polach '
         "peak of the rail condition at the sample's speed",
         'rail_condition_from': source,
+    }
+
+
+def _ideal(run, crit, t, v, dem, x, track, st) -> dict:
+    """Compute the ideal stop on the same rail from the same brake onset, and the extension."""
+    from ..core.param_specs import vehicle_from
+    from ..core.track import ideal_stop
+
+    snaps = simulator_params(run)
+    try:
+        vp = vehicle_from(dict(snaps[-1][1])) if snaps else None
+    except ConfigError:
+        vp = None
+    if vp is None:
+        return {'ideal_note': 'not measurable: no simulator parameters in the bag'}
+    i0 = int(np.searchsorted(t, st['brake_onset_s']))
+    t0 = float(t[i0])
+    if track is not None:
+        x0 = float(x[i0])
+        creep_at, grade_at = (lambda d: track.creep_at(x0 + d)), (lambda d: track.grade_at(x0 + d))
+    else:
+        conds, _ = rail_conditions(run, crit, t)
+        if not conds:
+            return {'ideal_note': 'not measurable: the rail condition is unknown'}
+        cp = conds[-1][1]
+        creep_at, grade_at = (lambda d: cp), (lambda d: 0.0)
+
+    def demand(tt):
+        return float(np.interp(t0 + tt, t, dem))
+
+    ti, xi = ideal_stop(creep_at, grade_at, float(v[i0]), demand, vp, v_stop=crit.v_stop)
+    return {
+        'ideal_time_s': ti,
+        'ideal_distance_m': xi,
+        'distance_extension': st['distance_m'] / xi - 1.0 if xi > 0 else None,
+        'ideal_note': "the same brake onset, speed and demand with the wheel at the rail's "
+        'creep-force peak wherever the demand exceeds it (n-th part model)',
     }
 
 
@@ -441,6 +495,24 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
         res['stopping'] = None
     # a track: where the wheel met a sudden drop of adhesion, and how soon the creepage was back
     track, x, note = run_track(run, t, v)
+    st = res['stopping']
+    if st and st.get('distance_m'):
+        st.update(_ideal(run, crit, t, v, dem, x, track, st))
+    # a whole vehicle's estimator: how far the speed the loop saw was from the true one
+    if 'v_est' in d:
+        sel = braking & above & np.isfinite(d['v_est'])
+        err = d['v_est'][sel] - v[sel]
+        res['estimator'] = (
+            {
+                'samples': int(sel.sum()),
+                'mean_error_mps': float(err.mean()),
+                'max_abs_error_mps': float(np.abs(err).max()),
+                'rms_error_mps': float(np.sqrt((err**2).mean())),
+                'note': 'estimate/velocity - vehicle/velocity while braking above the cut-off',
+            }
+            if sel.any()
+            else None
+        )
     res['track'] = (
         None
         if track is None
@@ -476,9 +548,9 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
     active = np.nonzero(dem != 0)[0]
     t_a = float(t[active[0]]) if active.size else float(t[0])
     t_b = float(t[-1])
-    for (
-        rel_topic
-    ) in PERIODIC:  # state topics (controller/mode) are published on change: judged as state
+    # state topics (controller/mode) are published on change: judged as state; a vehicle's
+    # sensor and estimator topics when the run has them
+    for rel_topic in PERIODIC + tuple(x for x in OPTIONAL_PERIODIC if x in run.series):
         ser = run.series.get(rel_topic)
         ts = np.sort(ser.t) if ser is not None else np.zeros(0)
         ts = ts[(ts >= t_a - 0.5 / rate_hz) & (ts <= t_b + 0.5 / rate_hz)]
@@ -531,7 +603,7 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
 
 def _timing(run: SdbmRun) -> dict | None:
     """Return the plant's timing from the recorded /diagnostics: ticks on time, loop latency."""
-    h = run.health.get('plant')
+    h = run.health.get('plant') or run.health.get('vehicle')
     if h is None or not h.reports:
         return None
     last = h.last

@@ -334,6 +334,15 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
             ns, _, node = topic[: -len(PARAMETERS) - 1].rpartition('/')
             if ns in runs:
                 runs[ns].params[node] = sorted(snaps, key=lambda r: r[0])
+            elif ns == '/vehicle':
+                # a whole vehicle: its simulator and estimator serve every SDBM
+                for run in runs.values():
+                    run.params.setdefault(node, sorted(snaps, key=lambda r: r[0]))
+        for who, h in diag.items():
+            ns, _, name = who.rpartition('/')
+            if ns == '/vehicle':
+                for run in runs.values():
+                    run.health.setdefault(name, h)
     return BagData(path=d, metadata=info, topics=topics, runs=runs, skipped=skipped, health=diag)
 
 

@@ -22,9 +22,12 @@ import numpy as np
 from .actuators import ActuatorParams, lag_step
 from .controller import controller_step, ControllerParams, ControllerState
 from .creep import PolachParams
+from .estimator import estimator_step, EstimatorParams
 from .scenario import Scenario
 from .schedule import LOOP_DELAY_SAMPLES
-from .vehicle import integrate, kinematics, VehicleParams, VehicleState
+from .sensors import Encoder, EncoderParams, Radar, RadarParams
+from .track import RailState, Track
+from .vehicle import integrate, integrate_wheels, kinematics, VehicleParams, VehicleState
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,12 @@ class Trace:
     T_B: np.ndarray
     mode: np.ndarray  # str
     x: np.ndarray | None = None  # the wheel's position along the track [m]
+    v_est: np.ndarray | None = None  # the estimator's reference speed, if it ran [m/s]
+    R_omega_meas: np.ndarray | None = None  # the wheel-speed sensor's reading, if any [m/s]
+
+
+#: the Trace fields every loop samples, in row order
+_SAMPLED = tuple(f.name for f in fields(Trace))[:11]
 
 
 def simulate(
@@ -115,7 +124,7 @@ def simulate(
         h = info.h_next
         pos += 0.5 * (v_before + x.v) * dt
     a = np.asarray(rows)
-    cols = {f.name: a[:, j] for j, f in enumerate(fields(Trace)) if f.name not in ('mode', 'x')}
+    cols = {f.name: a[:, j] for j, f in enumerate(fields(Trace)) if f.name in _SAMPLED}
     return Trace(**cols, mode=np.asarray(modes), x=np.asarray(positions) - position_offset)
 
 
@@ -131,3 +140,142 @@ def simulate_scenario(setup: SdbmSetup, sc: Scenario, index: int = 1) -> Trace:
         track=sc.track,
         position_offset=sc.wheel_position(index),
     )
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """The vehicle's sensors: one encoder per wheel, an optional radar, and their seed."""
+
+    encoder: EncoderParams = EncoderParams()
+    radar: RadarParams = RadarParams()
+    seed: int = 1
+
+
+def encoder_seed(seed: int, index: int) -> int:
+    """Return the noise seed of SDBM ``index``'s encoder (the vehicle node uses the same)."""
+    return seed * 1000 + index
+
+
+def simulate_vehicle(
+    setup: SdbmSetup,
+    sc: Scenario,
+    n: int,
+    *,
+    sensors: Sensors | None = None,
+    estimator: EstimatorParams | None = None,
+) -> list[Trace]:
+    """
+    Run a whole vehicle offline: one body, ``n`` SDBMs, each with its own wheel and loop.
+
+    The body carries the mean creep force of the wheels (:func:`integrate_wheels`); each SDBM
+    sits at the scenario's wheel position on its track, and sliding wheels condition the rail
+    for the ones behind (:class:`sdbm_ros.core.track.RailState`).  With ``sensors`` every tick
+    also samples the encoders and the radar; with ``estimator`` the controllers see the
+    estimator's reference speed and the creepage from the measured wheel speeds instead of the
+    true ones (the true ones stay in the traces).  Returns one trace per SDBM.
+    """
+    p = setup.controller
+    dt = p.Ts
+    vp = setup.vehicle
+    if estimator is not None and sensors is None:
+        sensors = Sensors()
+    rail = RailState(sc.track) if isinstance(sc.track, Track) else None
+    offsets = [sc.wheel_position(i) for i in range(1, n + 1)]
+    v = float(sc.v0)
+    ws = [v / vp.R] * n
+    angles = [0.0] * n
+    csts = [ControllerState() for _ in range(n)]
+    fifos = [deque([(0.0, 0.0)] * setup.loop_delay) for _ in range(n)]
+    T_D = [0.0] * n
+    T_B = [0.0] * n
+    encs = (
+        [Encoder(sensors.encoder, dt, encoder_seed(sensors.seed, i + 1), ws[i]) for i in range(n)]
+        if sensors is not None
+        else None
+    )
+    radar = Radar(sensors.radar, dt, sensors.seed * 1000) if sensors is not None else None
+    v_est = None
+    meas_prev = None
+    h = None
+    rows: list[list] = [[] for _ in range(n)]
+    modes: list[list] = [[] for _ in range(n)]
+    extra: list[list] = [[] for _ in range(n)]
+    steps = int(round(sc.max_duration / dt))
+    stopped_since = None
+    pos = 0.0
+    for k in range(steps + 1):
+        t = k * dt
+        cps = [rail.creep_at(pos - o) if rail else sc.creep for o in offsets]
+        kins = [kinematics(VehicleState(v=v, omega=ws[i]), vp, cps[i]) for i in range(n)]
+        dem = sc.demand_at(t)
+        meas = [encs[i].sample(t, angles[i], ws[i]) * vp.R for i in range(n)] if encs else None
+        if radar is not None:
+            r = radar.sample(v)
+        if estimator is not None:
+            # the torques of the last interval: the actuators' outputs of the previous sample
+            est = estimator_step(
+                v_est,
+                meas,
+                dem,
+                r,
+                estimator,
+                dt,
+                torques=list(zip(T_D, T_B)),
+                wheel_prev=meas_prev,
+                vehicle=vp,
+            )
+            v_est = est.v_ref
+            meas_prev = meas
+        for i in range(n):
+            if estimator is not None:
+                v_c, s_c, vs_c = est.v_ref, est.s[i], est.v_s[i]
+            else:
+                v_c, s_c, vs_c = v, kins[i].s, kins[i].v_s
+            out, csts[i] = controller_step(csts[i], dem, v_c, s_c, vs_c, p)
+            fifos[i].append((out.T_D_ref, out.T_B_ref))
+            ref_d, ref_b = fifos[i].popleft()
+            T_D[i] = lag_step(T_D[i], ref_d, dt, setup.drive)  # eq. (19)
+            T_B[i] = lag_step(T_B[i], ref_b, dt, setup.brake)  # eq. (20)
+            kn = kins[i]
+            rows[i].append(
+                (t, v, ws[i], kn.v_s, kn.s, kn.f_x, dem, out.T_D_ref, out.T_B_ref, T_D[i], T_B[i])
+            )
+            modes[i].append(out.mode)
+            extra[i].append(
+                (
+                    pos - offsets[i],
+                    v_est if estimator is not None else np.nan,
+                    meas[i] if meas is not None else np.nan,
+                )
+            )
+        if v <= sc.v_stop:
+            stopped_since = t if stopped_since is None else stopped_since
+        else:
+            stopped_since = None
+        if sc.is_finished(t, v, stopped_since):
+            break
+        grade = sum(rail.grade_at(pos - o) for o in offsets) / n if rail is not None else 0.0
+        v_before, w_before = v, list(ws)
+        v, ws, info = integrate_wheels(v, ws, T_D, T_B, dt, vp, cps, h0=h, grade=grade)
+        h = info.h_next
+        step = 0.5 * (v_before + v) * dt
+        for i in range(n):
+            angles[i] += 0.5 * (w_before[i] + ws[i]) * dt
+            if rail is not None:
+                rail.wheel_passed(pos - offsets[i], pos + step - offsets[i], kins[i].s)
+        pos += step
+    out_traces = []
+    for i in range(n):
+        a = np.asarray(rows[i])
+        e = np.asarray(extra[i])
+        cols = {f.name: a[:, j] for j, f in enumerate(fields(Trace)) if f.name in _SAMPLED}
+        out_traces.append(
+            Trace(
+                **cols,
+                mode=np.asarray(modes[i]),
+                x=e[:, 0],
+                v_est=e[:, 1] if estimator is not None else None,
+                R_omega_meas=e[:, 2] if sensors is not None else None,
+            )
+        )
+    return out_traces

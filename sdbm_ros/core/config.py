@@ -141,7 +141,7 @@ def resolve_creep(spec: str) -> dict[str, PolachParams]:
 
 
 def number_field(
-    d: Mapping, key: str, where: str, *, default=None, lo=None, positive=False
+    d: Mapping, key: str, where: str, *, default=None, lo=None, hi=None, positive=False
 ) -> float:
     """Return field ``key`` of a YAML mapping as a finite float; errors name ``where.key``."""
     if key not in d:
@@ -155,6 +155,8 @@ def number_field(
         raise ConfigError(f'{where}.{key}: must be > 0, got {val}')
     if lo is not None and val < lo:
         raise ConfigError(f'{where}.{key}: must be >= {lo}, got {val}')
+    if hi is not None and val > hi:
+        raise ConfigError(f'{where}.{key}: must be <= {hi}, got {val}')
     return float(val)
 
 

@@ -187,6 +187,14 @@ class LoopState:
     integ: float = 0.0
     limiting: bool = False
     started: bool = False
+    above_s: float = 0.0  # how long the limited output has stood at the demand [s]
+
+
+#: a limiting loop hands the wheel back the whole demand only after its output has stood at the
+#: demand this long [s]: one noisy sample of a measured speed must not throw away what the
+#: integrator holds (found with the sensor models: without it, encoder noise of 0.02 rad/s made
+#: the loop let go every few samples and hold s at 0.45 for s_R = 0.3)
+EXIT_HOLD_S = 0.05
 
 
 def loop_step(
@@ -229,17 +237,27 @@ def loop_step(
         limiting = True  # about to pass the reference: take over at u ~ demand (no jump)
     integ = st.integ
     u = demand
+    above = 0.0
     if limiting:
         integ = st.integ + (Ts / loop.T_I) * y
         u = y + integ
-        if u >= demand:  # the wheel takes the whole demand again: stop limiting
-            limiting = False
+        if u >= demand:  # the wheel takes the whole demand again: stop limiting, once it lasts
+            above = st.above_s + Ts
+            if above >= EXIT_HOLD_S - 1e-12:
+                limiting = False
+            else:
+                # clipped at the demand; the integrator goes on, so a lasting return of the
+                # adhesion (creepage below the reference) keeps the output above the demand and
+                # ends the limiting after EXIT_HOLD_S, while a noisy sample does not
+                u = demand
     if not limiting:
         integ = demand - y  # tracking: output equals the demand, ready to take over
         u = demand
     if u < 0.0:
         u, integ = 0.0, -y  # anti-windup: hold the integrator at the clip
-    return u, LoopState(e_prev=e, l_prev=lead, integ=integ, limiting=limiting, started=True)
+    return u, LoopState(
+        e_prev=e, l_prev=lead, integ=integ, limiting=limiting, started=True, above_s=above
+    )
 
 
 @dataclass(frozen=True)

@@ -157,6 +157,42 @@ TOPICS: tuple[Topic, ...] = (
         'controller',
         False,
     ),
+    # a whole vehicle (``sdbm launch --vehicle``): what the WSP measures and what it estimates
+    Topic(
+        'sensor/wheel_speed',
+        TWIST,
+        (
+            Field(
+                'R_omega_meas',
+                'twist.linear.x',
+                'm/s',
+                'wheel speed R omega as the encoder measures it',
+            ),
+            Field('omega_meas', 'twist.angular.y', 'rad/s', 'wheel angular velocity as measured'),
+        ),
+        'vehicle',
+        True,
+        required=False,
+    ),
+    Topic(
+        'estimate/velocity',
+        TWIST,
+        (Field('v_est', 'twist.linear.x', 'm/s', "the estimator's reference speed"),),
+        'estimator',
+        True,
+        required=False,
+    ),
+    Topic(
+        'estimate/creep',
+        VECTOR3,
+        (
+            Field('s_est', 'vector.x', '-', 'creepage from the estimate, eq. (4)'),
+            Field('v_s_est', 'vector.y', 'm/s', 'creep velocity from the estimate, eq. (3)'),
+        ),
+        'estimator',
+        True,
+        required=False,
+    ),
     Topic(
         'driver/status',
         STRING,
@@ -192,7 +228,10 @@ TOPICS: tuple[Topic, ...] = (
     for node in ('plant', 'brake', 'drive', 'controller', 'driver')
 )
 BY_NAME = {t.name: t for t in TOPICS}
-PERIODIC = tuple(t.name for t in TOPICS if t.periodic)
+#: the periodic topics every run of the interface has (one SDBM's loop)
+PERIODIC = tuple(t.name for t in TOPICS if t.periodic and t.required)
+#: periodic topics of a whole vehicle's run only (sensors, estimator)
+OPTIONAL_PERIODIC = tuple(t.name for t in TOPICS if t.periodic and not t.required)
 #: the topic of a node's parameter snapshots, relative to the node (``<ns>/<node>/parameters``)
 PARAMETERS = 'parameters'
 

@@ -54,6 +54,13 @@ class ParamSpec:
             raise ConfigError(
                 f'{where}: parameter {self.name!r} must be {t.__name__}, got {value!r}'
             )
+        if isinstance(value, list):
+            for x in value:
+                if not isinstance(x, float) or not math.isfinite(x) or x < 0.0:
+                    raise ConfigError(
+                        f'{where}: parameter {self.name!r} must be a list of distances >= 0 '
+                        f'written as floats (0.0, not 0), got {value!r}'
+                    )
         if t in (int, float):
             assert isinstance(value, (int, float))  # checked just above
             if not math.isfinite(value):
@@ -333,6 +340,15 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ),
         ParamSpec('v_cutoff_hyst', 0.5 / 3.6, 'hysteresis of the cut-off speed', 'm/s', 0.0, 5.0),
         ParamSpec(
+            'speed_source',
+            'plant',
+            "what the loop measures: 'plant' = the simulator's true vehicle speed and creep (the "
+            "paper), 'estimate' = the estimator's reference speed and the creep from the measured "
+            'wheel speed (estimate/velocity, estimate/creep: a real WSP)',
+            choices=('plant', 'estimate'),
+            read_only=True,
+        ),
+        ParamSpec(
             'stale_timeout',
             0.05,
             'watchdog: measurements older than this select the fault mode '
@@ -475,6 +491,13 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
             'scenario', 'fig6', 'scenario name (shipped) or scenario YAML file', read_only=True
         ),
         ParamSpec(
+            'plant',
+            'plant',
+            "the node that simulates this SDBM's wheel (its parameters hold the rail condition): "
+            "'plant' in the SDBM's namespace, '/vehicle/vehicle' for a whole vehicle",
+            read_only=True,
+        ),
+        ParamSpec(
             'start_delay',
             1.0,
             'wall time: wait this long after the graph is connected before t = 0 (the '
@@ -490,6 +513,177 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         _lockstep(),
     ],
 }
+
+
+#: the plant's parameters that describe the simulated vehicle: the vehicle simulator and the
+#: estimator take them from the plant's section, so one file describes one vehicle
+VEHICLE_SHARED = tuple(
+    p.name
+    for p in NODE_PARAMS['plant']
+    if p.name.startswith(('vehicle.', 'creep.'))
+    or p.name in ('rate_hz', 'torque_max', 'torque_timeout')
+)
+
+
+def _plant_spec(name: str) -> ParamSpec:
+    return next(p for p in NODE_PARAMS['plant'] if p.name == name)
+
+
+def _sdbms() -> ParamSpec:
+    return ParamSpec(
+        'sdbms',
+        4,
+        'SDBMs of the vehicle; they are the namespaces /sdbm1 ... /sdbmN (as sdbm launch names '
+        'them); equals vehicle.n',
+        '',
+        1,
+        64,
+        read_only=True,
+    )
+
+
+NODE_PARAMS['vehicle'] = [
+    p for p in NODE_PARAMS['plant'] if p.name not in ('position_offset',)
+] + [
+    _sdbms(),
+    ParamSpec(
+        'wheel_positions',
+        [0.0],
+        "each SDBM's distance behind the vehicle's front, SDBM 1 first (cycled when shorter)",
+        'm',
+        read_only=True,
+    ),
+    ParamSpec(
+        'sensors.encoder.pulses_per_rev',
+        100,
+        'wheel-speed encoder: teeth per revolution (0 = an ideal sensor)',
+        '',
+        0,
+        100000,
+        read_only=True,
+    ),
+    ParamSpec(
+        'sensors.encoder.window',
+        1,
+        'wheel-speed encoder: samples whose edges make one speed reading',
+        '',
+        1,
+        1000,
+        read_only=True,
+    ),
+    ParamSpec(
+        'sensors.encoder.timer_us',
+        1.0,
+        'wheel-speed encoder: resolution of the edge timer',
+        'us',
+        0.0,
+        1000.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'sensors.encoder.noise',
+        0.005,
+        'wheel-speed encoder: Gaussian noise',
+        'rad/s',
+        0.0,
+        100.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'sensors.encoder.delay',
+        1,
+        'wheel-speed encoder: transport delay',
+        'samples',
+        0,
+        100,
+        read_only=True,
+    ),
+    ParamSpec('sensors.radar.enabled', False, 'a Doppler ground-speed radar', read_only=True),
+    ParamSpec(
+        'sensors.radar.noise', 0.05, 'radar: Gaussian noise', 'm/s', 0.0, 10.0, read_only=True
+    ),
+    ParamSpec(
+        'sensors.radar.scale_error', 0.0, 'radar: scale error', '', -0.5, 0.5, read_only=True
+    ),
+    ParamSpec(
+        'sensors.radar.dropout_rate',
+        0.2,
+        'radar: dropouts per second (each starts at random)',
+        '1/s',
+        0.0,
+        100.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'sensors.radar.dropout_s',
+        0.5,
+        'radar: length of a dropout',
+        's',
+        0.0,
+        60.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'sensors.seed',
+        1,
+        'seed of the sensor noise (a run is reproducible)',
+        '',
+        0,
+        1000000,
+        read_only=True,
+    ),
+]
+
+NODE_PARAMS['estimator'] = [
+    _rate(),
+    _sdbms(),
+    *(_plant_spec(n) for n in ('vehicle.M', 'vehicle.n', 'vehicle.R', 'vehicle.lam', 'vehicle.k')),
+    ParamSpec(
+        'estimator.decel_max',
+        2.5,
+        'the reference speed falls by at most this (above what the vehicle can brake)',
+        'm/s^2',
+        0.1,
+        20.0,
+    ),
+    ParamSpec(
+        'estimator.accel_max',
+        1.5,
+        'the reference speed rises by at most this',
+        'm/s^2',
+        0.1,
+        20.0,
+    ),
+    ParamSpec(
+        'estimator.radar_gain',
+        5.0,
+        'complementary correction towards the radar when it has a sample (0 = ignore it)',
+        '1/s',
+        0.0,
+        1000.0,
+    ),
+    ParamSpec(
+        'estimator.v_reg', 0.01, 'creepage regularisation speed near v = 0', 'm/s', 1e-4, 1.0
+    ),
+    ParamSpec(
+        'radar',
+        False,
+        'the vehicle has a radar (/vehicle/vehicle/sensor/radar): take it in (with lockstep: '
+        'wait for its sample of every tick)',
+        read_only=True,
+    ),
+    ParamSpec(
+        'stale_timeout',
+        0.05,
+        'watchdog: wheel speeds older than this are reported (the controllers then see no '
+        'estimate and brake in fault mode)',
+        's',
+        0.001,
+        10.0,
+    ),
+    _skew(),
+    _lockstep(),
+]
 
 
 def defaults(node: str) -> dict[str, Any]:
@@ -590,6 +784,25 @@ def vehicle_from(vals: Mapping[str, Any]) -> VehicleParams:
 def creep_from(vals: Mapping[str, Any]) -> PolachParams:
     """Build the PolachParams from flat plant parameter values."""
     return PolachParams.from_mapping(_sub(vals, 'creep'), where='creep')
+
+
+def estimator_from(vals: Mapping[str, Any]):
+    """Build the EstimatorParams from flat estimator parameter values."""
+    from .estimator import EstimatorParams
+
+    return EstimatorParams(**_sub(vals, 'estimator'))
+
+
+def sensors_from(vals: Mapping[str, Any], Ts: float):
+    """Build the vehicle's Sensors from flat vehicle-simulator parameter values."""
+    from .closed_loop import Sensors
+    from .sensors import EncoderParams, RadarParams
+
+    return Sensors(
+        encoder=EncoderParams(**_sub(vals, 'sensors.encoder')),
+        radar=RadarParams(**_sub(vals, 'sensors.radar')),
+        seed=int(vals['sensors.seed']),
+    )
 
 
 def actuator_from(vals: Mapping[str, Any], *, where: str) -> ActuatorParams:

@@ -212,6 +212,7 @@ def node_overrides(
     sim_time: bool,
     real_time_factor: float = 1.0,
     record: bool = False,
+    vehicle: dict | None = None,
 ) -> dict[str, dict]:
     """
     Return the node parameters a scenario run needs, as ``{node: {name: value}}`` (flat names).
@@ -221,22 +222,55 @@ def node_overrides(
     itself, and every node its timing mode (``publish_clock`` for the plant,
     ``lockstep`` for the others in simulated time).  ``sdbm launch`` and
     launch/sdbm.launch.py both use it.
+
+    ``vehicle``: a whole vehicle (``sdbm launch --vehicle``), as ``{'sdbms': n, 'plant': the
+    plant section's resolved values, 'estimate': bool, 'radar': bool}``: the vehicle simulator
+    takes the plant's part (with the plant section's vehicle, creep and limits: one file
+    describes one vehicle) and the scenario's wheel positions; the estimator gets the vehicle;
+    the controllers read the estimate when ``estimate``.
     """
     creep = {f'creep.{k}': float(v) for k, v in sc.creep.as_dict().items()}
     track = getattr(sc.track, 'source', '') if sc.track is not None else ''
+    sim = {
+        **creep,
+        'track': track,
+        'initial_v': float(sc.v0),
+        'publish_clock': bool(sim_time),
+        'real_time_factor': float(real_time_factor),
+        'wait_for_recorder': bool(record and sim_time),
+    }
     out: dict[str, dict] = {
-        'plant': {
-            **creep,
-            'track': track,
-            'initial_v': float(sc.v0),
-            'publish_clock': bool(sim_time),
-            'real_time_factor': float(real_time_factor),
-            'wait_for_recorder': bool(record and sim_time),
-        },
+        'plant': sim,
         'driver': {'scenario': str(scenario_ref), 'lockstep': bool(sim_time)},
     }
     for n in ('brake', 'drive', 'controller'):
         out[n] = {'lockstep': bool(sim_time)}
+    if vehicle is not None:
+        from .param_specs import VEHICLE_SHARED
+
+        nv = int(vehicle['sdbms'])
+        shared = {k: vehicle['plant'][k] for k in VEHICLE_SHARED}
+        del out['plant']
+        out['vehicle'] = {
+            **shared,
+            **sim,
+            'sdbms': nv,
+            'wheel_positions': [float(sc.wheel_position(i)) for i in range(1, nv + 1)],
+            'sensors.radar.enabled': bool(vehicle.get('radar', False)),
+        }
+        out['estimator'] = {
+            **{
+                k: v
+                for k, v in shared.items()
+                if k
+                in ('rate_hz', 'vehicle.M', 'vehicle.n', 'vehicle.R', 'vehicle.lam', 'vehicle.k')
+            },
+            'sdbms': nv,
+            'lockstep': bool(sim_time),
+            'radar': bool(vehicle.get('radar', False)),
+        }
+        out['driver']['plant'] = '/vehicle/vehicle'
+        out['controller']['speed_source'] = 'estimate' if vehicle.get('estimate') else 'plant'
     return out
 
 

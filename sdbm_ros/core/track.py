@@ -18,14 +18,30 @@ to ``fig7``: :data:`sdbm_ros.core.creep.NAMED_SETS`) or explicit parameters
 linearly from the previous segment's to the new one's.  Positions before the first
 segment have its condition.
 
-Not modelled here yet (issue #10): the gradient, and rail conditioning (wheels that
-slide over a contaminated patch clean it for the wheels behind).
+A segment may also give its ``gradient`` [per mille, > 0 uphill in the direction of travel;
+constant over the segment] and ``conditioning``: wheels that slide over the patch clean it for
+the wheels behind (:class:`RailState`)::
+
+      - {from: 150.0, condition: leaves, gradient: -5.0,
+         conditioning: {per_pass: 0.3, min_creepage: 0.02, cleans_to: wet}}
+
+Rail conditioning, the model: the rail is cut into cells of ``CELL_M``; each cell of a
+conditioning segment keeps the share ``c`` of its contaminant that is left (1 at the start).
+Every wheel that crosses the cell with a creepage of at least ``min_creepage`` (sliding, not
+rolling) removes the share ``per_pass`` of what is left, c <- c (1 - per_pass), and the cell's
+creep-force parameters are c p_contaminated + (1 - c) p_cleans_to (the transitions' linear
+blend).  The effect itself, adhesion improving axle after axle as the leading wheels
+slide and clean the rail, is reported from low-adhesion braking tests (RSSB research report
+T354, "Review of low adhesion research", 2004) and is why EN 15595 tests a WSP on a whole
+vehicle; this geometric model and its numbers are ours, illustrative, not fitted to a
+measurement.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+import math
 import os
 from pathlib import Path
 from typing import Mapping
@@ -45,6 +61,17 @@ class Segment:
     creep: PolachParams
     condition: str  # the name, or 'explicit'
     transition_m: float = 0.0  # blended from the previous segment over this length
+    gradient: float = 0.0  # per mille, > 0 uphill in the direction of travel
+    conditioning: 'Conditioning | None' = None
+
+
+@dataclass(frozen=True)
+class Conditioning:
+    """How sliding wheels clean a segment (see the module docstring)."""
+
+    per_pass: float  # share of the contaminant left that one sliding wheel removes [-]
+    min_creepage: float  # |s| from which a wheel counts as sliding [-]
+    cleans_to: PolachParams  # the rail's creep-force set once clean
 
 
 @dataclass(frozen=True)
@@ -70,6 +97,25 @@ class Track:
         w = (x - seg.start_m) / seg.transition_m
         a, b = segs[i - 1].creep, seg.creep
         return PolachParams(**{f: (1.0 - w) * getattr(a, f) + w * getattr(b, f) for f in _FIELDS})
+
+    def segment_at(self, x: float) -> Segment:
+        """Return the segment that holds position ``x`` (the first one before it starts)."""
+        seg = self.segments[0]
+        for s in self.segments:
+            if s.start_m <= x:
+                seg = s
+            else:
+                break
+        return seg
+
+    def grade_at(self, x: float) -> float:
+        """Return the gradient at ``x`` as rise over run [-] (> 0 uphill)."""
+        return self.segment_at(x).gradient * 1e-3
+
+    @property
+    def conditions(self) -> bool:
+        """Return True if any segment cleans under sliding wheels."""
+        return any(s.conditioning is not None for s in self.segments)
 
     def condition_at(self, x: float) -> str:
         """Return the name of the condition at ``x`` (the segment's, transitions included)."""
@@ -102,6 +148,22 @@ def _condition(value, where: str) -> tuple[PolachParams, str]:
     raise ConfigError(f'{where}: expected a condition name or {{mu0: .., A: .., B: ..}}')
 
 
+def _conditioning(value, where: str) -> Conditioning | None:
+    if value is None:
+        return None
+    if not isinstance(value, Mapping):
+        raise ConfigError(f'{where}: expected {{per_pass: .., min_creepage: .., cleans_to: ..}}')
+    bad = set(value) - {'per_pass', 'min_creepage', 'cleans_to'}
+    if bad:
+        raise ConfigError(f'{where}: unknown field(s) {sorted(bad)}')
+    clean, _ = _condition(value.get('cleans_to', 'dry'), f'{where}.cleans_to')
+    return Conditioning(
+        per_pass=number_field(value, 'per_pass', where, default=0.3, lo=0.0, hi=1.0),
+        min_creepage=number_field(value, 'min_creepage', where, default=0.02, lo=0.0, hi=1.0),
+        cleans_to=clean,
+    )
+
+
 def track_from_mapping(data, *, where: str) -> Track:
     """Build a :class:`Track` from a YAML mapping; every error names the file and field."""
     if not isinstance(data, Mapping):
@@ -119,7 +181,7 @@ def track_from_mapping(data, *, where: str) -> Track:
         w = f'{where}.segments[{i}]'
         if not isinstance(s, Mapping):
             raise ConfigError(f'{w}: expected a mapping {{from: .., condition: ..}}')
-        bad = set(s) - {'from', 'condition', 'transition'}
+        bad = set(s) - {'from', 'condition', 'transition', 'gradient', 'conditioning'}
         if bad:
             raise ConfigError(f'{w}: unknown field(s) {sorted(bad)}')
         if 'condition' not in s:
@@ -130,6 +192,8 @@ def track_from_mapping(data, *, where: str) -> Track:
             creep=cp,
             condition=name,
             transition_m=number_field(s, 'transition', w, default=0.0, lo=0.0),
+            gradient=number_field(s, 'gradient', w, default=0.0, lo=-60.0, hi=60.0),
+            conditioning=_conditioning(s.get('conditioning'), f'{w}.conditioning'),
         )
         if segs and seg.start_m <= segs[-1].start_m:
             raise ConfigError(
@@ -154,3 +218,85 @@ def load_track(spec: str | os.PathLike) -> Track:
     p = shipped_or_file(spec, 'tracks', 'track')
     t = track_from_mapping(load_yaml(p), where=str(p))
     return dataclasses.replace(t, source=str(p.resolve()))
+
+
+#: cell length of the rail conditioning [m]
+CELL_M = 1.0
+
+
+class RailState:
+    """
+    The rail as the wheels leave it: a track plus what sliding wheels have cleaned.
+
+    One per simulated vehicle (every wheel runs on it); deterministic, so an offline run and a
+    graph run agree.  Without conditioning segments it is the track itself.
+    """
+
+    def __init__(self, track: Track):
+        self.track = track
+        self.left: dict[int, float] = {}  # cell -> share of the contaminant left
+        self.cleaning = track.conditions
+
+    def creep_at(self, x: float) -> PolachParams:
+        """Return the creep-force set at ``x`` as the wheels have left it."""
+        cp = self.track.creep_at(x)
+        if not self.cleaning:
+            return cp
+        seg = self.track.segment_at(x)
+        if seg.conditioning is None:
+            return cp
+        c = self.left.get(math.floor(x / CELL_M), 1.0)
+        if c >= 1.0:
+            return cp
+        clean = seg.conditioning.cleans_to
+        return PolachParams(
+            **{f: c * getattr(cp, f) + (1.0 - c) * getattr(clean, f) for f in _FIELDS}
+        )
+
+    def grade_at(self, x: float) -> float:
+        """Return the gradient at ``x`` as rise over run [-]."""
+        return self.track.grade_at(x)
+
+    def wheel_passed(self, x0: float, x1: float, s: float) -> None:
+        """Clean the cells a wheel left running from ``x0`` to ``x1`` [m] with creepage ``s``."""
+        if not self.cleaning or x1 <= x0:
+            return
+        c0, c1 = math.floor(x0 / CELL_M), math.floor(x1 / CELL_M)
+        for cell in range(c0, c1):  # the cells it has left behind in this step
+            seg = self.track.segment_at((cell + 0.5) * CELL_M)
+            cond = seg.conditioning
+            if cond is None or abs(s) < cond.min_creepage:
+                continue
+            self.left[cell] = self.left.get(cell, 1.0) * (1.0 - cond.per_pass)
+
+
+def ideal_stop(
+    creep_at, grade_at, v0: float, demand, vp, *, dt: float = 0.01, v_stop: float = 0.05
+) -> tuple[float, float]:
+    """
+    Return (time [s], distance [m]) of the ideal stop from ``v0`` [m/s].
+
+    The ideal a WSP is measured against: the wheel brakes at what the driver demands, but never
+    beyond the creep-force peak of the rail under it, everywhere (the n-th part model, eq. 1:
+    dv/dt = -g (min(f_peak(v, x), |T_dem| / (R k M g / n)) + grade)).  ``creep_at(x)`` and
+    ``grade_at(x)`` give the rail at the wheel's distance ``x`` from the start of the stop;
+    ``demand(t)`` the driver's demand [N m] (< 0 braking) from the start of the stop.
+    """
+    from .creep import peak
+
+    cache: dict = {}
+    c = vp.creep_torque_gain
+    t = x = 0.0
+    v = float(v0)
+    while v > v_stop and t < 3600.0:
+        cp = creep_at(x)
+        key = (cp, round(v, 1))
+        if key not in cache:
+            cache[key] = peak(max(key[1], 0.05), cp)[1]
+        f = min(cache[key], max(-float(demand(t)), 0.0) / c)
+        a = vp.g * (f + grade_at(x))
+        v_new = max(v - a * dt, 0.0)
+        x += 0.5 * (v + v_new) * dt
+        v = v_new
+        t += dt
+    return t, x

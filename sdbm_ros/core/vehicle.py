@@ -188,6 +188,74 @@ def kinematics(x: VehicleState, vp: VehicleParams, cp: PolachParams) -> Kinemati
     return Kinematics(v_s=v_s, s=s, f_x=f)
 
 
+def _wheel(
+    v: float,
+    nu: float,
+    w: float,
+    T_D: float,
+    T_B: float,
+    vp: VehicleParams,
+    cp: PolachParams,
+    held: bool | None,
+    jac: bool,
+):
+    """
+    One wheel's part of eqs. (1)-(2): (f_x, domega/dt, held, df/dv, df/domega).
+
+    ``held`` fixes the brake's friction mode: True means the wheel is held at omega = 0
+    (domega/dt = 0), False means it turns and eq. (2) applies as is (also, smoothly, just past
+    omega = 0, which the integrator needs inside a substep); None decides from the state.
+    ``nu`` is the regularised speed sqrt(v^2 + v_reg^2).
+    """
+    R = vp.R
+    v_s = v - R * w
+    s = v_s / nu
+    f, df_ds, df_dvs = creep_force_partials(s, v_s, cp)
+    c = vp.creep_torque_gain
+    net = c * f + T_D - T_B
+    if held is None:
+        held = w <= 0.0 and net <= 0.0  # static friction: the brake holds the wheel
+    dw = 0.0 if held else net / vp.I_C  # eq. (2)
+    if not jac:
+        return f, dw, held, 0.0, 0.0
+    ds_dv = 1.0 / nu - v_s * v / (nu * nu * nu)
+    fv = df_ds * ds_dv + df_dvs
+    fw = -R * (df_ds / nu + df_dvs)
+    return f, dw, held, fv, fw
+
+
+def _rhs_wheels(v, ws, T_Ds, T_Bs, vp, cps, grade, helds, jac):
+    """
+    Right-hand side of the body (1) and n wheels (2); optional arrowhead Jacobian.
+
+    The body carries the mean creep force of its wheels: dv/dt = -g (mean f_x,i + grade), so one
+    wheel is the paper's n-th part model and n wheels on the same rail with the same torques are
+    it exactly.  Returns (dv, [domega_i], [held_i], J) with J = (J_vv, [J_v,wi], [J_wi,v],
+    [J_wi,wi]) or None.
+    """
+    m = len(ws)
+    nu = math.sqrt(v * v + vp.v_reg * vp.v_reg)
+    g = vp.g
+    fsum = 0.0
+    dws, hs, jvw, jwv, jww = [], [], [], [], []
+    jvv = 0.0
+    k = vp.creep_torque_gain / vp.I_C
+    for i in range(m):
+        f, dw, h, fv, fw = _wheel(
+            v, nu, ws[i], T_Ds[i], T_Bs[i], vp, cps[i], None if helds is None else helds[i], jac
+        )
+        fsum += f
+        dws.append(dw)
+        hs.append(h)
+        if jac:
+            jvv -= g * fv / m
+            jvw.append(-g * fw / m)
+            jwv.append(0.0 if h else k * fv)
+            jww.append(0.0 if h else k * fw)
+    dv = -g * (fsum / m + grade)  # eq. (1), with the gradient's share of gravity
+    return dv, dws, hs, ((jvv, jvw, jwv, jww) if jac else None)
+
+
 def _rhs(
     v: float,
     w: float,
@@ -199,34 +267,16 @@ def _rhs(
     jac: bool,
 ):
     """
-    Right-hand side of eqs. (1)-(2); optional 2x2 Jacobian (row-major tuple).
+    Right-hand side of eqs. (1)-(2) for one wheel; optional 2x2 Jacobian (row-major tuple).
 
-    ``held`` fixes the brake's friction mode: True means the wheel is held at
-    omega = 0 (domega/dt = 0), False means it turns and eq. (2) applies as is
-    (also, smoothly, just past omega = 0, which the integrator needs inside a
-    substep); None decides from the state.  Returns (dv, domega, J, held).
+    ``held`` as in :func:`_wheel`.  Returns (dv, domega, J, held).
     """
-    R = vp.R
-    v_s = v - R * w
-    nu = math.sqrt(v * v + vp.v_reg * vp.v_reg)
-    s = v_s / nu
-    f, df_ds, df_dvs = creep_force_partials(s, v_s, cp)
-    c = vp.creep_torque_gain
-    net = c * f + T_D - T_B
-    if held is None:
-        held = w <= 0.0 and net <= 0.0  # static friction: the brake holds the wheel
-    dv = -vp.g * f  # eq. (1)
-    dw = 0.0 if held else net / vp.I_C  # eq. (2)
-    if not jac:
-        return dv, dw, None, held
-    ds_dv = 1.0 / nu - v_s * v / (nu * nu * nu)
-    fv = df_ds * ds_dv + df_dvs
-    fw = -R * (df_ds / nu + df_dvs)
-    if held:
-        J = (-vp.g * fv, -vp.g * fw, 0.0, 0.0)
-    else:
-        J = (-vp.g * fv, -vp.g * fw, c * fv / vp.I_C, c * fw / vp.I_C)
-    return dv, dw, J, held
+    dv, dws, hs, J = _rhs_wheels(
+        v, [w], [T_D], [T_B], vp, [cp], 0.0, None if held is None else [held], jac
+    )
+    if J is None:
+        return dv, dws[0], None, hs[0]
+    return dv, dws[0], (J[0], J[1][0], J[2][0], J[3][0]), hs[0]
 
 
 def derivatives(
@@ -282,26 +332,58 @@ def integrate(
     *,
     h0: float | None = None,
     tol: Tolerances = Tolerances(),
+    grade: float = 0.0,
 ) -> tuple[VehicleState, StepInfo]:
     """
-    Advance the state by ``dt`` [s] with torques held constant (zero-order hold).
+    Advance one SDBM's state (the n-th part model) by ``dt`` [s], torques held (zero-order hold).
+
+    :func:`integrate_wheels` with one wheel; ``grade`` [-] is the gradient (rise over run,
+    > 0 uphill).
+    """
+    v, ws, info = integrate_wheels(
+        x.v, [x.omega], [T_D], [T_B], dt, vp, [cp], h0=h0, tol=tol, grade=grade
+    )
+    return VehicleState(v=v, omega=ws[0]), info
+
+
+def integrate_wheels(
+    v: float,
+    omegas,
+    T_Ds,
+    T_Bs,
+    dt: float,
+    vp: VehicleParams,
+    cps,
+    *,
+    h0: float | None = None,
+    tol: Tolerances = Tolerances(),
+    grade: float = 0.0,
+) -> tuple[float, list[float], StepInfo]:
+    """
+    Advance the body speed and every wheel by ``dt`` [s] with torques held constant.
+
+    The body (eq. 1) carries the mean creep force of its wheels (each wheel carries M/n, eq. 2;
+    the body feels them all); with one wheel this is the paper's n-th part model.  ``grade``
+    [-] adds the gradient's share of gravity, g grade (rise over run, > 0 uphill; small angles).
 
     Method: the L-stable Rosenbrock pair of order 2(3) by Shampine and
-    Reichelt (MATLAB's ode23s) with the analytic 2x2 Jacobian and adaptive
+    Reichelt (MATLAB's ode23s) with the analytic Jacobian (an arrowhead: the body couples to
+    every wheel, the wheels only to the body, solved in closed form) and adaptive
     substeps.  L-stability keeps it stable at any step for the stiff creep
     pole (thousands of rad/s at low speed, see the module docstring); the
     error control keeps it accurate through the fast transients of a wheel
     that becomes unstable.  The substeps always end exactly at ``dt``.
 
     Inputs (the others as named):
-    x : state at the start of the interval
-    T_D, T_B : actual drive and brake torque [N m], clipped at 0
+    v, omegas : body speed [m/s] and the wheels' angular velocities [rad/s] at the start
+    T_Ds, T_Bs : actual drive and brake torque per wheel [N m], clipped at 0
+    cps : the creep-force set under each wheel
     dt : interval [s], > 0
     h0 : first substep to try [s]; pass the previous call's ``h_next``
 
     Returns
     -------
-    (state at t + dt, StepInfo)
+    (v, omegas at t + dt, StepInfo)
 
     Work bound: at most ``tol.max_substeps`` substeps.  Past the bound (never
     seen on physical input; a guard against a pathological corner such as a
@@ -314,22 +396,28 @@ def integrate(
     """
     if not dt > 0.0 or not math.isfinite(dt):
         raise ValueError(f'integrate: dt must be > 0 s, got {dt}')
-    T_D = max(float(T_D), 0.0)
-    T_B = max(float(T_B), 0.0)
-    if not (T_D <= TORQUE_LIMIT and T_B <= TORQUE_LIMIT):  # also catches NaN
-        raise ValueError(
-            f'integrate: torques must be finite and <= {TORQUE_LIMIT:g} N m, got T_D={T_D}, '
-            f'T_B={T_B}'
-        )
-    if not (math.isfinite(x.v) and math.isfinite(x.omega)):
-        raise ValueError(f'integrate: state is not finite: {x}')
-    v, w = float(x.v), float(x.omega)
+    m = len(omegas)
+    if m < 1 or len(T_Ds) != m or len(T_Bs) != m or len(cps) != m:
+        raise ValueError('integrate: one torque pair and one creep set per wheel')
+    T_Ds = [max(float(t), 0.0) for t in T_Ds]
+    T_Bs = [max(float(t), 0.0) for t in T_Bs]
+    for T_D, T_B in zip(T_Ds, T_Bs):
+        if not (T_D <= TORQUE_LIMIT and T_B <= TORQUE_LIMIT):  # also catches NaN
+            raise ValueError(
+                f'integrate: torques must be finite and <= {TORQUE_LIMIT:g} N m, got T_D={T_D}, '
+                f'T_B={T_B}'
+            )
+    if not (math.isfinite(v) and all(math.isfinite(w) for w in omegas) and math.isfinite(grade)):
+        raise ValueError(f'integrate: state is not finite: v={v}, omega={list(omegas)}')
+    v = float(v)
+    ws = [float(w) for w in omegas]
     t = 0.0
     h = min(h0 if h0 else dt, dt)
     steps = rejected = 0
     h_next = h
     rtol, atv, atw = tol.rtol, tol.atol_v, tol.atol_omega
     forced = False
+    rng = range(m)
     while t < dt:
         if steps + rejected >= tol.max_substeps and not forced:
             forced = True  # work bound reached: finish in one step, accepted whatever its error
@@ -339,52 +427,66 @@ def integrate(
         if last:
             h = dt - t
         # the friction mode is fixed for the whole substep, so the stages see smooth dynamics
-        f0v, f0w, J, held = _rhs(v, w, T_D, T_B, vp, cp, None, True)
-        # W = I - h d J, inverted in closed form (2x2)
+        f0v, f0w, held, J = _rhs_wheels(v, ws, T_Ds, T_Bs, vp, cps, grade, None, True)
+        # W = I - h d J (arrowhead), solved in closed form: eliminate each wheel, then the body
         hd = h * _D
-        a, b, c, d = 1.0 - hd * J[0], -hd * J[1], -hd * J[2], 1.0 - hd * J[3]
-        det = a * d - b * c
-        ia, ib, ic, id_ = d / det, -b / det, -c / det, a / det
-        k1v = ia * f0v + ib * f0w
-        k1w = ic * f0v + id_ * f0w
-        f1v, f1w, _, _ = _rhs(v + 0.5 * h * k1v, w + 0.5 * h * k1w, T_D, T_B, vp, cp, held, False)
-        rv, rw = f1v - k1v, f1w - k1w
-        k2v = ia * rv + ib * rw + k1v
-        k2w = ic * rv + id_ * rw + k1w
-        vn, wn = v + h * k2v, w + h * k2w
-        f2v, f2w, _, _ = _rhs(vn, wn, T_D, T_B, vp, cp, held, False)
-        rv = f2v - _E32 * (k2v - f1v) - 2.0 * (k1v - f0v)
-        rw = f2w - _E32 * (k2w - f1w) - 2.0 * (k1w - f0w)
-        k3v = ia * rv + ib * rw
-        k3w = ic * rv + id_ * rw
-        ev = h / 6.0 * (k1v - 2.0 * k2v + k3v)
-        ew = h / 6.0 * (k1w - 2.0 * k2w + k3w)
-        err = max(
-            abs(ev) / (atv + rtol * max(abs(v), abs(vn))),
-            abs(ew) / (atw + rtol * max(abs(w), abs(wn))),
+        jvv, jvw, jwv, jww = J
+        a = 1.0 - hd * jvv
+        b = [-hd * x for x in jvw]  # W[v, wi]
+        c = [-hd * x for x in jwv]  # W[wi, v]
+        d = [1.0 - hd * x for x in jww]  # W[wi, wi]
+        schur = a - sum(b[i] * c[i] / d[i] for i in rng)
+
+        def solve(rv, rw):
+            xv = (rv - sum(b[i] * rw[i] / d[i] for i in rng)) / schur
+            return xv, [(rw[i] - c[i] * xv) / d[i] for i in rng]
+
+        k1v, k1w = solve(f0v, f0w)
+        f1v, f1w, _, _ = _rhs_wheels(
+            v + 0.5 * h * k1v,
+            [ws[i] + 0.5 * h * k1w[i] for i in rng],
+            T_Ds,
+            T_Bs,
+            vp,
+            cps,
+            grade,
+            held,
+            False,
         )
+        x2v, x2w = solve(f1v - k1v, [f1w[i] - k1w[i] for i in rng])
+        k2v = x2v + k1v
+        k2w = [x2w[i] + k1w[i] for i in rng]
+        vn = v + h * k2v
+        wn = [ws[i] + h * k2w[i] for i in rng]
+        f2v, f2w, _, _ = _rhs_wheels(vn, wn, T_Ds, T_Bs, vp, cps, grade, held, False)
+        k3v, k3w = solve(
+            f2v - _E32 * (k2v - f1v) - 2.0 * (k1v - f0v),
+            [f2w[i] - _E32 * (k2w[i] - f1w[i]) - 2.0 * (k1w[i] - f0w[i]) for i in rng],
+        )
+        ev = h / 6.0 * (k1v - 2.0 * k2v + k3v)
+        err = abs(ev) / (atv + rtol * max(abs(v), abs(vn)))
+        for i in rng:
+            ew = h / 6.0 * (k1w[i] - 2.0 * k2w[i] + k3w[i])
+            err = max(err, abs(ew) / (atw + rtol * max(abs(ws[i]), abs(wn[i]))))
         if forced:
             err = 0.0
-        if (
-            (err <= 1.0 or h <= tol.h_min)
-            and wn < 0.0
-            and w > atw
-            and not forced
-            and h > 10.0 * tol.h_min
-        ):
-            # the wheel would turn backwards inside this step: the brake locks it
-            # at omega = 0 first.  Redo the step up to the (secant) crossing
-            # time, so the next substep starts held; no Zeno chain of tiny steps.
-            rejected += 1
-            h = max(h * w / (w - wn), tol.h_min)
-            continue
+        if (err <= 1.0 or h <= tol.h_min) and not forced and h > 10.0 * tol.h_min:
+            # a wheel would turn backwards inside this step: the brake locks it at omega = 0
+            # first.  Redo the step up to the earliest (secant) crossing time, so the next
+            # substep starts held; no Zeno chain of tiny steps.
+            cross = [ws[i] / (ws[i] - wn[i]) for i in rng if wn[i] < 0.0 and ws[i] > atw]
+            if cross:
+                rejected += 1
+                h = max(h * min(cross), tol.h_min)
+                continue
         if err <= 1.0 or h <= tol.h_min:
-            if wn <= atw and not held and T_B > 0.0:
-                wn = 0.0  # landed on the lock within tolerance
+            for i in rng:
+                if wn[i] <= atw and not held[i] and T_Bs[i] > 0.0:
+                    wn[i] = 0.0  # landed on the lock within tolerance
             t = dt if last else t + h
             # friction limits: projection onto v >= 0, omega >= 0 (see module docstring)
             v = vn if vn > 0.0 else 0.0
-            w = wn if wn > 0.0 else 0.0
+            ws = [w if w > 0.0 else 0.0 for w in wn]
             steps += 1
             fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.8 * err ** (-1.0 / 3.0)))
             h_next = max(h * fac, h_try) if last else h * fac
@@ -392,6 +494,4 @@ def integrate(
         else:
             rejected += 1
             h = max(h * max(0.2, 0.8 * err ** (-1.0 / 3.0)), tol.h_min)
-    return VehicleState(v=v, omega=w), StepInfo(
-        steps=steps, rejected=rejected, h_next=min(h_next, dt), forced=forced
-    )
+    return v, ws, StepInfo(steps=steps, rejected=rejected, h_next=min(h_next, dt), forced=forced)

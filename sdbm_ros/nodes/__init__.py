@@ -12,6 +12,9 @@ EXECUTABLES: dict[str, str] = {
     'drive': 'sdbm_ros.nodes.actuator:main_drive',
     'controller': 'sdbm_ros.nodes.controller:main',
     'driver': 'sdbm_ros.nodes.driver:main',
+    'vehicle': 'sdbm_ros.nodes.vehicle:main',
+    'estimator': 'sdbm_ros.nodes.estimator:main',
     'sdbm_graph': 'sdbm_ros.nodes.composed:main',
+    'vehicle_graph': 'sdbm_ros.nodes.composed:main_vehicle',
     'recorder': 'sdbm_ros.nodes.recorder:main',
 }

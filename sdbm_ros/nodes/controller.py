@@ -42,10 +42,12 @@ class ControllerNode(SdbmNode):
             [(-dmax, dmax)],
             self._on_demand,
         )
+        # the paper's loop reads the true speed and creep; a WSP on a vehicle, the estimator's
+        est = self._vals['speed_source'] == 'estimate'
         self.add_input(
             'v',
             TwistStamped,
-            'vehicle/velocity',
+            'estimate/velocity' if est else 'vehicle/velocity',
             ('twist.linear.x',),
             [(-BIG, BIG)],
             self._on_sample,
@@ -53,7 +55,7 @@ class ControllerNode(SdbmNode):
         self.add_input(
             'creep',
             Vector3Stamped,
-            'wheel/creep',
+            'estimate/creep' if est else 'wheel/creep',
             ('vector.x', 'vector.y'),
             [(-BIG, BIG)] * 2,
             self._on_sample,

@@ -49,7 +49,10 @@ class DriverNode(SdbmNode):
         from rcl_interfaces.msg import ParameterEvent
 
         self.create_subscription(
-            ParameterEvent, f'plant/{PARAMETERS}', self._on_plant_params, STATE_QOS
+            ParameterEvent,
+            f'{self._vals["plant"].rstrip("/")}/{PARAMETERS}',
+            self._on_plant_params,
+            STATE_QOS,
         )
         self.start_supervision()
 
@@ -116,8 +119,8 @@ class DriverNode(SdbmNode):
     LOOP = (
         ('drive/torque_ref', 'drive'),
         ('brake/torque_ref', 'brake'),
-        ('drive/torque', 'plant'),
-        ('brake/torque', 'plant'),
+        ('drive/torque', 'plant or vehicle'),
+        ('brake/torque', 'plant or vehicle'),
         ('driver/torque_demand', 'controller'),
     )
 

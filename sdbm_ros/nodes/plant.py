@@ -52,13 +52,39 @@ class PlantConfig:
 class PlantNode(SdbmNode):
     SPEC_KEY = 'plant'
 
-    def __init__(self, **kw):
-        super().__init__('plant', **kw)
+    def __init__(self, name: str = 'plant', **kw):
+        super().__init__(name, **kw)
         self.master = bool(self._vals['publish_clock'])
         self.lockstep = self.master
         self.rtf = float(self._vals['real_time_factor'])
         self.wait_recorder = bool(self._vals['wait_for_recorder'])
         self._recorder_seen = False
+        self._twist = StampedCodec(TWIST)
+        self._vec = StampedCodec(VECTOR3)
+        self.pub_clock = self.create_publisher(Clock, '/clock', CLOCK_QOS) if self.master else None
+        self.h = None
+        self.sent: dict[int, int] = {}  # stamp -> monotonic publish time (latency)
+        self.integrations_forced = 0
+        self.schedule = None
+        self.scenario_finished = False
+        self.t_x = None  # time of the state [ns]
+        self.pos = 0.0  # distance run [m] (the vehicle's front; a wheel is its offset behind)
+        self._setup_io()
+        if self.master:
+            # simulated time: the SDBM's clock stops where its scenario ends, so each SDBM's record
+            # ends there too (in wall time the plant, a simulated vehicle, goes on running until
+            # stopped)
+            self._watch_drivers()
+            period = (
+                self.dt / self.rtf if self.rtf > 0 else 0.05
+            )  # rtf 0: torques trigger; the timer only restarts
+            self.timer = self.create_timer(period, self._master_timer, clock=STEADY)
+        else:
+            self.timer = self.create_timer(self.dt, self._wall_timer)
+        self.start_supervision(self._watchdog)
+
+    def _setup_io(self) -> None:
+        """Create the inputs, outputs and state of one SDBM (the vehicle simulator: n of each)."""
         hi = self.cfg.torque_max
         trig = self._on_torque if self.master else None
         self.add_input(
@@ -70,33 +96,14 @@ class PlantNode(SdbmNode):
         self.pub_v = self.create_publisher(TwistStamped, 'vehicle/velocity', PERIODIC_PUB_QOS)
         self.pub_w = self.create_publisher(TwistStamped, 'wheel/velocity', PERIODIC_PUB_QOS)
         self.pub_c = self.create_publisher(Vector3Stamped, 'wheel/creep', PERIODIC_PUB_QOS)
-        self.pub_clock = self.create_publisher(Clock, '/clock', CLOCK_QOS) if self.master else None
-        self._twist = StampedCodec(TWIST)
-        self._vec = StampedCodec(VECTOR3)
         self.x = VehicleState.rolling(self.cfg.initial_v, self.cfg.vehicle)
-        self.pos = (
-            0.0  # distance run [m] (the vehicle's front; the wheel is position_offset behind)
-        )
-        self.t_x = None  # time of self.x [ns]
         self.u = (0.0, 0.0)  # latched (T_D, T_B) [N m]
-        self.h = None
-        self.sent: dict[int, int] = {}  # stamp -> monotonic publish time (latency)
-        self.integrations_forced = 0
-        self.schedule = None
-        self.scenario_finished = False
-        if self.master:
-            # simulated time: the SDBM's clock stops where its scenario ends, so each SDBM's record
-            # ends
-            # there too (in wall time the plant, a simulated vehicle, goes on running until
-            # stopped)
-            self.create_subscription(String, 'driver/status', self._on_driver_status, STATE_QOS)
-            period = (
-                self.dt / self.rtf if self.rtf > 0 else 0.05
-            )  # rtf 0: torques trigger; the timer only restarts
-            self.timer = self.create_timer(period, self._master_timer, clock=STEADY)
-        else:
-            self.timer = self.create_timer(self.dt, self._wall_timer)
-        self.start_supervision(self._watchdog)
+
+    def _loop_closed(self) -> bool:
+        return self.slots['T_B'].latest is not None
+
+    def _watch_drivers(self) -> None:
+        self.create_subscription(String, 'driver/status', self._on_driver_status, STATE_QOS)
 
     def build(self, vals):
         return PlantConfig(
@@ -136,7 +143,7 @@ class PlantNode(SdbmNode):
         t0 = time.monotonic_ns()
         self.tick(k, self.schedule.slot_ns(k))
         cb = time.monotonic_ns() - t0
-        if self.slots['T_B'].latest is None:
+        if not self._loop_closed():
             return  # start-up: the loop is not closed yet; its ticks are not counted
         self.stats.tick(lateness, cb, skipped)
         if skipped or lateness > self.period_ns:
@@ -158,16 +165,19 @@ class PlantNode(SdbmNode):
     # them
     GRAPH_TOPICS = PERIODIC + ('controller/mode',)
 
+    def _graph_namespaces(self) -> list[str]:
+        return [self.get_namespace().rstrip('/')]
+
     def _recorder_ready(self) -> bool:
         if self._recorder_seen:
             return True
-        ns = self.get_namespace().rstrip('/')
-        for rel in self.GRAPH_TOPICS:
-            if not any(
-                i.node_name == 'recorder'
-                for i in self.get_subscriptions_info_by_topic(f'{ns}/{rel}')
-            ):
-                return False
+        for ns in self._graph_namespaces():
+            for rel in self.GRAPH_TOPICS:
+                if not any(
+                    i.node_name == 'recorder'
+                    for i in self.get_subscriptions_info_by_topic(f'{ns}/{rel}')
+                ):
+                    return False
         self._recorder_seen = True
         self.get_logger().info('recorder subscribed: the clock starts')
         return True

@@ -239,7 +239,73 @@ def cmd_plot(args) -> int:
         fig.savefig(out, dpi=110, bbox_inches='tight')
         plt.close(fig)
         print(f'wrote {out}')
+    if len(runs) > 1:  # a vehicle: every wheel in one figure
+        fig = plot_vehicle(runs, origin, span, simulated)
+        out = _out(base, 'vehicle', True)
+        fig.savefig(out, dpi=110, bbox_inches='tight')
+        plt.close(fig)
+        print(f'wrote {out}')
     return 0
+
+
+def plot_vehicle(runs, origin: float, span: tuple[float, float], simulated: bool):
+    """
+    Every SDBM of a run in one figure: speeds, creepage, brake torque, the rail under each wheel.
+
+    Returns the Figure.
+    """
+    import matplotlib.pyplot as plt
+
+    from ..bag.check import Criteria, references, run_track
+    from ..bag.reader import resample
+
+    fig, ax = plt.subplots(4, 1, figsize=(11, 11), sharex=True, constrained_layout=True)
+    est_drawn = False
+    for j, (ns, run) in enumerate(runs):
+        d = resample(run)
+        t = d['t'] - origin
+        c = f'C{j % 10}'
+        name = ns.strip('/')
+        if j == 0:
+            ax[0].plot(t, d['v'], 'k', lw=2, label='v (vehicle, true)')
+            ref, _ = references(run, Criteria(), d['t'])
+            ax[1].plot(t, ref['s_ref'], 'k:', label='s_R')
+        if 'v_est' in d and not est_drawn:
+            ax[0].plot(t, d['v_est'], 'k--', lw=1, label='v_ref (estimator)')
+            est_drawn = True
+        ax[0].plot(t, d['R_omega'], color=c, lw=0.8, label=f'R omega {name}')
+        braking = d['demand'] < 0
+        ax[1].plot(t, np.where(braking, d['s'], np.nan), color=c, lw=0.8, label=f's {name}')
+        ax[2].plot(t, d['T_B'], color=c, lw=0.8, label=f'T_B {name}')
+        track, x, _ = run_track(run, d['t'], d['v'])
+        if track is not None:
+            ax[3].plot(
+                t, [track.creep_at(float(p)).mu0 for p in x], color=c, label=f'mu0 under {name}'
+            )
+    ax[0].set_ylabel('speed [m/s]')
+    ax[1].set_ylabel('creepage s (braking) [-]')
+    ax[1].set_ylim(-0.05, 1.05)
+    ax[2].set_ylabel('brake torque T_B [N m]')
+    ax[3].set_ylabel('rail mu0 at the wheel [-]')
+    if not ax[3].lines:
+        ax[3].text(
+            0.5, 0.5, 'no track: one rail condition', ha='center', transform=ax[3].transAxes
+        )
+    ax[3].set_ylim(0, None)
+    ax[3].set_xlabel(('simulated' if simulated else 'wall-clock') + ' time [s]')
+    ax[3].set_xlim(*span)
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
+    fig.suptitle(
+        f'the whole vehicle: {len(runs)} SDBMs'
+        + (
+            '; mu0 as the track gives it (before sliding wheels condition it)'
+            if ax[3].lines
+            else ''
+        )
+    )
+    return fig
 
 
 #: colours of the controller modes in the run plots' mode band (docs/interface.md#modes)
@@ -480,6 +546,19 @@ def cmd_check(args) -> int:
                 print(
                     f'  stop from {st["v_onset_mps"]:.2f} m/s: {st["time_s"]:.2f} s, '
                     f'{st["distance_m"]:.1f} m'
+                    + (
+                        f' (ideal stop {st["ideal_distance_m"]:.1f} m: '
+                        f'{100 * st["distance_extension"]:+.1f} % longer)'
+                        if st.get('distance_extension') is not None
+                        else ''
+                    )
+                )
+            es = r.get('estimator')
+            if es:
+                print(
+                    f'  speed estimator while braking: error mean {es["mean_error_mps"]:+.3f} m/s,'
+                    f' max |error| {es["max_abs_error_mps"]:.3f} m/s, rms '
+                    f'{es["rms_error_mps"]:.3f} m/s'
                 )
             au = r['adhesion_utilisation']
             if au['mean'] is not None:

@@ -33,6 +33,8 @@ from ..core.param_specs import check_node_configs, read_params_files
 from ..core.scenario import load_scenario, node_overrides, ros_params_sections
 
 NODES = ('plant', 'brake', 'drive', 'controller', 'driver')
+#: a whole vehicle's SDBMs: the plants' part is the vehicle simulator's
+SDBM_NODES = ('brake', 'drive', 'controller', 'driver')
 
 
 def add_parser(sub) -> None:
@@ -42,7 +44,29 @@ def add_parser(sub) -> None:
         description='Start plant, brake, drive, controller and driver for each of N SDBMs '
         '(namespaces /sdbm1 ... /sdbmN), run a scenario and shut down cleanly.',
     )
-    p.add_argument('--sdbms', type=int, default=1, help='number of SDBMs (default 1)')
+    p.add_argument(
+        '--sdbms',
+        type=int,
+        default=None,
+        help='number of SDBMs (default 1; with --vehicle: vehicle.n of the parameters)',
+    )
+    p.add_argument(
+        '--vehicle',
+        action='store_true',
+        help='a whole vehicle: one simulator for the body and every wheel (/vehicle/vehicle: '
+        'wheel positions, track, rail conditioning, sensors), the reference-speed estimator '
+        '(/vehicle/estimator), and per SDBM brake, drive, controller and driver; the '
+        'controllers read the estimate',
+    )
+    p.add_argument(
+        '--true-speed',
+        action='store_true',
+        help="with --vehicle: the controllers read the simulator's true speed and creep (the "
+        "paper's assumption), no estimator",
+    )
+    p.add_argument(
+        '--radar', action='store_true', help='with --vehicle: the vehicle has a Doppler radar'
+    )
     p.add_argument(
         '--scenario', default='fig6', help='shipped scenario name or scenario YAML (default fig6)'
     )
@@ -115,8 +139,6 @@ def _node_cmd(name: str) -> list[str]:
 
 def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
     """Validate the inputs and return (label, argv) of every process to start."""
-    if args.sdbms < 1 or args.sdbms > 64:
-        raise ConfigError(f'--sdbms must be between 1 and 64, got {args.sdbms}')
     sc = load_scenario(args.scenario)
     base = config_path('sdbm.yaml')
     files = [base]
@@ -127,13 +149,27 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
     # fail here, with the field named, not in six processes
     vals = read_params_files(files)
     check_node_configs(vals)
-    rates = {n: vals[n]['rate_hz'] for n in NODES}
+    vehicle = getattr(args, 'vehicle', False)
+    if args.sdbms is None:
+        args.sdbms = int(vals['plant']['vehicle.n']) if vehicle else 1
+    if args.sdbms < 1 or args.sdbms > 64:
+        raise ConfigError(f'--sdbms must be between 1 and 64, got {args.sdbms}')
+    if vehicle and args.sdbms != vals['plant']['vehicle.n']:
+        raise ConfigError(
+            f'--vehicle: --sdbms {args.sdbms} but vehicle.n = {vals["plant"]["vehicle.n"]} in '
+            'the parameters: a whole vehicle simulates every SDBM (set vehicle.n in --params)'
+        )
+    if not vehicle and (getattr(args, 'true_speed', False) or getattr(args, 'radar', False)):
+        raise ConfigError('--true-speed and --radar go with --vehicle')
+    nodes = sdbm_nodes(vehicle)
+    rates = {n: vals[n]['rate_hz'] for n in nodes}
     if args.sim_time and len(set(rates.values())) > 1:
         raise ConfigError(
             'simulated time runs the nodes in lockstep and needs one rate_hz for all of them, got '
             f'{rates}'
         )
     scenario_file = sc.source if sc.source else args.scenario
+    estimate = vehicle and not getattr(args, 'true_speed', False)
     over = ros_params_sections(
         node_overrides(
             sc,
@@ -141,6 +177,14 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
             sim_time=args.sim_time,
             real_time_factor=args.real_time_factor,
             record=bool(args.record),
+            vehicle={
+                'sdbms': args.sdbms,
+                'plant': vals['plant'],
+                'estimate': estimate,
+                'radar': bool(getattr(args, 'radar', False)),
+            }
+            if vehicle
+            else None,
         )
     )
     over_file = run_dir / 'launch_overrides.yaml'
@@ -148,6 +192,32 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
     files.append(over_file)
     params = [a for f in files for a in ('--params-file', str(f))]
     cmds = []
+    if vehicle:
+        # one clock for the whole vehicle; every node in its own namespace
+        clock = ['-r', '/clock:=/vehicle/clock'] if args.sim_time else []
+        if args.composed:
+            return [
+                (
+                    '/vehicle/vehicle_graph',
+                    _node_cmd('vehicle_graph')
+                    + ['--sdbms', str(args.sdbms)]
+                    + (['--estimator'] if estimate else [])
+                    + ['--ros-args', *params, *clock],
+                )
+            ]
+        sim = ['vehicle'] + (['estimator'] if estimate else [])
+        cmds.extend(
+            (
+                f'/vehicle/{n}',
+                _node_cmd(n) + ['--ros-args', '-r', '__ns:=/vehicle', *params, *clock],
+            )
+            for n in sim
+        )
+        for i in range(1, args.sdbms + 1):
+            ns = f'/sdbm{i}'
+            ros = ['--ros-args', '-r', f'__ns:={ns}', *params, *clock]
+            cmds.extend((f'{ns}/{n}', _node_cmd(n) + ros) for n in SDBM_NODES)
+        return cmds
     for i in range(1, args.sdbms + 1):
         ns = f'/sdbm{i}'
         ros = ['--ros-args', '-r', f'__ns:={ns}', *params]
@@ -167,6 +237,22 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
                 (f'{ns}/{n}', _node_cmd(n) + ros + (wheel if n == 'plant' else [])) for n in NODES
             )
     return cmds
+
+
+def sdbm_nodes(vehicle: bool) -> tuple[str, ...]:
+    """Return the node names of a run: the SDBMs' own, and the vehicle's."""
+    return SDBM_NODES + ('vehicle', 'estimator') if vehicle else NODES
+
+
+def expected_nodes(args) -> set[str]:
+    """Return every node a run has (each reports on /diagnostics)."""
+    if getattr(args, 'vehicle', False):
+        out = {f'/sdbm{i}/{n}' for i in range(1, args.sdbms + 1) for n in SDBM_NODES}
+        out.add('/vehicle/vehicle')
+        if not getattr(args, 'true_speed', False):
+            out.add('/vehicle/estimator')
+        return out
+    return {f'/sdbm{i}/{n}' for i in range(1, args.sdbms + 1) for n in NODES}
 
 
 def _env() -> dict:
@@ -258,7 +344,9 @@ def cmd_launch(args) -> int:
     rc = 0
     graph = _Graph(args)
     try:
-        live = graph.live_namespaces([f'/sdbm{i}' for i in range(1, args.sdbms + 1)] + ['/'])
+        live = graph.live_namespaces(
+            [f'/sdbm{i}' for i in range(1, args.sdbms + 1)] + ['/', '/vehicle']
+        )
         if live:
             raise ConfigError(
                 f'namespace(s) {", ".join(sorted(live))} already live on ROS_DOMAIN_ID='
@@ -406,7 +494,7 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
         now = time.monotonic()
         for st in msg.status:
             who = st.name.split(':')[0]
-            if who.startswith('/sdbm'):
+            if who.startswith(('/sdbm', '/vehicle/')):
                 seen[who] = now
                 faults = info.get(who, {}).get('_faults', [])
                 level = (
@@ -480,6 +568,7 @@ class _Board:
 
     def line(self, i: int, st: str, info: dict, now: float) -> str:
         d, pl, c = (info.get(f'/sdbm{i}/{n}', {}) for n in ('driver', 'plant', 'controller'))
+        pl = pl or info.get('/vehicle/vehicle', {})  # a whole vehicle: its simulator
         t_sc, v, t_sim = _num(d, 'scenario_t'), _num(pl, 'v'), _num(pl, 't')
         rtf = self.rtf(i, t_sim, now)
         late = int((_num(pl, 'late_ticks') or 0) + (_num(pl, 'missed_ticks') or 0))
@@ -530,7 +619,8 @@ def _summary(args, status: dict, info: dict, board: _Board) -> list[str]:
     """
     out = ['sdbm launch: summary']
     for i in range(1, args.sdbms + 1):
-        pl, c = info.get(f'/sdbm{i}/plant', {}), info.get(f'/sdbm{i}/controller', {})
+        pl = info.get(f'/sdbm{i}/plant') or info.get('/vehicle/vehicle', {})
+        c = info.get(f'/sdbm{i}/controller', {})
         d = info.get(f'/sdbm{i}/driver', {})
         t_sc = _num(d, 'scenario_t')
         ticks = _num(pl, 'ticks')
@@ -579,9 +669,7 @@ def _watch(args, procs, stop, say, status, seen, info, board) -> int:
         board.forget()
 
     t_start = time.monotonic()
-    expected = {
-        f'/sdbm{i}/{n}' for i in range(1, args.sdbms + 1) for n in NODES
-    }  # every node reports
+    expected = expected_nodes(args)  # every node reports
     announced = set()
     while stop['why'] is None:
         time.sleep(0.05)

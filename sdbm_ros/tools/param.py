@@ -84,9 +84,9 @@ def _unnamed_endpoints(node) -> int:
     """
     n = 0
     for topic, _types in node.get_topic_names_and_types():
-        for info in node.get_publishers_info_by_topic(topic) + node.get_subscriptions_info_by_topic(
+        for info in node.get_publishers_info_by_topic(
             topic
-        ):
+        ) + node.get_subscriptions_info_by_topic(topic):
             if info.node_name == '_NODE_NAME_UNKNOWN_':
                 n += 1
     return n

@@ -78,7 +78,7 @@ def test_docs_interface_md_shows_the_table():
 
 
 def test_every_periodic_topic_has_its_publisher_and_fields():
-    assert set(PERIODIC) == {t.name for t in TOPICS if t.periodic}
+    assert set(PERIODIC) == {t.name for t in TOPICS if t.periodic and t.required}
     assert {t.name for t in TOPICS if not t.periodic and t.decoded} == {
         'controller/mode',
         'driver/status',

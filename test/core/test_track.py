@@ -50,8 +50,17 @@ def test_a_track_gives_each_position_its_condition_sudden_or_blended():
         ),
         ({'segments': [{'from': 0.0, 'condition': 'dry', 'transition': -1.0}]}, 'must be >= 0'),
         (
-            {'segments': [{'from': 0.0, 'condition': 'dry', 'gradient': 2.0}]},
-            "unknown field(s) ['gradient']",
+            {'segments': [{'from': 0.0, 'condition': 'dry', 'slope': 2.0}]},
+            "unknown field(s) ['slope']",
+        ),
+        ({'segments': [{'from': 0.0, 'condition': 'dry', 'gradient': 99.0}]}, 'must be <= 60'),
+        (
+            {'segments': [{'from': 0.0, 'condition': 'oil', 'conditioning': {'per_pass': 1.5}}]},
+            'per_pass: must be <= 1',
+        ),
+        (
+            {'segments': [{'from': 0.0, 'condition': 'oil', 'conditioning': {'clean': 'dry'}}]},
+            "unknown field(s) ['clean']",
         ),
     ],
 )

@@ -1,0 +1,116 @@
+"""
+A whole vehicle offline: the coupled body, rail conditioning, gradient, sensors, estimator.
+
+The offline loop (:func:`sdbm_ros.core.closed_loop.simulate_vehicle`) is what the vehicle
+graph computes in simulated time (test/system/test_vehicle_graph.py shows it).
+"""
+
+import numpy as np
+import pytest
+from sdbm_ros.core.closed_loop import simulate_scenario, simulate_vehicle
+from sdbm_ros.core.config import config_path
+from sdbm_ros.core.design import load_design_config
+from sdbm_ros.core.estimator import EstimatorParams
+from sdbm_ros.core.scenario import load_scenario
+from sdbm_ros.core.sensors import Encoder, EncoderParams
+from sdbm_ros.core.track import RailState, track_from_mapping
+
+_, SETUP, _ = load_design_config(config_path('design.yaml'))
+
+
+def test_the_coupled_vehicle_on_one_rail_is_the_paper_n_th_part_model():
+    # every wheel on the same rail with the same torques: the body's mean creep force is each
+    # wheel's, so the coupled model reproduces the independent one (to the last bit here)
+    sc = load_scenario('fig6')
+    ref = simulate_scenario(SETUP, sc)
+    for tr in simulate_vehicle(SETUP, sc, 4):
+        assert tr.t.size == ref.t.size
+        assert np.max(np.abs(tr.v - ref.v)) < 1e-9 and np.max(np.abs(tr.omega - ref.omega)) < 1e-9
+
+
+def test_wheels_on_different_rail_feel_one_body():
+    # a track whose patch the leading wheels meet first: the body speed is one for all wheels,
+    # their creep differs
+    sc = load_scenario('track_sudden_drop')
+    trs = simulate_vehicle(SETUP, sc, 4)
+    n = min(t.t.size for t in trs)
+    assert all(np.array_equal(trs[0].v[:n], t.v[:n]) for t in trs)
+    x = trs[0].x
+    i = int(np.argmax(x >= 125.0))  # the leading wheels on the leaves, the trailing ones not
+    assert trs[0].s[i] > trs[2].s[i] + 0.05
+
+
+def test_rail_conditioning_lets_the_trailing_wheels_brake_harder():
+    sc = load_scenario('track_low_adhesion_recovery')
+    trs = simulate_vehicle(SETUP, sc, 4)
+
+    def on_patch(tr):
+        sel = (tr.x > 100.0) & (tr.x < 300.0) & (tr.demand < 0)
+        return float(np.mean(tr.T_B[sel]))
+
+    tb = [on_patch(t) for t in trs]
+    assert tb[3] > tb[2] > tb[1] > tb[0], tb  # wheel after wheel on cleaner rail
+    assert tb[3] > 1.05 * tb[0]
+    assert not any(np.any((t.omega <= 0.0) & (t.v > 1.0)) for t in trs)  # no wheel locks
+
+
+def test_rail_state_cleans_only_under_sliding_wheels():
+    tr = track_from_mapping(
+        {
+            'segments': [
+                {'from': 0.0, 'condition': 'dry'},
+                {
+                    'from': 10.0,
+                    'condition': 'leaves',
+                    'conditioning': {'per_pass': 0.5, 'min_creepage': 0.05, 'cleans_to': 'dry'},
+                },
+            ]
+        },
+        where='t',
+    )
+    r = RailState(tr)
+    mu = r.creep_at(12.5).mu0
+    r.wheel_passed(11.0, 14.0, 0.01)  # rolling: nothing cleaned
+    assert r.creep_at(12.5).mu0 == mu
+    r.wheel_passed(11.0, 14.0, 0.2)  # sliding: half of the contaminant gone
+    assert r.creep_at(12.5).mu0 == pytest.approx(0.5 * mu + 0.5 * 0.5)
+    assert r.creep_at(5.0).mu0 == 0.5  # the dry rail before is untouched
+
+
+def test_an_uphill_gradient_shortens_the_stop():
+    flat = track_from_mapping({'segments': [{'from': 0.0, 'condition': 'wet'}]}, where='f')
+    hill = track_from_mapping(
+        {'segments': [{'from': 0.0, 'condition': 'wet', 'gradient': 20.0}]}, where='h'
+    )
+    import dataclasses
+
+    sc = load_scenario('track_sudden_drop')
+    d = {}
+    for name, t in (('flat', flat), ('hill', hill)):
+        trs = simulate_vehicle(SETUP, dataclasses.replace(sc, track=t), 4)
+        d[name] = trs[0].x[-1]
+    # 20 per mille is 0.196 m/s^2 more deceleration: a few per cent of a ~1 m/s^2 stop
+    assert d['hill'] < 0.95 * d['flat']
+
+
+def test_the_encoder_measures_the_speed_from_its_edges():
+    e = Encoder(EncoderParams(pulses_per_rev=100, window=1, noise=0.0, delay=0), 0.005, 1, 40.0)
+    a = 0.0
+    out = []
+    for k in range(1, 200):
+        a += 40.0 * 0.005
+        out.append(e.sample(k * 0.005, a, 40.0))
+    assert np.allclose(out[5:], 40.0, rtol=1e-3)
+
+
+def test_with_sensors_and_the_estimator_the_stop_is_stable_and_at_most_8_percent_longer():
+    sc = load_scenario('track_sudden_drop')
+    true = simulate_vehicle(SETUP, sc, 4)
+    est = simulate_vehicle(SETUP, sc, 4, estimator=EstimatorParams())
+    for a, b in zip(true, est):
+        assert not np.any((b.omega <= 0.0) & (b.v > 1.0))  # no lock-up
+        assert b.x[-1] <= 1.08 * a.x[-1], (a.x[-1], b.x[-1])
+        braking = (b.demand < 0) & (b.v > 2.0)
+        assert np.max(np.abs(b.v_est - b.v)[braking]) < 0.5  # the estimate follows the vehicle
+    changes = np.sum(est[0].mode[1:] != est[0].mode[:-1])
+    assert changes < 20, changes  # the loop does not chatter on sensor noise

@@ -1,0 +1,190 @@
+"""
+Tier (c): a whole vehicle through the graph (``sdbm launch --vehicle``), recorded and checked.
+
+One simulator for the body and every wheel, the speed estimator, and brake, drive, controller
+and driver per SDBM: in simulated time the run equals the offline vehicle loop
+(:func:`sdbm_ros.core.closed_loop.simulate_vehicle`) sample for sample.
+"""
+
+import json
+import subprocess
+
+from graph_helpers import BIN, env_for, launch
+import numpy as np
+from sdbm_ros.bag.reader import read_bag
+from sdbm_ros.core.closed_loop import SdbmSetup, Sensors, simulate_vehicle
+from sdbm_ros.core.config import config_path
+from sdbm_ros.core.param_specs import (
+    actuator_from,
+    controller_from,
+    estimator_from,
+    node_values,
+    read_params_files,
+    sensors_from,
+    vehicle_from,
+)
+from sdbm_ros.core.scenario import load_scenario
+
+# a sudden drop soon after the brake onset (a short run): every axle brakes on the leaves
+TRACK = """
+name: early_drop
+segments:
+  - {from: 0.0, condition: dry}
+  - {from: 30.0, condition: leaves}
+"""
+SCENARIO = """
+name: vehicle_drop
+track: TRACK
+wheel_positions: [0.0, 2.5, 15.0, 17.5]
+initial: {v: 12.0}
+demand:
+  - {t: 0.0, torque: -4000.0, ramp: 0.5}
+end: {standstill_hold: 1.0, max_duration: 60.0}
+"""
+
+
+def _scenario(tmp_path, v0: float = 12.0):
+    (tmp_path / 'early_drop.yaml').write_text(TRACK)
+    sc = tmp_path / 'vehicle_drop.yaml'
+    sc.write_text(
+        SCENARIO.replace('TRACK', str(tmp_path / 'early_drop.yaml')).replace('v: 12.0', f'v: {v0}')
+    )
+    return sc
+
+
+def _offline(sc, files, n, *, estimate: bool):
+    vals = read_params_files(files)
+    setup = SdbmSetup(
+        vehicle_from(vals['plant']),
+        actuator_from(vals['drive'], where='drive'),
+        actuator_from(vals['brake'], where='brake'),
+        controller_from(vals['controller']),
+        loop_delay=1,
+    )
+    est = estimator_from(node_values('estimator', {}, where='defaults')) if estimate else None
+    sens = sensors_from(vals['vehicle'], 1.0 / vals['plant']['rate_hz'])
+    assert isinstance(sens, Sensors)
+    return simulate_vehicle(setup, sc, n, sensors=sens, estimator=est)
+
+
+def _same_as_offline(bag, trs, n):
+    b = read_bag(bag)
+    for i in range(n):
+        c = b.runs[f'/sdbm{i + 1}'].series['wheel/creep']
+        idx = np.round(c.t / 0.005).astype(int)
+        keep = idx < trs[i].t.size
+        assert keep.sum() > 1000
+        np.testing.assert_allclose(c.cols['s'][keep], trs[i].s[idx[keep]], rtol=1e-9, atol=1e-12)
+    return b
+
+
+def test_a_vehicle_with_measured_speeds_composed(tmp_path, domain_id):
+    sc_file = _scenario(tmp_path)
+    bag = tmp_path / 'bag'
+    p = launch(
+        [
+            '--vehicle',
+            '--composed',
+            '--scenario',
+            str(sc_file),
+            '--real-time-factor',
+            '3',
+            '--record',
+            str(bag),
+        ],
+        domain_id,
+        tmp_path,
+    )
+    out, _ = p.communicate(timeout=400)
+    assert p.returncode == 0, out
+    assert '/sdbm4' in out and 'summary' in out
+    env = env_for(domain_id, tmp_path)
+    r = subprocess.run(
+        [str(BIN / 'sdbm'), 'bag', 'check', str(bag), '--json'],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr
+    rep = {s['namespace']: s for s in json.loads(r.stdout)['sdbms']}
+    assert set(rep) == {f'/sdbm{i}' for i in range(1, 5)}
+    for ns, s in rep.items():
+        assert not s['lockups'], ns
+        assert s['estimator']['max_abs_error_mps'] < 0.3, s['estimator']
+        # s_R = 0.3 (the paper's) is far past the peak of leaves at speed: about +65 % (README)
+        assert 0.0 < s['stopping']['distance_extension'] < 1.0, s['stopping']
+        drop = s['track']['drops'][0]
+        assert drop['recovery_s'] is not None and drop['recovery_s'] < 1.0, drop
+    # the trailing wheels meet the drop later: 15 m at about 11 m/s
+    t1, t3 = (rep[ns]['track']['drops'][0]['t_s'] for ns in ('/sdbm1', '/sdbm3'))
+    assert t3 > t1 + 1.0, (t1, t3)
+    # simulated time is exact: the graph is the offline vehicle loop, sensor noise included
+    pf = tmp_path / 'test_params.yaml'
+    trs = _offline(load_scenario(sc_file), [config_path('sdbm.yaml'), pf], 4, estimate=True)
+    b = _same_as_offline(bag, trs, 4)
+    v1 = b.runs['/sdbm1'].series['vehicle/velocity'].cols['v']
+    v4 = b.runs['/sdbm4'].series['vehicle/velocity'].cols['v']
+    n = min(v1.size, v4.size)
+    np.testing.assert_array_equal(v1[:n], v4[:n])  # one body
+    r = subprocess.run(
+        [str(BIN / 'sdbm'), 'bag', 'plot', str(bag), '-o', str(tmp_path / 'p.png')],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert r.returncode == 0 and (tmp_path / 'p_vehicle.png').stat().st_size > 30000, r.stderr
+
+
+def test_a_two_sdbm_vehicle_as_processes_with_the_true_speed(tmp_path, domain_id):
+    """Every node its own process, the paper's true speed: the same as the offline loop."""
+    sc_file = _scenario(tmp_path, 8.0)
+    pf = tmp_path / 'two.yaml'
+    pf.write_text(
+        '/**/plant:\n  ros__parameters:\n    vehicle.n: 2\n'
+        '/**/driver:\n  ros__parameters:\n    start_delay: 2.0\n'
+    )
+    bag = tmp_path / 'bag'
+    p = launch(
+        [
+            '--vehicle',
+            '--true-speed',
+            '--params',
+            str(pf),
+            '--scenario',
+            str(sc_file),
+            '--real-time-factor',
+            '2',
+            '--record',
+            str(bag),
+        ],
+        domain_id,
+        tmp_path,
+    )
+    out, _ = p.communicate(timeout=400)
+    assert p.returncode == 0, out
+    assert '10 processes for 2 SDBM(s)' in out, out  # the vehicle, 2 x 4 nodes, the recorder
+    trs = _offline(load_scenario(sc_file), [config_path('sdbm.yaml'), pf], 2, estimate=False)
+    b = _same_as_offline(bag, trs, 2)
+    assert 'estimate/velocity' not in b.runs['/sdbm1'].series
+
+
+def test_vehicle_launch_refuses_a_mismatch_of_sdbms_and_vehicle_n(tmp_path, domain_id):
+    r = subprocess.run(
+        [str(BIN / 'sdbm'), 'launch', '--vehicle', '--sdbms', '3', '--scenario', 'fig6'],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env_for(domain_id, tmp_path),
+    )
+    assert r.returncode == 2 and 'vehicle.n = 4' in r.stderr and '\n' == r.stderr[-1], r.stderr
+    assert r.stderr.count('\n') == 1
+    r = subprocess.run(
+        [str(BIN / 'sdbm'), 'launch', '--radar', '--scenario', 'fig6'],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env_for(domain_id, tmp_path),
+    )
+    assert r.returncode == 2 and 'go with --vehicle' in r.stderr, r.stderr
