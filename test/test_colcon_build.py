@@ -44,6 +44,10 @@ def test_colcon_build_installs_executables_into_lib_sdbm_ros(tmp_path):
     share = ws / 'install' / 'sdbm_ros' / 'share' / 'sdbm_ros'
     assert (share / 'package.xml').exists()
     assert (share / 'config' / 'creep_sets.yaml').exists()
+    # every shipped config the package loads by name: scenarios and the tracks they name
+    for sub in ('scenarios', 'tracks'):
+        shipped = {p.name for p in (REPO / 'config' / sub).glob('*.yaml')}
+        assert shipped and shipped <= {p.name for p in (share / 'config' / sub).glob('*.yaml')}
     assert (
         ws
         / 'install'

@@ -62,8 +62,18 @@ def trace_to_bag(
     WrenchStamped = ts.types['geometry_msgs/msg/WrenchStamped']
     String = ts.types['std_msgs/msg/String']
     z = lambda: Vector3(x=0.0, y=0.0, z=0.0)  # noqa: E731
-    # the interface's decoded topics that an offline run has (the driver's status is the graph's)
-    topics = {t.name: t.type for t in TOPICS if t.decoded and t.name != 'driver/status'}
+    # the interface's decoded topics that an offline run has (the driver's status is the graph's;
+    # a vehicle's sensor and estimator topics only when the trace has them)
+    optional = {
+        'sensor/wheel_speed': trace.R_omega_meas is not None,
+        'estimate/velocity': trace.v_est is not None,
+        'estimate/creep': False,
+    }
+    topics = {
+        t.name: t.type
+        for t in TOPICS
+        if t.decoded and t.name != 'driver/status' and optional.get(t.name, True)
+    }
     with BagWriter(Path(directory)) as w:
         for rel, ty in topics.items():
             w.add_topic(f'{ns}/{rel}', ty)
@@ -115,6 +125,11 @@ def trace_to_bag(
                 'brake/torque': wrench(trace.T_B[i]),
                 'controller/mode': String(data=str(trace.mode[i])),
             }
+            if trace.R_omega_meas is not None:
+                meas = float(trace.R_omega_meas[i])
+                msgs['sensor/wheel_speed'] = twist(meas, meas / R)
+            if trace.v_est is not None:
+                msgs['estimate/velocity'] = twist(trace.v_est[i], 0.0)
             for rel, m in msgs.items():
                 w.write(f'{ns}/{rel}', ts.serialize_cdr(m, topics[rel]), ns_t)
     return Path(directory)

@@ -271,7 +271,15 @@ class RailState:
 
 
 def ideal_stop(
-    creep_at, grade_at, v0: float, demand, vp, *, dt: float = 0.01, v_stop: float = 0.05
+    creep_at,
+    grade_at,
+    v0: float,
+    demand,
+    vp,
+    *,
+    dt: float = 0.01,
+    v_stop: float = 0.05,
+    offsets=(0.0,),
 ) -> tuple[float, float]:
     """
     Return (time [s], distance [m]) of the ideal stop from ``v0`` [m/s].
@@ -280,7 +288,9 @@ def ideal_stop(
     beyond the creep-force peak of the rail under it, everywhere (the n-th part model, eq. 1:
     dv/dt = -g (min(f_peak(v, x), |T_dem| / (R k M g / n)) + grade)).  ``creep_at(x)`` and
     ``grade_at(x)`` give the rail at the wheel's distance ``x`` from the start of the stop;
-    ``demand(t)`` the driver's demand [N m] (< 0 braking) from the start of the stop.
+    ``demand(t)`` the driver's demand [N m] (< 0 braking) from the start of the stop.  With
+    ``offsets`` (each wheel's distance behind the first) the body carries the mean of the
+    wheels' forces, each on the rail under it (the coupled vehicle).
     """
     from .creep import peak
 
@@ -289,12 +299,15 @@ def ideal_stop(
     t = x = 0.0
     v = float(v0)
     while v > v_stop and t < 3600.0:
-        cp = creep_at(x)
-        key = (cp, round(v, 1))
-        if key not in cache:
-            cache[key] = peak(max(key[1], 0.05), cp)[1]
-        f = min(cache[key], max(-float(demand(t)), 0.0) / c)
-        a = vp.g * (f + grade_at(x))
+        f_dem = max(-float(demand(t)), 0.0) / c
+        f = 0.0
+        for o in offsets:
+            cp = creep_at(x - o)
+            key = (cp, round(v, 1))
+            if key not in cache:
+                cache[key] = peak(max(key[1], 0.05), cp)[1]
+            f += min(cache[key], f_dem) / len(offsets)
+        a = vp.g * (f + sum(grade_at(x - o) for o in offsets) / len(offsets))
         v_new = max(v - a * dt, 0.0)
         x += 0.5 * (v + v_new) * dt
         v = v_new

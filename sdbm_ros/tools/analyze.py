@@ -322,3 +322,6 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     from . import design_cli
 
     design_cli.add_parsers(s)
+    from . import vehicle_study
+
+    vehicle_study.add_parser(s)

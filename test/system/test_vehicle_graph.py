@@ -43,11 +43,13 @@ end: {standstill_hold: 1.0, max_duration: 60.0}
 """
 
 
-def _scenario(tmp_path, v0: float = 12.0):
+def _scenario(tmp_path, v0: float = 12.0, torque: float = -4000.0):
     (tmp_path / 'early_drop.yaml').write_text(TRACK)
     sc = tmp_path / 'vehicle_drop.yaml'
     sc.write_text(
-        SCENARIO.replace('TRACK', str(tmp_path / 'early_drop.yaml')).replace('v: 12.0', f'v: {v0}')
+        SCENARIO.replace('TRACK', str(tmp_path / 'early_drop.yaml'))
+        .replace('v: 12.0', f'v: {v0}')
+        .replace('torque: -4000.0', f'torque: {torque}')
     )
     return sc
 
@@ -188,3 +190,80 @@ def test_vehicle_launch_refuses_a_mismatch_of_sdbms_and_vehicle_n(tmp_path, doma
         env=env_for(domain_id, tmp_path),
     )
     assert r.returncode == 2 and 'go with --vehicle' in r.stderr, r.stderr
+
+
+def test_a_hung_estimator_leaves_every_controller_braking_with_the_full_demand(
+    tmp_path, domain_id
+):
+    """
+    The estimator stops (SIGSTOP) in wall time: no estimate, so every controller's watchdog
+    brakes with the full demand (fault), until the launcher notices the hung node and stops.
+    """
+    import os
+    import signal
+    import time
+
+    from graph_helpers import Observer
+
+    # two SDBMs carry 15 t each: 7000 N m exceeds what the leaves carry
+    sc_file = _scenario(tmp_path, 20.0, -7000.0)
+    pf = tmp_path / 'two.yaml'
+    pf.write_text(
+        '/**/plant:\n  ros__parameters:\n    vehicle.n: 2\n'
+        '/**/driver:\n  ros__parameters:\n    start_delay: 2.0\n'
+    )
+    obs = Observer(['/sdbm1', '/sdbm2'], domain_id)
+    try:
+        p = launch(
+            [
+                '--vehicle',
+                '--params',
+                str(pf),
+                '--scenario',
+                str(sc_file),
+                '--wall-time',
+                '--duration',
+                '60',
+            ],
+            domain_id,
+            tmp_path,
+        )
+        obs.wait_for(
+            lambda: any(m == 'slide_protection' for _, m in obs.modes['/sdbm1']),
+            60,
+            'slide protection',
+        )
+        est = [
+            k
+            for k in _children(p.pid)
+            if 'sdbm_ros.nodes estimator' in open(f'/proc/{k}/cmdline').read().replace('\0', ' ')
+        ]
+        assert len(est) == 1
+        os.kill(est[0], signal.SIGSTOP)
+        t_stop = time.time()
+        time.sleep(1.5)
+        for ns in ('/sdbm1', '/sdbm2'):
+            ref = obs.array(ns, 'brake/torque_ref')
+            late = ref[ref[:, 0] > t_stop + 0.3]
+            # the watchdog's references (every 25 ms): the full demand
+            assert len(late) > 30 and np.all(late[:, 1] == 7000.0), ns
+            assert obs.modes[ns][-1][1] == 'fault', ns
+        out, _ = p.communicate(timeout=60)
+        assert p.returncode == 1 and '/vehicle/estimator stopped reporting' in out, out
+    finally:
+        obs.close()
+
+
+def _children(pid):
+    from pathlib import Path
+
+    out = []
+    for d in Path('/proc').iterdir():
+        if d.name.isdigit():
+            try:
+                st = (d / 'stat').read_text().split()
+                if int(st[3]) == pid and st[2] != 'Z':
+                    out.append(int(d.name))
+            except (OSError, IndexError):
+                pass
+    return out

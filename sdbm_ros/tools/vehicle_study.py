@@ -1,0 +1,214 @@
+"""
+``sdbm analyze vehicle``: a whole vehicle on its track, offline, true and measured speed.
+
+For every scenario: the offline vehicle loop (:func:`sdbm_ros.core.closed_loop.simulate_vehicle`,
+what ``sdbm launch --vehicle`` computes in simulated time) once with the controllers reading the
+true speed (the paper's assumption) and once with the sensors and the estimator in the loop
+(the default of ``--vehicle``), and for each given encoder noise.  Per run: the stop against the
+ideal stop on the same track (every wheel at the creep-force peak of the rail under it wherever
+the demand exceeds it), the estimator's error while braking, the creepage each wheel held in
+slide protection, how often the controllers changed mode, and the mean brake torque of the
+leading and the trailing wheel on the low-adhesion stretch (rail conditioning).  Prints a
+markdown table (the README's) or JSON.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+
+DEFAULT_SCENARIOS = ('track_sudden_drop', 'track_low_adhesion_recovery')
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        'vehicle',
+        help='a whole vehicle on a track: true vs measured speed, stop vs the ideal stop',
+        description='Run whole-vehicle scenarios with the offline vehicle loop, with the true '
+        'speed and with sensors and the estimator, and print the figures side by side.',
+    )
+    p.add_argument(
+        '--scenario',
+        action='append',
+        default=[],
+        metavar='NAME|FILE',
+        help=f'scenario (repeatable); default: {", ".join(DEFAULT_SCENARIOS)}',
+    )
+    p.add_argument(
+        '--params', default=None, metavar='FILE', help='parameter YAML on top of config/sdbm.yaml'
+    )
+    p.add_argument(
+        '--noise',
+        action='append',
+        type=float,
+        default=[],
+        metavar='RAD_S',
+        help='also run with this encoder noise [rad/s] (repeatable)',
+    )
+    p.add_argument('--json', action='store_true')
+    p.set_defaults(func=cmd_vehicle)
+
+
+def _setup(files):
+    from ..core.closed_loop import SdbmSetup
+    from ..core.param_specs import (
+        actuator_from,
+        check_node_configs,
+        controller_from,
+        estimator_from,
+        read_params_files,
+        sensors_from,
+        vehicle_from,
+    )
+
+    vals = read_params_files(files)
+    check_node_configs(vals)
+    setup = SdbmSetup(
+        vehicle_from(vals['plant']),
+        actuator_from(vals['drive'], where='drive'),
+        actuator_from(vals['brake'], where='brake'),
+        controller_from(vals['controller']),
+        loop_delay=1,
+    )
+    return (
+        setup,
+        sensors_from(vals['vehicle'], setup.controller.Ts),
+        estimator_from(vals['estimator']),
+    )
+
+
+def _patch(sc):
+    """Return the stretch [m] of the track with its lowest mu0 (where conditioning shows)."""
+    tr = sc.track
+    if tr is None:
+        return None
+    segs = list(tr.segments)
+    i = min(range(len(segs)), key=lambda j: segs[j].creep.mu0)
+    end = segs[i + 1].start_m if i + 1 < len(segs) else float('inf')
+    return segs[i].start_m + segs[i].transition_m, end
+
+
+def study_one(sc, n: int, setup, sensors, estimator) -> dict:
+    """One vehicle run of ``sc``: the figures of the table."""
+    from ..core.closed_loop import simulate_vehicle
+    from ..core.track import ideal_stop
+
+    trs = simulate_vehicle(setup, sc, n, sensors=sensors, estimator=estimator)
+    p = setup.controller
+    lead = trs[0]
+    braking = lead.demand < 0
+    i0 = int(np.argmax(braking))
+    stop = np.nonzero((lead.v < 0.05) & (np.arange(lead.t.size) >= i0))[0]
+    dist = float(lead.x[stop[0]] - lead.x[i0]) if stop.size else None
+    offsets = [sc.wheel_position(i) for i in range(1, n + 1)]
+    x0 = float(lead.x[i0])
+    if sc.track is not None:
+        track = sc.track
+
+        def creep_at(d):
+            return track.creep_at(x0 + d)
+
+        def grade_at(d):
+            return track.grade_at(x0 + d)
+    else:
+
+        def creep_at(d):
+            return sc.creep
+
+        def grade_at(d):
+            return 0.0
+
+    t0 = float(lead.t[i0])
+    _, ideal = ideal_stop(
+        creep_at,
+        grade_at,
+        float(lead.v[i0]),
+        lambda tt: sc.demand_at(t0 + tt),
+        setup.vehicle,
+        offsets=[o - offsets[0] for o in offsets],
+    )
+    out = {
+        'stop_m': dist,
+        'ideal_m': ideal,
+        'extension': dist / ideal - 1.0 if dist else None,
+        'slide_mean_s': [],
+        'mode_changes_max': 0,
+        'brake_on_patch_Nm': [],
+        'estimator_max_error_mps': None,
+    }
+    patch = _patch(sc)
+    for tr in trs:
+        sl = (tr.mode == 'slide_protection') & (tr.v > 2.0)
+        out['slide_mean_s'].append(float(tr.s[sl].mean()) if sl.any() else None)
+        out['mode_changes_max'] = max(
+            out['mode_changes_max'], int(np.sum(tr.mode[1:] != tr.mode[:-1]))
+        )
+        if patch is not None:
+            on = (tr.x >= patch[0]) & (tr.x < patch[1]) & (tr.demand < 0) & (tr.v > p.v_cutoff)
+            out['brake_on_patch_Nm'].append(float(tr.T_B[on].mean()) if on.any() else None)
+    if lead.v_est is not None:
+        sel = braking & (lead.v > p.v_cutoff)
+        out['estimator_max_error_mps'] = float(np.max(np.abs(lead.v_est[sel] - lead.v[sel])))
+    return out
+
+
+def cmd_vehicle(args) -> int:
+    from pathlib import Path
+
+    from ..core.config import config_path
+    from ..core.errors import ConfigError
+    from ..core.scenario import load_scenario
+    from .progress import Progress
+
+    files = [config_path('sdbm.yaml')]
+    if args.params:
+        if not Path(args.params).exists():
+            raise ConfigError(f'--params: {args.params}: no such file')
+        files.append(Path(args.params))
+    setup, sensors, estimator = _setup(files)
+    n = setup.vehicle.n
+    for x in args.noise:
+        if not (np.isfinite(x) and x >= 0):
+            raise ConfigError(f'--noise must be a number >= 0 rad/s, got {x}')
+    variants = [('true speed', None, None), ('measured', sensors, estimator)]
+    variants += [
+        (
+            f'measured, noise {x:g} rad/s',
+            dataclasses.replace(sensors, encoder=dataclasses.replace(sensors.encoder, noise=x)),
+            estimator,
+        )
+        for x in args.noise
+    ]
+    scenarios = [load_scenario(s) for s in (args.scenario or DEFAULT_SCENARIOS)]
+    rows = []
+    with Progress(len(scenarios) * len(variants), 'vehicle runs') as prog:
+        for sc in scenarios:
+            for name, sens, est in variants:
+                prog.step(f'{sc.name}: {name}')
+                rows.append(
+                    {'scenario': sc.name, 'speed': name, **study_one(sc, n, setup, sens, est)}
+                )
+    if args.json:
+        print(json.dumps({'sdbms': n, 'rows': rows}, indent=2))
+        return 0
+
+    def f(x, fmt):
+        return '-' if x is None else format(x, fmt)
+
+    print(
+        f'| scenario ({n} SDBMs) | controllers read | stop [m] | ideal stop [m] | extension | '
+        'estimator max error [m/s] | s in slide protection, wheel 1..n | mode changes (max) | '
+        'brake torque on the low-adhesion stretch, wheel 1..n [N m] |'
+    )
+    print('|---|---|---|---|---|---|---|---|---|')
+    for r in rows:
+        print(
+            f'| {r["scenario"]} | {r["speed"]} | {f(r["stop_m"], ".1f")} | '
+            f'{r["ideal_m"]:.1f} | {f(r["extension"] and 100 * r["extension"], "+.1f")} % | '
+            f'{f(r["estimator_max_error_mps"], ".3f")} | '
+            f'{" / ".join(f(x, ".3f") for x in r["slide_mean_s"])} | {r["mode_changes_max"]} | '
+            f'{" / ".join(f(x, ".0f") for x in r["brake_on_patch_Nm"])} |'
+        )
+    return 0

@@ -1,0 +1,60 @@
+"""`sdbm analyze vehicle`: a whole vehicle offline, true against measured speed."""
+
+import json
+import subprocess
+
+TRACK = """
+name: short_patch
+segments:
+  - {from: 0.0, condition: dry}
+  - {from: 20.0, condition: leaves, conditioning: {per_pass: 0.4, min_creepage: 0.05}}
+"""
+SCENARIO = """
+name: short_vehicle
+track: TRACK
+wheel_positions: [0.0, 2.5, 15.0, 17.5]
+initial: {v: 10.0}
+demand:
+  - {t: 0.0, torque: -4000.0, ramp: 0.5}
+end: {standstill_hold: 0.5, max_duration: 60.0}
+"""
+
+
+def test_analyze_vehicle_measures_true_and_measured_speed(sdbm_cmd, tmp_path):
+    (tmp_path / 'short_patch.yaml').write_text(TRACK)
+    sc = tmp_path / 'short_vehicle.yaml'
+    sc.write_text(SCENARIO.replace('TRACK', str(tmp_path / 'short_patch.yaml')))
+    r = subprocess.run(
+        [sdbm_cmd, 'analyze', 'vehicle', '--scenario', str(sc), '--noise', '0.0', '--json'],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    assert 'vehicle runs [' in r.stderr  # progress on stderr
+    res = json.loads(r.stdout)
+    assert res['sdbms'] == 4
+    true, measured, quiet = res['rows']
+    assert true['speed'] == 'true speed' and true['estimator_max_error_mps'] is None
+    assert 0.0 < measured['estimator_max_error_mps'] < 0.2
+    for row in (true, measured, quiet):
+        # the ideal takes the rail as the track file gives it; the trailing wheels brake on the
+        # rail the leading ones cleaned, so here the vehicle stops a little shorter than that
+        assert row['extension'] == row['stop_m'] / row['ideal_m'] - 1.0
+        assert -0.2 < row['extension'] < 0.5
+        assert abs(row['stop_m'] - true['stop_m']) < 0.05 * true['stop_m']
+        tb = row['brake_on_patch_Nm']
+        assert tb[3] > 1.5 * tb[0]  # the leading wheels clean the leaves for the trailing ones
+        assert abs(row['slide_mean_s'][0] - 0.3) < 0.02  # the leading wheel holds s_R
+
+
+def test_analyze_vehicle_refuses_bad_input_in_one_line(sdbm_cmd, tmp_path):
+    for args, what in (
+        (['--noise', '-1'], '--noise'),
+        (['--scenario', 'no_such_scenario'], 'no_such_scenario'),
+        (['--params', str(tmp_path / 'missing.yaml')], 'missing.yaml'),
+    ):
+        r = subprocess.run(
+            [sdbm_cmd, 'analyze', 'vehicle', *args], capture_output=True, text=True, timeout=60
+        )
+        assert r.returncode == 2 and what in r.stderr and r.stderr.count('\n') == 1, r.stderr
