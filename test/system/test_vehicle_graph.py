@@ -196,8 +196,10 @@ def test_a_hung_estimator_leaves_every_controller_braking_with_the_full_demand(
     tmp_path, domain_id
 ):
     """
-    The estimator stops (SIGSTOP) in wall time: no estimate, so every controller's watchdog
-    brakes with the full demand (fault), until the launcher notices the hung node and stops.
+    The estimator stops (SIGSTOP) in wall time: every controller brakes with the full demand.
+
+    No estimate, so every controller's watchdog selects fault, until the launcher notices the
+    hung node and stops the graph.
     """
     import os
     import signal
