@@ -274,6 +274,20 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
                 cache[key] = peak(key[1], cp)[1]
             f_pk[i] = cache[key]
         ok = slide_all & np.isfinite(f_pk) & (f_pk > 0) & np.isfinite(f_x)
+        # where sliding wheels condition the rail, the rail under this wheel is not the track
+        # file's (the bag does not hold what the wheels ahead cleaned): those samples are left out
+        cond = np.array(
+            [track.segment_at(float(p)).conditioning is not None for p in x], dtype=bool
+        )
+        if (ok & cond).any():
+            ok &= ~cond
+            if not ok.any():
+                return {
+                    'mean': None,
+                    'not_measurable': 'slide protection acted only where the wheels ahead '
+                    'condition the rail (the bag holds the track as written, not the cleaned '
+                    'rail)',
+                }
         if ok.any():
             return {
                 'mean': float(np.mean(f_x[ok] / f_pk[ok])),
@@ -340,13 +354,24 @@ def _ideal(run, crit, t, v, dem, x, track, st) -> dict:
     def demand(tt):
         return float(np.interp(t0 + tt, t, dem))
 
-    ti, xi = ideal_stop(creep_at, grade_at, float(v[i0]), demand, vp, v_stop=crit.v_stop)
+    # a whole vehicle: its wheels brake one body, each on the rail under it
+    vals = snaps[-1][1] if snaps else {}
+    offsets = [0.0]
+    if 'wheel_positions' in vals and track is not None:
+        n = int(vals.get('sdbms') or vp.n)
+        pos = list(vals.get('wheel_positions') or [0.0])
+        me = wheel_offset(run, vals)
+        offsets = [float(pos[j % len(pos)]) - me for j in range(n)]
+    ti, xi = ideal_stop(
+        creep_at, grade_at, float(v[i0]), demand, vp, v_stop=crit.v_stop, offsets=offsets
+    )
     return {
         'ideal_time_s': ti,
         'ideal_distance_m': xi,
         'distance_extension': st['distance_m'] / xi - 1.0 if xi > 0 else None,
         'ideal_note': "the same brake onset, speed and demand with the wheel at the rail's "
-        'creep-force peak wherever the demand exceeds it (n-th part model)',
+        'creep-force peak wherever the demand exceeds it (n-th part model; a whole vehicle: '
+        'every wheel so, on the rail under it)',
     }
 
 
@@ -366,7 +391,15 @@ def _drop_recovery(track, x, t, s, v, braking, s_ref, crit) -> list[dict]:
         i0 = int(idx[0])
         inband = np.abs(s - s_ref) <= crit.recovery_band
         rec = None
+        after = s[i0:i0 + int(round(2.0 / dt))]
+        # the rail carried the demand: the wheel never came near s_R (e.g. a trailing wheel on
+        # rail the leading ones cleaned), so there was nothing to recover
+        not_needed = bool(after.size) and float(after.max()) < float(
+            np.max(s_ref[i0:i0 + after.size]) - crit.recovery_band
+        )
         for j in range(i0, t.size - hold):
+            if not_needed:
+                break
             if inband[j:j + hold].all():
                 rec = float(t[j] - t[i0])
                 break
@@ -378,7 +411,8 @@ def _drop_recovery(track, x, t, s, v, braking, s_ref, crit) -> list[dict]:
                 't_s': float(t[i0] - t[0]),  # from the first sample (sim time: the clock)
                 'v_mps': float(v[i0]),
                 'recovery_s': rec,
-                'max_s_after': float(s[i0:i0 + int(round(2.0 / dt))].max()),
+                'not_needed': not_needed,
+                'max_s_after': float(after.max()) if after.size else None,
             }
         )
     return out
@@ -653,7 +687,9 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
             abs(e) <= c.max_slide_tracking_error,
         )
     share = r['uic_share_s_above_0p1']['adhesion_limited']
-    if share is not None:
+    # judged when the wheel was adhesion-limited long enough to settle: a wheel that the rail
+    # carried (a trailing wheel on cleaned rail) has a few labelled samples at most
+    if share is not None and r['uic_share_s_above_0p1']['adhesion_limited_time_s'] >= c.settle:
         add(
             'UIC 541-05 share of adhesion-limited braking with s > 0.1',
             share,
@@ -718,7 +754,7 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
             's',
         )
     for dr in (r.get('track') or {}).get('drops', []):
-        if c.max_recovery_s is not None:
+        if c.max_recovery_s is not None and not dr.get('not_needed'):
             rec = dr['recovery_s']
             add(
                 f'creepage back in band after the drop at {dr["position_m"]:g} m',

@@ -547,8 +547,8 @@ def cmd_check(args) -> int:
                     f'  stop from {st["v_onset_mps"]:.2f} m/s: {st["time_s"]:.2f} s, '
                     f'{st["distance_m"]:.1f} m'
                     + (
-                        f' (ideal stop {st["ideal_distance_m"]:.1f} m: '
-                        f'{100 * st["distance_extension"]:+.1f} % longer)'
+                        f' (ideal stop {st["ideal_distance_m"]:.1f} m: extension '
+                        f'{100 * st["distance_extension"]:+.1f} %)'
                         if st.get('distance_extension') is not None
                         else ''
                     )
@@ -578,11 +578,16 @@ def cmd_check(args) -> int:
                     f'  track {tk["name"]}: drop at {dr["position_m"]:g} m (mu0 '
                     f'{dr["mu0_before"]:g} -> '
                     f'{dr["mu0_after"]:g}) met at t = {dr["t_s"]:.2f} s, {dr["v_mps"]:.1f} m/s; '
-                    'creepage '
                     + (
-                        f'back in band after {rec:.2f} s'
-                        if rec is not None
-                        else 'never back in band'
+                        'the rail carried the demand (the creepage stayed below s_R: nothing '
+                        'to recover)'
+                        if dr.get('not_needed')
+                        else 'creepage '
+                        + (
+                            f'back in band after {rec:.2f} s'
+                            if rec is not None
+                            else 'never back in band'
+                        )
                     )
                 )
             se = r.get('scenario_end')

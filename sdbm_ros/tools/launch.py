@@ -527,7 +527,14 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
     th.start()
     board = _Board(args.sdbms, quiet=args.quiet)
     try:
-        return _watch(args, procs, stop, say, status, seen, info, board)
+        try:
+            return _watch(args, procs, stop, say, status, seen, info, board)
+        except Exception as exc:  # noqa: BLE001 - say it, then the graph is stopped in order
+            say(
+                f'sdbm launch: the supervision failed ({type(exc).__name__}: {exc}); stopping the '
+                'graph'
+            )
+            return 1
     finally:
         spinning['on'] = False
         th.join(timeout=1.0)
@@ -575,7 +582,7 @@ class _Board:
         faults = sorted(
             {
                 f
-                for who, x in info.items()
+                for who, x in list(info.items())  # a copy: the DDS thread adds nodes
                 if who.startswith(f'/sdbm{i}/')
                 for f in x.get('_faults', [])
             }
@@ -698,12 +705,15 @@ def _watch(args, procs, stop, say, status, seen, info, board) -> int:
                     'graph'
                 )
                 return 1
-        for i, st in status.items():
+        # copies (one C-level call each): the DDS thread adds entries while this loop runs, and a
+        # dict that changes size under a Python loop raises (seen under load at start-up)
+        for i, st in list(status.items()):
             if st != 'waiting' and i not in announced:
                 announced.add(i)
                 say(f'sdbm launch: /sdbm{i} connected, scenario running')
         board.update(status, info, say)
-        if len(status) == args.sdbms and all(s == 'finished' for s in status.values()):
+        states = list(status.values())
+        if len(states) == args.sdbms and all(s == 'finished' for s in states):
             say('sdbm launch: every scenario finished')
             stop['why'] = 'finished'
         elif args.duration is not None and now - t_start >= args.duration:

@@ -30,7 +30,7 @@ TRACK = """
 name: early_drop
 segments:
   - {from: 0.0, condition: dry}
-  - {from: 30.0, condition: leaves}
+  - {from: 30.0, condition: leaves, conditioning: {per_pass: 0.3, min_creepage: 0.05}}
 """
 SCENARIO = """
 name: vehicle_drop
@@ -114,10 +114,17 @@ def test_a_vehicle_with_measured_speeds_composed(tmp_path, domain_id):
     for ns, s in rep.items():
         assert not s['lockups'], ns
         assert s['estimator']['max_abs_error_mps'] < 0.3, s['estimator']
-        # s_R = 0.3 (the paper's) is far past the peak of leaves at speed: about +65 % (README)
-        assert 0.0 < s['stopping']['distance_extension'] < 1.0, s['stopping']
+        # one body: every wheel's stop against the vehicle's ideal stop on the rail as written;
+        # the trailing wheels brake on rail the leading ones cleaned, so the vehicle may stop
+        # inside it
+        assert -0.3 < s['stopping']['distance_extension'] < 1.0, s['stopping']
         drop = s['track']['drops'][0]
-        assert drop['recovery_s'] is not None and drop['recovery_s'] < 1.0, drop
+        # the leading wheel slides and is back in band within 1 s; a trailing wheel on cleaned
+        # rail may not need protection at all
+        assert drop['not_needed'] or drop['recovery_s'] < 1.0, drop
+    assert rep['/sdbm1']['track']['drops'][0]['recovery_s'] < 1.0
+    dists = {s['stopping']['distance_extension'] for s in rep.values()}
+    assert len(dists) == 1  # one vehicle, one stop, one ideal
     # the trailing wheels meet the drop later: 15 m at about 11 m/s
     t1, t3 = (rep[ns]['track']['drops'][0]['t_s'] for ns in ('/sdbm1', '/sdbm3'))
     assert t3 > t1 + 1.0, (t1, t3)
@@ -125,6 +132,19 @@ def test_a_vehicle_with_measured_speeds_composed(tmp_path, domain_id):
     pf = tmp_path / 'test_params.yaml'
     trs = _offline(load_scenario(sc_file), [config_path('sdbm.yaml'), pf], 4, estimate=True)
     b = _same_as_offline(bag, trs, 4)
+    # rail conditioning: each wheel that slid over the leaves left them cleaner for the next
+    tb = []
+    for i in range(1, 5):
+        run = b.runs[f'/sdbm{i}']
+        x = run.series['vehicle/velocity']
+        pos = np.concatenate(
+            [[0.0], np.cumsum(0.5 * (x.cols['v'][1:] + x.cols['v'][:-1]) * 0.005)]
+        )
+        pos -= [0.0, 2.5, 15.0, 17.5][i - 1]
+        brake = run.series['brake/torque']
+        on = (np.interp(brake.t, x.t, pos) > 35.0) & (np.interp(brake.t, x.t, x.cols['v']) > 1.0)
+        tb.append(float(brake.cols['T_B'][on].mean()))
+    assert min(tb[1:]) > 1.5 * tb[0], tb  # the trailing wheels get (up to) the whole demand
     v1 = b.runs['/sdbm1'].series['vehicle/velocity'].cols['v']
     v4 = b.runs['/sdbm4'].series['vehicle/velocity'].cols['v']
     n = min(v1.size, v4.size)
@@ -241,6 +261,25 @@ def test_a_hung_estimator_leaves_every_controller_braking_with_the_full_demand(
             if 'sdbm_ros.nodes estimator' in open(f'/proc/{k}/cmdline').read().replace('\0', ' ')
         ]
         assert len(est) == 1
+        # its parameters are tunable while it runs, and refused out of range
+        env = env_for(domain_id, tmp_path)
+        sdbm = str(BIN / 'sdbm')
+        ok = subprocess.run(
+            [sdbm, 'param', 'set', '/vehicle/estimator', 'estimator.decel_max', '2.0'],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=env,
+        )
+        assert ok.returncode == 0, ok.stderr
+        bad = subprocess.run(
+            [sdbm, 'param', 'set', '/vehicle/estimator', 'estimator.decel_max', '-1.0'],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=env,
+        )
+        assert bad.returncode == 1, bad.stderr
         os.kill(est[0], signal.SIGSTOP)
         t_stop = time.time()
         time.sleep(1.5)
