@@ -261,6 +261,7 @@ def plot_vehicle(runs, origin: float, span: tuple[float, float], simulated: bool
 
     fig, ax = plt.subplots(4, 1, figsize=(11, 11), sharex=True, constrained_layout=True)
     est_drawn = False
+    conditions = False
     for j, (ns, run) in enumerate(runs):
         d = resample(run)
         t = d['t'] - origin
@@ -279,6 +280,7 @@ def plot_vehicle(runs, origin: float, span: tuple[float, float], simulated: bool
         ax[2].plot(t, d['T_B'], color=c, lw=0.8, label=f'T_B {name}')
         track, x, _ = run_track(run, d['t'], d['v'])
         if track is not None:
+            conditions = conditions or track.conditions
             ax[3].plot(
                 t, [track.creep_at(float(p)).mu0 for p in x], color=c, label=f'mu0 under {name}'
             )
@@ -301,7 +303,7 @@ def plot_vehicle(runs, origin: float, span: tuple[float, float], simulated: bool
         f'the whole vehicle: {len(runs)} SDBMs'
         + (
             '; mu0 as the track gives it (before sliding wheels condition it)'
-            if ax[3].lines
+            if conditions
             else ''
         )
     )
