@@ -59,6 +59,8 @@ class PlantNode(SdbmNode):
         self.rtf = float(self._vals['real_time_factor'])
         self.wait_recorder = bool(self._vals['wait_for_recorder'])
         self._recorder_seen = False
+        self._recorder_topics: set[str] = set()  # what the recorder announces it records
+        self._recorder_wait_t0 = None
         self._twist = StampedCodec(TWIST)
         self._vec = StampedCodec(VECTOR3)
         self.pub_clock = self.create_publisher(Clock, '/clock', CLOCK_QOS) if self.master else None
@@ -70,6 +72,13 @@ class PlantNode(SdbmNode):
         self.t_x = None  # time of the state [ns]
         self.pos = 0.0  # distance run [m] (the vehicle's front; a wheel is its offset behind)
         self._setup_io()
+        if self.master and self.wait_recorder:
+            self.create_subscription(
+                String,
+                '/recorder/subscribed',
+                lambda m: self._recorder_topics.update(m.data.split('\n')),
+                STATE_QOS,
+            )
         if self.master:
             # simulated time: the SDBM's clock stops where its scenario ends, so each SDBM's record
             # ends there too (in wall time the plant, a simulated vehicle, goes on running until
@@ -171,13 +180,30 @@ class PlantNode(SdbmNode):
     def _recorder_ready(self) -> bool:
         if self._recorder_seen:
             return True
-        for ns in self._graph_namespaces():
-            for rel in self.GRAPH_TOPICS:
-                if not any(
-                    i.node_name == 'recorder'
-                    for i in self.get_subscriptions_info_by_topic(f'{ns}/{rel}')
-                ):
-                    return False
+        # the graph's view, or the recorder's own announcement (/recorder/subscribed): Fast DDS
+        # once left a plant's view without the recorder's subscriptions for good, and the clock
+        # never started
+        missing = [
+            f'{ns}/{rel}'
+            for ns in self._graph_namespaces()
+            for rel in self.GRAPH_TOPICS
+            if f'{ns}/{rel}' not in self._recorder_topics
+            and not any(
+                i.node_name == 'recorder'
+                for i in self.get_subscriptions_info_by_topic(f'{ns}/{rel}')
+            )
+        ]
+        if missing:
+            now = time.monotonic()
+            self._recorder_wait_t0 = self._recorder_wait_t0 or now
+            if now - self._recorder_wait_t0 > 10.0:
+                self.warn_limited(
+                    'recorder',
+                    f'waiting for the recorder to subscribe to {", ".join(missing[:4])}'
+                    + (f' and {len(missing) - 4} more' if len(missing) > 4 else ''),
+                    every_s=10.0,
+                )
+            return False
         self._recorder_seen = True
         self.get_logger().info('recorder subscribed: the clock starts')
         return True

@@ -21,7 +21,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .base import descriptor, run
+from .base import descriptor, run, STATE_QOS
 from ..bag.errors import BagError
 from ..bag.writer import BagWriter
 from ..core.param_specs import NODE_PARAMS
@@ -83,6 +83,13 @@ class RecorderNode(Node):
         self._latest: dict[str, int] = {}  # namespace -> latest stamp seen (log_time: stamp)
         self.skipped = set()
         self.received = 0
+        # what it records, announced (transient local): a simulated-time plant starts its clock
+        # once every topic of its SDBM is in here, whatever its own view of the graph shows
+        from std_msgs.msg import String
+
+        self._String = String
+        self.pub_subscribed = self.create_publisher(String, '~/subscribed', STATE_QOS)
+        self.own = {self.pub_subscribed.topic_name}
         self.create_timer(v['discovery_period'], self._discover)
         self.create_timer(
             v['flush_period'], self.writer.flush
@@ -98,8 +105,19 @@ class RecorderNode(Node):
         return True
 
     def _discover(self) -> None:
+        n = len(self.subs)
+        self._discover_topics()
+        if len(self.subs) != n:
+            self.pub_subscribed.publish(self._String(data='\n'.join(sorted(self.subs))))
+
+    def _discover_topics(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.subs or topic in self.skipped or not self._wanted(topic):
+            if (
+                topic in self.subs
+                or topic in self.skipped
+                or topic in self.own
+                or not self._wanted(topic)
+            ):
                 continue
             msgtype = types[0]
             infos = self.get_publishers_info_by_topic(topic)
