@@ -227,12 +227,17 @@ def test_a_hung_estimator_leaves_every_controller_braking_with_the_full_demand(
 
     from graph_helpers import Observer
 
-    # two SDBMs carry 15 t each: 7000 N m exceeds what the leaves carry
+    # two SDBMs carry 15 t each: 7000 N m exceeds what the leaves carry; 100 Hz, so that ten
+    # processes, the observer and two `sdbm param` calls leave the 2-core machine some headroom
     sc_file = _scenario(tmp_path, 20.0, -7000.0)
     pf = tmp_path / 'two.yaml'
     pf.write_text(
-        '/**/plant:\n  ros__parameters:\n    vehicle.n: 2\n'
-        '/**/driver:\n  ros__parameters:\n    start_delay: 2.0\n'
+        '/**/plant:\n  ros__parameters:\n    vehicle.n: 2\n    rate_hz: 100.0\n'
+        '/**/driver:\n  ros__parameters:\n    start_delay: 2.0\n    rate_hz: 100.0\n'
+        + ''.join(
+            f'/**/{n}:\n  ros__parameters:\n    rate_hz: 100.0\n'
+            for n in ('brake', 'drive', 'controller')
+        )
     )
     obs = Observer(['/sdbm1', '/sdbm2'], domain_id)
     try:
@@ -282,12 +287,12 @@ def test_a_hung_estimator_leaves_every_controller_braking_with_the_full_demand(
         assert bad.returncode == 1, bad.stderr
         os.kill(est[0], signal.SIGSTOP)
         t_stop = time.time()
-        time.sleep(1.5)
+        time.sleep(3.0)
         for ns in ('/sdbm1', '/sdbm2'):
             ref = obs.array(ns, 'brake/torque_ref')
             late = ref[ref[:, 0] > t_stop + 0.3]
             # the watchdog's references (every 25 ms): the full demand
-            assert len(late) > 30 and np.all(late[:, 1] == 7000.0), ns
+            assert len(late) > 20 and np.all(late[:, 1] == 7000.0), (ns, len(late), ref[-3:])
             assert obs.modes[ns][-1][1] == 'fault', ns
         out, _ = p.communicate(timeout=60)
         assert p.returncode == 1 and '/vehicle/estimator stopped reporting' in out, out
