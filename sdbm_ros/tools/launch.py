@@ -77,7 +77,8 @@ def add_parser(sub) -> None:
     p.add_argument(
         '--composed',
         action='store_true',
-        help='one process per SDBM (all five nodes on one executor)',
+        help='one process per SDBM (all five nodes on one executor); with --vehicle, the whole '
+        'vehicle in one process',
     )
     clock = p.add_mutually_exclusive_group()
     clock.add_argument(
