@@ -260,19 +260,13 @@ class PlantNode(SdbmNode):
                     )
         self.t_x = t_ns
         kin = kinematics(self.x, cfg.vehicle, self.creep_now())
-        if self.pub_clock is not None:
-            c = Clock()
-            c.clock.sec, c.clock.nanosec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
-            self.emit(self.pub_clock, c)
+        self._publish_clock(t_ns)
         R = cfg.vehicle.R
         v, w = self.x.v, self.x.omega
         self.emit(self.pub_v, self._twist.pack(t_ns, (v, 0.0, 0.0, 0.0, 0.0, 0.0)))
         self.emit(self.pub_w, self._twist.pack(t_ns, (R * w, 0.0, 0.0, 0.0, w, 0.0)))
         self.emit(self.pub_c, self._vec.pack(t_ns, (kin.s, kin.v_s, kin.f_x)))
-        mono = time.monotonic_ns()
-        self.sent[t_ns] = mono
-        if len(self.sent) > 64:
-            self.sent.pop(next(iter(self.sent)))
+        self._note_sent(t_ns)
         # latch the torques that answer the previous sample (lockstep: exactly those)
         sd, sb = self.slots['T_D'], self.slots['T_B']
         if self.lockstep:
@@ -288,6 +282,19 @@ class PlantNode(SdbmNode):
                     # loop latency: from this plant's sample to both torques that answer it, back
                     # here
                     self.stats.latency(max(sd.latest_rx_ns, sb.latest_rx_ns) - sent)
+
+    def _publish_clock(self, t_ns: int) -> None:
+        """Publish t_ns as the simulated clock's new time (the plant is the clock)."""
+        if self.pub_clock is not None:
+            c = Clock()
+            c.clock.sec, c.clock.nanosec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
+            self.emit(self.pub_clock, c)
+
+    def _note_sent(self, t_ns: int) -> None:
+        """Remember when sample t_ns went out (the loop latency is measured from it)."""
+        self.sent[t_ns] = time.monotonic_ns()
+        if len(self.sent) > 64:
+            self.sent.pop(next(iter(self.sent)))
 
     # -------------------------------------------------------------- watchdog
     def _watchdog(self) -> None:

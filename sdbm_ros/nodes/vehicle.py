@@ -204,12 +204,7 @@ class VehicleNode(PlantNode):
                     )
         self.t_x = t_ns
         self.x = VehicleState(self.v, self.ws[0])
-        if self.pub_clock is not None:
-            from rosgraph_msgs.msg import Clock
-
-            c = Clock()
-            c.clock.sec, c.clock.nanosec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
-            self.emit(self.pub_clock, c)
+        self._publish_clock(t_ns)
         R = vp.R
         t_s = k * self.dt  # as the offline loop counts its time (the same float)
         cps = self.creeps(self.pos)
@@ -230,10 +225,7 @@ class VehicleNode(PlantNode):
             self.emit(pc, self._vec.pack(t_ns, (kin.s, kin.v_s, kin.f_x)))
             wm = self.encoders[i].sample(t_s, self.angles[i], w)
             self.emit(ps, self._twist.pack(t_ns, (R * wm, 0.0, 0.0, 0.0, wm, 0.0)))
-        mono = time.monotonic_ns()
-        self.sent[t_ns] = mono
-        if len(self.sent) > 64:
-            self.sent.pop(next(iter(self.sent)))
+        self._note_sent(t_ns)
         # latch the torques that answer the previous sample (lockstep: exactly those)
         for i in range(n):
             sd, sb = self.slots[f'T_D{i}'], self.slots[f'T_B{i}']

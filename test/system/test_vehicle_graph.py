@@ -24,6 +24,7 @@ from sdbm_ros.core.param_specs import (
     vehicle_from,
 )
 from sdbm_ros.core.scenario import load_scenario
+from test_graph import _children
 
 # a sudden drop soon after the brake onset (a short run): every axle brakes on the leaves
 TRACK = """
@@ -260,11 +261,7 @@ def test_a_hung_estimator_leaves_every_controller_braking_with_the_full_demand(
             60,
             'slide protection',
         )
-        est = [
-            k
-            for k in _children(p.pid)
-            if 'sdbm_ros.nodes estimator' in open(f'/proc/{k}/cmdline').read().replace('\0', ' ')
-        ]
+        est = [k for k, cmd in _children(p.pid) if 'sdbm_ros.nodes estimator' in cmd]
         assert len(est) == 1
         # its parameters are tunable while it runs, and refused out of range
         env = env_for(domain_id, tmp_path)
@@ -298,18 +295,3 @@ def test_a_hung_estimator_leaves_every_controller_braking_with_the_full_demand(
         assert p.returncode == 1 and '/vehicle/estimator stopped reporting' in out, out
     finally:
         obs.close()
-
-
-def _children(pid):
-    from pathlib import Path
-
-    out = []
-    for d in Path('/proc').iterdir():
-        if d.name.isdigit():
-            try:
-                st = (d / 'stat').read_text().split()
-                if int(st[3]) == pid and st[2] != 'Z':
-                    out.append(int(d.name))
-            except (OSError, IndexError):
-                pass
-    return out
