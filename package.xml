@@ -4,7 +4,7 @@
   <name>sdbm_ros</name>
   <version>0.3.0</version>
   <description>Simulation, analysis and wheelslide/wheelskid protection of a rail vehicle's single-wheel drive and brake module (SDBM).</description>
-  <maintainer email="sdbm_ros@example.org">sdbm_ros developers</maintainer>
+  <maintainer email="maintainers@users.noreply.sdbmros.example">Sdbmros maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>

@@ -66,8 +66,8 @@ setup(
         ],
     },
     zip_safe=True,
-    maintainer='sdbm_ros developers',
-    maintainer_email='sdbm_ros@example.org',
+    maintainer='Sdbmros maintainers',
+    maintainer_email='maintainers@users.noreply.sdbmros.example',
     description='Wheelslide and wheelskid protection for a single-wheel drive and brake module '
                 '(SDBM).',
     license='Apache-2.0',

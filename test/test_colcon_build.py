@@ -62,3 +62,25 @@ def test_colcon_build_installs_executables_into_lib_sdbm_ros(tmp_path):
 
     for name in EXECUTABLES:
         assert (lib / name).exists(), f'executable {name} missing from lib/sdbm_ros'
+
+
+def test_the_package_metadata_agrees_everywhere():
+    """Say one version, maintainer and licence in package.xml, setup.py, CHANGELOG.rst, LICENSE."""
+    import re
+    import xml.etree.ElementTree as ET
+
+    pkg = ET.parse(REPO / 'package.xml').getroot()
+    setup = (REPO / 'setup.py').read_text()
+    version = pkg.findtext('version')
+    assert f"version='{version}'" in setup
+    log = (REPO / 'CHANGELOG.rst').read_text()
+    first = re.search(r'^(\d+\.\d+\.\d+) \(\d{4}-\d\d-\d\d\)$', log, re.M)
+    assert first and first.group(1) == version, 'CHANGELOG.rst: the newest entry is not it'
+    m = pkg.find('maintainer')
+    assert f"maintainer='{m.text}'" in setup and f"maintainer_email='{m.get('email')}'" in setup
+    assert 'example.org' not in m.get('email')
+    assert pkg.findtext('license') == 'Apache-2.0'
+    assert 'Apache License' in (REPO / 'LICENSE').read_text() and "license='Apache-2.0'" in setup
+    r = subprocess.run([str(Path(sys.executable).parent / 'sdbm'), '--version'],
+                       capture_output=True, text=True, timeout=30)
+    assert r.stdout.split()[:2] == ['sdbm_ros', version]

@@ -27,7 +27,7 @@ from .scenario import Scenario
 from .schedule import LOOP_DELAY_SAMPLES
 from .sensors import Encoder, EncoderParams, Radar, RadarParams
 from .track import RailState, Track
-from .vehicle import integrate, integrate_wheels, kinematics, VehicleParams, VehicleState
+from .vehicle import integrate, kinematics, VehicleParams, VehicleSim, VehicleState
 
 
 @dataclass(frozen=True)
@@ -181,34 +181,33 @@ def simulate_vehicle(
         sensors = Sensors()
     rail = RailState(sc.track) if isinstance(sc.track, Track) else None
     offsets = [sc.wheel_position(i) for i in range(1, n + 1)]
-    v = float(sc.v0)
-    ws = [v / vp.R] * n
-    angles = [0.0] * n
+    sim = VehicleSim(vp, n, sc.v0, sc.creep, rail, offsets)
     csts = [ControllerState() for _ in range(n)]
     fifos = [deque([(0.0, 0.0)] * setup.loop_delay) for _ in range(n)]
     T_D = [0.0] * n
     T_B = [0.0] * n
     encs = (
-        [Encoder(sensors.encoder, dt, encoder_seed(sensors.seed, i + 1), ws[i]) for i in range(n)]
+        [
+            Encoder(sensors.encoder, dt, encoder_seed(sensors.seed, i + 1), sim.ws[i])
+            for i in range(n)
+        ]
         if sensors is not None
         else None
     )
     radar = Radar(sensors.radar, dt, sensors.seed * 1000) if sensors is not None else None
     v_est = None
     meas_prev = None
-    h = None
     rows: list[list] = [[] for _ in range(n)]
     modes: list[list] = [[] for _ in range(n)]
     extra: list[list] = [[] for _ in range(n)]
     steps = int(round(sc.max_duration / dt))
     stopped_since = None
-    pos = 0.0
     for k in range(steps + 1):
         t = k * dt
-        cps = [rail.creep_at(pos - o) if rail else sc.creep for o in offsets]
-        kins = [kinematics(VehicleState(v=v, omega=ws[i]), vp, cps[i]) for i in range(n)]
+        v, ws, pos = sim.v, sim.ws, sim.pos
+        kins = sim.kinematics()
         dem = sc.demand_at(t)
-        meas = [encs[i].sample(t, angles[i], ws[i]) * vp.R for i in range(n)] if encs else None
+        meas = [encs[i].sample(t, sim.angles[i], ws[i]) * vp.R for i in range(n)] if encs else None
         if radar is not None:
             r = radar.sample(v)
         if estimator is not None:
@@ -254,16 +253,7 @@ def simulate_vehicle(
             stopped_since = None
         if sc.is_finished(t, v, stopped_since):
             break
-        grade = sum(rail.grade_at(pos - o) for o in offsets) / n if rail is not None else 0.0
-        v_before, w_before = v, list(ws)
-        v, ws, info = integrate_wheels(v, ws, T_D, T_B, dt, vp, cps, h0=h, grade=grade)
-        h = info.h_next
-        step = 0.5 * (v_before + v) * dt
-        for i in range(n):
-            angles[i] += 0.5 * (w_before[i] + ws[i]) * dt
-            if rail is not None:
-                rail.wheel_passed(pos - offsets[i], pos + step - offsets[i], kins[i].s)
-        pos += step
+        sim.advance(T_D, T_B, dt, kins)
     out_traces = []
     for i in range(n):
         a = np.asarray(rows[i])

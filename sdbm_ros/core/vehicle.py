@@ -495,3 +495,68 @@ def integrate_wheels(
             rejected += 1
             h = max(h * max(0.2, 0.8 * err ** (-1.0 / 3.0)), tol.h_min)
     return v, ws, StepInfo(steps=steps, rejected=rejected, h_next=min(h_next, dt), forced=forced)
+
+
+class VehicleSim:
+    """
+    One body and its n wheels, advanced interval by interval.
+
+    The step that the vehicle simulator node and the offline loop
+    (:func:`sdbm_ros.core.closed_loop.simulate_vehicle`) share, so both advance the same state
+    in the same order: the creep-force set under each wheel, the mean gradient, the coupled
+    integration (:func:`integrate_wheels`), then each wheel's angle (the encoder's input), the
+    distance run, and the rail conditioning of sliding wheels.  ``rail`` is a
+    :class:`sdbm_ros.core.track.RailState` (or None: every wheel on ``creep``, level track);
+    ``offsets`` are the wheels' distances behind the vehicle's front [m].
+    """
+
+    def __init__(self, vp: VehicleParams, n: int, v0: float, creep: PolachParams,
+                 rail=None, offsets=None):
+        self.vp, self.n, self.creep, self.rail = vp, int(n), creep, rail
+        self.offsets = [float(o) for o in offsets] if offsets else [0.0] * self.n
+        self.v = float(v0)
+        self.ws = [self.v / vp.R] * self.n
+        self.angles = [0.0] * self.n  # wheel angles [rad]
+        self.pos = 0.0  # distance run by the vehicle's front [m]
+        self.h: float | None = None  # the integrator's next step size
+        self.forced = 0  # intervals where the integrator's work bound was reached
+
+    def creeps(self) -> list[PolachParams]:
+        """Return the creep-force set under every wheel."""
+        if self.rail is None:
+            return [self.creep] * self.n
+        return [self.rail.creep_at(self.pos - o) for o in self.offsets]
+
+    def kinematics(self, cps: list[PolachParams] | None = None) -> list[Kinematics]:
+        """Return every wheel's creep velocity, creepage and creep force, eqs. (3)-(4)."""
+        cps = self.creeps() if cps is None else cps
+        return [kinematics(VehicleState(self.v, w), self.vp, c) for w, c in zip(self.ws, cps)]
+
+    def grade(self) -> float:
+        """Return the mean gradient under the wheels as rise over run [-]."""
+        if self.rail is None:
+            return 0.0
+        return sum(self.rail.grade_at(self.pos - o) for o in self.offsets) / self.n
+
+    def advance(self, T_D, T_B, dt: float, kins: list[Kinematics] | None = None) -> StepInfo:
+        """
+        Advance by ``dt`` s with the torques held (raises ValueError on non-finite input).
+
+        ``kins``: the wheels' kinematics at the interval's start when the caller has them.
+        """
+        cps = self.creeps()
+        kins = self.kinematics(cps) if kins is None else kins
+        v, ws, info = integrate_wheels(
+            self.v, self.ws, T_D, T_B, dt, self.vp, cps, h0=self.h, grade=self.grade()
+        )
+        self.h = info.h_next
+        step = 0.5 * (self.v + v) * dt  # trapezoidal distance, as the angles
+        for i in range(self.n):
+            self.angles[i] += 0.5 * (self.ws[i] + ws[i]) * dt
+            if self.rail is not None:
+                o = self.offsets[i]
+                self.rail.wheel_passed(self.pos - o, self.pos + step - o, kins[i].s)
+        self.pos += step
+        self.v, self.ws = v, ws
+        self.forced += int(bool(info.forced))
+        return info

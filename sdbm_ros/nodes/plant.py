@@ -221,6 +221,7 @@ class PlantNode(SdbmNode):
             self.get_logger().info(
                 f'scenario finished: the clock stops at t = {(self.t_x or 0) / 1e9:.3f} s'
             )
+            self._publish_diagnostics()  # the final counts, so the record's last report is whole
 
     def _step_master(self, paced: bool) -> None:
         if self.k_next == 0 and self.wait_recorder and not self._recorder_ready():

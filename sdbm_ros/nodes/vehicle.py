@@ -34,7 +34,7 @@ from ..core.errors import ConfigError
 from ..core.param_specs import creep_from, sensors_from, vehicle_from
 from ..core.sensors import Encoder, Radar
 from ..core.track import load_track, RailState
-from ..core.vehicle import integrate_wheels, kinematics, VehicleState
+from ..core.vehicle import VehicleSim, VehicleState
 
 
 class VehicleNode(PlantNode):
@@ -105,18 +105,16 @@ class VehicleNode(PlantNode):
             if sens.radar.enabled
             else None
         )
-        vp = cfg.vehicle
-        self.v = float(cfg.initial_v)
-        self.ws = [self.v / vp.R] * n
-        self.angles = [0.0] * n
+        rail = RailState(cfg.track) if cfg.track is not None else None
+        self.sim = VehicleSim(cfg.vehicle, n, cfg.initial_v, cfg.creep, rail, self.offsets)
         self.us = [(0.0, 0.0)] * n
-        self.rail = RailState(cfg.track) if cfg.track is not None else None
         self.encoders = [
-            Encoder(sens.encoder, self.dt, encoder_seed(sens.seed, i + 1), self.ws[i])
+            Encoder(sens.encoder, self.dt, encoder_seed(sens.seed, i + 1), self.sim.ws[i])
             for i in range(n)
         ]
         self.radar = Radar(sens.radar, self.dt, sens.seed * 1000)
-        self.x = VehicleState(self.v, self.ws[0])  # the leading wheel's, for the diagnostics
+        # the leading wheel's, for the diagnostics
+        self.x = VehicleState(self.sim.v, self.sim.ws[0])
         self.finished: set[str] = set()
 
     def _watch_drivers(self) -> None:
@@ -135,6 +133,7 @@ class VehicleNode(PlantNode):
                 self.get_logger().info(
                     f'every SDBM finished: the clock stops at t = {(self.t_x or 0) / 1e9:.3f} s'
                 )
+                self._publish_diagnostics()  # the final counts
 
         return cb
 
@@ -153,81 +152,47 @@ class VehicleNode(PlantNode):
             for i in range(len(self.nss))
         )
 
-    def creeps(self, pos: float):
-        """Return the creep-force set under every wheel with the vehicle's front at ``pos``."""
-        if self.rail is None:
-            return [self.cfg.creep] * len(self.nss)
-        return [self.rail.creep_at(pos - o) for o in self.offsets]
-
     # ------------------------------------------------------------------- tick
     def tick(self, k: int, t_ns: int) -> None:
-        cfg = self.cfg
-        vp = cfg.vehicle
-        n = len(self.nss)
+        sim = self.sim
         if self.t_x is not None and t_ns > self.t_x:
-            dt = (t_ns - self.t_x) * 1e-9
-            cps = self.creeps(self.pos)
-            kins = [kinematics(VehicleState(self.v, w), vp, c) for w, c in zip(self.ws, cps)]
-            grade = (
-                sum(self.rail.grade_at(self.pos - o) for o in self.offsets) / n
-                if self.rail is not None
-                else 0.0
-            )
             try:
-                v, ws, info = integrate_wheels(
-                    self.v,
-                    self.ws,
-                    [u[0] for u in self.us],
-                    [u[1] for u in self.us],
-                    dt,
-                    vp,
-                    cps,
-                    h0=self.h,
-                    grade=grade,
+                info = sim.advance(
+                    [u[0] for u in self.us], [u[1] for u in self.us], (t_ns - self.t_x) * 1e-9
                 )
             except ValueError as exc:
                 self.set_fault('integration', str(exc))
             else:
-                self.h = info.h_next
-                step = 0.5 * (self.v + v) * dt  # as the offline loop integrates it
-                for i in range(n):
-                    self.angles[i] += 0.5 * (self.ws[i] + ws[i]) * dt
-                    if self.rail is not None:
-                        o = self.offsets[i]
-                        self.rail.wheel_passed(self.pos - o, self.pos + step - o, kins[i].s)
-                self.pos += step
-                self.v, self.ws = v, ws
                 if info.forced:
                     self.integrations_forced += 1
                     self.warn_limited(
                         'forced', f'integrator work bound reached at t = {t_ns / 1e9:.3f} s'
                     )
         self.t_x = t_ns
-        self.x = VehicleState(self.v, self.ws[0])
+        self.pos = sim.pos
+        self.x = VehicleState(sim.v, sim.ws[0])
         self._publish_clock(t_ns)
-        R = vp.R
+        R = sim.vp.R
         t_s = k * self.dt  # as the offline loop counts its time (the same float)
-        cps = self.creeps(self.pos)
         if self.pub_radar is not None:
-            r = self.radar.sample(self.v)
+            r = self.radar.sample(sim.v)
             self.emit(
                 self.pub_radar,
                 self._twist.pack(
                     t_ns, (r if r is not None else 0.0, float(r is not None), 0.0, 0.0, 0.0, 0.0)
                 ),
             )
-        for i in range(n):
-            w = self.ws[i]
-            kin = kinematics(VehicleState(self.v, w), vp, cps[i])
+        for i, kin in enumerate(sim.kinematics()):
+            w = sim.ws[i]
             pv, pw, pc, ps = self.pubs[i]
-            self.emit(pv, self._twist.pack(t_ns, (self.v, 0.0, 0.0, 0.0, 0.0, 0.0)))
+            self.emit(pv, self._twist.pack(t_ns, (sim.v, 0.0, 0.0, 0.0, 0.0, 0.0)))
             self.emit(pw, self._twist.pack(t_ns, (R * w, 0.0, 0.0, 0.0, w, 0.0)))
             self.emit(pc, self._vec.pack(t_ns, (kin.s, kin.v_s, kin.f_x)))
-            wm = self.encoders[i].sample(t_s, self.angles[i], w)
+            wm = self.encoders[i].sample(t_s, sim.angles[i], w)
             self.emit(ps, self._twist.pack(t_ns, (R * wm, 0.0, 0.0, 0.0, wm, 0.0)))
         self._note_sent(t_ns)
         # latch the torques that answer the previous sample (lockstep: exactly those)
-        for i in range(n):
+        for i in range(len(self.nss)):
             sd, sb = self.slots[f'T_D{i}'], self.slots[f'T_B{i}']
             if self.lockstep:
                 if k > 0:
@@ -262,8 +227,8 @@ class VehicleNode(PlantNode):
         return {
             'integrations_forced': self.integrations_forced,
             't': (self.t_x or 0) / 1e9,
-            'v': self.v,
-            'x': self.pos,
+            'v': self.sim.v,
+            'x': self.sim.pos,
         }
 
 

@@ -239,7 +239,11 @@ def cmd_plot(args) -> int:
         fig.savefig(out, dpi=110, bbox_inches='tight')
         plt.close(fig)
         print(f'wrote {out}')
-    if len(runs) > 1:  # a vehicle: every wheel in one figure
+    # a whole vehicle (one simulator for the body and every wheel): every wheel in one figure;
+    # independent SDBMs (a plant each) have a body each and get their own figures only
+    if len(runs) > 1 and all(
+        r.params.get('vehicle') and not r.params.get('plant') for _, r in runs
+    ):
         fig = plot_vehicle(runs, origin, span, simulated)
         out = _out(base, 'vehicle', True)
         fig.savefig(out, dpi=110, bbox_inches='tight')

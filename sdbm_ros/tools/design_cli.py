@@ -455,13 +455,16 @@ def _plots(spec: DesignSpec, reps: dict, out: Path) -> list[str]:
         for a in ax[:, j]:
             a.axvline(math.pi / Ts, color='0.5', ls=':', lw=0.8)
         ix = np.nonzero(np.diff(np.sign(mag)))[0]
-        for i in ix:  # gain crossover(s) and the phase margin there
-            ax[0, j].plot(w[i], 0, 'ro')
-            pm = 180.0 + ph[i]
-            ax[1, j].plot([w[i], w[i]], [-180, ph[i]], 'r-', lw=2)
+        for i in ix:  # gain crossover(s) and the phase margin there, interpolated on the grid
+            f = mag[i] / (mag[i] - mag[i + 1])
+            wx = math.exp(math.log(w[i]) + f * (math.log(w[i + 1]) - math.log(w[i])))
+            phx = ph[i] + f * (ph[i + 1] - ph[i])
+            ax[0, j].plot(wx, 0, 'ro')
+            pm = 180.0 + phx
+            ax[1, j].plot([wx, wx], [-180, phx], 'r-', lw=2)
             ax[1, j].annotate(
-                f'PM {pm:.1f} deg\nat {w[i]:.3g} rad/s',
-                (w[i], ph[i]),
+                f'PM {pm:.1f} deg\nat {wx:.3g} rad/s',
+                (wx, phx),
                 textcoords='offset points',
                 xytext=(8, 4),
                 color='r',

@@ -260,6 +260,11 @@ def _env() -> dict:
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')  # discovery stays on this machine
     env.setdefault('PYTHONUNBUFFERED', '1')
+    if not env.get('ROS_DOMAIN_ID'):
+        # a domain of the run's own, not the shared default 0: two users (or two runs) on one host
+        # do not see each other's graphs; the launcher says which, so ros2 tools can join it
+        env['ROS_DOMAIN_ID'] = str(os.getpid() % 90 + 10)
+        env['SDBM_DOMAIN_CHOSEN'] = '1'
     return env
 
 
@@ -319,8 +324,14 @@ def cmd_launch(args) -> int:
             )
     env = _env()
     env.setdefault('ROS_LOG_DIR', str(run_dir / 'ros_log'))
-    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR')})
+    keys = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR', 'ROS_DOMAIN_ID')
+    os.environ.update({k: env[k] for k in keys})
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    if env.pop('SDBM_DOMAIN_CHOSEN', None):
+        say(
+            f'ROS_DOMAIN_ID was not set: this run uses {env["ROS_DOMAIN_ID"]} '
+            f'(export ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]} to reach it with ros2 or sdbm param)'
+        )
     if args.record:
         bag = Path(args.record)
         # started first, so it subscribes while the nodes come up; stopped last

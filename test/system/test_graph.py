@@ -11,7 +11,7 @@ import signal
 import subprocess
 import time
 
-from graph_helpers import aligned, env_for, launch, Observer
+from graph_helpers import aligned, BIN, env_for, launch, Observer
 import numpy as np
 
 V_CUT = 3.0 / 3.6
@@ -175,6 +175,23 @@ def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
         }
     finally:
         obs.close()
+
+
+def test_a_launch_without_a_domain_gets_one_of_its_own_and_says_which(tmp_path):
+    """Two users on one host never share the default domain 0 by accident."""
+    sc = tmp_path / 'short_good.yaml'
+    sc.write_text(SHORT_GOOD)
+    env = env_for(0, tmp_path)
+    del env['ROS_DOMAIN_ID']
+    r = subprocess.run(
+        [str(BIN / 'sdbm'), 'launch', '--composed', '--scenario', str(sc), '--log-dir',
+         str(tmp_path / 'launch')],
+        env=env, capture_output=True, text=True, timeout=120,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    m = re.search(r'not set: this run uses (\d+) \(export ROS_DOMAIN_ID=\1 ', r.stdout)
+    assert m, r.stdout
+    assert 10 <= int(m.group(1)) < 100
 
 
 SLIDE = """name: long_slide

@@ -41,11 +41,15 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
             'scenario_end'
         ]
         assert abs(s['duration_s'] - rep['sdbms'][0]['duration_s']) < 0.05
+        # the plant's last health report is its final count: every recorded sample a tick
+        assert s['timing']['ticks'] == s['samples'], (s['timing'], s['samples'])
     r = sdbm(env, 'bag', 'plot', str(bag), '-o', str(tmp_path / 'fig.png'))
     assert r.returncode == 0, r.stderr
     assert (tmp_path / 'fig_sdbm1.png').stat().st_size > 20000 and (
         tmp_path / 'fig_sdbm2.png'
     ).exists()
+    # two independent SDBMs (a body each) are not one vehicle: no whole-vehicle figure
+    assert not (tmp_path / 'fig_vehicle.png').exists()
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     for f in (
         'version',
