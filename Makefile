@@ -27,8 +27,10 @@ test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q test
 
 bench: $(STAMP)
+	$(VENV)/bin/pip install --disable-pip-version-check -q -e '.[ros,test,bench]'
 	$(VENV)/bin/python bench/run_all.py
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 10 ))} $(VENV)/bin/python bench/graph.py --out out/bench
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 11 ))} $(VENV)/bin/python bench/cpu_profile.py --out out/bench
 
 clean:
 	rm -rf $(VENV) out build install log *.egg-info

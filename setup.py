@@ -64,6 +64,8 @@ setup(
             'flake8-quotes',
             'mypy',
         ],
+        # make bench: the profiler of bench/cpu_profile.py
+        'bench': ['py-spy'],
     },
     zip_safe=True,
     maintainer='Sdbmros maintainers',

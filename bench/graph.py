@@ -37,7 +37,7 @@ import numpy as np
 
 BIN = Path(sys.executable).parent
 SDBM = str(BIN / 'sdbm')
-DOMAIN = int(os.environ.get('SDBM_BENCH_DOMAIN', '71'))
+DOMAIN = int(os.environ.get('SDBM_BENCH_DOMAIN') or os.environ.get('ROS_DOMAIN_ID') or 71)
 
 BEFORE = {  # issue #8, "Where it stands" (main at 8d10aef)
     'wall_4x200_on_time': '27-36 % of ticks missed with 2 SDBMs',
@@ -155,6 +155,19 @@ def case_wall(n: int, rate: float, scenario: str) -> dict:
         ]
         if rate != 200.0:
             args += ['--params', str(_params(tmp, rate))]
+        t0 = time.monotonic()
+        rc, lines = _launch(args, tmp)
+        res = {'exit': rc, 'wall_s': time.monotonic() - t0, **_summary(_check(tmp / 'bag'))}
+        res['counts'] = _bag_counts(tmp / 'bag', n)
+        return res
+
+
+def case_wall_vehicle(n: int, scenario: str) -> dict:
+    """Wall time, recorder on, one simulator process for all n wheels (--vehicle --true-speed)."""
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        args = ['--vehicle', '--true-speed', '--sdbms', str(n), '--scenario', scenario,
+                '--wall-time', '--record', str(tmp / 'bag'), '--quiet']
         t0 = time.monotonic()
         rc, lines = _launch(args, tmp)
         res = {'exit': rc, 'wall_s': time.monotonic() - t0, **_summary(_check(tmp / 'bag'))}
@@ -398,6 +411,7 @@ def report(res: dict) -> str:
 
     m = res['machine']
     w4, w1k = res['wall_4x200'], res['wall_1x1000']
+    wv = res.get('wall_4x200_vehicle') or {}
     rows = [
         (
             '4 SDBMs, 200 Hz, wall time, 20 processes + recorder: plant ticks on time (min over '
@@ -415,6 +429,13 @@ def report(res: dict) -> str:
             '... `sdbm bag check`',
             'pass' if w4['passed'] else 'FAIL: ' + '; '.join(w4['failed'][:3]),
             '',
+        ),
+        (
+            '4 SDBMs, 200 Hz, wall time, one simulator process for the 4 wheels + 16 processes + '
+            'recorder (`--vehicle --true-speed`): ticks on time',
+            _f(wv.get('on_time_min'), '{:.4%}')
+            + f' (late {wv.get("late_ticks", 0):.0f}, missed {wv.get("missed_ticks", 0):.0f})',
+            'not run',
         ),
         (
             '1 SDBM, 1 kHz, wall time, 5 processes + recorder: ticks on time',
@@ -546,6 +567,7 @@ def main() -> int:
     steps = [
         ('wall_4x200', lambda: case_wall(4, 200.0, a.scenario)),
         ('wall_1x1000', lambda: case_wall(1, 1000.0, a.scenario)),
+        ('wall_4x200_vehicle', lambda: case_wall_vehicle(4, a.scenario)),
         ('sim_1_composed', lambda: case_sim(1, True)),
         ('sim_1_processes', lambda: case_sim(1, False)),
         ('sim_4_processes', lambda: case_sim(4, False)),

@@ -3,11 +3,12 @@ A lean single-threaded executor over rclpy's wait-set API.
 
 Why not rclpy's executors (measured on the 2-core machine, rclpy 9.1.2 wheels;
 ``bench/executors.py``): ``SingleThreadedExecutor`` rebuilds a Python wait set
-and a coroutine ``Task`` for every callback; the ``EventsExecutor``'s
-``spin_once`` does most of its work natively but still costs more than the
-callback itself, and its ``spin()`` busy-loops at ~0.9 cores and never runs
-timers here.  At 200 Hz with a few callbacks per tick, that overhead is most
-of a node's CPU.
+and a coroutine ``Task`` for every callback (2-2.5x this loop's CPU); the
+``EventsExecutor``'s ``spin()`` busy-loops at ~0.9 cores and never runs
+timers here.  Its ``spin_once`` loop is the one close rival: 165 us per echoed
+message against this loop's 225 us in the bench, but only about 4 % on a
+composed fig6 run, where ``publish`` dominates (README, "Timing"); this loop
+stays because it is what the nodes' scheduling and the tests are built on.
 
 This loop keeps one ``_rclpy.WaitSet`` sized for the nodes' entities, waits
 on it, takes every ready message (raw CDR bytes for subscriptions created
