@@ -53,6 +53,7 @@ from ..core.errors import ConfigError, SdbmError
 from ..core.interface import PARAMETERS, StampedCodec
 from ..core.param_specs import NODE_PARAMS, ParamSpec
 from ..core.schedule import InputSlot, TimingStats
+from .intra import BUS
 
 # : publishers of periodic topics: transient local, so that a recorder that matches a little late
 # (discovery
@@ -245,6 +246,8 @@ class SdbmNode(Node):
     def emit(self, pub, data: bytes) -> None:
         """Publish raw CDR; the lockstep keeps the last sample of each publisher to re-send it."""
         pub.publish(data)
+        if BUS.enabled:
+            BUS.deliver(pub, data)
         self._last_out[pub] = data
         self._progress_ns = time.monotonic_ns()
 
@@ -356,13 +359,15 @@ class SdbmNode(Node):
             if on_sample is not None:
                 on_sample(stamp)
 
-        self.create_subscription(
-            msgtype,
-            topic,
-            guarded(lambda self_, d: cb(d)).__get__(self),
-            PERIODIC_SUB_QOS,
-            raw=True,
-        )
+        handler = guarded(lambda self_, d: cb(d)).__get__(self)
+
+        def dds():
+            self.create_subscription(msgtype, topic, handler, PERIODIC_SUB_QOS, raw=True)
+
+        if BUS.enabled:  # a composed process: from the nodes beside it without DDS (intra.py)
+            BUS.subscribe(self, self.resolve_topic_name(topic), handler, dds)
+        else:
+            dds()
         return slot
 
     def in_order(self, slot: InputSlot, fn: Callable[[int, tuple | None], None]) -> None:
@@ -403,9 +408,19 @@ class SdbmNode(Node):
         """Node-specific figures for /diagnostics (override)."""
         return {}
 
+    def create_publisher(self, *args, **kwargs):
+        """Create a publisher (registered for in-process delivery in a composed process)."""
+        pub = super().create_publisher(*args, **kwargs)
+        if BUS.enabled:
+            BUS.add_publisher(pub)
+        return pub
+
     @guarded
     def _publish_diagnostics(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        if BUS.enabled:
+            BUS.connect(self)  # a publisher elsewhere appeared: take that input from DDS
 
         now = time.monotonic_ns()
         w = self.stats.window()
@@ -457,9 +472,14 @@ def node_help(prog: str) -> str:
     return '\n'.join(lines)
 
 
-def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
+def run(
+    node_factory: Callable[[], Node | list[Node]], args=None, *, intra_process: bool = False
+) -> int:
     """
     Start rclpy, spin the node(s) with the :class:`~.executor.LeanExecutor`, shut down cleanly.
+
+    ``intra_process`` (composed processes): the nodes' periodic inputs come from the nodes
+    beside them without DDS (:mod:`.intra`; ``--no-intra-process`` turns it off).
 
     SIGINT, SIGTERM and SIGHUP end the spin (exit code 0); a ConfigError at start-up is
     printed as one line naming the parameter (exit code 2); a callback that
@@ -488,6 +508,7 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
         signal.signal(sig, on_signal)
     from .executor import LeanExecutor
 
+    BUS.enabled = intra_process and '--no-intra-process' not in ours
     try:
         nodes = node_factory()
     except SdbmError as exc:
@@ -506,6 +527,8 @@ def run(node_factory: Callable[[], Node | list[Node]], args=None) -> int:
         rclpy.try_shutdown()
         return 2
     nodes = nodes if isinstance(nodes, list) else [nodes]
+    if BUS.enabled:
+        BUS.connect()  # inputs no node of this process publishes come from DDS
     ex = LeanExecutor(nodes)
     rc = 0
     try:

@@ -2,7 +2,10 @@
 ``sdbm_graph``: every node of one SDBM in one process, on one LeanExecutor (nodes/executor.py).
 
 Same nodes, names, topics and parameters as the separate processes; use it
-with ``--ros-args -r __ns:=/sdbm1 --params-file ...``.
+with ``--ros-args -r __ns:=/sdbm1 --params-file ...``.  The nodes' periodic inputs
+come from the nodes beside them without DDS (:mod:`.intra`, as rclcpp's
+intra-process comms; every sample is still published for the rest of the graph);
+``--no-intra-process`` sends them through DDS as between processes.
 
 ``vehicle_graph --sdbms N [--estimator]``: a whole vehicle in one process: the vehicle
 simulator (and the estimator) in ``/vehicle``, and brake, drive, controller and driver of each
@@ -22,7 +25,11 @@ from .plant import PlantNode
 
 def main(args=None):
     raise SystemExit(
-        run(lambda: [PlantNode(), BrakeNode(), DriveNode(), ControllerNode(), DriverNode()], args)
+        run(
+            lambda: [PlantNode(), BrakeNode(), DriveNode(), ControllerNode(), DriverNode()],
+            args,
+            intra_process=True,
+        )
     )
 
 
@@ -53,7 +60,7 @@ def main_vehicle(args=None):
             ]
         return out
 
-    raise SystemExit(run(nodes, args))
+    raise SystemExit(run(nodes, args, intra_process=True))
 
 
 if __name__ == '__main__':

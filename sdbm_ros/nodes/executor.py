@@ -31,6 +31,8 @@ from typing import Callable, Iterable
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.timer import TimerInfo
 
+from .intra import BUS
+
 
 def _wants_info(cb: Callable) -> str | None:
     try:
@@ -132,6 +134,9 @@ class LeanExecutor:
             ws.add_guard_condition(g.handle)
         wait = self.max_wait_ns if timeout_ns is None else timeout_ns
         wait = min(wait, max(0, self._next_slow - time.monotonic_ns()))
+        bus = BUS.queue if BUS.enabled else None
+        if bus:
+            wait = 0  # samples from the nodes beside: look at DDS, then hand them over
         ws.wait(wait)
         if not self.context.ok():
             return
@@ -167,6 +172,8 @@ class LeanExecutor:
                         if got is None:
                             break
                         cb(got[0])
+        if bus:
+            BUS.drain()
         if time.monotonic_ns() >= self._next_slow:
             self._next_slow = time.monotonic_ns() + self.slow_period_ns
             if self._sig != self._signature():

@@ -383,3 +383,43 @@ def test_a_silent_plant_leaves_the_controller_braking_with_the_full_demand(tmp_p
     finally:
         stop_nodes(procs)
         obs.close()
+
+
+def test_a_composed_node_still_hears_a_publisher_outside_its_process(tmp_path, domain_id):
+    """
+    In a composed process the nodes feed each other without DDS (nodes/intra.py).
+
+    A sender outside the process (a standard tool, or here a hostile one) must still reach them:
+    an absurd measured speed from outside sends the composed controller to fault.
+    """
+    obs = Observer(['/sdbm1'], domain_id)
+    inj = Injector(obs)
+    p = launch(
+        ['--scenario', _scenario(tmp_path, BRAKE_DRY), '--composed', '--wall-time',
+         '--duration', '30'],
+        domain_id,
+        tmp_path,
+    )
+    try:
+        obs.wait_for(
+            lambda: len(obs.array('/sdbm1', 'brake/torque_ref')) > 50, 30, 'the graph to run'
+        )
+        n_modes = len(obs.modes['/sdbm1'])
+        end = time.time() + 8.0
+        while time.time() < end and 'fault' not in [m for _, m in obs.modes['/sdbm1'][n_modes:]]:
+            st = inj.now_ns()
+            inj.publish(
+                '/sdbm1/vehicle/velocity', 'geometry_msgs/msg/TwistStamped',
+                (-1e9, 0, 0, 0, 0, 0), st,
+            )
+            inj.publish(
+                '/sdbm1/wheel/creep', 'geometry_msgs/msg/Vector3Stamped', (0.0, 0.0, 0.0), st
+            )
+            time.sleep(0.01)
+        assert 'fault' in [m for _, m in obs.modes['/sdbm1'][n_modes:]]
+        log = (tmp_path / 'launch' / 'sdbm1_sdbm_graph.log').read_text()
+        assert '/sdbm1/vehicle/velocity: a publisher outside this process' in log, log[-2000:]
+    finally:
+        p.send_signal(signal.SIGINT)
+        p.communicate(timeout=30)
+        obs.close()

@@ -1,0 +1,109 @@
+"""
+In-process delivery between the nodes of one process, as rclcpp's intra-process comms.
+
+rclpy has no intra-process transport: two nodes of one composed process exchange
+every sample through Fast DDS (publish to the shared-memory segment, a reader's
+wake-up, a wait and a take), which is most of a composed graph's CPU
+(``bench/cpu_profile.py``).  In a composed process (``sdbm_graph``,
+``vehicle_graph``) the periodic inputs of the nodes are therefore served here:
+
+* a node's ``emit`` still publishes on DDS (the recorder, ``ros2 topic echo`` and
+  any other process see every sample, unchanged), and also queues the same raw CDR
+  bytes for every subscriber of that topic in the process;
+* the executor hands the queued samples to the subscribers' callbacks between its
+  waits (never from inside a publish: the chain plant -> controller -> actuators
+  -> plant would otherwise recurse), in the order they were sent;
+* a subscriber creates its DDS subscription only when the topic has a publisher
+  outside the process (or none inside): a standard tool can still feed a
+  composed node (found within a second), and the in-process delivery to that
+  subscriber then stops, so no sample arrives twice.
+
+The public interface (topics, types, QoS of the publishers) is unchanged.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict, deque
+import time
+from typing import Callable
+
+
+class _Entry:
+    __slots__ = ('node', 'topic', 'cb', 'make_dds', 'dds')
+
+    def __init__(self, node, topic: str, cb: Callable[[bytes], None], make_dds: Callable):
+        self.node, self.topic, self.cb, self.make_dds, self.dds = node, topic, cb, make_dds, False
+
+
+class IntraBus:
+    """The in-process subscribers and publishers of one process, and the samples queued."""
+
+    def __init__(self) -> None:
+        self.enabled = False
+        self.queue: deque = deque()  # (callback, raw CDR) in the order sent
+        self._subs: dict[str, list[_Entry]] = defaultdict(list)
+        self._pub_topic: dict[int, str] = {}
+        self._local_pubs: Counter = Counter()
+        self.delivered = 0
+
+    def add_publisher(self, pub) -> None:
+        """Register a publisher of a node in this process."""
+        t = pub.topic_name
+        self._pub_topic[id(pub)] = t
+        self._local_pubs[t] += 1
+
+    def subscribe(self, node, topic: str, cb: Callable[[bytes], None], make_dds: Callable) -> None:
+        """Register a subscriber; ``make_dds()`` creates its DDS subscription when needed."""
+        self._subs[topic].append(_Entry(node, topic, cb, make_dds))
+
+    def deliver(self, pub, data: bytes) -> None:
+        """Queue a sample a local publisher has just published for its local subscribers."""
+        t = self._pub_topic.get(id(pub))
+        if t is None:
+            return
+        for e in self._subs.get(t, ()):
+            if not e.dds:
+                self.queue.append((e.cb, data))
+
+    def drain(self, budget_ns: int = 2_000_000) -> None:
+        """
+        Run the callbacks of the queued samples, and of those they queue, for up to ``budget_ns``.
+
+        A wait on the DDS wait set costs more than a callback here (even with a zero timeout),
+        so the executor goes back to DDS only when the queue is empty or the budget is spent
+        (in a lockstep as fast as it goes the chain never stops by itself).
+        """
+        q = self.queue
+        end = time.monotonic_ns() + budget_ns
+        while q:
+            for _ in range(len(q)):
+                cb, data = q.popleft()
+                self.delivered += 1
+                cb(data)
+            if time.monotonic_ns() > end:
+                break
+
+    def connect(self, node=None) -> None:
+        """
+        Give a DDS subscription to every subscriber (of ``node``) whose topic needs one.
+
+        A topic needs one when it has no publisher in this process, or more publishers on the
+        graph than in this process (a publisher elsewhere).
+        """
+        for entries in self._subs.values():
+            for e in entries:
+                if e.dds or (node is not None and e.node is not node):
+                    continue
+                local = self._local_pubs[e.topic]
+                if local == 0 or e.node.count_publishers(e.topic) > local:
+                    e.make_dds()
+                    e.dds = True
+                    e.node.get_logger().info(
+                        f'{e.topic}: a publisher outside this process; taking it from DDS'
+                        if local
+                        else f'{e.topic}: no publisher in this process; taking it from DDS'
+                    )
+
+
+#: the process's bus (enabled by :func:`sdbm_ros.nodes.base.run` for composed processes)
+BUS = IntraBus()
