@@ -49,11 +49,11 @@ from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .intra import BUS
 from ..core.errors import ConfigError, SdbmError
 from ..core.interface import PARAMETERS, StampedCodec
 from ..core.param_specs import NODE_PARAMS, ParamSpec
 from ..core.schedule import InputSlot, TimingStats
-from .intra import BUS
 
 # : publishers of periodic topics: transient local, so that a recorder that matches a little late
 # (discovery
