@@ -140,7 +140,7 @@ def _params(tmp: Path, rate: float) -> Path:
     return f
 
 
-def case_wall(n: int, rate: float, scenario: str) -> dict:
+def case_wall(n: int, rate: float, scenario: str, composed: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         args = [
@@ -152,7 +152,7 @@ def case_wall(n: int, rate: float, scenario: str) -> dict:
             '--record',
             str(tmp / 'bag'),
             '--quiet',
-        ]
+        ] + (['--composed'] if composed else [])
         if rate != 200.0:
             args += ['--params', str(_params(tmp, rate))]
         t0 = time.monotonic()
@@ -412,6 +412,7 @@ def report(res: dict) -> str:
     m = res['machine']
     w4, w1k = res['wall_4x200'], res['wall_1x1000']
     wv = res.get('wall_4x200_vehicle') or {}
+    wc = res.get('wall_4x200_composed') or {}
     rows = [
         (
             '4 SDBMs, 200 Hz, wall time, 20 processes + recorder: plant ticks on time (min over '
@@ -436,6 +437,14 @@ def report(res: dict) -> str:
             _f(wv.get('on_time_min'), '{:.4%}')
             + f' (late {wv.get("late_ticks", 0):.0f}, missed {wv.get("missed_ticks", 0):.0f})',
             'not run',
+        ),
+        (
+            '4 SDBMs, 200 Hz, wall time, composed (one process per SDBM) + recorder: ticks on '
+            'time / `bag check`',
+            _f(wc.get('on_time_min'), '{:.4%}')
+            + f' (late {wc.get("late_ticks", 0):.0f}, missed {wc.get("missed_ticks", 0):.0f})'
+            + (' / pass' if wc.get('passed') else ' / FAIL: ' + '; '.join(wc.get('failed', [])[:2])),
+            '10-13 % of ticks missed with 2 SDBMs',
         ),
         (
             '1 SDBM, 1 kHz, wall time, 5 processes + recorder: ticks on time',
@@ -568,6 +577,7 @@ def main() -> int:
         ('wall_4x200', lambda: case_wall(4, 200.0, a.scenario)),
         ('wall_1x1000', lambda: case_wall(1, 1000.0, a.scenario)),
         ('wall_4x200_vehicle', lambda: case_wall_vehicle(4, a.scenario)),
+        ('wall_4x200_composed', lambda: case_wall(4, 200.0, a.scenario, composed=True)),
         ('sim_1_composed', lambda: case_sim(1, True)),
         ('sim_1_processes', lambda: case_sim(1, False)),
         ('sim_4_processes', lambda: case_sim(4, False)),

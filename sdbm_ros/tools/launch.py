@@ -301,14 +301,14 @@ def cmd_launch(args) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     cmds = build_commands(args, run_dir)
     if not args.sim_time:
-        # measured here at 200 Hz (make bench): 0.7 cores per SDBM as five processes, 0.3 composed,
-        # about 0.2 per SDBM for the recorder; linear in the rate
+        # measured here at 200 Hz (make bench, bench/cpu_profile.py): 0.75 cores per SDBM as five
+        # processes, 0.25 composed, about 0.27 per SDBM for the recorder; linear in the rate
         rate = (
             200.0  # the shipped rate; a --params file may change it (the nodes' own figures say)
         )
         need = (
             args.sdbms
-            * ((0.3 if args.composed else 0.7) + (0.2 if args.record else 0.0))
+            * ((0.25 if args.composed else 0.75) + (0.27 if args.record else 0.0))
             * rate
             / 200.0
         )
