@@ -443,7 +443,11 @@ def report(res: dict) -> str:
             'time / `bag check`',
             _f(wc.get('on_time_min'), '{:.4%}')
             + f' (late {wc.get("late_ticks", 0):.0f}, missed {wc.get("missed_ticks", 0):.0f})'
-            + (' / pass' if wc.get('passed') else ' / FAIL: ' + '; '.join(wc.get('failed', [])[:2])),
+            + (
+                ' / pass'
+                if wc.get('passed')
+                else ' / FAIL: ' + '; '.join(wc.get('failed', [])[:2])
+            ),
             '10-13 % of ticks missed with 2 SDBMs',
         ),
         (
