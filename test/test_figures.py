@@ -37,6 +37,16 @@ def test_fig4_names_every_curve_by_set_and_speed_and_marks_the_peaks():
             assert f'{name}, v = {v} m/s: full curve (12)-(13)' in labels
             assert f'{name}, v = {v} m/s: approximation (15), |s| >= 0.1' in labels
     assert any('peak' in lb for lb in labels) and len(peaks) == 8
+    # the approximations of one set at two speeds look different (they lie on the full curves)
+    approx = {
+        ln.get_label(): (ln.get_marker(), ln.get_linestyle())
+        for ln in fig.axes[0].get_lines()
+        if 'approximation' in ln.get_label()
+    }
+    assert approx['fig7, v = 5 m/s: approximation (15), |s| >= 0.1'] != approx[
+        'fig7, v = 20 m/s: approximation (15), |s| >= 0.1'
+    ]
+    assert len({m for m, _ in approx.values()}) == 2
 
 
 def test_fig5_has_distinct_colours_and_outcomes_in_words():
@@ -117,6 +127,10 @@ def test_design_plots_carry_labels_margins_legend_and_colour_bar(design, tmp_pat
     bode, nyq, poles = figs
     texts = [t.get_text() for a in bode.axes for t in a.texts]
     assert any(t.startswith('PM ') for t in texts) and any(t.startswith('GM ') for t in texts)
+    # the margin marked on the curve is the one the check reports (and the title says)
+    for a, rep in zip(bode.axes[2:], reps.values()):
+        marked = [t.get_text() for t in a.texts if t.get_text().startswith('PM ')]
+        assert marked and marked[0].split()[1] == f'{rep.worst.phase_margin_deg:.1f}', marked
     assert any('gain crossover' in lb for a in bode.axes for lb in _labels(a))
     for a in nyq.axes:
         assert a.get_xlabel() == 'Re L' and a.get_ylabel() == 'Im L' and '-1' in _labels(a)

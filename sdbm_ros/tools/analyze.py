@@ -80,6 +80,7 @@ def creep_figure(sets: dict, speeds: list, s_max: float):
     s = np.linspace(-s_max, s_max, 4001)
     peaks = []
     styles = ['-', '-.', ':', (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1))]
+    markers = ['x', 'o', 's', '^', 'D']  # one per speed: the approximations lie on the curves
     for j, (name, p) in enumerate(sets.items()):
         colour = f'C{j % 10}'
         for k, v in enumerate(speeds):
@@ -101,9 +102,10 @@ def creep_figure(sets: dict, speeds: list, s_max: float):
                 color=colour,
                 lw=0.8,
                 alpha=0.9,
-                marker='x',
-                markevery=250,
-                ms=4,
+                marker=markers[k % len(markers)],
+                mfc='none',
+                markevery=(60 * (k % 4), 250),
+                ms=4 if k == 0 else 5,
                 label=f'{name}, v = {v:g} m/s: approximation (15), |s| >= 0.1',
             )
             for sign in (1.0, -1.0):
