@@ -529,7 +529,8 @@ def run(
     nodes = nodes if isinstance(nodes, list) else [nodes]
     if BUS.enabled:
         BUS.connect()  # inputs no node of this process publishes come from DDS
-    ex = LeanExecutor(nodes)
+    # a node that needs no low latency (the recorder) lets the executor batch its takes
+    ex = LeanExecutor(nodes, batch_period=min(getattr(n, 'BATCH_PERIOD', 0.0) for n in nodes))
     rc = 0
     try:
         ex.spin_until(lambda: bool(stopping))

@@ -54,12 +54,22 @@ class LeanExecutor:
     """
 
     def __init__(
-        self, nodes: Iterable, *, context=None, max_wait: float = 0.05, slow_period: float = 0.02
+        self,
+        nodes: Iterable,
+        *,
+        context=None,
+        max_wait: float = 0.05,
+        slow_period: float = 0.02,
+        batch_period: float = 0.0,
     ):
         self.nodes = list(nodes)
         self.context = context or self.nodes[0].context
         self.max_wait_ns = int(max_wait * 1e9)
         self.slow_period_ns = int(slow_period * 1e9)
+        # a node that needs no low latency (the recorder) waits at most this often and takes
+        # what came meanwhile in one go: a wait on the wait set costs more than a take
+        self.batch_ns = int(batch_period * 1e9)
+        self._last_wait = 0
         self._next_slow = 0
         self._sig = None
 
@@ -125,6 +135,11 @@ class LeanExecutor:
         if self._sig != self._signature():
             self._build()
         ws = self._fast
+        if self.batch_ns:
+            rest = self._last_wait + self.batch_ns - time.monotonic_ns()
+            if rest > 0:
+                time.sleep(rest * 1e-9)
+            self._last_wait = time.monotonic_ns()
         ws.clear_entities()
         for h, *_ in self._sub_list:
             ws.add_subscription(h)

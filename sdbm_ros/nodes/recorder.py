@@ -6,7 +6,11 @@ topics that appear later are picked up), subscribes with raw CDR (no
 per-topic code) and the publishers' QoS, and writes what arrives through
 :class:`sdbm_ros.bag.writer.BagWriter` (log time = receive time, publish
 time = the message's stamp; for unstamped types the receive time: the
-callbacks take the message only, not its MessageInfo).
+callbacks take the message only, not its MessageInfo).  The recorder takes
+what has arrived every 10 ms in one go (``BATCH_PERIOD``: it needs no low
+latency, and a wait costs more than a take), so a receive time is the time
+of that take, at most 10 ms after the arrival; in simulated time the log time
+is the stamp (``log_time: stamp``).
 ``topics`` (exact names) and ``regex`` restrict what is recorded.
 SIGINT/SIGTERM close the bag: nothing that arrived is lost; a SIGKILL loses
 at most ``flush_period`` seconds (``sdbm bag repair``).
@@ -16,6 +20,7 @@ from __future__ import annotations
 
 import importlib
 import re
+import time
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -52,6 +57,10 @@ def qos_dict(q) -> dict:
 
 
 class RecorderNode(Node):
+    #: the executor waits at most this often and takes every sample that came meanwhile [s]
+    #: (the bag needs no low latency; the subscriptions keep 1000 samples)
+    BATCH_PERIOD = 0.01
+
     def __init__(self, **kw):
         super().__init__('recorder', **kw)
         for sp in NODE_PARAMS['recorder']:
@@ -185,6 +194,15 @@ class RecorderNode(Node):
 
         # one-argument callback (the executor passes the message only): unstamped types get
         # publish time = receive time; stamped ones get their stamp
+        if not self.get_parameter('use_sim_time').value:
+            now = time.time_ns  # the node's clock is the system clock: the same reading, cheaper
+
+            def cb(data):
+                writer.write(topic, data, now())
+                self.received += 1
+
+            return cb
+
         def cb(data):
             writer.write(topic, data, clock.now().nanoseconds)
             self.received += 1
