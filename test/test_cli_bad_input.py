@@ -86,7 +86,9 @@ def test_yaml_floats_mean_what_rcl_reads(tmp_path, text):
     )  # an integer stays one (as in rcl)
 
 
-@pytest.mark.parametrize('exe', ['plant', 'controller', 'brake', 'sdbm_graph'])
+@pytest.mark.parametrize(
+    'exe', ['plant', 'controller', 'brake', 'vehicle', 'estimator', 'sdbm_graph', 'vehicle_graph']
+)
 def test_node_executables_answer_help_without_starting(exe):
     from pathlib import Path
     import sys
@@ -98,6 +100,8 @@ def test_node_executables_answer_help_without_starting(exe):
         timeout=30,
     )
     assert r.returncode == 0 and r.stdout.startswith(f'usage: {exe}') and 'rate_hz' in r.stdout
+    if exe.endswith('_graph'):  # a composed process says how to turn the in-process path off
+        assert '--no-intra-process' in r.stdout.splitlines()[0]
 
 
 def test_sdbm_version(sdbm_cmd):

@@ -456,13 +456,26 @@ def node_help(prog: str) -> str:
     import os
 
     name = os.path.basename(prog)
-    keys = {'sdbm_graph': ('plant', 'brake', 'drive', 'controller', 'driver')}.get(name, (name,))
+    keys = {
+        'sdbm_graph': ('plant', 'brake', 'drive', 'controller', 'driver'),
+        'vehicle_graph': ('vehicle', 'estimator', 'brake', 'drive', 'controller', 'driver'),
+    }.get(name, (name,))
+    opts = {
+        'sdbm_graph': '[--no-intra-process] ',
+        'vehicle_graph': '[--sdbms N] [--estimator] [--no-intra-process] ',
+    }.get(name, '')
     lines = [
-        f'usage: {name} [--ros-args -r __ns:=/sdbm1 --params-file FILE -p NAME:=VALUE ...]',
+        f'usage: {name} {opts}[--ros-args -r __ns:=/sdbm1 --params-file FILE -p NAME:=VALUE ...]',
         '',
         'An sdbm_ros node (docs/interface.md: topics, QoS, timing, watchdogs).',
-        'Parameters (docs/parameters.md; `sdbm param describe` on a running node):',
     ]
+    if opts:
+        lines += [
+            'The nodes of this process also hand their samples to each other in-process '
+            '(docs/interface.md#qos);',
+            '--no-intra-process sends them through DDS only, as between processes.',
+        ]
+    lines.append('Parameters (docs/parameters.md; `sdbm param describe` on a running node):')
     for key in keys:
         for sp in NODE_PARAMS.get(key, []):
             lines.append(
