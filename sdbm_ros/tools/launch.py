@@ -80,6 +80,12 @@ def add_parser(sub) -> None:
         help='one process per SDBM (all five nodes on one executor); with --vehicle, the whole '
         'vehicle in one process',
     )
+    p.add_argument(
+        '--no-intra-process',
+        action='store_true',
+        help='with --composed: the nodes of a process exchange their samples through DDS only, '
+        'as between processes (default: in-process as well, docs/interface.md#qos)',
+    )
     clock = p.add_mutually_exclusive_group()
     clock.add_argument(
         '--sim-time',
@@ -162,6 +168,8 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
         )
     if not vehicle and (getattr(args, 'true_speed', False) or getattr(args, 'radar', False)):
         raise ConfigError('--true-speed and --radar go with --vehicle')
+    if getattr(args, 'no_intra_process', False) and not args.composed:
+        raise ConfigError('--no-intra-process goes with --composed (separate processes use DDS)')
     nodes = sdbm_nodes(vehicle)
     rates = {n: vals[n]['rate_hz'] for n in nodes}
     if args.sim_time and len(set(rates.values())) > 1:
@@ -193,6 +201,7 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
     files.append(over_file)
     params = [a for f in files for a in ('--params-file', str(f))]
     cmds = []
+    intra = ['--no-intra-process'] if getattr(args, 'no_intra_process', False) else []
     if vehicle:
         # one clock for the whole vehicle; every node in its own namespace
         clock = ['-r', '/clock:=/vehicle/clock'] if args.sim_time else []
@@ -203,6 +212,7 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
                     _node_cmd('vehicle_graph')
                     + ['--sdbms', str(args.sdbms)]
                     + (['--estimator'] if estimate else [])
+                    + intra
                     + ['--ros-args', *params, *clock],
                 )
             ]
@@ -232,7 +242,7 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
             else []
         )
         if args.composed:
-            cmds.append((f'{ns}/sdbm_graph', _node_cmd('sdbm_graph') + ros + wheel))
+            cmds.append((f'{ns}/sdbm_graph', _node_cmd('sdbm_graph') + intra + ros + wheel))
         else:
             cmds.extend(
                 (f'{ns}/{n}', _node_cmd(n) + ros + (wheel if n == 'plant' else [])) for n in NODES

@@ -13,6 +13,7 @@ import time
 
 from graph_helpers import aligned, BIN, env_for, launch, Observer
 import numpy as np
+import pytest
 
 V_CUT = 3.0 / 3.6
 
@@ -86,16 +87,20 @@ def test_fig6_every_node_its_own_process(tmp_path, domain_id):
         obs.close()
 
 
-def test_sim_time_is_reproducible_and_equals_the_offline_closed_loop(tmp_path, domain_id):
+@pytest.mark.parametrize('intra', [[], ['--no-intra-process']], ids=['in-process', 'dds-only'])
+def test_sim_time_is_reproducible_and_equals_the_offline_closed_loop(tmp_path, domain_id, intra):
     """
     Two SDBMs in sim time give bit-identical runs, equal to the core's offline closed loop.
 
-    (2 samples delay).
+    (one sample of loop delay), whether the composed nodes hand their samples over in-process
+    or through DDS.
     """
     obs = Observer(['/sdbm1', '/sdbm2'], domain_id)
     try:
         p = launch(
-            ['--sdbms', '2', '--scenario', 'fig6', '--sim-time', '--composed'], domain_id, tmp_path
+            ['--sdbms', '2', '--scenario', 'fig6', '--sim-time', '--composed', *intra],
+            domain_id,
+            tmp_path,
         )
         out, _ = p.communicate(timeout=240)
         assert p.returncode == 0, out
@@ -367,6 +372,15 @@ def test_bad_scenario_and_params_are_refused_before_anything_starts(tmp_path, sd
         timeout=30,
     )
     assert r.returncode == 2 and 'fig6' in r.stderr  # lists the shipped scenarios
+    r = subprocess.run(
+        [sdbm_cmd, 'launch', '--no-intra-process'],
+        env=env_for(domain_id, tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2 and '--no-intra-process goes with --composed' in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
 
 
 def test_sim_time_refuses_unequal_rates(tmp_path, sdbm_cmd, domain_id):
