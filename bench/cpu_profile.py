@@ -31,6 +31,8 @@ import sys
 import tempfile
 import time
 
+from graph import _cpu_by_child  # bench/graph.py: the launcher's children by name
+
 BIN = Path(sys.executable).parent
 SDBM = str(BIN / 'sdbm')
 DOMAIN = int(os.environ.get('SDBM_BENCH_DOMAIN') or os.environ.get('ROS_DOMAIN_ID') or 72)
@@ -77,22 +79,6 @@ def classify(stack: str) -> str:
     return LAYERS[6]
 
 
-def _children(pid: int) -> dict[int, str]:
-    out = {}
-    for q in Path('/proc').iterdir():
-        if not q.name.isdigit():
-            continue
-        try:
-            st = (q / 'stat').read_text().split()
-            if int(st[3]) == pid:
-                argv = (q / 'cmdline').read_bytes().split(b'\0')
-                name = argv[3].decode() if len(argv) > 3 else argv[0].decode()
-                out[int(q.name)] = name
-        except (OSError, IndexError, ValueError):
-            pass
-    return out
-
-
 def _cpu_threads(pid: int) -> tuple[int, int]:
     """Return (main thread, other threads) CPU ticks of a process."""
     main = other = 0
@@ -131,7 +117,7 @@ def measure(seconds: float, keep: str | None = None) -> dict:
         )
         try:
             time.sleep(7.0)  # start-up and the driver's start delay are over
-            procs = _children(p.pid)
+            procs = {pid: name for pid, (_, name) in _cpu_by_child(p.pid).items()}
             cpu0 = {pid: _cpu_threads(pid) for pid in procs}
             spies = {
                 pid: subprocess.Popen(

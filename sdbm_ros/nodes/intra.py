@@ -44,7 +44,6 @@ class IntraBus:
         self._subs: dict[str, list[_Entry]] = defaultdict(list)
         self._pub_topic: dict[int, str] = {}
         self._local_pubs: Counter = Counter()
-        self.delivered = 0
 
     def add_publisher(self, pub) -> None:
         """Register a publisher of a node in this process."""
@@ -78,7 +77,6 @@ class IntraBus:
         while q:
             for _ in range(len(q)):
                 cb, data = q.popleft()
-                self.delivered += 1
                 cb(data)
             if time.monotonic_ns() > end:
                 break
