@@ -253,46 +253,44 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         )
         assert bad.returncode == 1 and 'T_V > T' in bad.stderr
         n_refs = len(obs.array('/sdbm1', 'brake/torque_ref'))
-        r = subprocess.run(
-            [sdbm_cmd, 'param', 'get', '/sdbm1/controller', 's_ref', '--timeout', '15'],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=30,
-        )
-        assert r.stdout.strip() == '0.2'
-        # mistakes a user makes: the type names in the refusal, did-you-mean, a missing node said
-        # at once
-        wrong = subprocess.run(
-            [sdbm_cmd, 'param', 'set', '/sdbm1/controller', 's_ref', 'high', '--timeout', '15'],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=30,
-        )
-        assert (
-            wrong.returncode == 1 and "'double'" in wrong.stderr and "'string'" in wrong.stderr
-        ), wrong.stderr
-        typo = subprocess.run(
-            [sdbm_cmd, 'param', 'get', '/sdbm1/controller', 'wsp.KR', '--timeout', '15'],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=30,
-        )
-        assert typo.returncode == 2 and "did you mean 'wsp.K_R'" in typo.stderr, typo.stderr
+
+        # the rest at once, as separate users would: each is a new process that must discover the
+        # graph, and one after another they outlast a loaded machine's scenario
+        def param(*args, timeout='15'):
+            return subprocess.Popen(
+                [sdbm_cmd, 'param', *args, '--timeout', timeout],
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+
         t0 = time.monotonic()
-        gone = subprocess.run(
-            [sdbm_cmd, 'param', 'get', '/sdbm1/controler', 's_ref', '--timeout', '30'],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=45,
-        )
-        assert gone.returncode == 2 and "did you mean '/sdbm1/controller'" in gone.stderr, (
-            gone.stderr
-        )
-        assert time.monotonic() - t0 < 15.0  # not the whole --timeout
+        calls = {
+            'bad': param('set', '/sdbm1/controller', 'wsp.T', '0.5'),
+            'get': param('get', '/sdbm1/controller', 's_ref'),
+            # mistakes a user makes: the type names in the refusal, did-you-mean, a missing node
+            # said at once
+            'wrong': param('set', '/sdbm1/controller', 's_ref', 'high'),
+            'typo': param('get', '/sdbm1/controller', 'wsp.KR'),
+            'gone': param('get', '/sdbm1/controler', 's_ref', timeout='30'),
+        }
+        done = {}
+        for k, c in calls.items():
+            out, err = c.communicate(timeout=45)
+            done[k] = (c.returncode, out, err)
+        t_gone = time.monotonic() - t0
+        rc, _, err = done['bad']
+        assert rc == 1 and 'T_V > T' in err, err
+        rc, out, err = done['get']
+        assert rc == 0 and out.strip() == '0.2', err
+        rc, _, err = done['wrong']
+        assert rc == 1 and "'double'" in err and "'string'" in err, err
+        rc, _, err = done['typo']
+        assert rc == 2 and "did you mean 'wsp.K_R'" in err, err
+        rc, _, err = done['gone']
+        assert rc == 2 and "did you mean '/sdbm1/controller'" in err, err
+        assert t_gone < 15.0  # not the whole --timeout
         out, _ = p.communicate(timeout=60)
         assert p.returncode == 0, out
         assert (
