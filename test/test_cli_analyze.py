@@ -109,4 +109,4 @@ def test_bad_input_is_a_clear_error_not_a_traceback(sdbm_cmd, tmp_path):
     res = run(sdbm_cmd, 'analyze', 'phase-portrait', '--set', str(bad), check=False)
     assert res.returncode == 2 and 'mu0' in res.stderr and 'bad.yaml' in res.stderr
     res = run(sdbm_cmd, 'analyze', 'phase-portrait', '--brake', '-5', check=False)
-    assert res.returncode != 0 and 'torques must be > 0' in res.stderr
+    assert res.returncode == 2 and '--brake: must be a finite number > 0 N m' in res.stderr

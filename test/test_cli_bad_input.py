@@ -112,18 +112,34 @@ def test_sdbm_version(sdbm_cmd):
 @pytest.mark.parametrize(
     'args,what',
     [
-        (['analyze', 'creep-curve', '--s-max', '-1'], '--s-max must be > 0'),
-        (['analyze', 'phase-portrait', '--brake', '-5'], 'torques must be > 0 N m'),
-        (['analyze', 'phase-portrait', '--dt', '0'], '--dt, --horizon and --v0 must be > 0'),
+        (['analyze', 'creep-curve', '--s-max', '-1'], 'argument --s-max: must be a finite number'),
+        (['analyze', 'creep-curve', '--s-max', 'inf'], '--s-max: must be a finite number > 0'),
+        (['analyze', 'creep-curve', '--speed', 'nan'], '--speed: must be a finite number >='),
+        (['analyze', 'creep-curve', '--speed', '-5'], "m/s and <= 200 m/s, got '-5'"),
+        (['analyze', 'phase-portrait', '--brake', '-5'], '--brake: must be a finite number > 0 N'),
+        (['analyze', 'phase-portrait', '--brake', 'inf'], "> 0 N m and <= 1e+07 N m, got 'inf'"),
+        (['analyze', 'phase-portrait', '--drive', '1e9'], '<= 1e+07 N m, got'),
+        (['analyze', 'phase-portrait', '--v0', 'inf'], '--v0: must be a finite number > 0 m/s'),
+        (['analyze', 'phase-portrait', '--v-max', 'nan'], '--v-max: must be a finite number'),
+        (['analyze', 'phase-portrait', '--dt', '0'], '--dt: must be a finite number > 0 s'),
+        (['analyze', 'phase-portrait', '--dt', '1e-9'], '--horizon / --dt is 2e+11 samples'),
+        (['analyze', 'poles', '--speeds', '1'], '--speeds: must be an integer >= 2'),
+        (['param', 'get', '/sdbm1/controller', 's_ref', '--timeout', 'nan'], '--timeout: must be'),
+        (['param', 'get', '/sdbm1/controller'], 'required: NAME'),
+        (['bag', 'plot', '/nonexistent', '--sdbm', '0'], '--sdbm: must be an integer >= 1'),
+        (['bag', 'plot', '/nonexistent', '--s-ref', 'nan'], '--s-ref: must be a finite number'),
+        (['launch', '--sdbms', 'two'], "--sdbms: invalid int value: 'two'"),
         (
             ['analyze', 'phase-portrait', '--set', str(REPO / 'config' / 'creep_sets.yaml')],
             '--set must name one creep set',
         ),
     ],
 )
-def test_bad_analysis_options_exit_2_with_one_line(sdbm_cmd, args, what, tmp_path):
+def test_bad_options_exit_2_with_one_line(sdbm_cmd, args, what, tmp_path):
+    """A number that is not finite or out of range, refused by the parser (see --help)."""
+    out = ['-o', str(tmp_path / 'x.png')] if args[0] == 'analyze' else []
     r = subprocess.run(
-        [sdbm_cmd, *args, '-o', str(tmp_path / 'x.png')],
+        [sdbm_cmd, *args, *out],
         capture_output=True,
         text=True,
         timeout=120,

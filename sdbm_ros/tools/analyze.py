@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .argtypes import number, SECONDS, SPEED, TORQUE
 from ..core import creep as cr
 from ..core.config import resolve_creep
 from ..core.errors import ConfigError
@@ -55,14 +56,17 @@ def add_creep_curve(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         '--speed',
-        type=float,
+        type=SPEED,
         action='append',
         default=[],
         metavar='V',
         help='vehicle speed v [m/s] of the curve (v_s = s v); repeatable (default: 20)',
     )
     p.add_argument(
-        '--s-max', type=float, default=1.0, help='creepage range [-s_max, s_max] (default 1)'
+        '--s-max',
+        type=number(0.0, 10.0, lo_open=True),
+        default=1.0,
+        help='creepage range [-s_max, s_max] (default 1)',
     )
     p.add_argument('-o', '--output', default='creep_curve.png', help='PNG file to write')
     p.add_argument('--json', action='store_true', help='print the curve peaks as JSON')
@@ -158,6 +162,9 @@ def cmd_creep_curve(args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------- phase-portrait
+MAX_STEPS = 1e6  # samples of one constant-torque run (the default is 2e4)
+
+
 def add_phase_portrait(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         'phase-portrait',
@@ -169,7 +176,7 @@ def add_phase_portrait(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         '--brake',
-        type=float,
+        type=TORQUE,
         nargs='*',
         default=list(FIG5_BRAKE_TORQUES),
         metavar='T_B',
@@ -177,7 +184,7 @@ def add_phase_portrait(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         '--drive',
-        type=float,
+        type=TORQUE,
         nargs='*',
         default=list(FIG5_DRIVE_TORQUES),
         metavar='T_D',
@@ -186,12 +193,15 @@ def add_phase_portrait(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--set', default='fig5', metavar='NAME|FILE', help='creep set or YAML (default fig5)'
     )
-    p.add_argument('--v0', type=float, default=20.0, help='initial speed [m/s] (default 20)')
-    p.add_argument('--horizon', type=float, default=200.0, help='longest run [s] (default 200)')
+    positive_speed = number(0.0, 200.0, lo_open=True, unit='m/s')
     p.add_argument(
-        '--v-max', type=float, default=100.0, help='stop driving runs at this speed [m/s]'
+        '--v0', type=positive_speed, default=20.0, help='initial speed [m/s] (default 20)'
     )
-    p.add_argument('--dt', type=float, default=0.01, help='sample interval [s] (default 0.01)')
+    p.add_argument('--horizon', type=SECONDS, default=200.0, help='longest run [s] (default 200)')
+    p.add_argument(
+        '--v-max', type=positive_speed, default=100.0, help='stop driving runs at this speed [m/s]'
+    )
+    p.add_argument('--dt', type=SECONDS, default=0.01, help='sample interval [s] (default 0.01)')
     p.add_argument('-o', '--output', default='phase_portrait.png', help='PNG file to write')
     p.add_argument('--json', action='store_true', help='print the stability table as JSON')
     p.set_defaults(func=cmd_phase_portrait)
@@ -252,12 +262,12 @@ def cmd_phase_portrait(args: argparse.Namespace) -> int:
     if len(sets) != 1:
         raise ConfigError(f'--set must name one creep set, {args.set} has {len(sets)}')
     ((name, cp),) = sets.items()
-    for label, vals in (('--brake', args.brake), ('--drive', args.drive)):
-        bad = [x for x in vals if not x > 0]
-        if bad:
-            raise ConfigError(f'{label} torques must be > 0 N m, got {bad}')
-    if not (args.dt > 0 and args.horizon > 0 and args.v0 > 0):
-        raise ConfigError('--dt, --horizon and --v0 must be > 0')
+    steps = args.horizon / args.dt
+    if steps > MAX_STEPS:
+        raise ConfigError(
+            f'--horizon / --dt is {steps:.3g} samples per run; at most {MAX_STEPS:g} '
+            f'(a longer --dt or a shorter --horizon)'
+        )
     vp: VehicleParams = FIG5_VEHICLE
     kw = {'v0': args.v0, 'dt': args.dt, 'horizon': args.horizon, 'v_max': args.v_max}
     runs = [run_constant_torque(0.0, tb, vp, cp, **kw) for tb in args.brake]

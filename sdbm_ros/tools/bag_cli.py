@@ -15,6 +15,7 @@ import sys
 
 import numpy as np
 
+from .argtypes import count, number
 from ..bag.errors import BagError
 
 
@@ -31,7 +32,7 @@ def add_parser(sub) -> None:
     q.set_defaults(func=cmd_info)
     q = s.add_parser('plot', help="the paper's Fig. 6/7 layout, one figure per SDBM")
     q.add_argument('bag', metavar='DIR')
-    q.add_argument('--sdbm', type=int, default=None, help='only this SDBM (number, e.g. 1)')
+    q.add_argument('--sdbm', type=count(1), default=None, help='only this SDBM (number, e.g. 1)')
     q.add_argument(
         '-o',
         '--output',
@@ -40,13 +41,13 @@ def add_parser(sub) -> None:
     )
     q.add_argument(
         '--s-ref',
-        type=float,
+        type=number(-1.0, 1.0),
         default=None,
         help='creepage reference drawn (default: what the run used, from its recorded parameters)',
     )
     q.add_argument(
         '--v-s-ref',
-        type=float,
+        type=number(-100.0, 100.0, unit='m/s'),
         default=None,
         help='creep velocity reference drawn (default: what the run used)',
     )

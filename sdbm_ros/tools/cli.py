@@ -22,10 +22,21 @@ def _version() -> str:
         return 'unknown (not installed)'
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """
+    Bad options are said in one line, naming the option, and exit 2.
+
+    The subcommands' parsers are of this class too (argparse makes them like their parent).
+    """
+
+    def error(self, message: str):
+        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import analyze, bag_cli, compare, demo, launch, param, sweep
 
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog='sdbm',
         description='sdbm_ros: simulation, analysis and wheelslide/wheelskid protection '
         'of a single-wheel drive and brake module (SDBM).',

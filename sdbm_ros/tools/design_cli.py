@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 
+from .argtypes import count
 from ..core import linear as lin
 from ..core.config import config_path, load_yaml
 from ..core.creep import NAMED_SETS, PolachParams
@@ -66,7 +67,10 @@ def add_poles(sub) -> None:
         help='node parameter file for the vehicle (default: config/sdbm.yaml)',
     )
     p.add_argument(
-        '--speeds', type=int, default=12, help="speeds in the table (log-spaced over the box's v)"
+        '--speeds',
+        type=count(2, 1000),
+        default=12,
+        help="speeds in the table (log-spaced over the box's v)",
     )
     p.add_argument(
         '-o', '--output', default='poles.png', help="plot of s_P(v) for the box's corners"
@@ -80,7 +84,7 @@ def cmd_poles(args) -> int:
     box = lin.ParameterBox.from_mapping(load_yaml(box_file), where=str(box_file))
     vp = vehicle_from(read_params_file(args.params or config_path('sdbm.yaml'))['plant'])
     c = vp.g / (vp.lam - 1.0)
-    vs = np.geomspace(box.v[0], box.v[1], max(args.speeds, 2))
+    vs = np.geomspace(box.v[0], box.v[1], args.speeds)
     rows = []
     for v in vs:
         bmin, bmax, amin, amax = lin.sigma_brute_force(float(v), box)

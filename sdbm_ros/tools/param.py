@@ -13,6 +13,7 @@ import time
 
 import yaml
 
+from .argtypes import number
 from ..core.errors import SdbmError
 
 TYPE_NAMES = {
@@ -52,7 +53,10 @@ def add_parser(sub) -> None:
                 'value', metavar='VALUE', help='new value (YAML syntax: 20000.0, true, speed)'
             )
         q.add_argument(
-            '--timeout', type=float, default=5.0, help='seconds to wait for the node (default 5)'
+            '--timeout',
+            type=number(0.0, 3600.0, lo_open=True, unit='s'),
+            default=5.0,
+            help='seconds to wait for the node (default 5)',
         )
         q.set_defaults(func=cmd_param)
 
