@@ -243,6 +243,17 @@ class SdbmNode(Node):
             ev.changed_parameters = snap
         self._pub_params.publish(ev)
 
+    def subscribers(self, topic: str) -> int:
+        """
+        ``count_subscribers``, plus the nodes of this process served in-process (:mod:`.intra`).
+
+        Those have no DDS reader, so no graph query sees them.
+        """
+        n = self.count_subscribers(topic)
+        if BUS.enabled:
+            n += BUS.local_subscribers(self.resolve_topic_name(topic))
+        return n
+
     def emit(self, pub, data: bytes) -> None:
         """Publish raw CDR; the lockstep keeps the last sample of each publisher to re-send it."""
         pub.publish(data)

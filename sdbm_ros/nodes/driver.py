@@ -126,7 +126,7 @@ class DriverNode(SdbmNode):
 
     def _loop_connected(self) -> bool:
         return all(
-            self.count_publishers(t) > 0 and self.count_subscribers(t) > 0 for t, _ in self.LOOP
+            self.count_publishers(t) > 0 and self.subscribers(t) > 0 for t, _ in self.LOOP
         )
 
     def _status(self, text: str) -> None:

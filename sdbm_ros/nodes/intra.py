@@ -55,6 +55,10 @@ class IntraBus:
         """Register a subscriber; ``make_dds()`` creates its DDS subscription when needed."""
         self._subs[topic].append(_Entry(node, topic, cb, make_dds))
 
+    def local_subscribers(self, topic: str) -> int:
+        """Count the subscribers of ``topic`` (resolved) served here: no graph query sees them."""
+        return sum(1 for e in self._subs.get(topic, ()) if not e.dds)
+
     def deliver(self, pub, data: bytes) -> None:
         """Queue a sample a local publisher has just published for its local subscribers."""
         t = self._pub_topic.get(id(pub))

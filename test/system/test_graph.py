@@ -182,6 +182,30 @@ def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
         obs.close()
 
 
+@pytest.mark.parametrize('intra', [True, False], ids=['in-process', 'dds-only'])
+def test_a_composed_wall_time_run_with_nobody_listening_starts_and_finishes(
+    tmp_path, domain_id, intra
+):
+    """
+    No recorder, no observer: the driver sees its loop connected.
+
+    Inside a composed process the nodes take their inputs without a DDS reader, which no graph
+    query counts; a driver that asked the graph alone waited for good.
+    """
+    sc = tmp_path / 'short_good.yaml'
+    sc.write_text(SHORT_GOOD)
+    p = launch(
+        ['--composed', '--wall-time', '--scenario', str(sc), '--duration', '45']
+        + ([] if intra else ['--no-intra-process']),
+        domain_id,
+        tmp_path,
+        start_delay=0.0,
+    )
+    out, _ = p.communicate(timeout=90)
+    assert p.returncode == 0 and 'every scenario finished' in out, out[-2000:]
+    assert re.search(r'/sdbm1: finished, scenario t = \d', out), out[-2000:]
+
+
 def test_a_launch_without_a_domain_gets_one_of_its_own_and_says_which(tmp_path):
     """Two users on one host never share the default domain 0 by accident."""
     sc = tmp_path / 'short_good.yaml'
