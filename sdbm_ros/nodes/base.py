@@ -454,10 +454,7 @@ class SdbmNode(Node):
         else:
             st.level = DiagnosticStatus.OK
             st.message = 'ok'
-        st.values = [
-            KeyValue(key=k, value=(f'{v:.6g}' if isinstance(v, float) else str(v)))
-            for k, v in vals.items()
-        ]
+        st.values = [KeyValue(key=k, value=diag_value(v)) for k, v in vals.items()]
         msg.status = [st]
         self._diag.publish(msg)
 
@@ -494,6 +491,17 @@ def node_help(prog: str) -> str:
                 + (' (read-only)' if sp.read_only else '')
             )
     return '\n'.join(lines)
+
+
+def diag_value(v) -> str:
+    """
+    A diagnostics value as text: six significant digits, but a clock reading to the microsecond.
+
+    In wall time ``t`` is seconds since the epoch (1.8e9): six digits would be 10^4 s.
+    """
+    if isinstance(v, float):
+        return f'{v:.6g}' if abs(v) < 1e5 else f'{v:.6f}'
+    return str(v)
 
 
 def run(
