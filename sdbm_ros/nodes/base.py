@@ -495,7 +495,7 @@ def node_help(prog: str) -> str:
 
 def diag_value(v) -> str:
     """
-    A diagnostics value as text: six significant digits, but a clock reading to the microsecond.
+    Format a diagnostics value: six significant digits, a clock reading to the microsecond.
 
     In wall time ``t`` is seconds since the epoch (1.8e9): six digits would be 10^4 s.
     """
