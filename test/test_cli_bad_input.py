@@ -104,6 +104,74 @@ def test_node_executables_answer_help_without_starting(exe):
         assert '--no-intra-process' in r.stdout.splitlines()[0]
 
 
+@pytest.mark.parametrize(
+    'exe,how',
+    [
+        ('controller', ['-p', 'wsp.KR:=20000.0']),
+        ('controller', 'file'),
+        ('plant', ['-p', 'creep.mu:=0.3']),
+        ('recorder', ['-p', 'output:=BAG', '-p', 'outptu:=BAG']),
+        ('sdbm_graph', 'file'),
+        ('sdbm_graph', ['-p', 's_rf:=0.25']),
+    ],
+)
+def test_a_node_started_by_hand_refuses_a_parameter_it_lacks(tmp_path, domain_id, exe, how):
+    """`ros2 run sdbm_ros controller --ros-args -p wsp.KR:=...`: a typo, said at once (exit 2)."""
+    import os
+    import sys
+
+    if how == 'file':
+        f = tmp_path / 'typo.yaml'
+        f.write_text('/**/controller:\n  ros__parameters:\n    wsp.KR: 20000.0\n')
+        how = ['--params-file', str(f)]
+    how = [a.replace('BAG', str(tmp_path / 'bag')) for a in how]
+    env = dict(
+        os.environ,
+        ROS_DOMAIN_ID=str(domain_id),
+        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+        ROS_LOG_DIR=str(tmp_path / 'log'),
+    )
+    t0 = time.monotonic()
+    r = subprocess.run(
+        [str(Path(sys.executable).parent / exe), '--ros-args', '-r', '__ns:=/sdbm1', *how],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+    )
+    assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
+    err = r.stderr.strip()
+    assert 'Traceback' not in err and len(err.splitlines()) == 1, err
+    assert 'no parameter' in err and 'did you mean' in err, err
+    assert time.monotonic() - t0 < 30
+    assert not (tmp_path / 'bag').exists()  # the recorder opened nothing
+
+
+def test_a_global_parameter_one_node_of_a_composed_process_has_is_no_typo(tmp_path, domain_id):
+    """`-p` reaches every node of `sdbm_graph`; only the controller has s_ref: it runs."""
+    import os
+    import sys
+
+    env = dict(
+        os.environ,
+        ROS_DOMAIN_ID=str(domain_id),
+        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+        ROS_LOG_DIR=str(tmp_path / 'log'),
+    )
+    p = subprocess.Popen(
+        [str(Path(sys.executable).parent / 'sdbm_graph'), '--ros-args', '-r', '__ns:=/sdbm1',
+         '-p', 's_ref:=0.25'],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )
+    try:
+        with pytest.raises(subprocess.TimeoutExpired):
+            p.wait(timeout=6)
+    finally:
+        p.send_signal(2)
+        _, err = p.communicate(timeout=30)
+    assert p.returncode == 0 and 'no parameter' not in err, err[-2000:]
+
+
 def test_sdbm_version(sdbm_cmd):
     r = subprocess.run([sdbm_cmd, '--version'], capture_output=True, text=True, timeout=30)
     assert r.returncode == 0 and r.stdout.startswith('sdbm_ros ')

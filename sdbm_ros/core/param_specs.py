@@ -703,6 +703,25 @@ def flatten(d: Mapping, prefix: str = '') -> dict[str, Any]:
     return out
 
 
+def did_you_mean(name: str, candidates) -> str:
+    """Return '; did you mean X?' for the names of ``candidates`` close to ``name``, else ''."""
+    import difflib
+
+    close = difflib.get_close_matches(name, list(candidates), n=3, cutoff=0.6)
+    return f'; did you mean {" or ".join(repr(c) for c in close)}?' if close else ''
+
+
+def unknown_overrides(given, known) -> list[str]:
+    """
+    Return the parameter names ``given`` (params file, ``-p``) that are not ``known``: typos.
+
+    rclpy keeps an undeclared override without a word; its own ``qos_overrides.*`` are not
+    declared as parameters.
+    """
+    known = set(known)
+    return sorted(n for n in given if n not in known and not n.startswith('qos_overrides.'))
+
+
 def node_values(node: str, overrides: Mapping[str, Any], *, where: str) -> dict[str, Any]:
     """Defaults of ``node`` updated with (flat) overrides, each checked against its spec."""
     specs = {p.name: p for p in NODE_PARAMS[node]}

@@ -52,7 +52,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from .intra import BUS
 from ..core.errors import ConfigError, SdbmError
 from ..core.interface import PARAMETERS, StampedCodec
-from ..core.param_specs import NODE_PARAMS, ParamSpec
+from ..core.param_specs import did_you_mean, NODE_PARAMS, ParamSpec, unknown_overrides
 from ..core.schedule import InputSlot, TimingStats
 
 # : publishers of periodic topics: transient local, so that a recorder that matches a little late
@@ -160,6 +160,27 @@ def guarded(fn):
             return None
 
     return wrapper
+
+
+def refuse_unknown_overrides(nodes: list[Node]) -> None:
+    """
+    Refuse a parameter given to a process that none of its nodes has: a typo (exit 2).
+
+    ``ros2 run ... --ros-args -p wsp.KR:=1.0`` or a params file with a misspelt name would
+    otherwise run on the default without a word (``sdbm launch`` checks its files the same way).
+    A global ``-p`` reaches every node of a composed process, so a name is a typo only when no
+    node of the process declares it.
+    """
+    known = sorted({name for n in nodes for name in n._parameters})
+    for n in nodes:
+        # rclpy has no public accessor for the overrides a node was given
+        bad = unknown_overrides(getattr(n, '_parameter_overrides', {}), known)
+        if bad:
+            raise ConfigError(
+                f'{n.get_fully_qualified_name()}: no parameter {bad[0]!r}'
+                + (f' (and {len(bad) - 1} more unknown)' if len(bad) > 1 else '')
+                + (did_you_mean(bad[0], known) or f'; known: {", ".join(known)}')
+            )
 
 
 class SdbmNode(Node):
@@ -559,6 +580,14 @@ def run(
         rclpy.try_shutdown()
         return 2
     nodes = nodes if isinstance(nodes, list) else [nodes]
+    try:
+        refuse_unknown_overrides(nodes)
+    except ConfigError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown()
+        return 2
     if BUS.enabled:
         BUS.connect()  # inputs no node of this process publishes come from DDS
     # a node that needs no low latency (the recorder) lets the executor batch its takes

@@ -26,7 +26,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .base import descriptor, run, STATE_QOS
+from .base import descriptor, refuse_unknown_overrides, run, STATE_QOS
 from ..bag.errors import BagError
 from ..bag.writer import BagWriter
 from ..core.param_specs import NODE_PARAMS
@@ -71,6 +71,7 @@ class RecorderNode(Node):
             else:
                 self.declare_parameter(sp.name, sp.default, descriptor(sp))
         v = {sp.name: self.get_parameter(sp.name).value for sp in NODE_PARAMS['recorder']}
+        refuse_unknown_overrides([self])  # before the bag is opened: a typo leaves no file
         if not v['output']:
             raise BagError("recorder: parameter 'output' (bag directory) is required")
         self.only = {t for t in (v['topics'] or []) if t}

@@ -15,6 +15,7 @@ import yaml
 
 from .argtypes import number
 from ..core.errors import SdbmError
+from ..core.param_specs import did_you_mean
 
 TYPE_NAMES = {
     1: 'bool',
@@ -59,13 +60,6 @@ def add_parser(sub) -> None:
             help='seconds to wait for the node (default 5)',
         )
         q.set_defaults(func=cmd_param)
-
-
-def _did_you_mean(name: str, candidates) -> str:
-    import difflib
-
-    close = difflib.get_close_matches(name, list(candidates), n=3, cutoff=0.6)
-    return f'; did you mean {" or ".join(repr(c) for c in close)}?' if close else ''
 
 
 def _type_names(reason: str) -> str:
@@ -130,9 +124,9 @@ def _find_node(node, fqn: str, timeout: float) -> str | None:
             if _unnamed_endpoints(node):
                 changed = time.monotonic() - 4.0  # look again in half a second
                 continue
-            return f'node {fqn} is not on the graph' + _did_you_mean(fqn, seen)
+            return f'node {fqn} is not on the graph' + did_you_mean(fqn, seen)
     if seen:
-        return f'node {fqn} not found within {timeout:g} s' + _did_you_mean(fqn, seen)
+        return f'node {fqn} not found within {timeout:g} s' + did_you_mean(fqn, seen)
     return f'node {fqn} not found (no node on ROS_DOMAIN_ID within {timeout:g} s)'
 
 
@@ -192,7 +186,7 @@ def cmd_param(args) -> int:
             names = call(lambda: cli.list_parameters()).result.names
             print(
                 f'sdbm param: {args.node} has no parameter {args.name!r}'
-                + _did_you_mean(args.name, names),
+                + did_you_mean(args.name, names),
                 file=sys.stderr,
             )
             return 2
