@@ -54,6 +54,12 @@ def loop_delay_from_latency(latency_ns: float, period_ns: float) -> int:
 
 REASONS = ('non-finite', 'implausible', 'stamp', 'malformed')
 
+#: after a stop signal a node process has this long [s] to finish; then the kernel ends it with
+#: SIGALRM (``nodes.base.arm_shutdown_watchdog``). ``sdbm launch`` waits 4 s and reports such an
+#: end as a warning: the node's outputs were flushed and its bag closed before the middleware
+#: clean-up that did not return.
+SHUTDOWN_GRACE_S = 3
+
 
 class InputSlot:
     """

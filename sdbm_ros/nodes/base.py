@@ -53,7 +53,7 @@ from .intra import BUS
 from ..core.errors import ConfigError, SdbmError
 from ..core.interface import PARAMETERS, StampedCodec
 from ..core.param_specs import did_you_mean, NODE_PARAMS, ParamSpec, unknown_overrides
-from ..core.schedule import InputSlot, TimingStats
+from ..core.schedule import InputSlot, SHUTDOWN_GRACE_S, TimingStats
 
 # : publishers of periodic topics: transient local, so that a recorder that matches a little late
 # (discovery
@@ -525,6 +525,17 @@ def diag_value(v) -> str:
     return str(v)
 
 
+def arm_shutdown_watchdog() -> None:
+    """
+    End the process with SIGALRM in ``SHUTDOWN_GRACE_S`` unless the shutdown is over by then.
+
+    The alarm is the kernel's, with the default action: it needs neither the GIL nor the main
+    thread, which a middleware call that does not return may hold (never a leftover process).
+    """
+    signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    signal.alarm(SHUTDOWN_GRACE_S)
+
+
 def run(
     node_factory: Callable[[], Node | list[Node]], args=None, *, intra_process: bool = False
 ) -> int:
@@ -552,9 +563,10 @@ def run(
 
     def on_signal(signum, _frame):
         # only a flag: rclpy calls here could re-enter rclpy's own shutdown (a second signal during
-        # the
-        # first one's clean-up deadlocked on its lock); the loop wakes at least every 50 ms and
-        # sees it
+        # the first one's clean-up deadlocked on its lock); the loop wakes at least every 50 ms
+        # and sees it
+        if not stopping:
+            arm_shutdown_watchdog()
         stopping.append(signum)
 
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
@@ -610,21 +622,15 @@ def run(
                 n.on_shutdown()
             except AttributeError:
                 pass
-        # Fast DDS can block for good in a DataWriter's deletion when its peers die at the same
-        # moment
-        # (seen when the launcher is killed and every node gets SIGTERM at once): what is left of
-        # the
-        # clean-up has 3 s, then the process exits anyway (never a leftover process)
-        import os
-        import threading
-
-        t = threading.Timer(3.0, lambda: os._exit(rc if rc else 0))
-        t.daemon = True
-        t.start()
+        # Fast DDS can block for good in a DataWriter's deletion or a publish when its peers stop
+        # at the same moment (seen when every node gets the signal at once), and rclpy holds the
+        # GIL there, so no Python timer can end it: the kernel's alarm does (arm_shutdown_watchdog)
+        if not stopping:
+            arm_shutdown_watchdog()
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown()
-        t.cancel()
+        signal.alarm(0)
     for name, tb in FAILED:
         print(f'error: node {name} stopped: a callback raised\n{tb}', file=sys.stderr)
         rc = 1

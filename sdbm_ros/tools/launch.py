@@ -31,6 +31,7 @@ from ..core.config import config_path
 from ..core.errors import ConfigError
 from ..core.param_specs import check_node_configs, read_params_files
 from ..core.scenario import load_scenario, node_overrides, ros_params_sections
+from ..core.schedule import SHUTDOWN_GRACE_S
 
 NODES = ('plant', 'brake', 'drive', 'controller', 'driver')
 #: a whole vehicle's SDBMs: the plants' part is the vehicle simulator's
@@ -767,6 +768,13 @@ def _shutdown(procs: list[Proc], say, timeout: float = 4.0) -> int:
                 p.popen.kill()
                 p.popen.wait()
                 rc = 1
-            if p.popen.returncode not in (0, -signal.SIGINT, 130):
+            if p.popen.returncode == -signal.SIGALRM:
+                # the node's own shutdown watchdog (nodes/base.py): its outputs were flushed and
+                # its bag closed before the middleware's clean-up that did not return
+                say(
+                    f'sdbm launch: warning: {p.name}: the DDS clean-up did not return; the '
+                    f"node's shutdown watchdog ended it after {SHUTDOWN_GRACE_S} s"
+                )
+            elif p.popen.returncode not in (0, -signal.SIGINT, 130):
                 rc = 1
     return rc

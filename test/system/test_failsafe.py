@@ -423,3 +423,61 @@ def test_a_composed_node_still_hears_a_publisher_outside_its_process(tmp_path, d
         p.send_signal(signal.SIGINT)
         p.communicate(timeout=30)
         obs.close()
+
+
+STUCK_NODE = """
+import re
+import sys
+
+from rclpy.node import Node
+from sdbm_ros.nodes.base import run
+
+
+class Stuck(Node):
+    def __init__(self):
+        super().__init__('stuck')
+        self.create_timer(0.2, lambda: print('spinning', flush=True))
+
+    def destroy_node(self):
+        # a C call that holds the GIL and does not return, as a Fast DDS DataWriter deletion or
+        # publish can when its peers stop at the same moment (catastrophic backtracking)
+        re.match(r'(a+)+$', 'a' * 64 + 'b')
+
+
+sys.exit(run(Stuck, ['stuck']))
+"""
+
+
+def test_a_node_whose_middleware_clean_up_hangs_is_ended_by_its_shutdown_watchdog(
+    tmp_path, domain_id
+):
+    """
+    After the stop signal the kernel's alarm ends a node that cannot finish (never a leftover).
+
+    No Python timer can: the call that hangs holds the GIL.
+    """
+    import sys
+
+    from sdbm_ros.core.schedule import SHUTDOWN_GRACE_S
+
+    script = tmp_path / 'stuck.py'
+    script.write_text(STUCK_NODE)
+    p = subprocess.Popen(
+        [sys.executable, str(script)],
+        env=env_for(domain_id, tmp_path),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        assert p.stdout.readline().strip() == 'spinning'
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        p.wait(timeout=SHUTDOWN_GRACE_S + 10)
+        took = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == -signal.SIGALRM, p.returncode
+    assert SHUTDOWN_GRACE_S - 0.5 < took < SHUTDOWN_GRACE_S + 1.5, took
