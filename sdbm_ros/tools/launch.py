@@ -530,6 +530,7 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
                 info[who] = {kv.key: kv.value for kv in st.values}
                 info[who]['_message'] = st.message
                 info[who]['_faults'] = faults
+                info[who]['_rx'] = now  # when the report came: the real-time factor's wall clock
 
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAG_QOS)
     # DDS is served from a thread of its own: the supervision below must go on even if a DDS call
@@ -600,7 +601,9 @@ class _Board:
         d, pl, c = (info.get(f'/sdbm{i}/{n}', {}) for n in ('driver', 'plant', 'controller'))
         pl = pl or info.get('/vehicle/vehicle', {})  # a whole vehicle: its simulator
         t_sc, v, t_sim = _num(d, 'scenario_t'), _num(pl, 'v'), _num(pl, 't')
-        rtf = self.rtf(i, t_sim, now)
+        # the plant's clock against the wall clock of the same report's arrival (not of this
+        # line: reports come once a second, which would move the figure by up to 1/5)
+        rtf = self.rtf(i, t_sim, pl.get('_rx', now))
         late = int((_num(pl, 'late_ticks') or 0) + (_num(pl, 'missed_ticks') or 0))
         faults = sorted(
             {

@@ -320,7 +320,7 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         # the progress board's real-time factor: 1 in wall time (it read 0.0 when the plant's
         # clock, seconds since the epoch, went out in six digits)
         rtf = [float(x) for x in re.findall(r'/sdbm1 running .* x(\d+\.\d) real time', out)]
-        assert rtf and all(0.8 <= x <= 1.2 for x in rtf), out[-3000:]
+        assert rtf and all(0.9 <= x <= 1.1 for x in rtf), out[-3000:]
         assert (
             len(obs.array('/sdbm1', 'brake/torque_ref')) > n_refs + 100
         )  # the controller kept running after the refusal
