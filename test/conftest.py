@@ -12,7 +12,23 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
 os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='sdbm_ros_log_'))
 
+#: a test that has not ended after this long [s] stops the whole run with every thread's
+#: traceback (faulthandler's own thread: it works even when a DDS call holds the GIL), so a hung
+#: middleware call in the test process cannot hold CI until its own time limit
+TEST_HANG_LIMIT_S = 600
+
 REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(autouse=True)
+def _hang_limit():
+    import faulthandler
+
+    faulthandler.dump_traceback_later(TEST_HANG_LIMIT_S, exit=True)
+    yield
+    faulthandler.cancel_dump_traceback_later()
+
+
 BIN = Path(sys.executable).parent
 
 

@@ -57,8 +57,15 @@ class Observer:
             'geometry_msgs/msg/WrenchStamped': WrenchStamped,
         }
         self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain_id)
-        self.node = Node('test_observer', context=self.ctx)
+        # no rosout and no parameter services: the recorder under test records /rosout, and
+        # Fast DDS can block for good deleting a writer whose matched reader was SIGKILLed (seen
+        # once, in rcl_logging_rosout_fini, when a test killed the recorder)
+        rclpy.init(
+            context=self.ctx, domain_id=domain_id, args=['--ros-args', '--disable-rosout-logs']
+        )
+        self.node = Node(
+            'test_observer', context=self.ctx, enable_rosout=False, start_parameter_services=False
+        )
         self.data = defaultdict(list)  # (ns, topic) -> [(stamp_s, *values)]
         self.modes = defaultdict(list)  # ns -> [(rx_time, mode)]
         self.status = {}

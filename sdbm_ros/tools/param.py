@@ -8,6 +8,7 @@ Exit codes: 0 done, 1 the node refused the change (its reason is printed),
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -148,93 +149,109 @@ def cmd_param(args) -> int:
         )
     rclpy.init(args=['--ros-args', '--disable-rosout-logs'])
     node = Node('sdbm_param_cli', enable_rosout=False, start_parameter_services=False)
+    rc = 1
     try:
-        missing = _find_node(node, args.node, args.timeout)
-        if missing:
-            print(f'sdbm param: {missing}', file=sys.stderr)
-            return 2
-        cli = AsyncParameterClient(node, args.node)
-        if not cli.wait_for_services(timeout_sec=args.timeout):
-            print(
-                f'sdbm param: node {args.node} not found (no parameter services within '
-                f'{args.timeout:g} s)',
-                file=sys.stderr,
-            )
-            return 2
-
-        def call(make):
-            # a request can go unanswered on a loaded graph (seen once in many runs): ask again,
-            # the whole within --timeout
-            t_end = time.monotonic() + args.timeout
-            while True:
-                fut = make()
-                left = t_end - time.monotonic()
-                rclpy.spin_until_future_complete(node, fut, timeout_sec=min(max(left, 0.1), 3.0))
-                if fut.done():
-                    return fut.result()
-                if time.monotonic() >= t_end:
-                    raise SdbmError(f'{args.node} did not answer within {args.timeout:g} s')
-
-        if args.verb == 'list':
-            names = sorted(call(lambda: cli.list_parameters()).result.names)
-            values = call(lambda: cli.get_parameters(names)).values
-            for n, v in zip(names, values):
-                print(f'  {n}: {_value_of(v)!r}')
-            return 0
-
-        def no_such_parameter() -> int:
-            names = call(lambda: cli.list_parameters()).result.names
-            print(
-                f'sdbm param: {args.node} has no parameter {args.name!r}'
-                + did_you_mean(args.name, names),
-                file=sys.stderr,
-            )
-            return 2
-
-        if args.verb in ('get', 'describe'):
-            descs = call(lambda: cli.describe_parameters([args.name])).descriptors
-            if not descs or descs[0].type == 0:
-                return no_such_parameter()
-            if args.verb == 'get':
-                print(_value_of(call(lambda: cli.get_parameters([args.name])).values[0]))
-                return 0
-            d = descs[0]
-            print(
-                f'Parameter name: {d.name}\n  Type: {TYPE_NAMES.get(d.type, d.type)}\n  '
-                f'Description: {d.description}'
-            )
-            for r in d.floating_point_range:
-                print(f'  Range: [{r.from_value}, {r.to_value}]')
-            for r in d.integer_range:
-                print(f'  Range: [{r.from_value}, {r.to_value}]')
-            if d.additional_constraints:
-                print(f'  Constraints: {d.additional_constraints}')
-            print(f'  Read only: {d.read_only}')
-            return 0
-        # set
-        descs = call(lambda: cli.describe_parameters([args.name])).descriptors
-        if not descs or descs[0].type == 0:
-            return no_such_parameter()
-        try:
-            value = yaml.safe_load(args.value)
-        except yaml.YAMLError:
-            value = args.value
-        if descs[0].type == 3 and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)  # "20000" for a double: what the user meant
-        if descs[0].type == 4 and not isinstance(value, str):
-            value = args.value
-        res = call(lambda: cli.set_parameters([Parameter(args.name, value=value)])).results[0]
-        if res.successful:
-            print(f'Set parameter {args.name} of {args.node} to {value!r}')
-            return 0
-        print(
-            f'sdbm param: {args.node} refused {args.name} = {value!r}: {_type_names(res.reason)}'
-            f' ({args.name} is a {TYPE_NAMES.get(descs[0].type, descs[0].type)})'
-            if 'type' in res.reason.lower()
-            else f'sdbm param: {args.node} refused {args.name} = {value!r}: {res.reason}',
-            file=sys.stderr,
-        )
-        return 1
+        rc = _param(args, node, rclpy, Parameter, AsyncParameterClient)
+    except SdbmError as exc:
+        print(f'sdbm param: error: {exc}', file=sys.stderr)
+        rc = 2
+    except KeyboardInterrupt:
+        rc = 130
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+        # a one-shot command: its answer is out, and the DDS goodbye sent; the interpreter's own
+        # finalization (the rclpy wheels' DDS threads behind it) is skipped: a call ended in
+        # SIGSEGV twice in this session's runs with five at once
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)
+
+
+def _param(args, node, rclpy, Parameter, AsyncParameterClient) -> int:
+    missing = _find_node(node, args.node, args.timeout)
+    if missing:
+        print(f'sdbm param: {missing}', file=sys.stderr)
+        return 2
+    cli = AsyncParameterClient(node, args.node)
+    if not cli.wait_for_services(timeout_sec=args.timeout):
+        print(
+            f'sdbm param: node {args.node} not found (no parameter services within '
+            f'{args.timeout:g} s)',
+            file=sys.stderr,
+        )
+        return 2
+
+    def call(make):
+        # a request can go unanswered on a loaded graph (seen once in many runs): ask again,
+        # the whole within --timeout
+        t_end = time.monotonic() + args.timeout
+        while True:
+            fut = make()
+            left = t_end - time.monotonic()
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=min(max(left, 0.1), 3.0))
+            if fut.done():
+                return fut.result()
+            if time.monotonic() >= t_end:
+                raise SdbmError(f'{args.node} did not answer within {args.timeout:g} s')
+
+    if args.verb == 'list':
+        names = sorted(call(lambda: cli.list_parameters()).result.names)
+        values = call(lambda: cli.get_parameters(names)).values
+        for n, v in zip(names, values):
+            print(f'  {n}: {_value_of(v)!r}')
+        return 0
+
+    def no_such_parameter() -> int:
+        names = call(lambda: cli.list_parameters()).result.names
+        print(
+            f'sdbm param: {args.node} has no parameter {args.name!r}'
+            + did_you_mean(args.name, names),
+            file=sys.stderr,
+        )
+        return 2
+
+    if args.verb in ('get', 'describe'):
+        descs = call(lambda: cli.describe_parameters([args.name])).descriptors
+        if not descs or descs[0].type == 0:
+            return no_such_parameter()
+        if args.verb == 'get':
+            print(_value_of(call(lambda: cli.get_parameters([args.name])).values[0]))
+            return 0
+        d = descs[0]
+        print(
+            f'Parameter name: {d.name}\n  Type: {TYPE_NAMES.get(d.type, d.type)}\n  '
+            f'Description: {d.description}'
+        )
+        for r in d.floating_point_range:
+            print(f'  Range: [{r.from_value}, {r.to_value}]')
+        for r in d.integer_range:
+            print(f'  Range: [{r.from_value}, {r.to_value}]')
+        if d.additional_constraints:
+            print(f'  Constraints: {d.additional_constraints}')
+        print(f'  Read only: {d.read_only}')
+        return 0
+    # set
+    descs = call(lambda: cli.describe_parameters([args.name])).descriptors
+    if not descs or descs[0].type == 0:
+        return no_such_parameter()
+    try:
+        value = yaml.safe_load(args.value)
+    except yaml.YAMLError:
+        value = args.value
+    if descs[0].type == 3 and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)  # "20000" for a double: what the user meant
+    if descs[0].type == 4 and not isinstance(value, str):
+        value = args.value
+    res = call(lambda: cli.set_parameters([Parameter(args.name, value=value)])).results[0]
+    if res.successful:
+        print(f'Set parameter {args.name} of {args.node} to {value!r}')
+        return 0
+    print(
+        f'sdbm param: {args.node} refused {args.name} = {value!r}: {_type_names(res.reason)}'
+        f' ({args.name} is a {TYPE_NAMES.get(descs[0].type, descs[0].type)})'
+        if 'type' in res.reason.lower()
+        else f'sdbm param: {args.node} refused {args.name} = {value!r}: {res.reason}',
+        file=sys.stderr,
+    )
+    return 1

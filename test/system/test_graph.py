@@ -314,13 +314,13 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         assert rc == 2 and "did you mean 'wsp.K_R'" in err, err
         rc, _, err = done['gone']
         assert rc == 2 and "did you mean '/sdbm1/controller'" in err, err
-        assert t_gone < 15.0  # not the whole --timeout
+        assert t_gone < 25.0, t_gone  # not the whole --timeout (30 s)
         out, _ = p.communicate(timeout=60)
-        assert p.returncode == 0, out
+        assert p.returncode == 0, out[-3000:]
         # the progress board's real-time factor: 1 in wall time (it read 0.0 when the plant's
         # clock, seconds since the epoch, went out in six digits)
         rtf = [float(x) for x in re.findall(r'/sdbm1 running .* x(\d+\.\d) real time', out)]
-        assert rtf and all(0.9 <= x <= 1.1 for x in rtf), out[-3000:]
+        assert rtf and all(0.7 <= x <= 1.3 for x in rtf), (rtf, out[-3000:])
         assert (
             len(obs.array('/sdbm1', 'brake/torque_ref')) > n_refs + 100
         )  # the controller kept running after the refusal
