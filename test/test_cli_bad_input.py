@@ -8,6 +8,7 @@ from pathlib import Path
 import subprocess
 import time
 
+from graph_helpers import BIN, env_for
 import pytest
 from sdbm_ros.core.config import load_yaml, MAX_YAML_BYTES
 
@@ -117,23 +118,15 @@ def test_node_executables_answer_help_without_starting(exe):
 )
 def test_a_node_started_by_hand_refuses_a_parameter_it_lacks(tmp_path, domain_id, exe, how):
     """`ros2 run sdbm_ros controller --ros-args -p wsp.KR:=...`: a typo, said at once (exit 2)."""
-    import os
-    import sys
-
     if how == 'file':
         f = tmp_path / 'typo.yaml'
         f.write_text('/**/controller:\n  ros__parameters:\n    wsp.KR: 20000.0\n')
         how = ['--params-file', str(f)]
     how = [a.replace('BAG', str(tmp_path / 'bag')) for a in how]
-    env = dict(
-        os.environ,
-        ROS_DOMAIN_ID=str(domain_id),
-        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-        ROS_LOG_DIR=str(tmp_path / 'log'),
-    )
+    env = env_for(domain_id, tmp_path)
     t0 = time.monotonic()
     r = subprocess.run(
-        [str(Path(sys.executable).parent / exe), '--ros-args', '-r', '__ns:=/sdbm1', *how],
+        [str(BIN / exe), '--ros-args', '-r', '__ns:=/sdbm1', *how],
         capture_output=True,
         text=True,
         timeout=60,
@@ -149,17 +142,9 @@ def test_a_node_started_by_hand_refuses_a_parameter_it_lacks(tmp_path, domain_id
 
 def test_a_global_parameter_one_node_of_a_composed_process_has_is_no_typo(tmp_path, domain_id):
     """`-p` reaches every node of `sdbm_graph`; only the controller has s_ref: it runs."""
-    import os
-    import sys
-
-    env = dict(
-        os.environ,
-        ROS_DOMAIN_ID=str(domain_id),
-        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-        ROS_LOG_DIR=str(tmp_path / 'log'),
-    )
+    env = env_for(domain_id, tmp_path)
     p = subprocess.Popen(
-        [str(Path(sys.executable).parent / 'sdbm_graph'), '--ros-args', '-r', '__ns:=/sdbm1',
+        [str(BIN / 'sdbm_graph'), '--ros-args', '-r', '__ns:=/sdbm1',
          '-p', 's_ref:=0.25'],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
     )
