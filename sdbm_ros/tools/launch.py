@@ -27,6 +27,7 @@ import time
 
 import yaml
 
+from .argtypes import number, SECONDS
 from ..core.config import config_path
 from ..core.errors import ConfigError
 from ..core.param_specs import check_node_configs, read_params_files
@@ -73,7 +74,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument('--params', default=None, help='parameter YAML on top of config/sdbm.yaml')
     p.add_argument(
-        '--duration', type=float, default=None, help='stop after this many wall seconds'
+        '--duration', type=SECONDS, default=None, help='stop after this many wall seconds'
     )
     p.add_argument(
         '--composed',
@@ -113,7 +114,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         '--real-time-factor',
-        type=float,
+        type=number(0.0),
         default=1.0,
         help='with --sim-time: simulated s per wall s (default 1; 0 = as fast as the graph '
         'answers, '
@@ -292,12 +293,6 @@ def _die_with_parent() -> None:
 
 
 def _check_args(args) -> None:
-    import math
-
-    if not (math.isfinite(args.real_time_factor) and args.real_time_factor >= 0):
-        raise ConfigError(f'--real-time-factor must be a number >= 0, got {args.real_time_factor}')
-    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise ConfigError(f'--duration must be a number of seconds > 0, got {args.duration}')
     if args.record:
         bag = Path(args.record)
         if bag.exists() and not bag.is_dir():

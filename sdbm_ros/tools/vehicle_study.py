@@ -19,6 +19,8 @@ import json
 
 import numpy as np
 
+from .argtypes import number
+
 DEFAULT_SCENARIOS = ('track_sudden_drop', 'track_low_adhesion_recovery')
 
 
@@ -42,7 +44,7 @@ def add_parser(sub) -> None:
     p.add_argument(
         '--noise',
         action='append',
-        type=float,
+        type=number(0.0, unit='rad/s'),
         default=[],
         metavar='RAD_S',
         help='also run with this encoder noise [rad/s] (repeatable)',
@@ -169,9 +171,6 @@ def cmd_vehicle(args) -> int:
         files.append(Path(args.params))
     setup, sensors, estimator = _setup(files)
     n = setup.vehicle.n
-    for x in args.noise:
-        if not (np.isfinite(x) and x >= 0):
-            raise ConfigError(f'--noise must be a number >= 0 rad/s, got {x}')
     variants = [('true speed', None, None), ('measured', sensors, estimator)]
     variants += [
         (
