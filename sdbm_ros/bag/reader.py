@@ -281,8 +281,9 @@ def read_bag(directory, *, decode: bool = True) -> BagData:
         conns, msgs = [], []
         for rel in info.get('relative_file_paths', []):
             sv = salvage(d / rel)
-            if sv.chunks_skipped or sv.skipped_bytes or not sv.complete:
-                skipped.append(f'{rel}: {sv.note()}')
+            if sv.damaged:
+                t0 = info.get('starting_time', {}).get('nanoseconds_since_epoch')
+                skipped.append(f'{rel}: {sv.note(t0)}')
             base = len(conns)
             ids = {}
             for cid, ch in sv.channels.items():

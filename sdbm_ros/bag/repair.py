@@ -20,7 +20,7 @@ import yaml
 
 from .errors import BagError
 from .salvage import salvage
-from .writer import LIBRARY, write_metadata
+from .writer import CHUNK_SIZE, ChunkClock, LIBRARY, write_metadata
 
 
 def repair(directory: str | os.PathLike) -> dict:
@@ -48,7 +48,8 @@ def repair(directory: str | os.PathLike) -> dict:
         schemas, channels, messages, complete = sv.schemas, sv.channels, sv.messages, sv.complete
         tmp = p.with_name(p.name + '.repaired')
         with open(tmp, 'wb') as out:
-            w = Writer(out, compression=CompressionType.NONE)
+            w = Writer(out, chunk_size=CHUNK_SIZE, compression=CompressionType.NONE)
+            clock = ChunkClock()  # chunks bounded as the recorder bounds them
             w.start(profile='ros2', library=LIBRARY)
             sid = {s.id: w.register_schema(s.name, s.encoding, s.data) for s in schemas.values()}
             cid = {}
@@ -63,6 +64,11 @@ def repair(directory: str | os.PathLike) -> dict:
             for m in messages:
                 if m.channel_id not in cid:
                     continue
+                stamp = m.publish_time if m.publish_time != m.log_time else None
+                if clock.due(m.log_time, stamp):
+                    w.flush()
+                    clock.reset()
+                clock.add(m.log_time, stamp)
                 w.add_message(
                     cid[m.channel_id],
                     log_time=m.log_time,
@@ -97,7 +103,8 @@ def repair(directory: str | os.PathLike) -> dict:
                 'complete': complete,
                 'chunks_kept': sv.chunks_ok,
                 'chunks_skipped': sv.chunks_skipped,
-                'note': sv.note(),
+                'note': sv.note(start),
+                'lost': sv.lost_messages(),
             }
         )
     if not file_rows:

@@ -9,10 +9,17 @@ log time = receive time and publish time = the message's stamp (or send
 time), a summary section with statistics and chunk indexes.
 
 Crash safety: mcap's ``Writer.flush()`` closes the chunk in progress and
-writes it out every ``flush_period`` seconds (default 0.5 s), so a SIGKILL
-loses at most that much; :func:`sdbm_ros.bag.repair.repair` rebuilds
+writes it out every ``flush_period`` seconds of wall time (default 0.5 s), so
+a SIGKILL loses at most that much; :func:`sdbm_ros.bag.repair.repair` rebuilds
 ``metadata.yaml`` and a readable file from what is on disk.  A clean
 ``close()`` writes the summary and ``metadata.yaml`` (atomically).
+
+Damage bounds: a chunk is also closed when it holds ``chunk_duration`` (1 s)
+of the run's own time (the messages' header stamps, so a simulated-time run
+at 50x real time still gets a chunk per simulated second, and their receive
+times) or ``chunk_size`` bytes (256 KiB).  A damaged region or a crash then
+costs about a second of the run; the salvage reader
+(:mod:`sdbm_ros.bag.salvage`) keeps every intact record even of that chunk.
 """
 
 from __future__ import annotations
@@ -103,6 +110,42 @@ class _File:
     bytes: int = 0  # noqa: A003 - message bytes written (the file grows by chunks)
 
 
+#: a chunk holds at most this much of the run [s] and this many bytes (see the module docstring)
+CHUNK_DURATION_S = 1.0
+CHUNK_SIZE = 256 * 1024
+
+
+@dataclass
+class ChunkClock:
+    """
+    When to close an MCAP chunk: after ``duration`` seconds of receive time or of stamps.
+
+    Stamps (header stamps, the run's own clock) and receive times are tracked apart, because in
+    a simulated-time run they are on different time bases.
+    """
+
+    duration: float = CHUNK_DURATION_S
+    _log0: int | None = None
+    _stamp0: int | None = None
+
+    def due(self, log_time: int, stamp: int | None) -> bool:
+        """True if the chunk in progress must be closed before this message."""
+        lim = self.duration * 1e9
+        return (self._log0 is not None and abs(log_time - self._log0) >= lim) or (
+            stamp is not None and self._stamp0 is not None and abs(stamp - self._stamp0) >= lim
+        )
+
+    def add(self, log_time: int, stamp: int | None) -> None:
+        """A message went into the chunk in progress."""
+        if self._log0 is None:
+            self._log0 = log_time
+        if stamp is not None and self._stamp0 is None:
+            self._stamp0 = stamp
+
+    def reset(self) -> None:
+        self._log0 = self._stamp0 = None
+
+
 @dataclass
 class BagWriter:
     """
@@ -114,7 +157,9 @@ class BagWriter:
     compression : 'none', 'zstd' or 'lz4' (MCAP chunk compression)
     split_duration : start a new file after this many seconds of messages (0 = never)
     split_size : start a new file after this many bytes (0 = never)
-    flush_period : write the chunk in progress to disk at least this often [s]
+    flush_period : write the chunk in progress to disk at least this often [s, wall time]
+    chunk_duration : close a chunk after this much of the run [s] (stamps and receive times)
+    chunk_size : close a chunk after this many bytes
 
     """
 
@@ -123,6 +168,8 @@ class BagWriter:
     split_duration: float = 0.0
     split_size: int = 0
     flush_period: float = 0.5
+    chunk_duration: float = CHUNK_DURATION_S
+    chunk_size: int = CHUNK_SIZE
     topics: dict = field(default_factory=dict)
     files: list = field(default_factory=list)
 
@@ -143,6 +190,7 @@ class BagWriter:
         self._stream = None
         self._schemas: dict[str, int] = {}
         self._last_flush = time.monotonic()
+        self._clock = ChunkClock(self.chunk_duration)
         self._open_file()
 
     # ------------------------------------------------------------------ files
@@ -150,7 +198,8 @@ class BagWriter:
         f = _File(self.directory / f'{self.directory.name}_{len(self.files)}.mcap')
         self.files.append(f)
         self._stream = open(f.path, 'wb')
-        self._writer = Writer(self._stream, chunk_size=4 * 1024 * 1024, compression=self._ctype)
+        self._writer = Writer(self._stream, chunk_size=self.chunk_size, compression=self._ctype)
+        self._clock = ChunkClock(self.chunk_duration)
         self._writer.start(profile='ros2', library=LIBRARY)
         self._schemas = {}
         for t in self.topics.values():
@@ -206,8 +255,8 @@ class BagWriter:
     ) -> None:
         """Write one serialized (CDR) message; times in ns since the epoch."""
         t = self.topics[topic]
+        stamp = stamp_from_cdr(data) if t.header else None
         if publish_time is None:
-            stamp = stamp_from_cdr(data) if t.header else None
             publish_time = (
                 log_time if stamp is None else stamp
             )  # a stamp of 0 (tick 0 in sim time) is a stamp
@@ -222,6 +271,9 @@ class BagWriter:
             self._finish_file()
             self._open_file()
             f = self.files[-1]
+        if self._clock.due(log_time, stamp):
+            self.flush()
+        self._clock.add(log_time, stamp)
         self._writer.add_message(
             channel_id=t.channel,
             log_time=log_time,
@@ -241,6 +293,7 @@ class BagWriter:
     def flush(self) -> None:
         """Put everything written so far on disk (ends the chunk in progress)."""
         self._writer.flush()
+        self._clock.reset()
         self._last_flush = time.monotonic()
 
     def close(self) -> None:

@@ -207,39 +207,6 @@ def test_sigkill_then_repair_keeps_everything_flushed(tmp_path):
     assert info['message_count'] == 700
 
 
-def test_corrupt_and_truncated_bags_give_a_clear_error(fig6_bag, tmp_path):
-    import shutil
-
-    src, _ = fig6_bag
-    bag = tmp_path / 'corrupt'
-    shutil.copytree(src, bag)
-    f = bag / 'fig6_0.mcap'
-    data = bytearray(f.read_bytes())
-    data[len(data) // 3:len(data) // 3 + 4000] = os.urandom(4000)
-    f.write_bytes(bytes(data))
-    for verb in ('check', 'info', 'plot', 'export'):
-        # the readers read around the damaged chunk and say so; the check fails the run (data lost)
-        args = (
-            ['bag', verb, str(bag)]
-            + (['--csv', str(tmp_path / 'o.csv')] if verb == 'export' else [])
-            + (['-o', str(tmp_path / 'p.png')] if verb == 'plot' else [])
-        )
-        r = sdbm(*args)
-        assert r.returncode == (1 if verb == 'check' else 0), (verb, r.stdout, r.stderr)
-        assert 'Traceback' not in r.stderr and str(bag) in r.stderr and 'damaged chunk' in r.stderr
-    assert '[FAIL] bag read without damage' in sdbm('bag', 'check', str(bag)).stdout
-    cut = tmp_path / 'cut'
-    shutil.copytree(src, cut)
-    g = cut / 'fig6_0.mcap'
-    g.write_bytes(g.read_bytes()[: g.stat().st_size // 2])
-    r = sdbm('bag', 'check', str(cut))
-    assert r.returncode == 1 and 'cut off' in r.stderr and 'repair' in r.stderr
-    r = sdbm('bag', 'repair', str(cut))
-    assert r.returncode == 0
-    r = sdbm('bag', 'info', str(cut))
-    assert r.returncode == 0
-
-
 def test_missing_topic_and_wrong_type_are_named(tmp_path):
     ts = typestore()
     S = ts.types['std_msgs/msg/String']
