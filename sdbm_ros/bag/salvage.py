@@ -96,7 +96,7 @@ class Salvage:
         return (min(s), max(e)) if s and e else None
 
     def note(self, t0_ns: int | None = None) -> str:
-        """One line: what was kept and what was lost (times in s from ``t0_ns``, else the epoch)."""
+        """Say in one line what was kept and lost (times in s from ``t0_ns``, else the epoch)."""
         parts = [f'{len(self.messages)} messages kept']
         if self.chunks_skipped:
             parts.append(f'{self.chunks_skipped} damaged chunk(s) read record by record')
@@ -156,7 +156,7 @@ def _partial_decompress(comp: str, data: bytes) -> bytes:
 
 
 def _chunk_region(where: str, content: bytes) -> _Region:
-    """The records of a damaged (or cut-off) chunk's content, as far as its header allows."""
+    """Return the records of a damaged or cut-off chunk, as far as its header allows."""
     if len(content) < _CHUNK_HEADER.size:
         return _Region(where, content, None)
     start, end, usize, _crc, clen = _CHUNK_HEADER.unpack_from(content, 0)
@@ -193,8 +193,10 @@ class _Scanner:
         if region.index_set:  # the chunk's message indexes list every message it held
             if (m.channel_id, m.log_time) not in region.index_set:
                 return False
-        elif region.t_range is not None and not region.t_range[0] <= m.log_time <= region.t_range[1]:
-            return False
+        elif region.t_range is not None:
+            lo, hi = region.t_range
+            if not lo <= m.log_time <= hi:
+                return False
         if ch.message_encoding != 'cdr':
             return True
         sch = self.out.schemas.get(ch.schema_id)
@@ -251,8 +253,8 @@ class _Scanner:
             # resynchronise: the next position where a valid record starts
             nxt = pos + 1
             while nxt < len(data):
-                cands = [data.find(bytes([o]), nxt) for o in (Opcode.MESSAGE, Opcode.CHANNEL,
-                                                                   Opcode.SCHEMA)]
+                ops = (Opcode.MESSAGE, Opcode.CHANNEL, Opcode.SCHEMA)
+                cands = [data.find(bytes([o]), nxt) for o in ops]
                 cands = [c for c in cands if c >= 0]
                 if not cands:
                     nxt = len(data)
@@ -295,7 +297,7 @@ def take(records, out: Salvage) -> None:
 
 
 def _top_record_ok(buf: bytes, pos: int) -> bool:
-    """A top-level record that proves itself at ``pos``: a chunk with a good CRC, or an index."""
+    """Return True if a record that proves itself starts at ``pos`` (a good chunk, an index)."""
     if pos + 9 > len(buf):
         return False
     op = buf[pos]
@@ -429,6 +431,6 @@ def salvage(path: str | Path) -> Salvage:
 
 
 def crc_ok(content: bytes) -> bool:
-    """True if a chunk record's content passes its CRC (for tests and tools)."""
+    """Return True if a chunk record's content passes its CRC (for tests and tools)."""
     c = Chunk.read(ReadDataStream(BytesIO(content)))
     return c.uncompressed_crc == 0 or zlib.crc32(c.data) == c.uncompressed_crc

@@ -129,14 +129,14 @@ class ChunkClock:
     _stamp0: int | None = None
 
     def due(self, log_time: int, stamp: int | None) -> bool:
-        """True if the chunk in progress must be closed before this message."""
+        """Return True if the chunk in progress must be closed before this message."""
         lim = self.duration * 1e9
         return (self._log0 is not None and abs(log_time - self._log0) >= lim) or (
             stamp is not None and self._stamp0 is not None and abs(stamp - self._stamp0) >= lim
         )
 
     def add(self, log_time: int, stamp: int | None) -> None:
-        """A message went into the chunk in progress."""
+        """Count a message into the chunk in progress."""
         if self._log0 is None:
             self._log0 = log_time
         if stamp is not None and self._stamp0 is None:

@@ -52,7 +52,7 @@ def loop_delay_from_latency(latency_ns: float, period_ns: float) -> int:
     return max(LOOP_DELAY_SAMPLES, int(math.ceil(latency_ns / period_ns)))
 
 
-REASONS = ('non-finite', 'implausible', 'stamp', 'malformed')
+REASONS = ('non-finite', 'implausible', 'stamp', 'malformed', 'duplicate')
 
 #: after a stop signal a node process has this long [s] to finish; then the kernel ends it with
 #: SIGALRM (``nodes.base.arm_shutdown_watchdog``). ``sdbm launch`` waits 4 s and reports such an
@@ -81,7 +81,12 @@ class InputSlot:
         self.name = name
         self.bounds = bounds
         self.max_skew_ns = max_skew_ns
-        self._by_stamp: OrderedDict[int, tuple | None] = OrderedDict()
+        # accepted samples by stamp, and apart from them the stamps of rejected ones: a rejected
+        # sample never displaces or overwrites an accepted one (a sender of junk beside the
+        # plant must not invalidate the plant's stream), and a good sample of a stamp whose bad
+        # one came first still counts
+        self._by_stamp: OrderedDict[int, tuple] = OrderedDict()
+        self._bad: OrderedDict[int, None] = OrderedDict()
         self._keep = keep
         self.latest: tuple | None = None
         self.latest_stamp: int | None = None
@@ -95,7 +100,12 @@ class InputSlot:
     def offer(
         self, stamp_ns: int, values: tuple, rx_ns: int, now_ns: int | None = None
     ) -> str | None:
-        """Take a sample, or reject it; returns the reason of a rejection (None when taken)."""
+        """
+        Take a sample, or reject it; returns the reason of a rejection (None when taken).
+
+        A second sample of a stamp that already has an accepted one is rejected as
+        ``duplicate`` (the first stays).
+        """
         reason = None
         for x, (lo, hi) in zip(values, self.bounds):
             if not math.isfinite(x):
@@ -111,22 +121,26 @@ class InputSlot:
             and abs(stamp_ns - now_ns) > self.max_skew_ns
         ):
             reason = 'stamp'
+        if reason is None and stamp_ns in self._by_stamp:
+            reason = 'duplicate'
         if reason is not None:
             self.reject(reason)
-            if reason != 'stamp':
+            if reason not in ('stamp', 'duplicate') and stamp_ns not in self._by_stamp:
                 # the lockstep must not wait for ever on a tick whose sample came but was bad:
                 # the stamp is known and its value is "rejected" (at() gives None)
-                self._store(stamp_ns, None)
+                self._bad[stamp_ns] = None
+                if len(self._bad) > self._keep:
+                    self._bad.popitem(last=False)
             return reason
-        self._store(stamp_ns, values)
+        self._by_stamp[stamp_ns] = values
+        self._bad.pop(stamp_ns, None)
+        if len(self._by_stamp) > self._keep:
+            self._by_stamp.popitem(last=False)
+        # the newest arrival, not the newest stamp: a sender whose clock steps back (within the
+        # skew) is still heard
         self.latest, self.latest_stamp, self.latest_rx_ns = values, stamp_ns, rx_ns
         self.accepted += 1
         return None
-
-    def _store(self, stamp_ns: int, values: tuple | None) -> None:
-        self._by_stamp[stamp_ns] = values
-        if len(self._by_stamp) > self._keep:
-            self._by_stamp.popitem(last=False)
 
     def reject(self, reason: str) -> None:
         """Count a rejected sample and remember why."""
@@ -143,7 +157,7 @@ class InputSlot:
 
     def has(self, stamp_ns: int) -> bool:
         """Return True if the sample stamped ``stamp_ns`` came (accepted or rejected)."""
-        return stamp_ns in self._by_stamp
+        return stamp_ns in self._by_stamp or stamp_ns in self._bad
 
     def age_ns(self, rx_now_ns: int) -> int | None:
         """Time since the newest accepted sample arrived (None: never)."""

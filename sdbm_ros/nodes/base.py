@@ -385,7 +385,10 @@ class SdbmNode(Node):
                 self._note_reject(slot)
                 return
             now = now_ns() if wall else None
-            if slot.offer(stamp, tuple(dbl[i] for i in idx), mono(), now) is not None:
+            why = slot.offer(stamp, tuple(dbl[i] for i in idx), mono(), now)
+            if why == 'duplicate':  # a repeat of a stamp already taken: counted, nothing else
+                return
+            if why is not None:
                 self._note_reject(slot)
                 return
             if on_sample is not None:

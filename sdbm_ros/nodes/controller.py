@@ -70,7 +70,7 @@ class ControllerNode(SdbmNode):
         self.mode_changes = 0
         self.last_t = None  # stamp of the last computed tick
         self.measured = False
-        self.demand_bad = False  # the newest demand sample was rejected
+        self.demand_bad = False  # the newest demand sample was rejected (no good one since)
         self.start_supervision(self._watchdog)
 
     def build(self, vals):
@@ -95,8 +95,14 @@ class ControllerNode(SdbmNode):
         # order, also when a burst brings two ticks at once: the loop's filters assume one sample
         # per tick
         v, c = self.slots['v'], self.slots['creep']
-        if not (v.has(stamp) and c.has(stamp)) or (
-            self.last_t is not None and stamp <= self.last_t
+        # wall time computes accepted pairs only: a rejected sample of the same stamp (a sender of
+        # junk beside the plant) must not turn the plant's good sample into a fault tick; a plant
+        # that only sends bad samples is caught by the measurements' watchdog (stale_timeout)
+        if v.at(stamp) is None or c.at(stamp) is None or (
+            # in order, and at most one tick per period (the plant stamps on its timer's grid, so
+            # its samples are a period apart): a sender at 10x the rate (valid samples between
+            # the plant's) cannot make the loop, whose filters assume the period, run faster
+            self.last_t is not None and stamp < self.last_t + self.period_ns * 9 // 10
         ):
             return
         if self.last_t is not None and stamp > self.last_t + self.period_ns:
@@ -170,7 +176,11 @@ class ControllerNode(SdbmNode):
             value = dslot.latest[0] if have else 0.0
             # before the driver has ever spoken the controller idles (start-up); once heard, losing
             # it is a fault
-            ok = not have or (not self.demand_bad and dslot.fresh(t0, demand_ns))
+            # a rejected demand is a fault (not a stale value) once no good demand came for two
+            # periods: a broken driver is caught within 10 ms, while junk from another sender
+            # beside a driver that keeps sending good demands every period changes nothing
+            bad = self.demand_bad and dslot.age_ns(t0) > 2 * self.period_ns
+            ok = not have or (not bad and dslot.fresh(t0, demand_ns))
         else:
             value, ok = demand
         if not self.measured and dslot.latest is None:

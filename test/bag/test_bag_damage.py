@@ -1,5 +1,5 @@
 """
-Damaged and cut-off bags, deterministically: seeded damage at places found from the file's own layout.
+Damaged and cut-off bags, deterministically: seeded damage where the file's layout says.
 
 Every test knows which messages were written and where each one lies in the file, so it asserts
 that every intact message is kept, that nothing is invented, and what each command says.
@@ -134,7 +134,8 @@ def test_a_simulated_time_recording_gets_a_chunk_per_second_of_its_stamps(tmp_pa
                 vector=T['geometry_msgs/msg/Vector3'](x=0.1, y=0.2, z=0.3),
             )
             log = 1_700_000_000_000_000_000 + k * 100_000
-            w.write('/sdbm1/wheel/creep', ts.serialize_cdr(m, 'geometry_msgs/msg/Vector3Stamped'), log)
+            data = ts.serialize_cdr(m, 'geometry_msgs/msg/Vector3Stamped')
+            w.write('/sdbm1/wheel/creep', data, log)
             if k % 100 == 0:  # an unstamped topic on the receive clock does not split chunks
                 w.write('/rosout_like', ts.serialize_cdr(T['std_msgs/msg/String'](data='x'),
                                                          'std_msgs/msg/String'), log)

@@ -273,7 +273,13 @@ def _chunked_bag(path, n=11000, per_chunk=500):
 
 
 def test_repair_keeps_every_intact_chunk_and_never_overwrites_the_original(tmp_path):
-    """Issue #12, finding 8: one damaged chunk of 22 used to cost every chunk after it."""
+    """
+    Issue #12, finding 8: one damaged chunk of 22 used to cost every chunk after it.
+
+    Issue #21: and now not even that chunk: its records are read one by one. The damage here is
+    inside one message's payload, which MCAP cannot detect per message (no per-message CRC): that
+    message is kept with its damaged bytes, and the chunk is reported as damaged.
+    """
     import hashlib
 
     bag = _chunked_bag(tmp_path / 'b')
@@ -283,22 +289,22 @@ def test_repair_keeps_every_intact_chunk_and_never_overwrites_the_original(tmp_p
     data[i:i + 6] = b'XXXXXX'  # inside chunk 11 of 22: its CRC no longer matches
     f.write_bytes(bytes(data))
     digest = hashlib.sha256(bytes(data)).hexdigest()
-    # the reader reads around the damage and says what it skipped
+    # the reader reads around the damage and says what it found
     r = sdbm('bag', 'info', str(bag), '--json')
     assert (
         r.returncode == 0 and 'read around damage' in r.stderr and '1 damaged chunk' in r.stderr
     ), r.stderr
-    assert json.loads(r.stdout)['topics'][0]['count'] == 10500
+    assert json.loads(r.stdout)['topics'][0]['count'] == 11000
     for _ in range(2):  # a second repair reads the kept original again and never overwrites it
         r = sdbm('bag', 'repair', str(bag))
         assert r.returncode == 0, r.stderr
-        assert '10500 messages' in r.stdout and '1 damaged chunk(s) skipped' in r.stdout
+        assert '11000 messages' in r.stdout and '1 damaged chunk(s) read record by record' in r.stdout
         assert hashlib.sha256((bag / (f.name + '.damaged')).read_bytes()).hexdigest() == digest
     from rosbags.highlevel import AnyReader
 
     with AnyReader([bag]) as rd:
         vals = [rd.deserialize(d, c.msgtype).data for c, _, d in rd.messages()]
-    assert vals == [f'm{i:05d}' for i in range(11000) if not 5000 <= i < 5500]
+    assert vals == [f'm{i:05d}' if i != 5250 else 'XXXXXX' for i in range(11000)]
 
 
 def test_adhesion_utilisation_is_never_nan_and_references_come_from_the_recorded_parameters(

@@ -25,7 +25,9 @@ def test_rejected_samples_never_replace_a_good_one_and_later_good_ones_are_alway
     assert slot.offer(now, (-math.inf,), rx_ns=3, now_ns=now) == 'non-finite'
     assert slot.offer(now, (-1e9,), rx_ns=3, now_ns=now) == 'implausible'
     assert slot.latest == (-4000.0,) and slot.latest_rx_ns == 1
-    assert slot.rejected == {'non-finite': 2, 'implausible': 1, 'stamp': 1, 'malformed': 0}
+    assert slot.rejected == {
+        'non-finite': 2, 'implausible': 1, 'stamp': 1, 'malformed': 0, 'duplicate': 0
+    }
     # a sender whose clock steps back (within the skew) is still heard: no "newest stamp wins"
     assert slot.offer(now - S // 4, (-3000.0,), rx_ns=4, now_ns=now) is None
     assert slot.latest == (-3000.0,)
@@ -71,3 +73,23 @@ def test_loop_delay_is_one_sample_while_the_answer_is_back_within_a_period():
     assert loop_delay_from_latency(P + 1, P) == 2
     with pytest.raises(ValueError):
         loop_delay_from_latency(float('nan'), P)
+
+
+def test_junk_beside_a_valid_stream_never_displaces_or_invalidates_it():
+    """Issue #21: rejected samples of any stamp, before or after the good one, in any number."""
+    slot = InputSlot('creep', [(-1.0, 1.0), (-1e3, 1e3)], keep=64)
+    P = 5_000_000
+    for k in range(200):
+        t = k * P
+        slot.offer(t, (math.nan, 0.0), rx_ns=t)  # junk of the same stamp before the good one
+        assert slot.offer(t, (0.1, 0.2), rx_ns=t) is None
+        slot.offer(t, (5.0, 0.0), rx_ns=t)  # and after it
+        for j in range(10):  # and a flood of junk at other stamps
+            slot.offer(t + j + 1, (math.inf, 0.0), rx_ns=t)
+        assert slot.at(t) == (0.1, 0.2) and slot.has(t)
+        assert slot.latest == (0.1, 0.2)
+    # the last 64 good samples are all still there: the junk took none of their places
+    assert all(slot.at(k * P) == (0.1, 0.2) for k in range(200 - 64, 200))
+    # a repeated good sample: the first stays, counted as a duplicate
+    assert slot.offer(199 * P, (0.3, 0.3), rx_ns=0) == 'duplicate'
+    assert slot.at(199 * P) == (0.1, 0.2)

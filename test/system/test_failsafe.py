@@ -98,7 +98,13 @@ def test_controller_killed_mid_braking_leaves_the_brake_to_the_driver(tmp_path, 
             40,
             'slide protection',
         )
-        time.sleep(1.0)
+        t_slide = time.time()  # the torque's stamps are the wall clock of this wall-time graph
+        # the mode and the torque come on different topics, discovered apart: wait for both
+        obs.wait_for(
+            lambda: (obs.array('/sdbm1', 'brake/torque')[:, 0] > t_slide + 1.0).sum() > 20,
+            20,
+            'the brake torque 1 s into slide protection',
+        )
         tb = obs.array('/sdbm1', 'brake/torque')
         assert tb[-1, 1] < 3000.0  # the WSP holds the brake below the 4000 N m demand
         procs['controller'].send_signal(signal.SIGKILL)
@@ -481,3 +487,88 @@ def test_a_node_whose_middleware_clean_up_hangs_is_ended_by_its_shutdown_watchdo
             p.wait()
     assert p.returncode == -signal.SIGALRM, p.returncode
     assert SHUTDOWN_GRACE_S - 0.5 < took < SHUTDOWN_GRACE_S + 1.5, took
+
+
+def _hostile_run(tmp_path, domain_id, mode):
+    """Run the controller, brake and drive; a sender process plays plant and driver, attacks."""
+    import json
+    import sys
+
+    obs = Observer(['/sdbm1'], domain_id)
+    procs = start_nodes(tmp_path, domain_id, _scenario(tmp_path, BRAKE_SLIDE),
+                        nodes=('brake', 'drive', 'controller'))
+    try:
+        time.sleep(2.0)  # the nodes are up and matched before the sender starts
+        sender = subprocess.run(
+            [sys.executable, os.path.join(os.path.dirname(__file__), '..', 'hostile_sender.py'),
+             mode, '3.0', '1.5', '1.5'],
+            env=env_for(domain_id, tmp_path), capture_output=True, text=True, timeout=120,
+        )
+        assert sender.returncode == 0, sender.stderr[-2000:]
+        run = json.loads(sender.stdout.strip().splitlines()[-1])
+        time.sleep(0.3)
+        return obs, run
+    finally:
+        stop_nodes(procs)
+
+
+def test_junk_beside_a_valid_stream_never_switches_slide_protection_off(tmp_path, domain_id):
+    """
+    Issue #21: garbage payloads interleaved with valid 200 Hz samples, for 1.5 s.
+
+    Empty, truncated, random, wrong-endian and well-framed non-finite or absurd samples of the
+    valid samples' own stamps, on every input of the controller, brake and drive: slide
+    protection holds throughout (no fault, the brake below the demand, at the plant's rate), and
+    the junk is counted.
+    """
+    obs, run = _hostile_run(tmp_path, domain_id, 'junk')
+    try:
+        # the premise: the sender's valid stream never paused (else a fault would be right)
+        assert run['max_gap_s'] < 0.04, run
+        t0, t1 = run['hostile_from'], run['hostile_to']
+        # the modes while the sender ran (it stops at t1 + 1.5 s: then the controller faults, as
+        # it must without measurements), from the controller's log on the wall clock
+        log = (tmp_path / 'nodes' / 'controller.log').read_text()
+        modes = [
+            (float(ln.split('[')[2].split(']')[0]), ln.rsplit('-> ', 1)[1])
+            for ln in log.splitlines() if ']: mode ' in ln
+        ]
+        assert modes and modes[0][1] == 'slide_protection', modes
+        assert all(m == 'slide_protection' for t, m in modes if t < t1 + 1.4), modes
+        # the brake's torque (brake/torque_ref itself carries the junk, and the observer hears
+        # it too): the brake followed the protected reference throughout
+        tb = obs.array('/sdbm1', 'brake/torque')
+        during = tb[(tb[:, 0] > t0) & (tb[:, 0] < t1)]
+        assert len(during) >= 0.95 * 200 * (t1 - t0), len(during)
+        assert np.isfinite(during[:, 1]).all() and during[:, 1].max() < 3000.0
+        for node in ('controller', 'brake', 'drive'):
+            log = (tmp_path / 'nodes' / f'{node}.log').read_text()
+            faults = [
+                ln for ln in log.splitlines()
+                if 'fault: ' in ln and float(ln.split('[')[2].split(']')[0]) < t1 + 1.4
+            ]
+            assert not faults, (node, faults)
+            assert 'rejected a sample' in log, (node, log[-2000:])  # the junk is counted
+    finally:
+        obs.close()
+
+
+def test_valid_samples_at_ten_times_the_rate_duplicated_or_out_of_order_keep_the_loop(
+    tmp_path, domain_id
+):
+    """Issue #21: a second sender of valid samples: the loop keeps its 200 Hz and protection."""
+    obs, run = _hostile_run(tmp_path, domain_id, 'flood')
+    try:
+        assert run['max_gap_s'] < 0.04, run
+        t0, t1 = run['hostile_from'], run['hostile_to']
+        ref = obs.array('/sdbm1', 'brake/torque_ref')
+        during = ref[(ref[:, 0] > t0) & (ref[:, 0] < t1)]
+        rate = len(during) / (t1 - t0)
+        assert 190 <= rate <= 210, rate  # one tick per period, not ten
+        log = (tmp_path / 'nodes' / 'controller.log').read_text()
+        faults = [ln for ln in log.splitlines()
+                  if 'fault: ' in ln and float(ln.split('[')[2].split(']')[0]) < t1 + 1.4]
+        assert not faults, faults
+        assert during[:, 1].max() < 3000.0
+    finally:
+        obs.close()

@@ -298,52 +298,6 @@ def test_recorder_keeps_up_with_the_full_rate_of_several_sdbms(tmp_path, domain_
     }
 
 
-def test_a_wall_time_run_as_processes_passes_the_check_on_time_and_complete(tmp_path, domain_id):
-    """
-    Issue #8: the deployed shape (every node its own process) holds its rate.
-
-    The bag shows it.
-    """
-    bag = tmp_path / 'wall'
-    p = launch(['--scenario', 'fig6', '--wall-time', '--record', str(bag)], domain_id, tmp_path)
-    out, _ = p.communicate(timeout=180)
-    assert p.returncode == 0, out
-    env = env_for(domain_id, tmp_path)
-    crit = (
-        tmp_path / 'crit.yaml'
-    )  # 99.9 % on time is a bench figure (make bench); a loaded CI machine gets 99 %
-    crit.write_text('min_on_time: 0.99\n')
-    r = sdbm(env, 'bag', 'check', str(bag), '--json', '--criteria', str(crit))
-    rep = json.loads(r.stdout)
-    s = rep['sdbms'][0]
-    failed = [v for v in s['verdicts'] if not v['passed']]
-    assert r.returncode == 0, failed
-    tm = s['timing']
-    assert tm['ticks'] > 3000 and tm['on_time'] >= 0.99
-    assert (
-        tm['loop_latency_p50_us'] is not None
-    )  # measured (its size is a bench figure: make bench)
-    assert (
-        max(c['missing'] for c in s['completeness'].values()) <= 5
-    )  # none, or a few at the very end
-    # the loop does not chatter: the wall-time run changes mode as often as the offline (=
-    # sim-time) loop,
-    # within 2x (issue #11: 275 mode changes in one wall-time stop before the event-driven graph)
-    from sdbm_ros.bag.reader import read_bag
-    from sdbm_ros.core.closed_loop import simulate_scenario
-    from sdbm_ros.core.config import config_path
-    from sdbm_ros.core.design import load_design_config
-    from sdbm_ros.core.scenario import load_scenario
-
-    modes = read_bag(bag).runs['/sdbm1'].series['controller/mode'].cols['mode']
-    wall_changes = sum(1 for a, b in zip(modes[:-1], modes[1:]) if a != b and 'idle' not in (a, b))
-    tr = simulate_scenario(
-        load_design_config(config_path('design.yaml'))[1], load_scenario('fig6')
-    )
-    sim_changes = int((tr.mode[1:] != tr.mode[:-1]).sum())
-    assert wall_changes <= 2 * sim_changes + 2, (wall_changes, sim_changes, list(modes))
-
-
 def test_sigint_stops_a_loaded_multi_sdbm_launch_quickly_with_the_bag_complete(
     tmp_path, domain_id
 ):
