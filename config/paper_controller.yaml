@@ -9,7 +9,10 @@
 # design check's suggestion for schedule none at 200 Hz with the graph's one
 # sample of delay (`sdbm analyze design --suggest`), then rounded; the
 # creep-velocity loop keeps the shipped lead without its integrator.
+# The paper's fixed references too: s_R = 0.3 and v_s,R = -3 m/s (no adhesion seeking).
 /**/controller:
   ros__parameters:
-    wsp: {K_R: 27600.0, T_V: 0.0475, T: 0.006, T_I: 0.0, schedule: none}
+    s_seek: {enabled: false}
+    v_s_seek: {enabled: false}
+    wsp: {K_R: 27600.0, T_V: 0.0475, T: 0.006, T_I: 0.0, T_F: 0.0, schedule: none}
     wkp: {K_R: 9100.0, T_V: 0.021, T: 0.005, T_I: 0.0, schedule: none}

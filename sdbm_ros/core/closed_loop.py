@@ -60,6 +60,8 @@ class Trace:
     x: np.ndarray | None = None  # the wheel's position along the track [m]
     v_est: np.ndarray | None = None  # the estimator's reference speed, if it ran [m/s]
     R_omega_meas: np.ndarray | None = None  # the wheel-speed sensor's reading, if any [m/s]
+    s_ref: np.ndarray | None = None  # the creepage reference the controller used [-]
+    v_s_ref: np.ndarray | None = None  # the creep-velocity reference it used [m/s]
 
 
 #: the Trace fields every loop samples, in row order
@@ -93,7 +95,7 @@ def simulate(
     fifo = deque([(0.0, 0.0)] * setup.loop_delay)
     T_D = T_B = 0.0
     h = None
-    rows, modes = [], []
+    rows, modes, refs = [], [], []
     n = int(round(duration / dt))
     stopped_since = None
     pos = 0.0
@@ -105,13 +107,15 @@ def simulate(
         k = kinematics(x, vp, creep)
         positions.append(pos)
         dem = demand(t)
-        out, cst = controller_step(cst, dem, x.v, k.s, k.v_s, p)
+        # the wheel's speed and the torques applied over the last interval (the force estimate)
+        out, cst = controller_step(cst, dem, x.v, k.s, k.v_s, p, wheel=(x.omega, T_D, T_B))
         fifo.append((out.T_D_ref, out.T_B_ref))
         ref_d, ref_b = fifo.popleft()
         T_D = lag_step(T_D, ref_d, dt, setup.drive)  # eq. (19)
         T_B = lag_step(T_B, ref_b, dt, setup.brake)  # eq. (20)
         rows.append((t, x.v, x.omega, k.v_s, k.s, k.f_x, dem, out.T_D_ref, out.T_B_ref, T_D, T_B))
         modes.append(out.mode)
+        refs.append((out.s_ref, out.v_s_ref))
         if scenario is not None:
             if x.v <= scenario.v_stop:
                 stopped_since = t if stopped_since is None else stopped_since
@@ -125,7 +129,14 @@ def simulate(
         pos += 0.5 * (v_before + x.v) * dt
     a = np.asarray(rows)
     cols = {f.name: a[:, j] for j, f in enumerate(fields(Trace)) if f.name in _SAMPLED}
-    return Trace(**cols, mode=np.asarray(modes), x=np.asarray(positions) - position_offset)
+    r = np.asarray(refs)
+    return Trace(
+        **cols,
+        mode=np.asarray(modes),
+        x=np.asarray(positions) - position_offset,
+        s_ref=r[:, 0],
+        v_s_ref=r[:, 1],
+    )
 
 
 def simulate_scenario(setup: SdbmSetup, sc: Scenario, index: int = 1) -> Trace:
@@ -207,7 +218,8 @@ def simulate_vehicle(
         v, ws, pos = sim.v, sim.ws, sim.pos
         kins = sim.kinematics()
         dem = sc.demand_at(t)
-        meas = [encs[i].sample(t, sim.angles[i], ws[i]) * vp.R for i in range(n)] if encs else None
+        meas_w = [encs[i].sample(t, sim.angles[i], ws[i]) for i in range(n)] if encs else None
+        meas = [w * vp.R for w in meas_w] if meas_w is not None else None
         if radar is not None:
             r = radar.sample(v)
         if estimator is not None:
@@ -230,7 +242,12 @@ def simulate_vehicle(
                 v_c, s_c, vs_c = est.v_ref, est.s[i], est.v_s[i]
             else:
                 v_c, s_c, vs_c = v, kins[i].s, kins[i].v_s
-            out, csts[i] = controller_step(csts[i], dem, v_c, s_c, vs_c, p)
+            # the wheel speed the controller measures: the sensor's with the estimator (a real
+            # WSP), else the true one (the paper's controller reads the simulator)
+            w_c = meas_w[i] if estimator is not None else ws[i]
+            out, csts[i] = controller_step(
+                csts[i], dem, v_c, s_c, vs_c, p, wheel=(w_c, T_D[i], T_B[i])
+            )
             fifos[i].append((out.T_D_ref, out.T_B_ref))
             ref_d, ref_b = fifos[i].popleft()
             T_D[i] = lag_step(T_D[i], ref_d, dt, setup.drive)  # eq. (19)
@@ -245,6 +262,8 @@ def simulate_vehicle(
                     pos - offsets[i],
                     v_est if estimator is not None else np.nan,
                     meas[i] if meas is not None else np.nan,
+                    out.s_ref,
+                    out.v_s_ref,
                 )
             )
         if v <= sc.v_stop:
@@ -266,6 +285,8 @@ def simulate_vehicle(
                 x=e[:, 0],
                 v_est=e[:, 1] if estimator is not None else None,
                 R_omega_meas=e[:, 2] if sensors is not None else None,
+                s_ref=e[:, 3],
+                v_s_ref=e[:, 4],
             )
         )
     return out_traces

@@ -41,22 +41,40 @@ Fail-safe (a WSP must never make braking worse when something fails)
   demand it had, at least ``failsafe_brake`` [N m], and never releases; the
   protection loops keep working on that demand while the measurements are
   valid.  Leaving the fault is bumpless (the integrators track the demand).
-* Brake release supervision: the brake counts as *vented* while the
-  reference is below ``vent_fraction`` of the braking demand (above the
-  cut-off).  After ``max_vent_time`` of continuous venting (Open Rails: 7 s)
-  the brake gets the full demand (mode ``release_lockout``) until the driver
-  stops demanding braking.
+* Brake release supervision (the "safety timer" of EN 15595, which catches
+  a WSP that has failed, not a rail that carries little): the brake counts
+  as *vented* while the reference is below ``vent_fraction`` of the braking
+  demand (above the cut-off).  Venting is a failure only while the wheel is
+  not sliding (creepage below ``slide_fraction`` of the active reference:
+  the wheel rolls with the vehicle, so there is nothing to protect it
+  from).  After ``max_vent_time`` of such venting (Open Rails: 7 s) the brake
+  gets the full demand (mode ``release_lockout``) until the driver stops
+  demanding braking.  Venting while the wheel slides (the WSP holding it at
+  the reference on a rail that carries 10 % of the demand, for a whole stop)
+  is the WSP doing its job and never trips.
+
+References
+----------
+The active creepage (creep-velocity) reference is the fixed ``s_ref``
+(``v_s_ref``), the paper's, or, with ``seek_b.enabled`` (``seek_d``), the
+adhesion-seeking reference of :mod:`sdbm_ros.core.adhesion`.  Either way it
+reaches the loop through a rate limit (``ref_rate``), so a reference changed
+at runtime moves smoothly; a loop gain or time constant changed at runtime
+re-initialises the integrator so that the output is continuous (bumpless),
+for the loops with integral action.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 from typing import Any, Mapping
 
 import numpy as np
 
+from .adhesion import DRIVE_SEEK, force_estimate, seek_step, SeekParams, SeekState
 from .errors import check_keys, ConfigError
+from .vehicle import VehicleParams
 
 MODES = (
     'idle',
@@ -86,6 +104,12 @@ class LoopParams:
         which makes the creepage loop's gain independent of v (G_WR2 = G_WR1/v, eq. 39)
     v_ref : speed at which K_R applies when scheduled [m/s]
     v_sched_min : lowest speed used by the schedule [m/s]
+    T_F : measurement filter time constant [s]; 0 = none (the paper).  A first-order low-pass
+        on the error before the lead: the lead's high-frequency gain K_R T_V / T (with the
+        speed schedule, 20 times K_R at 44 m/s) turns a wheel-speed sensor's noise into a brake
+        reference that jumps by thousands of N m from one sample to the next, and the clip at 0
+        rectifies it into a mean torque that can hold a sliding wheel on the falling side
+        (measured: encoder noise of 0.02 rad/s held s = 0.12 against s_R = 0.02 on oil)
 
     """
 
@@ -96,9 +120,10 @@ class LoopParams:
     schedule: str = 'none'
     v_ref: float = 10.0
     v_sched_min: float = 0.5
+    T_F: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ('K_R', 'T_V', 'T', 'T_I', 'v_ref', 'v_sched_min'):
+        for name in ('K_R', 'T_V', 'T', 'T_I', 'v_ref', 'v_sched_min', 'T_F'):
             val = getattr(self, name)
             if (
                 isinstance(val, bool)
@@ -119,6 +144,8 @@ class LoopParams:
             )
         if self.T_I < 0:
             raise ConfigError(f'T_I must be >= 0 s (0 = no integral action), got {self.T_I}')
+        if self.T_F < 0:
+            raise ConfigError(f'T_F must be >= 0 s (0 = no measurement filter), got {self.T_F}')
         if self.schedule not in ('none', 'speed'):
             raise ConfigError(f"schedule must be 'none' or 'speed', got {self.schedule!r}")
         if self.v_ref <= 0 or self.v_sched_min <= 0:
@@ -129,7 +156,7 @@ class LoopParams:
         """Build one loop from a mapping (K_R, T_V, T, T_I, schedule, v_ref, v_sched_min)."""
         check_keys(
             data,
-            known=('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min'),
+            known=('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min', 'T_F'),
             required=('K_R', 'T_V', 'T'),
             where=where,
             what='controller parameter',
@@ -153,7 +180,7 @@ class LoopParams:
         """Return the loop parameters as a plain mapping (the YAML form)."""
         return {
             k: getattr(self, k)
-            for k in ('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min')
+            for k in ('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min', 'T_F')
         }
 
 
@@ -167,11 +194,25 @@ def lead_tustin(T_V: float, T: float, Ts: float) -> tuple[float, float, float]:
     return (cv + 1.0) / (c + 1.0), (1.0 - cv) / (c + 1.0), (1.0 - c) / (c + 1.0)
 
 
+def filter_tustin(T_F: float, Ts: float) -> tuple[float, float]:
+    """
+    Unit-gain low-pass 1/(T_F s + 1) by Tustin's rule.
+
+    Returns (b, a1) of y[k] = b (x[k] + x[k-1]) - a1 y[k-1]; T_F = 0 is the identity (b = 0.5,
+    a1 = 1 would not be: the caller skips the filter).
+    """
+    c = 2.0 * T_F / Ts
+    return 1.0 / (c + 1.0), (1.0 - c) / (c + 1.0)
+
+
 def controller_tf_z(loop: LoopParams, v: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Return the discrete controller C(z) as implemented by :class:`LoopState` (num, den in z)."""
     b0, b1, a1 = lead_tustin(loop.T_V, loop.T, Ts)
     num: np.ndarray = np.array([b0, b1]) * loop.gain(v)
     den: np.ndarray = np.array([1.0, a1])
+    if loop.T_F > 0:
+        fb, fa = filter_tustin(loop.T_F, Ts)
+        num, den = np.polymul(num, [fb, fb]), np.polymul(den, [1.0, fa])
     if loop.T_I > 0:
         r = Ts / loop.T_I
         num, den = np.polymul(num, [1.0 + r, -1.0]), np.polymul(den, [1.0, -1.0])
@@ -188,6 +229,9 @@ class LoopState:
     limiting: bool = False
     started: bool = False
     above_s: float = 0.0  # how long the limited output has stood at the demand [s]
+    u_prev: float = 0.0  # the last output [N m]
+    x_prev: float = 0.0  # the last raw error (the measurement filter's input)
+    key: tuple = ()  # the loop parameters of the last sample (a change is re-initialised)
 
 
 #: a limiting loop hands the wheel back the whole demand only after its output has stood at the
@@ -214,12 +258,18 @@ def loop_step(
     ``allow_limit=False`` forces tracking (low speed, fault, idle).
     """
     b0, b1, a1 = lead_tustin(loop.T_V, loop.T, Ts)
+    x = e  # the raw error; e below is the filtered one
+    if loop.T_F > 0:
+        fb, fa = filter_tustin(loop.T_F, Ts)
+        e = fb * (x + st.x_prev) - fa * st.e_prev if st.started else x
     e_prev, l_prev = (
         (st.e_prev, st.l_prev) if st.started else (e, e)
     )  # start at the lead's steady state
     lead = b0 * e + b1 * e_prev - a1 * l_prev
     K = loop.gain(v)
     y = K * lead
+    key = (loop.K_R, loop.T_V, loop.T, loop.T_I, loop.schedule, loop.v_ref, loop.v_sched_min,
+           loop.T_F)
     if loop.T_I <= 0.0:
         # the paper's structure: select-low of the demand and the lead compensator (54);
         # continuous in time, so it needs no tracking
@@ -229,17 +279,25 @@ def loop_step(
             l_prev=lead,
             limiting=allow_limit and 0.0 < demand and u < demand,
             started=True,
+            u_prev=u,
+            key=key,
+            x_prev=x,
         )
     limiting = st.limiting
+    integ0 = st.integ
+    if st.started and st.key and key != st.key and st.limiting:
+        # bumpless: parameters changed at runtime; the integrator takes the new lead's output so
+        # that this sample's output equals the last one
+        integ0 = st.u_prev - y * (1.0 + Ts / loop.T_I)
     if not allow_limit or demand <= 0.0:
         limiting = False
     elif not limiting and lead < 0.0:
         limiting = True  # about to pass the reference: take over at u ~ demand (no jump)
-    integ = st.integ
+    integ = integ0
     u = demand
     above = 0.0
     if limiting:
-        integ = st.integ + (Ts / loop.T_I) * y
+        integ = integ0 + (Ts / loop.T_I) * y
         u = y + integ
         if u >= demand:  # the wheel takes the whole demand again: stop limiting, once it lasts
             above = st.above_s + Ts
@@ -256,7 +314,8 @@ def loop_step(
     if u < 0.0:
         u, integ = 0.0, -y  # anti-windup: hold the integrator at the clip
     return u, LoopState(
-        e_prev=e, l_prev=lead, integ=integ, limiting=limiting, started=True, above_s=above
+        e_prev=e, l_prev=lead, integ=integ, limiting=limiting, started=True, above_s=above,
+        u_prev=u, key=key, x_prev=x,
     )
 
 
@@ -280,6 +339,19 @@ class ControllerParams:
     vent_fraction: float = (
         0.2  # the brake is vented while T_B,ref < vent_fraction * braking demand
     )
+    #: the wheel slides while its creepage exceeds this share of the active reference; venting
+    #: while it does not is what the release supervision times
+    slide_fraction: float = 0.5
+    #: fastest change of the active creepage reference [1/s] and creep-velocity reference
+    #: [m/s^2]: runtime changes and the seeking law reach the loop smoothly
+    ref_rate: float = 0.5
+    v_s_ref_rate: float = 5.0
+    seek_b: SeekParams = SeekParams(enabled=False)  # braking: seek the creep-force peak
+    seek_d: SeekParams = replace(DRIVE_SEEK, enabled=False)  # driving: seek the traction peak
+    #: the SDBM's wheel, for the creep-force estimate (eq. 2): moment of inertia I_C [kg m^2]
+    #: and load R k M g / n [N m per unit f_x]; the defaults are the paper's vehicle
+    wheel_inertia: float = field(default_factory=lambda: VehicleParams().I_C)
+    wheel_load: float = field(default_factory=lambda: VehicleParams().creep_torque_gain)
 
     def __post_init__(self) -> None:
         if not 0.0 < self.s_ref < 1.0:
@@ -297,6 +369,13 @@ class ControllerParams:
             raise ConfigError(
                 'failsafe_brake must be >= 0 N m, v_max > 0 m/s and demand_max > 0 N m'
             )
+        if not 0.0 < self.slide_fraction < 1.0 or self.ref_rate <= 0 or self.v_s_ref_rate <= 0:
+            raise ConfigError(
+                'slide_fraction must be in (0, 1), ref_rate and v_s_ref_rate > 0, got '
+                f'{self.slide_fraction}, {self.ref_rate}, {self.v_s_ref_rate}'
+            )
+        if self.wheel_inertia <= 0 or self.wheel_load <= 0:
+            raise ConfigError('wheel_inertia (kg m^2) and wheel_load (N m) must be > 0')
         if self.max_vent_time <= 0.0 or not 0.0 < self.vent_fraction < 1.0:
             raise ConfigError(
                 'max_vent_time must be > 0 s and vent_fraction in (0, 1), got '
@@ -319,8 +398,19 @@ class ControllerState:
     low_speed: bool = False
     mode: str = 'idle'
     last_brake_demand: float = 0.0  # N m, the newest valid braking demand (fail-safe)
-    vent_time: float = 0.0  # s of continuous brake venting while braking is demanded
+    vent_time: float = 0.0  # s of continuous brake venting while the wheel does not slide
     lockout: bool = False  # release supervision tripped: full demand until the driver releases
+    s_ref: float = math.nan  # the active creepage reference (after the rate limit; nan: unset)
+    v_s_ref: float = math.nan  # the active creep-velocity reference [m/s]
+    seek_b: SeekState = field(default_factory=SeekState)
+    seek_d: SeekState = field(default_factory=SeekState)
+    #: the force estimate's memory: the last two measured wheel speeds [rad/s], the last
+    #: creepage and creep velocity, and the last torques applied [N m]
+    omega_prev: float = math.nan
+    omega_prev2: float = math.nan
+    s_prev: float = math.nan
+    v_s_prev: float = math.nan
+    torques_prev: tuple = (math.nan, math.nan)
 
 
 @dataclass(frozen=True)
@@ -330,6 +420,8 @@ class ControllerOutput:
     T_D_ref: float  # N m, >= 0
     T_B_ref: float  # N m, >= 0
     mode: str
+    s_ref: float = math.nan  # the creepage reference the brake loop used [-]
+    v_s_ref: float = math.nan  # the creep-velocity reference the drive loop used [m/s]
 
 
 def measurements_plausible(v: float, s: float, v_s: float, p: ControllerParams) -> bool:
@@ -362,6 +454,7 @@ def controller_step(
     *,
     valid: bool = True,
     demand_valid: bool = True,
+    wheel: tuple[float, float, float] | None = None,
 ) -> tuple[ControllerOutput, ControllerState]:
     """
     One sample of the WSP/WKP controller.
@@ -371,6 +464,8 @@ def controller_step(
     v : vehicle velocity [m/s]; s : creepage [-]; v_s : creep velocity [m/s]
     valid : False when the node's measurements are stale
     demand_valid : False when the node's demand is stale (driver lost)
+    wheel : (omega [rad/s] as measured, T_D, T_B [N m] actually applied over the last interval),
+        for the creep-force estimate of the adhesion-seeking references; None: they hold
 
     """
     Ts = p.Ts
@@ -388,14 +483,54 @@ def controller_step(
     if ok:
         low = v < p.v_cutoff if not low else v < p.v_cutoff + p.v_cutoff_hyst
     lockout = st.lockout and brake_dem > 0.0  # ends when the driver releases the brake
-    e_b = (p.s_ref - s) if ok else 0.0
-    e_d = (v_s - p.v_s_ref) if ok else 0.0
+    # the creep-force coefficient from the wheel's balance (eq. 2), for the seeking laws
+    # at the previous sample, from the central difference of the wheel speed: its noise is then
+    # independent of that sample's creepage noise (a forward difference shares the newest
+    # sample's noise with the creepage, which biases the slope upwards: measured, encoder noise
+    # of 0.02 rad/s drove the reference to s = 0.12 on oil)
+    f_hat = math.nan
+    omega = math.nan
+    torques = (math.nan, math.nan)
+    if wheel is not None:
+        omega, T_D_act, T_B_act = wheel
+        torques = (T_D_act, T_B_act)
+        if math.isfinite(omega) and math.isfinite(st.omega_prev2):
+            f_hat = force_estimate(
+                (omega - st.omega_prev2) / (2.0 * Ts),
+                0.5 * (T_D_act + st.torques_prev[0]),
+                0.5 * (T_B_act + st.torques_prev[1]),
+                p.wheel_inertia,
+                p.wheel_load,
+            )
+    seek_on = ok and not low and not lockout
+    sb = seek_step(
+        st.seek_b, p.seek_b, f=f_hat, x=st.s_prev, dt=Ts,
+        adapt=seek_on and brake_dem > 0.0 and st.wsp.limiting and wheel is not None,
+    )
+    sd = seek_step(
+        st.seek_d, p.seek_d, f=-f_hat, x=-st.v_s_prev, dt=Ts,
+        adapt=ok and drive_dem > 0.0 and st.wkp.limiting and wheel is not None,
+    )
+    want_s = sb.reference(p.seek_b) if p.seek_b.enabled else p.s_ref
+    want_vs = -sd.reference(p.seek_d) if p.seek_d.enabled else p.v_s_ref
+    s_R = want_s if math.isnan(st.s_ref) else st.s_ref + max(
+        -p.ref_rate * Ts, min(p.ref_rate * Ts, want_s - st.s_ref)
+    )
+    v_s_R = want_vs if math.isnan(st.v_s_ref) else st.v_s_ref + max(
+        -p.v_s_ref_rate * Ts, min(p.v_s_ref_rate * Ts, want_vs - st.v_s_ref)
+    )
+    e_b = (s_R - s) if ok else 0.0
+    e_d = (v_s - v_s_R) if ok else 0.0
     v_use = v if ok else 0.0
     T_B, wsp = loop_step(
         st.wsp, e_b, brake_dem, v_use, p.wsp, Ts, allow_limit=ok and not low and not lockout
     )
     T_D, wkp = loop_step(st.wkp, e_d, drive_dem if ok else 0.0, v_use, p.wkp, Ts, allow_limit=ok)
-    vent = st.vent_time + Ts if (brake_dem > 0.0 and T_B < p.vent_fraction * brake_dem) else 0.0
+    # the safety timer: the brake vented while the wheel does not slide (nothing to protect it
+    # from: a failed WSP); a wheel held at its reference on a slippery rail resets it
+    sliding = ok and s >= p.slide_fraction * s_R
+    vented = brake_dem > 0.0 and T_B < p.vent_fraction * brake_dem
+    vent = st.vent_time + Ts if (vented and not sliding) else 0.0
     if vent > p.max_vent_time and not lockout:
         lockout = True  # the brake was vented too long: full demand from the next sample
     if not ok or not dem_ok:
@@ -412,7 +547,7 @@ def controller_step(
     else:
         mode = 'idle'
     return (
-        ControllerOutput(T_D_ref=T_D, T_B_ref=T_B, mode=mode),
+        ControllerOutput(T_D_ref=T_D, T_B_ref=T_B, mode=mode, s_ref=s_R, v_s_ref=v_s_R),
         ControllerState(
             wsp=wsp,
             wkp=wkp,
@@ -421,5 +556,14 @@ def controller_step(
             last_brake_demand=last_brake,
             vent_time=vent,
             lockout=lockout,
+            s_ref=s_R,
+            v_s_ref=v_s_R,
+            seek_b=sb,
+            seek_d=sd,
+            omega_prev=omega if math.isfinite(omega) else math.nan,
+            omega_prev2=st.omega_prev,
+            s_prev=s if ok else math.nan,
+            v_s_prev=v_s if ok else math.nan,
+            torques_prev=torques,
         ),
     )

@@ -29,7 +29,7 @@ import numpy as np
 
 from .actuators import ActuatorParams
 from .controller import controller_tf_z, ControllerParams, LoopParams
-from .linear import ParameterBox, pole, sigma_approx, sigma_max, worst_sigma_params
+from .linear import ParameterBox, pole, sigma_approx, sigma_full, sigma_max, worst_sigma_params
 from .vehicle import VehicleParams
 
 
@@ -204,9 +204,19 @@ def analyse_point(
     loop: LoopParams | None = None,
 ) -> PointResult:
     """Analyse loop ``kind`` at speed v and box point ``params``: poles, margins, bandwidth."""
-    sig = float(
-        sigma_approx(v, params['s0'], params['mu0'], params['A'], params['B'], params['k'])
-    )
+    if params.get('slope') == 'full':
+        # the adaptive reference's range (|s0| < 0.1, up to the peak and the rising side), where
+        # approximation (15) does not hold: the full Polach slope (12)-(13), which passes zero
+        # at the peak (the open-loop pole passes the origin) and turns the plant stable below it
+        from .creep import PolachParams
+
+        cp = PolachParams(mu0=params['mu0'], A=params['A'], B=params['B'],
+                          KA=params.get('KA', 250.0), KS=params.get('KS', 100.0))
+        sig = float(sigma_full(v, params['s0'], cp, params['k']))
+    else:
+        sig = float(
+            sigma_approx(v, params['s0'], params['mu0'], params['A'], params['B'], params['k'])
+        )
     p = float(pole(sig, spec.vehicle))
     num, den = open_loop(kind, v, p, spec, loop)
     zp = closed_loop_poles(num, den)
@@ -302,10 +312,17 @@ def verify_loop(
     loop = loop or loop_params(kind, spec)
     sp = spec if n_v is None else replace(spec, n_v=n_v)
     corners = list(spec.box.corners())
+    # the adaptive reference's creepage range below the box's (eq. 15 needs s0 >= 0.1): every
+    # corner of the rail at creepages from the seeking law's lowest reference up to the box
+    seek = spec.controller.seek_b if kind == 'wsp' else None
+    extra = []
+    if seek is not None and seek.enabled and seek.lo < spec.box.s0[0]:
+        for s0 in np.geomspace(seek.lo, spec.box.s0[0], 6)[:-1]:
+            extra += [{**c, 's0': float(s0), 'slope': 'full'} for c in corners]
     points: list[PointResult] = []
     for v in speed_grid(sp):
         v = float(v)
-        cand = corners + [worst_sigma_params(v, spec.box)]
+        cand = corners + [worst_sigma_params(v, spec.box)] + extra
         res = [analyse_point(kind, v, c, spec, margins=False, loop=loop) for c in cand]
         # margins where they matter: the extreme poles and anything unstable
         order = np.argsort([r.pole for r in res])
@@ -436,12 +453,12 @@ def nonlinear_tracking(
     if kind == 'wsp':
         tr = simulate(setup, cp, lambda t: -demand, v0=20.0, duration=80.0)
         active = tr.mode == 'slide_protection'
-        err = tr.s - p.s_ref
+        err = tr.s - tr.s_ref  # against the reference the loop used (fixed or adaptive)
         bands = {'': tr.v > v_split, 'low_speed': (tr.v > p.v_cutoff) & (tr.v <= v_split)}
     else:
         tr = simulate(setup, cp, lambda t: demand, v0=1.0, duration=15.0)
         active = tr.mode == 'skid_protection'
-        err = tr.v_s - p.v_s_ref
+        err = tr.v_s - tr.v_s_ref
         bands = {'': np.ones_like(active)}
     if not active.any():
         return {'active': False}

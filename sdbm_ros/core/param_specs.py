@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .actuators import ActuatorParams
+from .adhesion import DRIVE_SEEK, SeekParams
 from .controller import ControllerParams, LoopParams
 from .creep import PolachParams
 from .errors import ConfigError
@@ -121,6 +122,35 @@ def _lockstep() -> ParamSpec:
     )
 
 
+def _seek(prefix: str, d, what: str, unit: str, rate_unit: str) -> list[ParamSpec]:
+    """The adhesion-seeking law of one loop (core/adhesion.py), defaults from ``d``."""
+    return [
+        ParamSpec(f'{prefix}.enabled', d.enabled,
+                  f'{what}: seek the creep-force peak (false: the fixed reference, the paper)'),
+        ParamSpec(f'{prefix}.start', d.start, f'{what}: where the seeking starts', unit,
+                  0.001, 50.0),
+        ParamSpec(f'{prefix}.lo', d.lo, f'{what}: lowest reference', unit, 0.001, 50.0),
+        ParamSpec(f'{prefix}.hi', d.hi, f'{what}: highest reference', unit, 0.001, 50.0),
+        ParamSpec(f'{prefix}.dither', d.dither,
+                  f'{what}: dither amplitude, share of the reference', '', 0.0, 0.49),
+        ParamSpec(f'{prefix}.dither_hz', d.dither_hz, f'{what}: dither frequency', 'Hz',
+                  0.05, 20.0),
+        ParamSpec(f'{prefix}.avg_periods', d.avg_periods,
+                  f'{what}: averaging of the slope estimate, in dither periods', '', 0.5, 50.0),
+        ParamSpec(f'{prefix}.gain', d.gain,
+                  f'{what}: adaptation speed (relative change per second at elasticity 1)',
+                  '1/s', 0.0, 100.0),
+        ParamSpec(f'{prefix}.rate_max', d.rate_max, f'{what}: fastest change of the reference',
+                  rate_unit, 1e-4, 100.0),
+        ParamSpec(f'{prefix}.margin', d.margin,
+                  f'{what}: stand where the elasticity s df/ds / f is -margin '
+                  '(0 = the peak, > 0 past it)', '', -0.5, 0.9),
+        ParamSpec(f'{prefix}.min_excitation', d.min_excitation,
+                  f"{what}: least variance of the measured variable, share of the dither's, "
+                  'for a slope estimate to count', '', 0.001, 1.0),
+    ]
+
+
 def _actuator(kind: str, tau: float, T_max: float, failsafe: str, what: str) -> list[ParamSpec]:
     return [
         _rate(),
@@ -166,7 +196,8 @@ def _actuator(kind: str, tau: float, T_max: float, failsafe: str, what: str) -> 
 
 
 def _loop(
-    prefix: str, K_R: float, T_V: float, T: float, T_I: float, schedule: str, what: str
+    prefix: str, K_R: float, T_V: float, T: float, T_I: float, schedule: str, what: str,
+    T_F: float = 0.0,
 ) -> list[ParamSpec]:
     return [
         ParamSpec(
@@ -200,6 +231,15 @@ def _loop(
             's',
             0.0,
             100.0,
+        ),
+        ParamSpec(
+            f'{prefix}.T_F',
+            T_F,
+            f'{what}: measurement filter time constant (0 = none, the paper); against sensor '
+            'noise through the lead',
+            's',
+            0.0,
+            1.0,
         ),
         ParamSpec(
             f'{prefix}.schedule',
@@ -407,10 +447,58 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
             0.01,
             0.99,
         ),
+        ParamSpec(
+            'slide_fraction',
+            0.5,
+            'release supervision: the wheel slides while its creepage exceeds this share of the '
+            'active reference; venting while it does not is timed against max_vent_time',
+            '',
+            0.01,
+            0.99,
+        ),
+        ParamSpec(
+            'ref_rate',
+            0.5,
+            'fastest change of the active creepage reference (runtime changes, seeking)',
+            '1/s',
+            0.001,
+            100.0,
+        ),
+        ParamSpec(
+            'v_s_ref_rate',
+            5.0,
+            'fastest change of the active creep-velocity reference',
+            'm/s^2',
+            0.001,
+            1000.0,
+        ),
+        ParamSpec(
+            'wheel.I_C',
+            VehicleParams().I_C,
+            "the SDBM's moment of inertia I_C, eq. (9), for the creep-force estimate "
+            "(the plant's vehicle: (lam - 1) M R^2 / n)",
+            'kg m^2',
+            0.01,
+            1e5,
+        ),
+        ParamSpec(
+            'wheel.load',
+            VehicleParams().creep_torque_gain,
+            'the wheel torque per unit creep-force coefficient, R k M g / n, eq. (2), for the '
+            'creep-force estimate',
+            'N m',
+            1.0,
+            1e7,
+        ),
+        *_seek('s_seek', SeekParams(), 'adhesion-seeking creepage reference (braking)', '',
+               '1/s'),
+        *_seek('v_s_seek', DRIVE_SEEK, 'adhesion-seeking creep-velocity reference |v_s,R| '
+               '(driving)', 'm/s', 'm/s^2'),
         _skew(),
         _lockstep(),
         *_loop(
-            'wsp', 62000.0, 0.13, 0.0065, 0.5, 'speed', 'wheelslide protection (creepage loop)'
+            'wsp', 62000.0, 0.13, 0.0065, 0.5, 'speed', 'wheelslide protection (creepage loop)',
+            T_F=0.015,
         ),
         *_loop(
             'wkp', 9100.0, 0.021, 0.005, 0.5, 'none', 'wheelskid protection (creep-velocity loop)'
@@ -842,6 +930,10 @@ def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
             v_cutoff=vals['v_cutoff'],
             v_cutoff_hyst=vals['v_cutoff_hyst'],
             rate_hz=vals['rate_hz'],
+            seek_b=SeekParams(**_sub(vals, 's_seek')) if 's_seek.enabled' in vals
+            else SeekParams(enabled=False),
+            seek_d=SeekParams(**_sub(vals, 'v_s_seek')) if 'v_s_seek.enabled' in vals
+            else SeekParams(**{**DRIVE_SEEK.as_dict(), 'enabled': False}),
             **{
                 k: vals[k]
                 for k in (
@@ -850,9 +942,14 @@ def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
                     'demand_max',
                     'max_vent_time',
                     'vent_fraction',
+                    'slide_fraction',
+                    'ref_rate',
+                    'v_s_ref_rate',
                 )
                 if k in vals
             },
+            **({'wheel_inertia': vals['wheel.I_C']} if 'wheel.I_C' in vals else {}),
+            **({'wheel_load': vals['wheel.load']} if 'wheel.load' in vals else {}),
         )
     except ConfigError:
         raise

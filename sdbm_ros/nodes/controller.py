@@ -1,14 +1,18 @@
 """
 ``controller``: wheelslide (WSP) and wheelskid (WKP) protection, thin over the core.
 
-Subscribes ``driver/torque_demand``, ``vehicle/velocity`` and ``wheel/creep``;
-publishes ``drive/torque_ref``, ``brake/torque_ref`` (every tick) and
+Subscribes ``driver/torque_demand``, ``vehicle/velocity`` and ``wheel/creep``,
+and for the adhesion-seeking references the wheel speed (``wheel/velocity``, or
+``sensor/wheel_speed`` with ``speed_source: estimate``) and the actual torques
+(``brake/torque``, ``drive/torque``); publishes ``drive/torque_ref``, ``brake/torque_ref`` (every tick) and
 ``controller/mode`` (on change).  All control logic, the fail-safe rules
 included, is :func:`sdbm_ros.core.controller.controller_step`.
 
 Event driven (:mod:`sdbm_ros.core.schedule`): tick k runs when the plant's
 sample y_k (vehicle/velocity and wheel/creep stamped t_k) is in; with
-``lockstep`` it also waits for demand_k.  A steady-clock watchdog runs the
+``lockstep`` it also waits for demand_k, the wheel speed of t_k and the torques
+applied over the last interval (the actuators' answers stamped t_{k-2}, which
+the plant applied from t_{k-1} to t_k), exactly as the offline loop uses them.  A steady-clock watchdog runs the
 loop in ``fault`` when the measurements stop (so the brake still gets the
 full demand), and flags the demand stale after ``demand_timeout``.
 """
@@ -63,6 +67,18 @@ class ControllerNode(SdbmNode):
         self.pub_d = self.create_publisher(WrenchStamped, 'drive/torque_ref', PERIODIC_PUB_QOS)
         self.pub_b = self.create_publisher(WrenchStamped, 'brake/torque_ref', PERIODIC_PUB_QOS)
         self.pub_mode = self.create_publisher(String, 'controller/mode', STATE_QOS)
+        # the wheel's speed and the actual torques: the creep-force estimate of the seeking laws
+        self.add_input(
+            'omega',
+            TwistStamped,
+            'sensor/wheel_speed' if est else 'wheel/velocity',
+            ('twist.angular.y',),
+            [(-BIG, BIG)],
+            self._on_aux,
+        )
+        for name, topic in (('T_D', 'drive/torque'), ('T_B', 'brake/torque')):
+            self.add_input(name, WrenchStamped, topic, ('wrench.torque.y',), [(-BIG, BIG)],
+                           self._on_aux)
         self._codec = StampedCodec(WRENCH)
         self.state = ControllerState()
         self._last_mode = None
@@ -85,6 +101,31 @@ class ControllerNode(SdbmNode):
         self.demand_bad = False
         if self.lockstep:
             self._advance()
+
+    def _on_aux(self, stamp: int) -> None:
+        if self.lockstep:
+            self._advance()
+
+    def _wheel_at(self, t: int | None):
+        """(omega, T_D, T_B) for the tick stamped ``t`` (wall time: None, the newest)."""
+        sl = self.slots
+        nan = float('nan')
+        if t is None:
+            return self._wheel_now(None)
+        w = sl['omega'].at(t)
+        prev = t - 2 * self.period_ns
+        if prev < 0:
+            return (w[0] if w else nan, 0.0, 0.0)  # nothing applied yet: the offline loop's zeros
+        d, b = sl['T_D'].at(prev), sl['T_B'].at(prev)
+        return (w[0] if w else nan, d[0] if d else nan, b[0] if b else nan)
+
+    def _wheel_now(self, stamp: int | None):
+        """Wall time: the wheel speed of this sample (else the newest) and the newest torques."""
+        sl = self.slots
+        nan = float('nan')
+        w = (sl['omega'].at(stamp) if stamp is not None else None) or sl['omega'].latest
+        d, b = sl['T_D'].latest, sl['T_B'].latest
+        return (w[0] if w else nan, d[0] if d else 0.0, b[0] if b else 0.0)
 
     def _on_sample(self, stamp: int) -> None:
         if self.lockstep:
@@ -109,7 +150,7 @@ class ControllerNode(SdbmNode):
             self.stats.missed += (stamp - self.last_t) // self.period_ns - 1
         vv, cc = v.at(stamp), c.at(stamp)
         nan = float('nan')
-        self._tick(stamp, vv[0] if vv else nan, cc if cc else (nan, nan))
+        self._tick(stamp, vv[0] if vv else nan, cc if cc else (nan, nan), wheel=self._wheel_now(stamp))
 
     def _advance(self) -> None:
         sl = self.slots
@@ -118,12 +159,18 @@ class ControllerNode(SdbmNode):
             t = self.k_next * self.period_ns
             if not (sl['v'].has(t) and sl['creep'].has(t) and sl['demand'].has(t)):
                 return
+            prev = t - 2 * self.period_ns
+            if not sl['omega'].has(t) or (
+                prev >= 0 and not (sl['T_D'].has(prev) and sl['T_B'].has(prev))
+            ):
+                return
             v, c, d = sl['v'].at(t), sl['creep'].at(t), sl['demand'].at(t)
             self._tick(
                 t,
                 v[0] if v else nan,
                 c if c else (nan, nan),
                 demand=(d[0] if d else nan, d is not None),
+                wheel=self._wheel_at(t),
             )
             self.k_next += 1
 
@@ -158,6 +205,7 @@ class ControllerNode(SdbmNode):
         *,
         demand: tuple[float, bool] | None = None,
         lateness: int = 0,
+        wheel: tuple[float, float, float] | None = None,
     ) -> None:
         """
         One controller sample stamped ``t_ns``.
@@ -187,7 +235,9 @@ class ControllerNode(SdbmNode):
             T_D, T_B, mode = 0.0, 0.0, 'idle'  # start-up: nothing measured and nothing asked
         else:
             s, v_s = creep
-            out, self.state = controller_step(self.state, value, v, s, v_s, p, demand_valid=ok)
+            out, self.state = controller_step(
+                self.state, value, v, s, v_s, p, demand_valid=ok, wheel=wheel
+            )
             T_D, T_B, mode = out.T_D_ref, out.T_B_ref, out.mode
         if math.isfinite(v):
             self.set_fault('measurements', None)
