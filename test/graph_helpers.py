@@ -33,6 +33,10 @@ TOPICS = {  # relative name -> (type, fields to keep)
     'brake/torque_ref': ('geometry_msgs/msg/WrenchStamped', lambda m: (m.wrench.torque.y,)),
     'drive/torque': ('geometry_msgs/msg/WrenchStamped', lambda m: (m.wrench.torque.y,)),
     'brake/torque': ('geometry_msgs/msg/WrenchStamped', lambda m: (m.wrench.torque.y,)),
+    'controller/reference': (
+        'geometry_msgs/msg/Vector3Stamped',
+        lambda m: (m.vector.x, m.vector.y),
+    ),
 }
 
 

@@ -14,10 +14,10 @@ def test_sweep_over_sets_checks_every_run(sdbm_cmd, tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     runs = {x['condition']: x for x in json.loads(r.stdout)['runs']}
     assert set(runs) == {'fig6', 'fig7'}
-    assert (
-        abs(runs['fig6']['slide_mean_s'] - 0.3) < 0.02
-        and abs(runs['fig6']['skid_mean_v_s'] + 3.0) < 0.05
-    )
+    # the adhesion-seeking references: near the creep-force peak (s < 0.1, |v_s| < 1 m/s), most of
+    # the adhesion used
+    assert runs['fig6']['slide_mean_s'] < 0.1 and -1.0 < runs['fig6']['skid_mean_v_s'] < 0.0
+    assert runs['fig6']['adhesion_utilisation'] > 0.9
     assert runs['fig6']['lockups'] == 0 and (tmp_path / 'fig6' / 'metadata.yaml').exists()
     # the kept bags are ordinary bags for the other tools
     r = subprocess.run(

@@ -21,11 +21,27 @@ end: {standstill_hold: 0.5, max_duration: 60.0}
 
 
 def test_analyze_vehicle_measures_true_and_measured_speed(sdbm_cmd, tmp_path):
+    """
+    The paper's fixed s_R = 0.3 (the leading wheels slide and clean the leaves).
+
+    And the shipped adhesion-seeking reference: the stop close to the ideal.
+    """
     (tmp_path / 'short_patch.yaml').write_text(TRACK)
     sc = tmp_path / 'short_vehicle.yaml'
     sc.write_text(SCENARIO.replace('TRACK', str(tmp_path / 'short_patch.yaml')))
+    cmd = [sdbm_cmd, 'analyze', 'vehicle', '--scenario', str(sc), '--noise', '0.0', '--json']
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    for row in json.loads(r.stdout)['rows']:
+        assert row['extension'] < 0.1, row  # within 10 % of the ideal stop
+        assert max(x for x in row['slide_mean_s'] if x is not None) < 0.1  # near the peak
+    fixed = tmp_path / 'fixed.yaml'  # the shipped loops with the paper's fixed references
+    fixed.write_text(
+        '/**/controller:\n  ros__parameters:\n'
+        '    s_seek: {enabled: false}\n    v_s_seek: {enabled: false}\n'
+    )
     r = subprocess.run(
-        [sdbm_cmd, 'analyze', 'vehicle', '--scenario', str(sc), '--noise', '0.0', '--json'],
+        [*cmd, '--params', str(fixed)],
         capture_output=True,
         text=True,
         timeout=300,

@@ -152,7 +152,8 @@ def test_run_plot_has_the_mode_band_the_cut_off_and_the_run_references(tmp_path)
     from sdbm_ros.tools.bag_cli import plot_run
 
     _, setup, _ = load_design_config(config_path('design.yaml'))
-    setup = replace(setup, controller=replace(setup.controller, s_ref=0.25))
+    c = setup.controller
+    setup = replace(setup, controller=replace(c, s_ref=0.25, seek_b=replace(c.seek_b, enabled=False)))
     sc = load_scenario('fig6')
     bag = trace_to_bag(
         simulate_scenario(setup, sc),
@@ -171,6 +172,6 @@ def test_run_plot_has_the_mode_band_the_cut_off_and_the_run_references(tmp_path)
     assert s_line and np.nanmax(s_line[0].get_ydata()) == pytest.approx(
         0.25
     )  # the run's own reference
-    assert 'recorded parameters' in s_line[0].get_label()
+    assert 'as used' in s_line[0].get_label()  # the controller's published reference
     for a in (v_ax, tq_ax):  # legends outside the data
         assert a.get_legend().get_bbox_to_anchor().x0 > a.get_window_extent().x1 - 1

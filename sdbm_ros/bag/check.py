@@ -94,25 +94,33 @@ class Criteria:
     max_lockups: int = 0
     max_runaway_skids: int = 0
     max_slide_tracking_error: float = 0.05  # |mean s - s_R|
-    min_uic_share: float = 0.5  # of adhesion-limited braking above cut-off with s > 0.1
+    #: of adhesion-limited braking above cut-off with s > 0.1; reported, judged only when set:
+    #: it rewards a creepage far past the creep-force peak, which the Polach rails punish (the
+    #: adhesion-seeking reference holds s = 0.01-0.08 on them, and uses 0.9-0.98 of the adhesion)
+    min_uic_share: float | None = None
     max_skid_tracking_error: float = 0.5  # |mean v_s - v_s,R| [m/s]
     max_brake_release_s: float = 7.5
     max_missing_fraction: float = 0.02
     min_on_time: float = 0.999  # share of the plant's ticks within half a period of schedule
     max_stopping_distance_m: float | None = None
     max_stopping_time_s: float | None = None
-    min_adhesion_utilisation: float | None = None
+    #: mean f_x / f_x,peak in slide protection: 0.85 is the figure commonly quoted for the UIC
+    #: 541-05 low-adhesion test (this package's default; the leaflet is not quoted here)
+    min_adhesion_utilisation: float | None = 0.85
     # a track's sudden drops: back in band |s - s_R| <= recovery_band for recovery_hold s
     recovery_band: float = 0.05
     recovery_hold: float = 0.5  # s
     max_recovery_s: float | None = None  # s, optional limit on the time back to the band
+    #: the criteria a file set (not a criterion): a default limit on a figure that cannot be
+    #: measured is reported, a limit the user set fails
+    given: frozenset = frozenset()
 
     @classmethod
     def from_file(cls, path) -> 'Criteria':
         data = load_yaml(path) or {}
         if not isinstance(data, Mapping):
             raise ConfigError(f'{path}: expected a mapping of criteria')
-        known = {f.name: f for f in fields(cls)}
+        known = {f.name: f for f in fields(cls) if f.name != 'given'}
         unknown = set(data) - set(known)
         if unknown:
             raise ConfigError(
@@ -126,7 +134,7 @@ class Criteria:
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
                 raise ConfigError(f'{path}: {k} must be a number, got {v!r}')
             kw[k] = v
-        c = cls(**kw)
+        c = cls(**kw, given=frozenset(kw))
         c.creep_params()  # validate
         return c
 
@@ -159,9 +167,17 @@ def references(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[dict[str, n
             for ts, v in run.param_steps('controller', name)
             if isinstance(v, (int, float))
         ]
+        used = _used_reference(run, name, t)
         if given is not None:
             vals[name] = np.full(t.shape, float(given))
             info[name] = {'values': [float(given)], 'source': 'criteria'}
+        elif used is not None:
+            vals[name] = used
+            info[name] = {
+                'values': [float(np.min(used)), float(np.max(used))],
+                'source': f'{run.ns.rstrip("/")}/controller/reference (the reference the loop '
+                'used at each sample; values: its range)',
+            }
         elif steps:
             times = np.array([ts for ts, _ in steps])
             x = np.array([v for _, v in steps])
@@ -178,6 +194,16 @@ def references(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[dict[str, n
                 'source': 'default (no controller parameters in the bag)',
             }
     return vals, info
+
+
+def _used_reference(run: SdbmRun, name: str, t: np.ndarray) -> np.ndarray | None:
+    """The controller's published reference at the sample times ``t`` (None if not recorded)."""
+    col = {'s_ref': 's_R', 'v_s_ref': 'v_s_R'}.get(name)
+    if col is None or not run.has('controller/reference'):
+        return None
+    ser = run.series['controller/reference']
+    idx = np.clip(np.searchsorted(ser.t, t, side='right') - 1, 0, ser.t.size - 1)
+    return ser.cols[col][idx]
 
 
 def rail_conditions(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[list, str | None]:
@@ -689,7 +715,11 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
     share = r['uic_share_s_above_0p1']['adhesion_limited']
     # judged when the wheel was adhesion-limited long enough to settle: a wheel that the rail
     # carried (a trailing wheel on cleaned rail) has a few labelled samples at most
-    if share is not None and r['uic_share_s_above_0p1']['adhesion_limited_time_s'] >= c.settle:
+    if (
+        c.min_uic_share is not None
+        and share is not None
+        and r['uic_share_s_above_0p1']['adhesion_limited_time_s'] >= c.settle
+    ):
         add(
             'UIC 541-05 share of adhesion-limited braking with s > 0.1',
             share,
@@ -763,8 +793,10 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
                 rec is not None and rec <= c.max_recovery_s,
                 's',
             )
-    if c.min_adhesion_utilisation is not None:
-        u = r['adhesion_utilisation']['mean']
+    u = r['adhesion_utilisation']['mean']
+    if c.min_adhesion_utilisation is not None and (
+        u is not None or 'min_adhesion_utilisation' in c.given
+    ):
         add(
             'adhesion utilisation',
             u

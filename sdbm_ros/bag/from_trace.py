@@ -68,6 +68,7 @@ def trace_to_bag(
         'sensor/wheel_speed': trace.R_omega_meas is not None,
         'estimate/velocity': trace.v_est is not None,
         'estimate/creep': False,
+        'controller/reference': trace.s_ref is not None,
     }
     topics = {
         t.name: t.type
@@ -130,6 +131,11 @@ def trace_to_bag(
                 msgs['sensor/wheel_speed'] = twist(meas, meas / R)
             if trace.v_est is not None:
                 msgs['estimate/velocity'] = twist(trace.v_est[i], 0.0)
+            if trace.s_ref is not None:
+                msgs['controller/reference'] = Vector3Stamped(
+                    header=hdr,
+                    vector=Vector3(x=float(trace.s_ref[i]), y=float(trace.v_s_ref[i]), z=0.0),
+                )
             for rel, m in msgs.items():
                 w.write(f'{ns}/{rel}', ts.serialize_cdr(m, topics[rel]), ns_t)
     return Path(directory)

@@ -143,14 +143,16 @@ class SeekState:
     f_mean: float = 0.0  # averaged force coefficient
     slope: float = math.nan  # the last estimate df/dx (nan: not enough excitation)
 
-    def reference(self, p: SeekParams) -> float:
+    def reference(self, p: SeekParams, hi: float | None = None) -> float:
         """Return the reference with its dither (the centre alone before the loop starts)."""
-        c = p.start if math.isnan(self.centre) else self.centre
+        top = p.hi if hi is None else max(min(p.hi, hi), p.lo)
+        c = min(p.start if math.isnan(self.centre) else self.centre, top)
         return c * (1.0 + p.dither * math.sin(self.phase))
 
 
 def seek_step(
-    st: SeekState, p: SeekParams, *, f: float, x: float, dt: float, adapt: bool
+    st: SeekState, p: SeekParams, *, f: float, x: float, dt: float, adapt: bool,
+    hi: float | None = None,
 ) -> SeekState:
     """
     One sample of the seeking law.
@@ -159,14 +161,16 @@ def seek_step(
     braking, traction force when driving); ``x``: the loop's measured variable (creepage when
     braking, |creep velocity| when driving); ``adapt``: the loop is limiting (the wheel is on the
     reference) and the measurements are valid.  While not adapting the centre holds, the dither
-    stops and the estimate restarts when adapting starts again.
+    stops and the estimate restarts when adapting starts again.  ``hi`` lowers the upper bound
+    (the controller's s_ref or |v_s,R|: the highest reference the seeking may choose).
     """
     if not p.enabled:
         return st
     if not adapt or not (math.isfinite(f) and math.isfinite(x)):
         return replace(st, phase=0.0, lp_f=math.nan, lp_x=math.nan, c_fx=0.0, c_xx=0.0,
                        slope=math.nan)
-    centre = p.start if math.isnan(st.centre) else st.centre
+    top = p.hi if hi is None else max(min(p.hi, hi), p.lo)
+    centre = min(p.start, top) if math.isnan(st.centre) else min(st.centre, top)
     w = 2.0 * math.pi * p.dither_hz
     a_hp = min(w * dt, 1.0)  # the high-pass corner at the dither frequency
     a_avg = min(dt * p.dither_hz / p.avg_periods, 1.0)
@@ -186,7 +190,7 @@ def seek_step(
         elasticity = slope * centre / f_mean
         drive = max(-1.0, min(1.0, elasticity + p.margin))
         rate = max(-p.rate_max, min(p.rate_max, p.gain * centre * drive))
-        centre = min(max(centre + rate * dt, p.lo), p.hi)
+        centre = min(max(centre + rate * dt, p.lo), top)
     return SeekState(
         centre=centre,
         phase=(st.phase + w * dt) % (2.0 * math.pi),

@@ -51,13 +51,18 @@ Fail-safe (a WSP must never make braking worse when something fails)
   gets the full demand (mode ``release_lockout``) until the driver stops
   demanding braking.  Venting while the wheel slides (the WSP holding it at
   the reference on a rail that carries 10 % of the demand, for a whole stop)
-  is the WSP doing its job and never trips.
+  is the WSP doing its job and never trips; venting while the creepage stays
+  more than ``held_band`` above the reference (the venting does not bring the
+  wheel back: the WSP's output contradicts the wheel) is timed like venting
+  while the wheel rolls.
 
 References
 ----------
 The active creepage (creep-velocity) reference is the fixed ``s_ref``
 (``v_s_ref``), the paper's, or, with ``seek_b.enabled`` (``seek_d``), the
-adhesion-seeking reference of :mod:`sdbm_ros.core.adhesion`.  Either way it
+adhesion-seeking reference of :mod:`sdbm_ros.core.adhesion`, which then never
+exceeds ``s_ref`` (``|v_s_ref|``): the fixed reference becomes the highest one
+the seeking may choose.  Either way it
 reaches the loop through a rate limit (``ref_rate``), so a reference changed
 at runtime moves smoothly; a loop gain or time constant changed at runtime
 re-initialises the integrator so that the output is continuous (bumpless),
@@ -238,7 +243,10 @@ class LoopState:
 #: demand this long [s]: one noisy sample of a measured speed must not throw away what the
 #: integrator holds (found with the sensor models: without it, encoder noise of 0.02 rad/s made
 #: the loop let go every few samples and hold s at 0.45 for s_R = 0.3)
-EXIT_HOLD_S = 0.05
+#: (0.25 s, up from 0.05: near the creep-force peak a demand that the rail just carries makes the
+#: output touch the demand every few samples; while the hold runs the wheel gets the whole demand
+#: anyway, so a longer hold changes the mode's flapping, not the torque)
+EXIT_HOLD_S = 0.25
 
 
 def loop_step(
@@ -250,22 +258,33 @@ def loop_step(
     Ts: float,
     *,
     allow_limit: bool = True,
+    ref: float = 0.0,
+    may_engage: bool = True,
 ) -> tuple[float, LoopState]:
     """
     One controller sample.  Returns (torque reference in [0, demand] [N m], new state).
 
     ``demand`` >= 0 is this actuator's share of the driver's demand.
-    ``allow_limit=False`` forces tracking (low speed, fault, idle).
+    ``allow_limit=False`` forces tracking (low speed, fault, idle); ``may_engage=False`` keeps
+    a loop that does not limit from starting to (the wheel does not slip in this loop's sense
+    yet: a wheel that comes out of traction into braking has a falling, negative creepage).
+    ``ref``: the reference's part of ``e`` (e = ref - measured).  The lead (54) and the
+    measurement filter act on the measured part only and the reference enters proportionally
+    (set-point weighting): the feedback loop, its poles and margins are those of (54), but a
+    reference that moves (a runtime change, the seeking law and its dither) is not
+    differentiated by the lead (K_R T_V dr/dt kicked the brake to 0 and the full demand).
     """
     b0, b1, a1 = lead_tustin(loop.T_V, loop.T, Ts)
-    x = e  # the raw error; e below is the filtered one
+    x = e - ref  # the measured part, raw; e below is it filtered
+    e = x
     if loop.T_F > 0:
         fb, fa = filter_tustin(loop.T_F, Ts)
         e = fb * (x + st.x_prev) - fa * st.e_prev if st.started else x
     e_prev, l_prev = (
         (st.e_prev, st.l_prev) if st.started else (e, e)
     )  # start at the lead's steady state
-    lead = b0 * e + b1 * e_prev - a1 * l_prev
+    lead_m = b0 * e + b1 * e_prev - a1 * l_prev
+    lead = lead_m + ref
     K = loop.gain(v)
     y = K * lead
     key = (loop.K_R, loop.T_V, loop.T, loop.T_I, loop.schedule, loop.v_ref, loop.v_sched_min,
@@ -273,10 +292,14 @@ def loop_step(
     if loop.T_I <= 0.0:
         # the paper's structure: select-low of the demand and the lead compensator (54);
         # continuous in time, so it needs no tracking
-        u = min(max(y, 0.0), demand) if (allow_limit and demand > 0.0) else demand
+        u = (
+            min(max(y, 0.0), demand)
+            if (allow_limit and demand > 0.0 and (may_engage or st.limiting))
+            else demand
+        )
         return u, LoopState(
             e_prev=e,
-            l_prev=lead,
+            l_prev=lead_m,
             limiting=allow_limit and 0.0 < demand and u < demand,
             started=True,
             u_prev=u,
@@ -291,7 +314,7 @@ def loop_step(
         integ0 = st.u_prev - y * (1.0 + Ts / loop.T_I)
     if not allow_limit or demand <= 0.0:
         limiting = False
-    elif not limiting and lead < 0.0:
+    elif not limiting and lead < 0.0 and may_engage:
         limiting = True  # about to pass the reference: take over at u ~ demand (no jump)
     integ = integ0
     u = demand
@@ -314,7 +337,7 @@ def loop_step(
     if u < 0.0:
         u, integ = 0.0, -y  # anti-windup: hold the integrator at the clip
     return u, LoopState(
-        e_prev=e, l_prev=lead, integ=integ, limiting=limiting, started=True, above_s=above,
+        e_prev=e, l_prev=lead_m, integ=integ, limiting=limiting, started=True, above_s=above,
         u_prev=u, key=key, x_prev=x,
     )
 
@@ -342,6 +365,9 @@ class ControllerParams:
     #: the wheel slides while its creepage exceeds this share of the active reference; venting
     #: while it does not is what the release supervision times
     slide_fraction: float = 0.5
+    #: ... and while it stays within this much [-] above the reference (venting that does not
+    #: bring the wheel back is timed too)
+    held_band: float = 0.1
     #: fastest change of the active creepage reference [1/s] and creep-velocity reference
     #: [m/s^2]: runtime changes and the seeking law reach the loop smoothly
     ref_rate: float = 0.5
@@ -369,6 +395,8 @@ class ControllerParams:
             raise ConfigError(
                 'failsafe_brake must be >= 0 N m, v_max > 0 m/s and demand_max > 0 N m'
             )
+        if not 0.0 < self.held_band < 1.0:
+            raise ConfigError(f'held_band must be in (0, 1), got {self.held_band}')
         if not 0.0 < self.slide_fraction < 1.0 or self.ref_rate <= 0 or self.v_s_ref_rate <= 0:
             raise ConfigError(
                 'slide_fraction must be in (0, 1), ref_rate and v_s_ref_rate > 0, got '
@@ -503,16 +531,19 @@ def controller_step(
                 p.wheel_load,
             )
     seek_on = ok and not low and not lockout
+    # with seeking, s_ref and |v_s_ref| are the highest references it may choose
     sb = seek_step(
         st.seek_b, p.seek_b, f=f_hat, x=st.s_prev, dt=Ts,
         adapt=seek_on and brake_dem > 0.0 and st.wsp.limiting and wheel is not None,
+        hi=p.s_ref,
     )
     sd = seek_step(
         st.seek_d, p.seek_d, f=-f_hat, x=-st.v_s_prev, dt=Ts,
         adapt=ok and drive_dem > 0.0 and st.wkp.limiting and wheel is not None,
+        hi=-p.v_s_ref,
     )
-    want_s = sb.reference(p.seek_b) if p.seek_b.enabled else p.s_ref
-    want_vs = -sd.reference(p.seek_d) if p.seek_d.enabled else p.v_s_ref
+    want_s = sb.reference(p.seek_b, p.s_ref) if p.seek_b.enabled else p.s_ref
+    want_vs = -sd.reference(p.seek_d, -p.v_s_ref) if p.seek_d.enabled else p.v_s_ref
     s_R = want_s if math.isnan(st.s_ref) else st.s_ref + max(
         -p.ref_rate * Ts, min(p.ref_rate * Ts, want_s - st.s_ref)
     )
@@ -523,14 +554,23 @@ def controller_step(
     e_d = (v_s - v_s_R) if ok else 0.0
     v_use = v if ok else 0.0
     T_B, wsp = loop_step(
-        st.wsp, e_b, brake_dem, v_use, p.wsp, Ts, allow_limit=ok and not low and not lockout
+        st.wsp, e_b, brake_dem, v_use, p.wsp, Ts, allow_limit=ok and not low and not lockout,
+        ref=s_R if ok else 0.0,
+        may_engage=ok and s >= p.slide_fraction * s_R,
     )
-    T_D, wkp = loop_step(st.wkp, e_d, drive_dem if ok else 0.0, v_use, p.wkp, Ts, allow_limit=ok)
+    T_D, wkp = loop_step(
+        st.wkp, e_d, drive_dem if ok else 0.0, v_use, p.wkp, Ts, allow_limit=ok,
+        ref=-v_s_R if ok else 0.0,
+        may_engage=ok and -v_s >= p.slide_fraction * -v_s_R,
+    )
     # the safety timer: the brake vented while the wheel does not slide (nothing to protect it
     # from: a failed WSP); a wheel held at its reference on a slippery rail resets it
-    sliding = ok and s >= p.slide_fraction * s_R
+    # held: the wheel slides and the loop holds it near its reference (the WSP doing its job);
+    # below the band the wheel rolls (nothing to protect), above it the venting has no effect on
+    # the wheel (its output contradicts the wheel: a stuck valve, a wrong sensor)
+    held = ok and p.slide_fraction * s_R <= s <= s_R + p.held_band
     vented = brake_dem > 0.0 and T_B < p.vent_fraction * brake_dem
-    vent = st.vent_time + Ts if (vented and not sliding) else 0.0
+    vent = st.vent_time + Ts if (vented and not held) else 0.0
     if vent > p.max_vent_time and not lockout:
         lockout = True  # the brake was vented too long: full demand from the next sample
     if not ok or not dem_ok:

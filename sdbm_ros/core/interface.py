@@ -157,6 +157,18 @@ TOPICS: tuple[Topic, ...] = (
         'controller',
         False,
     ),
+    Topic(
+        'controller/reference',
+        VECTOR3,
+        (
+            Field('s_R', 'vector.x', '-', 'creepage reference s_R the brake loop used (fixed or '
+                  'adhesion-seeking, after its rate limit)'),
+            Field('v_s_R', 'vector.y', 'm/s', 'creep velocity reference v_s,R the drive loop used'),
+        ),
+        'controller',
+        True,
+        required=False,
+    ),
     # a whole vehicle (``sdbm launch --vehicle``): what the WSP measures and what it estimates
     Topic(
         'sensor/wheel_speed',

@@ -130,7 +130,8 @@ def _seek(prefix: str, d, what: str, unit: str, rate_unit: str) -> list[ParamSpe
         ParamSpec(f'{prefix}.start', d.start, f'{what}: where the seeking starts', unit,
                   0.001, 50.0),
         ParamSpec(f'{prefix}.lo', d.lo, f'{what}: lowest reference', unit, 0.001, 50.0),
-        ParamSpec(f'{prefix}.hi', d.hi, f'{what}: highest reference', unit, 0.001, 50.0),
+        ParamSpec(f'{prefix}.hi', d.hi, f'{what}: highest reference (also at most the fixed '
+                  'reference s_ref, |v_s_ref|)', unit, 0.001, 50.0),
         ParamSpec(f'{prefix}.dither', d.dither,
                   f'{what}: dither amplitude, share of the reference', '', 0.0, 0.49),
         ParamSpec(f'{prefix}.dither_hz', d.dither_hz, f'{what}: dither frequency', 'Hz',
@@ -360,12 +361,14 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
     'controller': [
         _rate(),
         ParamSpec(
-            's_ref', 0.3, 'creepage reference s_R for wheelslide protection', '', 0.01, 0.99
+            's_ref', 0.3, 'creepage reference s_R for wheelslide protection (with s_seek.enabled: '
+            'the highest reference the seeking may choose)', '', 0.01, 0.99
         ),
         ParamSpec(
             'v_s_ref',
             -3.0,
-            'creep velocity reference v_s,R for wheelskid protection (< 0)',
+            'creep velocity reference v_s,R for wheelskid protection (< 0; with '
+            'v_s_seek.enabled: |v_s_ref| is the highest |v_s,R| the seeking may choose)',
             'm/s',
             -50.0,
             -0.01,
@@ -454,6 +457,15 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
             'active reference; venting while it does not is timed against max_vent_time',
             '',
             0.01,
+            0.99,
+        ),
+        ParamSpec(
+            'held_band',
+            0.1,
+            'release supervision: venting also counts while the creepage stays more than this '
+            'above the active reference (the venting does not bring the wheel back)',
+            '',
+            0.001,
             0.99,
         ),
         ParamSpec(
@@ -943,6 +955,7 @@ def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
                     'max_vent_time',
                     'vent_fraction',
                     'slide_fraction',
+                    'held_band',
                     'ref_rate',
                     'v_s_ref_rate',
                 )

@@ -25,7 +25,7 @@ import time
 from .base import PERIODIC_PUB_QOS, run, SdbmNode, STATE_QOS
 from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped
 from ..core.controller import controller_step, ControllerState
-from ..core.interface import pack_string, StampedCodec, WRENCH
+from ..core.interface import pack_string, StampedCodec, VECTOR3, WRENCH
 from ..core.param_specs import controller_from
 
 # slot bounds: only non-finite is rejected there; plausibility is the core's (a fault, not a drop)
@@ -67,6 +67,8 @@ class ControllerNode(SdbmNode):
         self.pub_d = self.create_publisher(WrenchStamped, 'drive/torque_ref', PERIODIC_PUB_QOS)
         self.pub_b = self.create_publisher(WrenchStamped, 'brake/torque_ref', PERIODIC_PUB_QOS)
         self.pub_mode = self.create_publisher(String, 'controller/mode', STATE_QOS)
+        self.pub_ref = self.create_publisher(Vector3Stamped, 'controller/reference', PERIODIC_PUB_QOS)
+        self._vec = StampedCodec(VECTOR3)
         # the wheel's speed and the actual torques: the creep-force estimate of the seeking laws
         self.add_input(
             'omega',
@@ -231,6 +233,7 @@ class ControllerNode(SdbmNode):
             ok = not have or (not bad and dslot.fresh(t0, demand_ns))
         else:
             value, ok = demand
+        s_R, v_s_R = self.state.s_ref, self.state.v_s_ref
         if not self.measured and dslot.latest is None:
             T_D, T_B, mode = 0.0, 0.0, 'idle'  # start-up: nothing measured and nothing asked
         else:
@@ -239,6 +242,7 @@ class ControllerNode(SdbmNode):
                 self.state, value, v, s, v_s, p, demand_valid=ok, wheel=wheel
             )
             T_D, T_B, mode = out.T_D_ref, out.T_B_ref, out.mode
+            s_R, v_s_R = out.s_ref, out.v_s_ref
         if math.isfinite(v):
             self.set_fault('measurements', None)
         self.set_fault(
@@ -251,6 +255,8 @@ class ControllerNode(SdbmNode):
         )
         self.emit(self.pub_d, self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_D, 0.0)))
         self.emit(self.pub_b, self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_B, 0.0)))
+        if math.isfinite(s_R):  # the references the loops used (nan before the first sample)
+            self.emit(self.pub_ref, self._vec.pack(t_ns, (s_R, v_s_R, 0.0)))
         if mode != self._last_mode:
             self.pub_mode.publish(pack_string(mode))  # state: latched, not re-sent
             self.mode_changes += 1

@@ -78,6 +78,8 @@ def _clean(x):
         return {k: _clean(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [_clean(v) for v in x]
+    if isinstance(x, (set, frozenset)):
+        return sorted(_clean(v) for v in x)
     if isinstance(x, (float, np.floating)):
         return float(x) if math.isfinite(x) else None
     if isinstance(x, np.integer):
@@ -351,7 +353,13 @@ def plot_run(
     d = resample(run)
     t = d['t'] - origin
     ref, info = references(run, Criteria(s_ref=s_ref, v_s_ref=v_s_ref), d['t'])
-    src = 'given' if s_ref is not None else info['s_ref']['source'].split(' of ')[0]
+    src = (
+        'given'
+        if s_ref is not None
+        else 'as used'
+        if 'controller/reference' in info['s_ref']['source']
+        else info['s_ref']['source'].split(' of ')[0]
+    )
     fig, ax = plt.subplots(
         4,
         1,

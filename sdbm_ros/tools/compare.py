@@ -50,7 +50,7 @@ def add_parser(sub) -> None:
 def _low_speed_error(tr, p, hi: float = 2.0) -> float | None:
     """Mean s - s_R in slide protection between the cut-off speed and ``hi`` m/s."""
     sel = (tr.mode == 'slide_protection') & (tr.v > p.v_cutoff) & (tr.v <= hi)
-    return float(np.mean(tr.s[sel] - p.s_ref)) if sel.sum() >= 20 else None
+    return float(np.mean(tr.s[sel] - tr.s_ref[sel])) if sel.sum() >= 20 else None
 
 
 def run_one(setup, sc, root: Path) -> dict:
@@ -70,6 +70,8 @@ def run_one(setup, sc, root: Path) -> dict:
         'share_s_above_0p1': rep['uic_share_s_above_0p1']['all_braking'],
         'stop_time_s': st.get('time_s'),
         'stop_distance_m': st.get('distance_m'),
+        'ideal_distance_m': st.get('ideal_distance_m'),
+        'adhesion_utilisation': rep['adhesion_utilisation']['mean'],
         'lockups': len(rep['lockups']),
         'passed': all(v['passed'] for v in rep['verdicts']),
         'failed': [v['criterion'] for v in rep['verdicts'] if not v['passed']],
@@ -159,10 +161,19 @@ def markdown(res: dict) -> str:
         )
         row(f'{s}: share of braking above cut-off with s > 0.1', get('share_s_above_0p1', '.1%'))
         row(
+            f'{s}: adhesion utilisation (mean f_x / peak in slide protection)',
+            get('adhesion_utilisation', '.3f', 'not limiting'),
+        )
+        row(
             f'{s}: stopping time [s] / distance [m]',
             lambda c, s=s: (
                 f'{_f(c["runs"][s]["stop_time_s"], ".2f")} / '
                 f'{_f(c["runs"][s]["stop_distance_m"], ".1f")}'
+                + (
+                    f' (ideal {c["runs"][s]["ideal_distance_m"]:.1f})'
+                    if c['runs'][s].get('ideal_distance_m') is not None
+                    else ''
+                )
             ),
         )
         row(

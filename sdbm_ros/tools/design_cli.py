@@ -365,7 +365,8 @@ def _print_report(report: dict, cfg) -> None:
             f'{s["failures"]} fail'
         )
         where = f'v = {w["v"]:.3g} m/s, corner ' + ', '.join(
-            f'{k}={v:.3g}' for k, v in w['params'].items()
+            f'{k}={v:.3g}' if isinstance(v, (int, float)) else f'{k}: {v} Polach'
+            for k, v in w['params'].items()
         )
         if not w['stable']:
             print(

@@ -57,7 +57,7 @@ def test_metadata_has_every_rosbag2_v9_field(fig6_bag):
     for f in META_FIELDS:
         assert f in info, f
     assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
-    assert info['message_count'] == 9 * tr.t.size + 2  # + the plant's and controller's parameters
+    assert info['message_count'] == 10 * tr.t.size + 2  # + the plant's and controller's parameters
     for t in info['topics_with_message_count']:
         md = t['topic_metadata']
         assert md['serialization_format'] == 'cdr' and md['type_description_hash'].startswith(
@@ -95,7 +95,7 @@ def test_mcap_reader_with_ros2_decoder_reads_schemas_and_times(fig6_bag):
                     'MSG: std_msgs/Header' in sch.data.decode()
                     and 'MSG: builtin_interfaces/Time' in sch.data.decode()
                 )
-        assert summary.statistics.message_count == 9 * tr.t.size + 2
+        assert summary.statistics.message_count == 10 * tr.t.size + 2
         assert all(
             ch.message_encoding == 'cdr' and 'offered_qos_profiles' in ch.metadata
             for ch in summary.channels.values()
@@ -145,7 +145,8 @@ def test_check_fails_a_run_that_locks_the_wheel(tmp_path):
 
     The wheel slides at s > 0.9 -> lock-up events, exit 1.
     """
-    bad = replace(SETUP, controller=replace(SETUP.controller, s_ref=0.97))
+    c = SETUP.controller
+    bad = replace(SETUP, controller=replace(c, s_ref=0.97, seek_b=replace(c.seek_b, enabled=False)))
     tr = simulate_scenario(bad, load_scenario('fig6'))
     bag = trace_to_bag(tr, tmp_path / 'locked')
     r = sdbm('bag', 'check', str(bag))
@@ -298,7 +299,8 @@ def test_repair_keeps_every_intact_chunk_and_never_overwrites_the_original(tmp_p
     for _ in range(2):  # a second repair reads the kept original again and never overwrites it
         r = sdbm('bag', 'repair', str(bag))
         assert r.returncode == 0, r.stderr
-        assert '11000 messages' in r.stdout and '1 damaged chunk(s) read record by record' in r.stdout
+        assert '11000 messages' in r.stdout
+        assert '1 damaged chunk(s) read record by record' in r.stdout
         assert hashlib.sha256((bag / (f.name + '.damaged')).read_bytes()).hexdigest() == digest
     from rosbags.highlevel import AnyReader
 
@@ -322,8 +324,18 @@ def test_adhesion_utilisation_is_never_nan_and_references_come_from_the_recorded
     from sdbm_ros.bag.reader import read_bag
 
     sc = load_scenario('fig7')
-    retuned = replace(SETUP, controller=replace(SETUP.controller, s_ref=0.22))
-    tr = simulate_scenario(retuned, sc)
+    c0 = SETUP.controller
+    retuned = replace(
+        SETUP,
+        controller=replace(
+            c0,
+            s_ref=0.22,
+            seek_b=replace(c0.seek_b, enabled=False),
+            seek_d=replace(c0.seek_d, enabled=False),
+        ),
+    )
+    # a bag of another implementation of the interface: no controller/reference topic
+    tr = replace(simulate_scenario(retuned, sc), s_ref=None, v_s_ref=None)
     bare = trace_to_bag(tr, tmp_path / 'bare')
     with warnings.catch_warnings():
         warnings.simplefilter('error')  # no RuntimeWarning (mean of an empty slice, 0/0)
@@ -348,8 +360,11 @@ def test_adhesion_utilisation_is_never_nan_and_references_come_from_the_recorded
         'from_s': [1000.0],
         'source': 'recorded parameters of /sdbm1/controller',
     }
-    assert all(v['passed'] for v in r['verdicts']), [v for v in r['verdicts'] if not v['passed']]
-    assert 0.2 < r['adhesion_utilisation']['mean'] < 1.0
+    # a fixed s_R = 0.22 holds the wheel past the peak: every criterion passes but the adhesion
+    # utilisation (the default limit 0.85)
+    failed = [v['criterion'] for v in r['verdicts'] if not v['passed']]
+    assert failed == ['adhesion utilisation'], failed
+    assert 0.2 < r['adhesion_utilisation']['mean'] < 0.85
     assert (
         r['adhesion_utilisation']['rail_condition_from'] == 'recorded parameters of /sdbm1/plant'
     )

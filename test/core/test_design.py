@@ -25,7 +25,11 @@ def test_shipped_config_passes_over_the_whole_box_and_speed_range(kind):
     assert (
         SPEC.controller.rate_hz == 200.0 and SPEC.loop_delay == LOOP_DELAY_SAMPLES == 1
     )  # the graph's delay
-    assert len(rep.points) == SPEC.n_v * 33  # every corner plus the sigma_max point at every speed
+    # every corner plus the sigma_max point at every speed, and every corner at five creepages of
+    # the adaptive reference's range below the box (the full Polach slope)
+    extra = 5 * 32 if kind == 'wsp' else 0
+    assert len(rep.points) == SPEC.n_v * (33 + extra)
+    assert sum(p.params.get('slope') == 'full' for p in rep.points) == SPEC.n_v * extra
     assert rep.passed, rep.worst.as_dict()
     assert rep.worst.bandwidth_rad_s > rep.worst_pole  # the paper's rule of thumb
     assert SPEC.box.contains(NAMED_SETS['fig6']) and SPEC.box.contains(NAMED_SETS['fig7'])

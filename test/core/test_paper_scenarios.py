@@ -26,7 +26,8 @@ def _held(tr, mode, signal, ref, settle=1.0, above=2.0):
     t_on = tr.t[np.argmax(on)]
     sel = on & (tr.t >= t_on + settle) & (tr.v > above)
     assert sel.sum() > 100, f'{mode} active for {sel.sum()} settled samples only'
-    return float(np.mean(signal[sel] - ref)), float(sel.sum() * (tr.t[1] - tr.t[0]))
+    ref = np.broadcast_to(ref, signal.shape)  # the reference the loop used at each sample
+    return float(np.mean(signal[sel] - ref[sel])), float(sel.sum() * (tr.t[1] - tr.t[0]))
 
 
 @pytest.mark.parametrize('scenario', ['fig6', 'fig7'])
@@ -41,8 +42,11 @@ def test_both_loops_act_and_hold_their_references(scenario, which, tol_s, tol_vs
     assert set(tr.mode[driving & (tr.mode == 'skid_protection')]) == {'skid_protection'}
     assert not (braking & (tr.mode == 'skid_protection')).any()
     assert not (driving & (tr.mode == 'slide_protection')).any()
-    e_vs, t_vs = _held(tr, 'skid_protection', tr.v_s, p.v_s_ref, above=0.0)
-    e_s, t_s = _held(tr, 'slide_protection', tr.s, p.s_ref)
+    # against the active references (the shipped one seeks the peak; the paper's is fixed)
+    e_vs, t_vs = _held(tr, 'skid_protection', tr.v_s, tr.v_s_ref, above=0.0)
+    e_s, t_s = _held(tr, 'slide_protection', tr.s, tr.s_ref)
+    if which == 'paper':
+        assert np.all(tr.s_ref == p.s_ref) and np.all(tr.v_s_ref == p.v_s_ref)
     assert abs(e_vs) < tol_vs, f'{which} on {scenario}: mean v_s - v_s,R = {e_vs:.3f} m/s'
     assert abs(e_s) < tol_s, f'{which} on {scenario}: mean s - s_R = {e_s:.4f}'
     assert t_vs > 1.0 and t_s > 1.0

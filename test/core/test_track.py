@@ -102,7 +102,7 @@ def test_the_trailing_wheel_meets_the_drop_later_and_the_protection_recovers_wit
         crossing[idx] = tr.t[i0]
         assert tr.mode[i0 - 5] == 'braking'  # good adhesion before: no protection needed
         after = tr.t >= tr.t[i0]
-        inband = np.abs(tr.s - SETUP.controller.s_ref) <= 0.05
+        inband = np.abs(tr.s - tr.s_ref) <= 0.05  # the active reference
         j = next(j for j in range(i0, tr.t.size - 100) if inband[j:j + 100].all())
         assert tr.t[j] - tr.t[i0] < 1.0, tr.t[j] - tr.t[i0]  # measured: 0.6 s
         assert not ((tr.s > 0.9) & after & (tr.v > 1.0)).any()  # no lock-up
@@ -121,4 +121,6 @@ def test_the_trailing_wheel_meets_the_drop_later_and_the_protection_recovers_wit
             where='dry.yaml',
         ),
     )
-    assert dry.x[-1] < 0.6 * stop[1]
+    # (measured: dry 305 m against 456 m with the adaptive reference, 570 m with the paper's
+    # fixed s_R = 0.3: the protection that uses the adhesion narrows the gap, the drop still costs)
+    assert dry.x[-1] < 0.75 * stop[1]

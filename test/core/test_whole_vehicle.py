@@ -41,17 +41,35 @@ def test_wheels_on_different_rail_feel_one_body():
 
 
 def test_rail_conditioning_lets_the_trailing_wheels_brake_harder():
+    """
+    The trade-off of issue #17, point 8, on track_low_adhesion_recovery.
+
+    With the paper's fixed s_R = 0.3 every wheel slides past the track's conditioning threshold
+    (|s| >= 0.05) and cleans the leaves for the wheels behind; the adaptive reference holds the
+    wheels near the peak (s = 0.01-0.04), below it, so the rail stays as it is, and still stops
+    the vehicle shorter (measured: 573 m against 670 m; ideal 542 m).
+    """
+    from dataclasses import replace
+
     sc = load_scenario('track_low_adhesion_recovery')
-    trs = simulate_vehicle(SETUP, sc, 4)
+    c = SETUP.controller
+    fixed = replace(SETUP, controller=replace(
+        c, seek_b=replace(c.seek_b, enabled=False), seek_d=replace(c.seek_d, enabled=False)
+    ))
 
     def on_patch(tr):
         sel = (tr.x > 100.0) & (tr.x < 300.0) & (tr.demand < 0)
         return float(np.mean(tr.T_B[sel]))
 
+    trs = simulate_vehicle(fixed, sc, 4)
     tb = [on_patch(t) for t in trs]
     assert tb[3] > tb[2] > tb[1] > tb[0], tb  # wheel after wheel on cleaner rail
     assert tb[3] > 1.05 * tb[0]
-    assert not any(np.any((t.omega <= 0.0) & (t.v > 1.0)) for t in trs)  # no wheel locks
+    adaptive = simulate_vehicle(SETUP, sc, 4)
+    # measured: 573 m against 670 m (ideal 542 m)
+    assert adaptive[0].x[-1] < 0.9 * trs[0].x[-1], (adaptive[0].x[-1], trs[0].x[-1])
+    for t in (*trs, *adaptive):
+        assert not np.any((t.omega <= 0.0) & (t.v > 1.0))  # no wheel locks
 
 
 def test_rail_state_cleans_only_under_sliding_wheels():

@@ -29,9 +29,11 @@ def _check_fig6(obs, ns):
             'driver/torque_demand',
             'drive/torque_ref',
             'brake/torque_ref',
+            'controller/reference',
         ],
     )
     t = a['wheel/creep'][:, 0]
+    s_R, v_s_R = a['controller/reference'][:, 1], a['controller/reference'][:, 2]
     s, v_s = a['wheel/creep'][:, 1], a['wheel/creep'][:, 2]
     v, omega = a['vehicle/velocity'][:, 1], a['wheel/velocity'][:, 1]
     dem, ref_d, ref_b = (
@@ -42,24 +44,22 @@ def _check_fig6(obs, ns):
     assert (
         ref_d.max() <= dem.max() + 1e-9 and ref_b.max() <= -dem.min() + 1e-9
     )  # select-low: never above the demand
-    # driving: the wheel skids, then v_s is held near v_s,R = -3 m/s
+    # driving: the wheel skids, then v_s is held near the creep-velocity reference the controller
+    # published (adhesion-seeking: near the traction peak, -0.2 to -0.5 m/s here)
     skid = (dem > 0) & (ref_d < dem - 1.0)
     assert skid.sum() > 200, 'skid protection never limited the drive torque'
     # onset: limited while really skidding (the pipeline's first samples after a demand step lag it
     # too)
-    t_on = t[np.argmax(skid & (v_s < -2.0))]
+    t_on = t[np.argmax(skid)]
     held = skid & (t > t_on + 1.0)
-    assert (
-        abs(v_s[held].mean() + 3.0) < 0.3
-        and np.percentile(v_s[held], 5) > -4.0
-        and np.percentile(v_s[held], 95) < -2.0
-    )
-    # braking: slide protection holds s near s_R = 0.3, the wheel never locks, the train stops
+    assert abs((v_s - v_s_R)[held].mean()) < 0.1 and -1.0 < v_s_R[held].mean() < -0.1
+    # braking: slide protection holds s near its reference (near the creep-force peak, s < 0.1),
+    # the wheel never locks, the train stops
     slide = (dem < 0) & (ref_b < -dem - 1.0) & (v > 2.0)
     assert slide.sum() > 100, 'slide protection never limited the brake torque'
-    t_on = t[np.argmax(slide & (s > 0.2))]
+    t_on = t[np.argmax(slide)]
     held = slide & (t > t_on + 1.0)
-    assert abs(s[held].mean() - 0.3) < 0.05
+    assert abs((s - s_R)[held].mean()) < 0.01 and 0.01 <= s_R[held].mean() < 0.1
     braking_above_cut = (dem < 0) & (v > V_CUT + 0.2)
     assert s[braking_above_cut].max() < 0.9 and omega[braking_above_cut].min() > 0.5  # no lock-up
     assert v[-1] < 0.05  # stopped
@@ -235,6 +235,13 @@ end: {standstill_hold: 1.0, max_duration: 60.0}
 def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm_cmd):
     sc = tmp_path / 'slide.yaml'
     sc.write_text(SLIDE)
+    # the shipped loops with fixed references (the adhesion-seeking reference would stand below
+    # s_ref, which then only bounds it), so that a change of s_ref shows in the creepage
+    fixed = tmp_path / 'fixed.yaml'
+    fixed.write_text(
+        '/**/controller:\n  ros__parameters:\n'
+        '    s_seek: {enabled: false}\n    v_s_seek: {enabled: false}\n'
+    )
     obs = Observer(['/sdbm1', '/sdbm2'], domain_id)
     env = env_for(domain_id, tmp_path)
     try:
@@ -249,6 +256,8 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
                 '2',
                 '--composed',
                 '--wall-time',
+                '--params',
+                str(fixed),
             ],
             domain_id,
             tmp_path,
@@ -260,6 +269,7 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         )
         time.sleep(3.0)
         t_change = obs.array('/sdbm1', 'wheel/creep')[-1, 0]
+        n_modes = len(obs.modes['/sdbm1'])
         r = subprocess.run(
             [sdbm_cmd, 'param', 'set', '/sdbm1/controller', 's_ref', '0.2', '--timeout', '15'],
             env=env,
@@ -329,6 +339,14 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         after = c[c[:, 0] > t_change + 2.0]
         assert abs(before[:, 1].mean() - 0.3) < 0.03 and len(after) > 200
         assert abs(after[:, 1].mean() - 0.2) < 0.03
+        # bumpless (issue #17): the reference moves at its rate limit, the brake reference never
+        # kicks to the full demand nor to zero, the mode stays slide protection
+        assert [m for _, m in obs.modes['/sdbm1'][n_modes:]] in ([], ['slide_protection']), (
+            obs.modes['/sdbm1'][n_modes:]
+        )
+        rb = obs.array('/sdbm1', 'brake/torque_ref')
+        around = rb[(rb[:, 0] > t_change) & (rb[:, 0] < t_change + 3.0)]
+        assert len(around) > 300 and around[:, 1].max() < 3500.0 and around[:, 1].min() > 0.0
         other = obs.array('/sdbm2', 'wheel/creep')
         other = other[other[:, 0] > t_change + 2.0]
         assert (
