@@ -15,12 +15,18 @@ sweeps, and by tests as the reference for what the nodes must show.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from .actuators import ActuatorParams, lag_step
-from .controller import controller_step, ControllerParams, ControllerState
+from .controller import (
+    check_offset,
+    controller_step,
+    ControllerParams,
+    ControllerState,
+    ESTIMATE_CHECK_PERIOD_S,
+)
 from .creep import PolachParams
 from .estimator import estimator_step, EstimatorParams
 from .scenario import Scenario
@@ -193,7 +199,11 @@ def simulate_vehicle(
     rail = RailState(sc.track) if isinstance(sc.track, Track) else None
     offsets = [sc.wheel_position(i) for i in range(1, n + 1)]
     sim = VehicleSim(vp, n, sc.v0, sc.creep, rail, offsets)
-    csts = [ControllerState() for _ in range(n)]
+    if estimator is not None and p.check_period <= 0:
+        # the controllers see measured speeds: the reference-speed check is on (as the graph's
+        # controllers get it with speed_source = estimate, core.scenario.node_overrides)
+        p = replace(p, check_period=ESTIMATE_CHECK_PERIOD_S)
+    csts = [ControllerState(check_clock=check_offset(i + 1, p)) for i in range(n)]
     fifos = [deque([(0.0, 0.0)] * setup.loop_delay) for _ in range(n)]
     T_D = [0.0] * n
     T_B = [0.0] * n

@@ -49,7 +49,8 @@ Fail-safe (a WSP must never make braking worse when something fails)
   the wheel rolls with the vehicle, so there is nothing to protect it
   from).  After ``max_vent_time`` of such venting (Open Rails: 7 s) the brake
   gets the full demand (mode ``release_lockout``) until the driver stops
-  demanding braking.  Venting while the wheel slides (the WSP holding it at
+  demanding braking (the reference-speed check's releases, mode ``speed_check``,
+  are not counted).  Venting while the wheel slides (the WSP holding it at
   the reference on a rail that carries 10 % of the demand, for a whole stop)
   is the WSP doing its job and never trips; venting while the creepage stays
   more than ``held_band`` above the reference (the venting does not bring the
@@ -89,6 +90,7 @@ MODES = (
     'slide_protection',
     'low_speed',
     'release_lockout',
+    'speed_check',
     'fault',
 )
 
@@ -260,6 +262,7 @@ def loop_step(
     allow_limit: bool = True,
     ref: float = 0.0,
     may_engage: bool = True,
+    hold: bool = False,
 ) -> tuple[float, LoopState]:
     """
     One controller sample.  Returns (torque reference in [0, demand] [N m], new state).
@@ -267,7 +270,9 @@ def loop_step(
     ``demand`` >= 0 is this actuator's share of the driver's demand.
     ``allow_limit=False`` forces tracking (low speed, fault, idle); ``may_engage=False`` keeps
     a loop that does not limit from starting to (the wheel does not slip in this loop's sense
-    yet: a wheel that comes out of traction into braking has a falling, negative creepage).
+    yet: a wheel that comes out of traction into braking has a falling, negative creepage);
+    ``hold=True`` keeps a limiting loop limiting (the reference-speed check and the wheel's
+    return after it: the loop must not hand the wheel the whole demand then).
     ``ref``: the reference's part of ``e`` (e = ref - measured).  The lead (54) and the
     measurement filter act on the measured part only and the reference enters proportionally
     (set-point weighting): the feedback loop, its poles and margins are those of (54), but a
@@ -324,7 +329,7 @@ def loop_step(
         u = y + integ
         if u >= demand:  # the wheel takes the whole demand again: stop limiting, once it lasts
             above = st.above_s + Ts
-            if above >= EXIT_HOLD_S - 1e-12:
+            if above >= EXIT_HOLD_S - 1e-12 and not hold:
                 limiting = False
             else:
                 # clipped at the demand; the integrator goes on, so a lasting return of the
@@ -370,8 +375,16 @@ class ControllerParams:
     held_band: float = 0.1
     #: fastest change of the active creepage reference [1/s] and creep-velocity reference
     #: [m/s^2]: runtime changes and the seeking law reach the loop smoothly
-    ref_rate: float = 0.5
+    ref_rate: float = 0.1
     v_s_ref_rate: float = 5.0
+    #: reference-speed check (with measured speeds only): every ``check_period`` s of slide
+    #: protection the brake is released for ``check_time`` s, so that the wheel rolls up to the
+    #: vehicle's speed and the estimator's reference speed (the fastest wheel) is corrected.
+    #: When every wheel slides at once the reference speed is not observable: on a downhill
+    #: gradient the estimate followed the sliding wheels to 0 while the train ran at 80 km/h.
+    #: 0 = off (the default with the plant's true speed)
+    check_period: float = 0.0
+    check_time: float = 0.4
     seek_b: SeekParams = SeekParams(enabled=False)  # braking: seek the creep-force peak
     seek_d: SeekParams = replace(DRIVE_SEEK, enabled=False)  # driving: seek the traction peak
     #: the SDBM's wheel, for the creep-force estimate (eq. 2): moment of inertia I_C [kg m^2]
@@ -401,6 +414,11 @@ class ControllerParams:
             raise ConfigError(
                 'slide_fraction must be in (0, 1), ref_rate and v_s_ref_rate > 0, got '
                 f'{self.slide_fraction}, {self.ref_rate}, {self.v_s_ref_rate}'
+            )
+        if self.check_period < 0 or not 0 < self.check_time < max(self.check_period, 1.0):
+            raise ConfigError(
+                'check_period must be >= 0 s (0 = off) and 0 < check_time < check_period, got '
+                f'{self.check_period}, {self.check_time}'
             )
         if self.wheel_inertia <= 0 or self.wheel_load <= 0:
             raise ConfigError('wheel_inertia (kg m^2) and wheel_load (N m) must be > 0')
@@ -434,6 +452,9 @@ class ControllerState:
     seek_d: SeekState = field(default_factory=SeekState)
     #: the force estimate's memory: the last two measured wheel speeds [rad/s], the last
     #: creepage and creep velocity, and the last torques applied [N m]
+    #: the reference-speed check's clock [s]: runs while the brake loop limits; its start value
+    #: staggers the SDBMs of a vehicle (:func:`check_offset`)
+    check_clock: float = 0.0
     omega_prev: float = math.nan
     omega_prev2: float = math.nan
     s_prev: float = math.nan
@@ -450,6 +471,21 @@ class ControllerOutput:
     mode: str
     s_ref: float = math.nan  # the creepage reference the brake loop used [-]
     v_s_ref: float = math.nan  # the creep-velocity reference the drive loop used [m/s]
+
+
+#: the reference-speed check with measured speeds (a vehicle with the estimator) [s]
+ESTIMATE_CHECK_PERIOD_S = 4.0
+
+
+def check_offset(index: int, p: ControllerParams) -> float:
+    """
+    Return the start value of SDBM ``index``'s check clock [s] (1-based).
+
+    The SDBMs of a vehicle release one after the other, 1.5 check times apart, never together.
+    """
+    if p.check_period <= 0:
+        return 0.0
+    return ((index - 1) * 1.5 * p.check_time) % p.check_period
 
 
 def measurements_plausible(v: float, s: float, v_s: float, p: ControllerParams) -> bool:
@@ -531,10 +567,17 @@ def controller_step(
                 p.wheel_load,
             )
     seek_on = ok and not low and not lockout
+    # the reference-speed check: a short release once every check period of slide protection
+    checking = p.check_period > 0 and seek_on and brake_dem > 0.0 and st.wsp.limiting
+    clock = st.check_clock + Ts if checking else st.check_clock
+    phase = clock % p.check_period if p.check_period > 0 else 0.0
+    release = checking and phase >= p.check_period - p.check_time
+    # the seeking law learns nothing from a release and the wheel's return (one check time)
+    quiet = p.check_period > 0 and (release or phase < p.check_time)
     # with seeking, s_ref and |v_s_ref| are the highest references it may choose
     sb = seek_step(
         st.seek_b, p.seek_b, f=f_hat, x=st.s_prev, dt=Ts,
-        adapt=seek_on and brake_dem > 0.0 and st.wsp.limiting and wheel is not None,
+        adapt=seek_on and brake_dem > 0.0 and st.wsp.limiting and wheel is not None and not quiet,
         hi=p.s_ref,
     )
     sd = seek_step(
@@ -558,6 +601,11 @@ def controller_step(
         ref=s_R if ok else 0.0,
         may_engage=ok and s >= p.slide_fraction * s_R,
     )
+    if release:
+        T_B = 0.0  # the reference-speed check: the wheel rolls up to the vehicle's speed
+    if lockout:
+        # the supervisor's override, whatever the loop answers (a failed WSP's loop among them)
+        T_B = brake_dem
     T_D, wkp = loop_step(
         st.wkp, e_d, drive_dem if ok else 0.0, v_use, p.wkp, Ts, allow_limit=ok,
         ref=-v_s_R if ok else 0.0,
@@ -570,7 +618,9 @@ def controller_step(
     # the wheel (its output contradicts the wheel: a stuck valve, a wrong sensor)
     held = ok and p.slide_fraction * s_R <= s <= s_R + p.held_band
     vented = brake_dem > 0.0 and T_B < p.vent_fraction * brake_dem
-    vent = st.vent_time + Ts if (vented and not held) else 0.0
+    vent = st.vent_time + Ts if (vented and not held and not release) else (
+        st.vent_time if release else 0.0
+    )
     if vent > p.max_vent_time and not lockout:
         lockout = True  # the brake was vented too long: full demand from the next sample
     if not ok or not dem_ok:
@@ -580,6 +630,8 @@ def controller_step(
     elif brake_dem > 0.0:
         if lockout:
             mode = 'release_lockout'
+        elif release:
+            mode = 'speed_check'
         else:
             mode = 'low_speed' if low else ('slide_protection' if wsp.limiting else 'braking')
     elif drive_dem > 0.0:
@@ -598,6 +650,7 @@ def controller_step(
             lockout=lockout,
             s_ref=s_R,
             v_s_ref=v_s_R,
+            check_clock=clock,
             seek_b=sb,
             seek_d=sd,
             omega_prev=omega if math.isfinite(omega) else math.nan,

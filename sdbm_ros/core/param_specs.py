@@ -460,6 +460,24 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
             0.99,
         ),
         ParamSpec(
+            'check_period',
+            0.0,
+            'reference-speed check with measured speeds: every this long in slide protection the '
+            'brake is released for check_time so the wheel rolls up to the vehicle speed and the '
+            'estimator sees it (0 = off; a vehicle launch with the estimator sets 4 s)',
+            's',
+            0.0,
+            600.0,
+        ),
+        ParamSpec(
+            'check_time',
+            0.4,
+            'reference-speed check: how long the brake is released',
+            's',
+            0.01,
+            10.0,
+        ),
+        ParamSpec(
             'held_band',
             0.1,
             'release supervision: venting also counts while the creepage stays more than this '
@@ -470,7 +488,7 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ),
         ParamSpec(
             'ref_rate',
-            0.5,
+            0.1,
             'fastest change of the active creepage reference (runtime changes, seeking)',
             '1/s',
             0.001,
@@ -956,6 +974,8 @@ def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
                     'vent_fraction',
                     'slide_fraction',
                     'held_band',
+                    'check_period',
+                    'check_time',
                     'ref_rate',
                     'v_s_ref_rate',
                 )

@@ -271,6 +271,11 @@ def node_overrides(
         }
         out['driver']['plant'] = '/vehicle/vehicle'
         out['controller']['speed_source'] = 'estimate' if vehicle.get('estimate') else 'plant'
+        if vehicle.get('estimate'):
+            # measured speeds: the reference-speed check (the offline vehicle loop does the same)
+            from .controller import ESTIMATE_CHECK_PERIOD_S
+
+            out['controller']['check_period'] = ESTIMATE_CHECK_PERIOD_S
     return out
 
 

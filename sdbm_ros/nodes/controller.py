@@ -20,11 +20,12 @@ full demand), and flags the demand stale after ``demand_timeout``.
 from __future__ import annotations
 
 import math
+import re
 import time
 
 from .base import PERIODIC_PUB_QOS, run, SdbmNode, STATE_QOS
 from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped
-from ..core.controller import controller_step, ControllerState
+from ..core.controller import check_offset, controller_step, ControllerState
 from ..core.interface import pack_string, StampedCodec, VECTOR3, WRENCH
 from ..core.param_specs import controller_from
 
@@ -82,7 +83,11 @@ class ControllerNode(SdbmNode):
             self.add_input(name, WrenchStamped, topic, ('wrench.torque.y',), [(-BIG, BIG)],
                            self._on_aux)
         self._codec = StampedCodec(WRENCH)
-        self.state = ControllerState()
+        # the reference-speed check's clock starts staggered by the SDBM's index (/sdbmK)
+        m = re.search(r'(\d+)$', self.get_namespace())
+        self.state = ControllerState(
+            check_clock=check_offset(int(m.group(1)) if m else 1, self.cfg[0])
+        )
         self._last_mode = None
         self._mode_log: list[int] = []
         self.mode_changes = 0

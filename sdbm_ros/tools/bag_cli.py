@@ -327,6 +327,7 @@ MODE_COLOURS = {
     'low_speed': '#bdbdbd',
     'fault': '#de2d26',
     'release_lockout': '#756bb1',
+    'speed_check': '#fdae6b',
 }
 
 

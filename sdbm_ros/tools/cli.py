@@ -34,7 +34,7 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import analyze, bag_cli, compare, demo, launch, param, sweep
+    from . import acceptance, analyze, bag_cli, compare, demo, launch, param, sweep
 
     parser = OneLineParser(
         prog='sdbm',
@@ -49,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     bag_cli.add_parser(sub)
     sweep.add_parser(sub)
     compare.add_parser(sub)
+    acceptance.add_parser(sub)
     demo.add_parser(sub)
     return parser
 

@@ -95,9 +95,22 @@ def _patch(sc):
 def study_one(sc, n: int, setup, sensors, estimator) -> dict:
     """One vehicle run of ``sc``: the figures of the table."""
     from ..core.closed_loop import simulate_vehicle
-    from ..core.track import ideal_stop
 
     trs = simulate_vehicle(setup, sc, n, sensors=sensors, estimator=estimator)
+    return measures(sc, trs, setup)
+
+
+def measures(sc, trs, setup) -> dict:
+    """
+    The figures of one whole-vehicle run (one trace per SDBM).
+
+    Stop and ideal stop from brake onset, their ratio (the adhesion utilisation), lock-ups,
+    release lockouts, the brake reference's p99 step in slide protection, mode changes, the
+    creepage held and the estimator's error.
+    """
+    from ..core.track import ideal_stop
+
+    n = len(trs)
     p = setup.controller
     lead = trs[0]
     braking = lead.demand < 0
@@ -135,18 +148,36 @@ def study_one(sc, n: int, setup, sensors, estimator) -> dict:
         'stop_m': dist,
         'ideal_m': ideal,
         'extension': dist / ideal - 1.0 if dist else None,
+        'utilisation': ideal / dist if dist else None,
         'slide_mean_s': [],
         'mode_changes_max': 0,
         'brake_on_patch_Nm': [],
         'estimator_max_error_mps': None,
+        'lockups': 0,
+        'release_lockouts': 0,
+        'brake_ref_step_p99_Nm': 0.0,
     }
     patch = _patch(sc)
     for tr in trs:
+        above = (tr.demand < 0) & (tr.v > p.v_cutoff)
+        out['lockups'] += int(bool(np.any(above & ((tr.omega < 0.5) | (tr.s > 0.9)))))
+        out['release_lockouts'] += int(bool(np.any(tr.mode == 'release_lockout')))
+        # the reference-speed checks' releases and the second after each (the wheel's return)
+        # are planned, not changes of the protection
+        chk = np.convolve((tr.mode == 'speed_check').astype(float), np.ones(200))[: tr.t.size]
+        slide = tr.mode == 'slide_protection'
+        # a step from one slide-protection sample to the next, outside the checks (above)
+        slide &= chk == 0
+        both = slide[1:] & slide[:-1]
+        if both.any():
+            step = np.abs(np.diff(tr.T_B_ref))[both]
+            out['brake_ref_step_p99_Nm'] = max(
+                out['brake_ref_step_p99_Nm'], float(np.percentile(step, 99))
+            )
         sl = (tr.mode == 'slide_protection') & (tr.v > 2.0)
         out['slide_mean_s'].append(float(tr.s[sl].mean()) if sl.any() else None)
-        out['mode_changes_max'] = max(
-            out['mode_changes_max'], int(np.sum(tr.mode[1:] != tr.mode[:-1]))
-        )
+        m = tr.mode[chk == 0]
+        out['mode_changes_max'] = max(out['mode_changes_max'], int(np.sum(m[1:] != m[:-1])))
         if patch is not None:
             on = (tr.x >= patch[0]) & (tr.x < patch[1]) & (tr.demand < 0) & (tr.v > p.v_cutoff)
             out['brake_on_patch_Nm'].append(float(tr.T_B[on].mean()) if on.any() else None)
