@@ -153,7 +153,9 @@ def test_run_plot_has_the_mode_band_the_cut_off_and_the_run_references(tmp_path)
 
     _, setup, _ = load_design_config(config_path('design.yaml'))
     c = setup.controller
-    setup = replace(setup, controller=replace(c, s_ref=0.25, seek_b=replace(c.seek_b, enabled=False)))
+    setup = replace(
+        setup, controller=replace(c, s_ref=0.25, seek_b=replace(c.seek_b, enabled=False))
+    )
     sc = load_scenario('fig6')
     bag = trace_to_bag(
         simulate_scenario(setup, sc),

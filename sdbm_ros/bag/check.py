@@ -197,7 +197,7 @@ def references(run: SdbmRun, crit: Criteria, t: np.ndarray) -> tuple[dict[str, n
 
 
 def _used_reference(run: SdbmRun, name: str, t: np.ndarray) -> np.ndarray | None:
-    """The controller's published reference at the sample times ``t`` (None if not recorded)."""
+    """Return the published reference at the sample times ``t`` (None if not recorded)."""
     col = {'s_ref': 's_R', 'v_s_ref': 'v_s_R'}.get(name)
     if col is None or not run.has('controller/reference'):
         return None

@@ -100,10 +100,18 @@ class SeekParams:
             val = getattr(self, f.name)
             if f.name == 'enabled':
                 if not isinstance(val, bool):
-                    raise ConfigError(f'adaptive reference: enabled must be true or false, got {val!r}')
+                    raise ConfigError(
+                        f'adaptive reference: enabled must be true or false, got {val!r}'
+                    )
                 continue
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-                raise ConfigError(f'adaptive reference: {f.name} must be a finite number, got {val!r}')
+            if (
+                isinstance(val, bool)
+                or not isinstance(val, (int, float))
+                or not math.isfinite(val)
+            ):
+                raise ConfigError(
+                    f'adaptive reference: {f.name} must be a finite number, got {val!r}'
+                )
         if not 0.0 < self.lo <= self.start <= self.hi:
             raise ConfigError(
                 f'adaptive reference: needs 0 < lo <= start <= hi, got lo = {self.lo}, '
@@ -123,6 +131,7 @@ class SeekParams:
                 raise ConfigError(f'adaptive reference: {msg}, got {self}')
 
     def as_dict(self) -> dict:
+        """Return the parameters as a plain mapping (the YAML form)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 

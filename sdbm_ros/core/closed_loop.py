@@ -254,7 +254,7 @@ def simulate_vehicle(
                 v_c, s_c, vs_c = v, kins[i].s, kins[i].v_s
             # the wheel speed the controller measures: the sensor's with the estimator (a real
             # WSP), else the true one (the paper's controller reads the simulator)
-            w_c = meas_w[i] if estimator is not None else ws[i]
+            w_c = meas_w[i] if (estimator is not None and meas_w is not None) else ws[i]
             out, csts[i] = controller_step(
                 csts[i], dem, v_c, s_c, vs_c, p, wheel=(w_c, T_D[i], T_B[i])
             )

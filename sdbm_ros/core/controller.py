@@ -68,6 +68,7 @@ reaches the loop through a rate limit (``ref_rate``), so a reference changed
 at runtime moves smoothly; a loop gain or time constant changed at runtime
 re-initialises the integrator so that the output is continuous (bumpless),
 for the loops with integral action.
+
 """
 
 from __future__ import annotations

@@ -163,7 +163,9 @@ TOPICS: tuple[Topic, ...] = (
         (
             Field('s_R', 'vector.x', '-', 'creepage reference s_R the brake loop used (fixed or '
                   'adhesion-seeking, after its rate limit)'),
-            Field('v_s_R', 'vector.y', 'm/s', 'creep velocity reference v_s,R the drive loop used'),
+            Field(
+                'v_s_R', 'vector.y', 'm/s', 'creep velocity reference v_s,R the drive loop used'
+            ),
         ),
         'controller',
         True,

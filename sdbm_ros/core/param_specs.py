@@ -123,7 +123,7 @@ def _lockstep() -> ParamSpec:
 
 
 def _seek(prefix: str, d, what: str, unit: str, rate_unit: str) -> list[ParamSpec]:
-    """The adhesion-seeking law of one loop (core/adhesion.py), defaults from ``d``."""
+    """Return the specs of one loop's adhesion-seeking law (core/adhesion.py), defaults ``d``."""
     return [
         ParamSpec(f'{prefix}.enabled', d.enabled,
                   f'{what}: seek the creep-force peak (false: the fixed reference, the paper)'),

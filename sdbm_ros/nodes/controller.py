@@ -4,17 +4,19 @@
 Subscribes ``driver/torque_demand``, ``vehicle/velocity`` and ``wheel/creep``,
 and for the adhesion-seeking references the wheel speed (``wheel/velocity``, or
 ``sensor/wheel_speed`` with ``speed_source: estimate``) and the actual torques
-(``brake/torque``, ``drive/torque``); publishes ``drive/torque_ref``, ``brake/torque_ref`` (every tick) and
+(``brake/torque``, ``drive/torque``); publishes ``drive/torque_ref``,
+``brake/torque_ref``, ``controller/reference`` (every tick) and
 ``controller/mode`` (on change).  All control logic, the fail-safe rules
 included, is :func:`sdbm_ros.core.controller.controller_step`.
 
 Event driven (:mod:`sdbm_ros.core.schedule`): tick k runs when the plant's
 sample y_k (vehicle/velocity and wheel/creep stamped t_k) is in; with
-``lockstep`` it also waits for demand_k, the wheel speed of t_k and the torques
-applied over the last interval (the actuators' answers stamped t_{k-2}, which
-the plant applied from t_{k-1} to t_k), exactly as the offline loop uses them.  A steady-clock watchdog runs the
-loop in ``fault`` when the measurements stop (so the brake still gets the
-full demand), and flags the demand stale after ``demand_timeout``.
+``lockstep`` it also waits for demand_k, the wheel speed of t_k and the
+torques applied over the last interval (the actuators' answers stamped
+t_{k-2}, which the plant applied from t_{k-1} to t_k), exactly as the offline
+loop uses them.  A steady-clock watchdog runs the loop in ``fault`` when the
+measurements stop (so the brake still gets the full demand), and flags the
+demand stale after ``demand_timeout``.
 """
 
 from __future__ import annotations
@@ -68,7 +70,9 @@ class ControllerNode(SdbmNode):
         self.pub_d = self.create_publisher(WrenchStamped, 'drive/torque_ref', PERIODIC_PUB_QOS)
         self.pub_b = self.create_publisher(WrenchStamped, 'brake/torque_ref', PERIODIC_PUB_QOS)
         self.pub_mode = self.create_publisher(String, 'controller/mode', STATE_QOS)
-        self.pub_ref = self.create_publisher(Vector3Stamped, 'controller/reference', PERIODIC_PUB_QOS)
+        self.pub_ref = self.create_publisher(
+            Vector3Stamped, 'controller/reference', PERIODIC_PUB_QOS
+        )
         self._vec = StampedCodec(VECTOR3)
         # the wheel's speed and the actual torques: the creep-force estimate of the seeking laws
         self.add_input(
@@ -157,7 +161,9 @@ class ControllerNode(SdbmNode):
             self.stats.missed += (stamp - self.last_t) // self.period_ns - 1
         vv, cc = v.at(stamp), c.at(stamp)
         nan = float('nan')
-        self._tick(stamp, vv[0] if vv else nan, cc if cc else (nan, nan), wheel=self._wheel_now(stamp))
+        self._tick(
+            stamp, vv[0] if vv else nan, cc if cc else (nan, nan), wheel=self._wheel_now(stamp)
+        )
 
     def _advance(self) -> None:
         sl = self.slots

@@ -72,9 +72,12 @@ def add_parser(sub) -> None:
         'and write a report (report.md, one figure per run, acceptance.json). Exit codes: 0 every '
         'run passes, 1 a run fails, 2 bad input.',
     )
-    p.add_argument('--out', default='out/acceptance', help='output folder (default out/acceptance)')
+    p.add_argument(
+        '--out', default='out/acceptance', help='output folder (default out/acceptance)'
+    )
     p.add_argument('--params', default=None, metavar='FILE',
-                   help='parameter YAML on top of config/sdbm.yaml (e.g. config/paper_controller.yaml)')
+                   help='parameter YAML on top of config/sdbm.yaml '
+                   '(e.g. config/paper_controller.yaml)')
     p.add_argument('--only', action='append', default=[], metavar='RUN',
                    help='run only these programme entries (repeatable)')
     p.set_defaults(func=cmd_acceptance)
@@ -207,7 +210,7 @@ def cmd_acceptance(args) -> int:
         f'measured speeds); parameters: {", ".join(str(f) for f in files)}. Programme, rail '
         'conditions and limits: `sdbm acceptance --help` and the module docstring of '
         '`sdbm_ros/tools/acceptance.py` (in the manner of EN 15595 and UIC 541-05; the numbers '
-        'are this package\'s).',
+        "are this package's).",
         '',
         f'**Verdict: {"PASS" if passed else "FAIL"}**',
         '',

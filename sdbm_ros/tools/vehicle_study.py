@@ -102,7 +102,7 @@ def study_one(sc, n: int, setup, sensors, estimator) -> dict:
 
 def measures(sc, trs, setup) -> dict:
     """
-    The figures of one whole-vehicle run (one trace per SDBM).
+    Return the figures of one whole-vehicle run (one trace per SDBM).
 
     Stop and ideal stop from brake onset, their ratio (the adhesion utilisation), lock-ups,
     release lockouts, the brake reference's p99 step in slide protection, mode changes, the

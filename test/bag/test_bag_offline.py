@@ -146,7 +146,9 @@ def test_check_fails_a_run_that_locks_the_wheel(tmp_path):
     The wheel slides at s > 0.9 -> lock-up events, exit 1.
     """
     c = SETUP.controller
-    bad = replace(SETUP, controller=replace(c, s_ref=0.97, seek_b=replace(c.seek_b, enabled=False)))
+    bad = replace(
+        SETUP, controller=replace(c, s_ref=0.97, seek_b=replace(c.seek_b, enabled=False))
+    )
     tr = simulate_scenario(bad, load_scenario('fig6'))
     bag = trace_to_bag(tr, tmp_path / 'locked')
     r = sdbm('bag', 'check', str(bag))

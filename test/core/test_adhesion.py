@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from sdbm_ros.core import controller as ctl
 from sdbm_ros.core.adhesion import force_estimate, seek_step, SeekParams, SeekState
-from sdbm_ros.core.closed_loop import simulate, simulate_scenario
+from sdbm_ros.core.closed_loop import simulate
 from sdbm_ros.core.config import config_path
 from sdbm_ros.core.creep import PolachParams
 from sdbm_ros.core.design import load_design_config
@@ -36,7 +36,7 @@ def _drive_seek(curve, x0, p, seconds=30.0):
 
 @pytest.mark.parametrize('peak', [0.02, 0.05, 0.12])
 def test_the_law_finds_the_peak_of_a_known_curve(peak):
-    """f = 2 f_max (x/x_p) / (1 + (x/x_p)^2): its peak at x_p; margin 0 stands on it."""
+    """On f = 2 f_max (x/x_p) / (1 + (x/x_p)^2), peak at x_p, margin 0 stands on the peak."""
     f_max = 0.08
 
     def curve(x):

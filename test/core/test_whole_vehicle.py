@@ -130,5 +130,10 @@ def test_with_sensors_and_the_estimator_the_stop_is_stable_and_at_most_8_percent
         assert b.x[-1] <= 1.08 * a.x[-1], (a.x[-1], b.x[-1])
         braking = (b.demand < 0) & (b.v > 2.0)
         assert np.max(np.abs(b.v_est - b.v)[braking]) < 0.5  # the estimate follows the vehicle
-    changes = np.sum(est[0].mode[1:] != est[0].mode[:-1])
-    assert changes < 20, changes  # the loop does not chatter on sensor noise
+    # the loop does not chatter on sensor noise (the reference-speed checks, mode speed_check,
+    # and the second after each are planned: not counted, as sdbm analyze vehicle counts)
+    m = est[0].mode
+    chk = np.convolve((m == 'speed_check').astype(float), np.ones(200))[: m.size]
+    m = m[chk == 0]
+    changes = np.sum(m[1:] != m[:-1])
+    assert changes < 20, changes

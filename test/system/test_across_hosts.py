@@ -187,7 +187,11 @@ def test_lossy_link_and_a_cut_between_plant_and_controller(two_hosts, tmp_path, 
         omega[lossy].min() > 0.5 and s[lossy].max() < 0.9
     )  # 10 % loss (if netem exists): the wheel never locks
     held = lossy & (t > t_loss + 1.0)
-    assert abs(s[held].mean() - 0.3) < 0.1  # and slide protection still holds s near s_R
+    # and slide protection still holds s near the reference it used (adhesion-seeking: near the
+    # creep-force peak, s < 0.1), when the plant's host recorded it
+    if 's_R' in d:
+        assert abs(s[held].mean() - d['s_R'][held].mean()) < 0.05
+    assert 0.005 < s[held].mean() < 0.1
     if not lossy_link:
         import warnings
 

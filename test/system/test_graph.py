@@ -79,7 +79,8 @@ def test_fig6_every_node_its_own_process(tmp_path, domain_id):
             r'sdbm launch: /sdbm1 running +t +\d+\.\d+ s +v +\d+\.\d+ m/s +mode ', out
         ), out
         summary = out[out.index('sdbm launch: summary'):]
-        assert re.search(r'/sdbm1: finished, scenario t = 1\d\.\d\d s', summary), summary
+        # (fig6 ends at 22.0 s: the adhesion-seeking drive reaches a higher speed in its 10 s)
+        assert re.search(r'/sdbm1: finished, scenario t = 2\d\.\d\d s', summary), summary
         assert re.search(r'plant ticks \d+, late \d+, missed \d+', summary), summary
         time.sleep(0.3)
         _check_fig6(obs, '/sdbm1')

@@ -66,7 +66,8 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
     # from 0
     # to the scenario's end, not the wall-clock span of the run
     assert info['starting_time']['nanoseconds_since_epoch'] < 1e9
-    assert 18.0 < info['duration']['nanoseconds'] * 1e-9 < 22.0, info['duration']
+    # fig6 ends at 22.0 s (the adhesion-seeking drive reaches a higher speed before braking)
+    assert 20.0 < info['duration']['nanoseconds'] * 1e-9 < 24.0, info['duration']
     topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
     for ns in (
         '/sdbm1',
@@ -113,11 +114,22 @@ def test_a_run_retuned_while_it_runs_is_judged_against_what_it_used(tmp_path, do
     """
     s_R set from 0.3 to 0.2 in the middle of the braking.
 
-    The bag holds the controller's parameters at start and at the change, and `bag check` judges
-    each sample against the reference then in force.
+    The bag holds the controller's parameters at start and at the change and the reference the
+    loop used at every sample (controller/reference: the change at its rate limit), and `bag
+    check` judges each sample against the reference then in force.  Fixed references (the
+    adhesion-seeking one would stand below s_ref, which then only bounds it).
     """
     bag = tmp_path / 'run'
-    p = launch(['--scenario', 'fig6', '--composed', '--record', str(bag)], domain_id, tmp_path)
+    fixed = tmp_path / 'fixed.yaml'
+    fixed.write_text(
+        '/**/controller:\n  ros__parameters:\n'
+        '    s_seek: {enabled: false}\n    v_s_seek: {enabled: false}\n'
+    )
+    p = launch(
+        ['--scenario', 'fig6', '--composed', '--record', str(bag), '--params', str(fixed)],
+        domain_id,
+        tmp_path,
+    )
     env = env_for(domain_id, tmp_path)
     obs = Observer(['/sdbm1'], domain_id)
     try:
@@ -138,12 +150,17 @@ def test_a_run_retuned_while_it_runs_is_judged_against_what_it_used(tmp_path, do
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr
     run = json.loads(r.stdout)['sdbms'][0]
     ref = run['references']['s_ref']
-    assert (
-        ref['values'] == [0.3, 0.2] and 'recorded parameters of /sdbm1/controller' in ref['source']
-    )
-    assert (
-        10.5 <= ref['from_s'][1] <= t_set + 1.0
-    )  # the change's stamp is the controller's simulated time
+    assert ref['values'] == [0.2, 0.3] and '/sdbm1/controller/reference' in ref['source']
+    from sdbm_ros.bag.reader import read_bag
+
+    rec = read_bag(bag).runs['/sdbm1']
+    steps = rec.param_steps('controller', 's_ref')
+    assert [v for _, v in steps] == [0.3, 0.2]
+    assert 10.5 <= steps[1][0] <= t_set + 1.0  # the change's stamp is the controller's sim time
+    used = rec.series['controller/reference']
+    moving = used.t[(used.cols['s_R'] < 0.3 - 1e-9) & (used.cols['s_R'] > 0.2 + 1e-9)]
+    # the reference ramps at ref_rate (0.1 /s: 1 s for 0.1), from the change on
+    assert moving.size and steps[1][0] - 0.01 <= moving[0] and 0.8 < moving[-1] - moving[0] < 1.1
     assert abs(run['slide_protection']['mean_error']) < 0.01
     # the same bag judged against a fixed s_R = 0.3 (a criteria file overrides the recording) sees
     # the retune
