@@ -18,7 +18,7 @@ import tempfile
 import numpy as np
 
 DEFAULT_CONFIGS = ('design.yaml', 'design_paper.yaml')
-DEFAULT_SCENARIOS = ('fig6', 'fig7', 'low_adhesion_stop')
+DEFAULT_SCENARIOS = None  # every shipped scenario and track (core.scenario.shipped_scenarios)
 
 
 def add_parser(sub) -> None:
@@ -41,7 +41,7 @@ def add_parser(sub) -> None:
         action='append',
         default=[],
         metavar='NAME|FILE',
-        help='scenario (repeatable); default: fig6, fig7, low_adhesion_stop',
+        help='scenario (repeatable); default: every shipped scenario and track',
     )
     p.add_argument('--json', action='store_true')
     p.set_defaults(func=cmd_compare)
@@ -60,7 +60,12 @@ def run_one(setup, sc, root: Path) -> dict:
     from ..core.closed_loop import simulate_scenario
 
     tr = simulate_scenario(setup, sc)
-    bag = trace_to_bag(tr, root, R=setup.vehicle.R, params=setup_parameters(setup, sc.creep))
+    bag = trace_to_bag(
+        tr,
+        root,
+        R=setup.vehicle.R,
+        params=setup_parameters(setup, sc.creep, sc.track, sc.wheel_position(1)),
+    )
     rep = check_bag(read_bag(bag), Criteria())['sdbms'][0]
     sp, kp, st = rep['slide_protection'], rep['skid_protection'], rep['stopping'] or {}
     return {
@@ -191,7 +196,9 @@ def markdown(res: dict) -> str:
 
 
 def cmd_compare(args) -> int:
-    res = compare(args.config or list(DEFAULT_CONFIGS), args.scenario or list(DEFAULT_SCENARIOS))
+    from ..core.scenario import shipped_scenarios
+
+    res = compare(args.config or list(DEFAULT_CONFIGS), args.scenario or shipped_scenarios())
     if args.json:
         print(json.dumps(res, indent=2))
     else:

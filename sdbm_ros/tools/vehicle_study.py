@@ -229,14 +229,16 @@ def cmd_vehicle(args) -> int:
 
     print(
         f'| scenario ({n} SDBMs) | controllers read | stop [m] | ideal stop [m] | extension | '
+        'lock-ups | brake ref. p99 step [N m] | '
         'estimator max error [m/s] | s in slide protection, wheel 1..n | mode changes (max) | '
         'brake torque on the low-adhesion stretch, wheel 1..n [N m] |'
     )
-    print('|---|---|---|---|---|---|---|---|---|')
+    print('|---|---|---|---|---|---|---|---|---|---|---|')
     for r in rows:
         print(
             f'| {r["scenario"]} | {r["speed"]} | {f(r["stop_m"], ".1f")} | '
             f'{r["ideal_m"]:.1f} | {f(r["extension"] and 100 * r["extension"], "+.1f")} % | '
+            f'{r["lockups"]} | {r["brake_ref_step_p99_Nm"]:.0f} | '
             f'{f(r["estimator_max_error_mps"], ".3f")} | '
             f'{" / ".join(f(x, ".3f") for x in r["slide_mean_s"])} | {r["mode_changes_max"]} | '
             f'{" / ".join(f(x, ".0f") for x in r["brake_on_patch_Nm"])} |'
