@@ -112,8 +112,10 @@ class LoopParams:
         which makes the creepage loop's gain independent of v (G_WR2 = G_WR1/v, eq. 39)
     v_ref : speed at which K_R applies when scheduled [m/s]
     v_sched_min : lowest speed used by the schedule [m/s]
-    T_F : measurement filter time constant [s]; 0 = none (the paper).  A first-order low-pass
-        on the error before the lead: the lead's high-frequency gain K_R T_V / T (with the
+    T_F : measurement filter time constant [s] of each of its two first-order sections; 0 =
+        none (the paper).  A second-order low-pass on the measured part of the error before the
+        lead (two sections: for the phase it costs at the crossover, twice the attenuation at
+        the sample rate of one section): the lead's high-frequency gain K_R T_V / T (with the
         speed schedule, 20 times K_R at 44 m/s) turns a wheel-speed sensor's noise into a brake
         reference that jumps by thousands of N m from one sample to the next, and the clip at 0
         rectifies it into a mean torque that can hold a sliding wheel on the falling side
@@ -218,9 +220,10 @@ def controller_tf_z(loop: LoopParams, v: float, Ts: float) -> tuple[np.ndarray, 
     b0, b1, a1 = lead_tustin(loop.T_V, loop.T, Ts)
     num: np.ndarray = np.array([b0, b1]) * loop.gain(v)
     den: np.ndarray = np.array([1.0, a1])
-    if loop.T_F > 0:
+    if loop.T_F > 0:  # two equal first-order sections
         fb, fa = filter_tustin(loop.T_F, Ts)
-        num, den = np.polymul(num, [fb, fb]), np.polymul(den, [1.0, fa])
+        for _ in range(2):
+            num, den = np.polymul(num, [fb, fb]), np.polymul(den, [1.0, fa])
     if loop.T_I > 0:
         r = Ts / loop.T_I
         num, den = np.polymul(num, [1.0 + r, -1.0]), np.polymul(den, [1.0, -1.0])
@@ -239,6 +242,7 @@ class LoopState:
     above_s: float = 0.0  # how long the limited output has stood at the demand [s]
     u_prev: float = 0.0  # the last output [N m]
     x_prev: float = 0.0  # the last raw error (the measurement filter's input)
+    m_prev: float = 0.0  # the last output of the filter's first section
     key: tuple = ()  # the loop parameters of the last sample (a change is re-initialised)
 
 
@@ -282,10 +286,12 @@ def loop_step(
     """
     b0, b1, a1 = lead_tustin(loop.T_V, loop.T, Ts)
     x = e - ref  # the measured part, raw; e below is it filtered
-    e = x
-    if loop.T_F > 0:
+    e = m = x
+    if loop.T_F > 0:  # two equal first-order sections: x -> m -> e
         fb, fa = filter_tustin(loop.T_F, Ts)
-        e = fb * (x + st.x_prev) - fa * st.e_prev if st.started else x
+        if st.started:
+            m = fb * (x + st.x_prev) - fa * st.m_prev
+            e = fb * (m + st.m_prev) - fa * st.e_prev
     e_prev, l_prev = (
         (st.e_prev, st.l_prev) if st.started else (e, e)
     )  # start at the lead's steady state
@@ -311,6 +317,7 @@ def loop_step(
             u_prev=u,
             key=key,
             x_prev=x,
+            m_prev=m,
         )
     limiting = st.limiting
     integ0 = st.integ
@@ -344,7 +351,7 @@ def loop_step(
         u, integ = 0.0, -y  # anti-windup: hold the integrator at the clip
     return u, LoopState(
         e_prev=e, l_prev=lead_m, integ=integ, limiting=limiting, started=True, above_s=above,
-        u_prev=u, key=key, x_prev=x,
+        u_prev=u, key=key, x_prev=x, m_prev=m,
     )
 
 

@@ -236,8 +236,8 @@ def _loop(
         ParamSpec(
             f'{prefix}.T_F',
             T_F,
-            f'{what}: measurement filter time constant (0 = none, the paper); against sensor '
-            'noise through the lead',
+            f'{what}: measurement filter, time constant of each of its two first-order sections '
+            '(0 = none, the paper); against sensor noise through the lead',
             's',
             0.0,
             1.0,
@@ -528,7 +528,7 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         _lockstep(),
         *_loop(
             'wsp', 62000.0, 0.13, 0.0065, 0.5, 'speed', 'wheelslide protection (creepage loop)',
-            T_F=0.015,
+            T_F=0.0075,
         ),
         *_loop(
             'wkp', 9100.0, 0.021, 0.005, 0.5, 'none', 'wheelskid protection (creep-velocity loop)'

@@ -60,9 +60,12 @@ from ..core.schedule import InputSlot, SHUTDOWN_GRACE_S, TimingStats
 # : is not instant) still gets the run from its first sample; offering it refuses nobody (only a
 # subscription
 #: that asks for it refuses volatile publishers, and no node subscription asks for it)
+#: depth 400 (2 s at 200 Hz, was 100): a reliable writer drops what a lagging reader has not yet
+#: taken once its history is full; on a loaded 2-core machine the recorder of a 4-SDBM vehicle
+#: fell 0.57 s behind and lost 3.7 % of the samples with 100
 PERIODIC_PUB_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=100,
+    depth=400,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
