@@ -24,7 +24,7 @@ demo: $(STAMP)
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 10 ))} $(VENV)/bin/sdbm demo --out $(OUT)
 
 test: $(STAMP)
-	$(VENV)/bin/python -m pytest -q test
+	$(VENV)/bin/python -m pytest -q --durations=15 test
 
 bench: $(STAMP)
 	$(VENV)/bin/pip install --disable-pip-version-check -q -e '.[ros,test,bench]'
