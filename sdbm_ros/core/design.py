@@ -302,12 +302,18 @@ def _pm(p: 'PointResult') -> float:
 
 
 def verify_loop(
-    kind: str, spec: DesignSpec, loop: LoopParams | None = None, *, n_v: int | None = None
+    kind: str,
+    spec: DesignSpec,
+    loop: LoopParams | None = None,
+    *,
+    n_v: int | None = None,
+    adaptive: bool = True,
 ) -> LoopReport:
     """
     Check one loop at every speed of the grid and every corner of the box.
 
-    (and the sigma_max point).
+    (and the sigma_max point; with ``adaptive`` and an adhesion-seeking creepage reference, every
+    corner at five creepages of its range below the box, with the full Polach slope).
     """
     loop = loop or loop_params(kind, spec)
     sp = spec if n_v is None else replace(spec, n_v=n_v)
@@ -316,7 +322,7 @@ def verify_loop(
     # corner of the rail at creepages from the seeking law's lowest reference up to the box
     seek = spec.controller.seek_b if kind == 'wsp' else None
     extra = []
-    if seek is not None and seek.enabled and seek.lo < spec.box.s0[0]:
+    if adaptive and seek is not None and seek.enabled and seek.lo < spec.box.s0[0]:
         for s0 in np.geomspace(seek.lo, spec.box.s0[0], 6)[:-1]:
             extra += [{**c, 's0': float(s0), 'slope': 'full'} for c in corners]
     points: list[PointResult] = []
@@ -378,7 +384,8 @@ def suggest_loop(
 
     def score(lp: LoopParams) -> float:
         tick()
-        rep = verify_loop(kind, spec, lp, n_v=n_v)
+        # the search over the box alone; the final check below adds the adaptive range
+        rep = verify_loop(kind, spec, lp, n_v=n_v, adaptive=False)
         if any(not p.stable for p in rep.points):
             return -1e9 + -sum(p.max_pole_radius for p in rep.points if not p.stable)
         pm = min(_pm(p) for p in rep.points if p.phase_margin_deg is not None)

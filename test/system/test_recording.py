@@ -325,7 +325,14 @@ def test_sigint_stops_a_loaded_multi_sdbm_launch_quickly_with_the_bag_complete(
         domain_id,
         tmp_path,
     )
-    time.sleep(12.0)
+    # until the run has recorded a few seconds (start-up of 16 processes on 2 cores takes 10-25 s,
+    # issue #19: a fixed 12 s wait found an empty bag once)
+    deadline = time.monotonic() + 90.0
+    while time.monotonic() < deadline and p.poll() is None:
+        files = list(bag.glob('*.mcap'))
+        if files and files[0].stat().st_size > 3_000_000:
+            break
+        time.sleep(0.5)
     kids = [int(d.name) for d in Path('/proc').iterdir() if d.name.isdigit() and _ppid(d) == p.pid]
     if len(kids) != 16:  # say why: the launcher's own output
         p.kill()
