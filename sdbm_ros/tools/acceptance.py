@@ -138,7 +138,8 @@ def _figure(name: str, text: str, sc, trs, path: Path, R: float) -> None:
                 ax[0].plot(d, tr.v_est * 3.6, 'C1--', lw=1, label='estimated')
             dec = -np.gradient(tr.v, tr.t)
             k = 40  # 0.2 s moving mean
-            ax[2].plot(d, np.convolve(dec, np.ones(k) / k, mode='same'), 'k')
+            ax[2].plot(d, np.convolve(dec, np.ones(k) / k, mode='same'), 'k',
+                       label='vehicle (0.2 s mean)')
             ax[1].plot(d, tr.s_ref, 'k:', lw=1.5, label='s_R (wheel 1)')
         ax[0].plot(d, tr.omega * R * 3.6, lw=0.8, label=f'{lab} R omega')
         ax[1].plot(d, tr.s, lw=0.8, label=lab)
