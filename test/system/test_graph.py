@@ -153,6 +153,13 @@ end: {standstill_hold: 0.5, max_duration: 20.0}
 """
 
 
+#: actuator watchdogs of 0.5 s for the wall-time tests that are not about the watchdogs
+_SLOW_WATCHDOGS = (
+    '/**/brake:\n  ros__parameters:\n    ref_timeout: 0.5\n'
+    '/**/drive:\n  ros__parameters:\n    ref_timeout: 0.5\n'
+)
+
+
 def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
     sc = tmp_path / 'short_good.yaml'
     sc.write_text(SHORT_GOOD)
@@ -239,9 +246,13 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
     # the shipped loops with fixed references (the adhesion-seeking reference would stand below
     # s_ref, which then only bounds it), so that a change of s_ref shows in the creepage
     fixed = tmp_path / 'fixed.yaml'
+    # and watchdogs of 0.5 s: this test is about retuning, not the watchdogs (test_failsafe); on a
+    # loaded 2-core machine a composed wall-time process stalled past the 50 ms default (seen in
+    # CI with a second test run beside it: a fault in the middle of the retune)
     fixed.write_text(
         '/**/controller:\n  ros__parameters:\n'
         '    s_seek: {enabled: false}\n    v_s_seek: {enabled: false}\n'
+        '    stale_timeout: 0.5\n' + _SLOW_WATCHDOGS
     )
     obs = Observer(['/sdbm1', '/sdbm2'], domain_id)
     env = env_for(domain_id, tmp_path)
