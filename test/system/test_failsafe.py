@@ -495,8 +495,17 @@ def _hostile_run(tmp_path, domain_id, mode):
     import sys
 
     obs = Observer(['/sdbm1'], domain_id)
+    # watchdogs of 0.2 s (50 ms by default): the junk that switched the protection off did so for
+    # its whole second, which 0.2 s still catches, while the 50 ms default also caught stalls of
+    # this 2-core machine running three nodes, the sender and the observer (seen in CI)
+    wd = tmp_path / 'watchdogs.yaml'
+    wd.write_text(
+        '/**/controller:\n  ros__parameters:\n    stale_timeout: 0.2\n'
+        '/**/brake:\n  ros__parameters:\n    ref_timeout: 0.2\n'
+        '/**/drive:\n  ros__parameters:\n    ref_timeout: 0.2\n'
+    )
     procs = start_nodes(tmp_path, domain_id, _scenario(tmp_path, BRAKE_SLIDE),
-                        nodes=('brake', 'drive', 'controller'))
+                        nodes=('brake', 'drive', 'controller'), params=str(wd))
     try:
         time.sleep(2.0)  # the nodes are up and matched before the sender starts
         sender = subprocess.run(
