@@ -27,9 +27,11 @@ way.  Definitions (all on the plant's sample times, other topics held):
   plant's recorded parameters; without either it is "not measurable" (with
   the reason), never NaN.  ``sdbm sweep`` reports the same figure.
 * references: s_R, v_s,R and the cut-off speed are what the run used: the
-  controller's recorded parameters (``<ns>/controller/parameters``, at start
-  and after every change, each from its stamp); the criteria may override
-  them; without either, the paper's 0.3, -3 m/s and 3 km/h.
+  references the controller published at every sample (``controller/reference``:
+  fixed or adhesion-seeking, after the rate limit), else its recorded
+  parameters (``<ns>/controller/parameters``, at start and after every change,
+  each from its stamp); the criteria may override them; without either, the
+  paper's 0.3, -3 m/s and 3 km/h.
 * brake release: the longest continuous interval, braking above the
   cut-off, with the brake reference below ``release_fraction`` of the
   demanded brake torque ("vented"; the controller's ``vent_fraction``); the

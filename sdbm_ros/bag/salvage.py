@@ -41,7 +41,6 @@ from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
 import struct
-import zlib
 
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
@@ -179,7 +178,6 @@ def _chunk_region(where: str, content: bytes) -> _Region:
 class _Scanner:
     def __init__(self, out: Salvage):
         self.out = out
-        self._types = {}
 
     def _typestore(self):
         from .writer import typestore
@@ -428,9 +426,3 @@ def salvage(path: str | Path) -> Salvage:
         sc.account(r)
     out.messages.sort(key=lambda m: m.log_time)
     return out
-
-
-def crc_ok(content: bytes) -> bool:
-    """Return True if a chunk record's content passes its CRC (for tests and tools)."""
-    c = Chunk.read(ReadDataStream(BytesIO(content)))
-    return c.uncompressed_crc == 0 or zlib.crc32(c.data) == c.uncompressed_crc

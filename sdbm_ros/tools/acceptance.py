@@ -166,16 +166,11 @@ def _figure(name: str, text: str, sc, trs, path: Path, R: float) -> None:
 
 def cmd_acceptance(args) -> int:
     from ..core.closed_loop import simulate_vehicle
-    from ..core.config import config_path
     from ..core.errors import ConfigError
     from .progress import Progress
-    from .vehicle_study import _setup, measures
+    from .vehicle_study import _setup, measures, param_files
 
-    files = [config_path('sdbm.yaml')]
-    if args.params:
-        if not Path(args.params).exists():
-            raise ConfigError(f'--params: {args.params}: no such file')
-        files.append(Path(args.params))
+    files = param_files(args.params)
     names = [p[0] for p in PROGRAMME]
     for o in args.only:
         if o not in names:

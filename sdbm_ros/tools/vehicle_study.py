@@ -187,20 +187,26 @@ def measures(sc, trs, setup) -> dict:
     return out
 
 
-def cmd_vehicle(args) -> int:
+def param_files(params: str | None) -> list:
+    """Return config/sdbm.yaml and, on top of it, ``--params`` (checked to exist)."""
     from pathlib import Path
 
     from ..core.config import config_path
     from ..core.errors import ConfigError
+
+    files = [config_path('sdbm.yaml')]
+    if params:
+        if not Path(params).exists():
+            raise ConfigError(f'--params: {params}: no such file')
+        files.append(Path(params))
+    return files
+
+
+def cmd_vehicle(args) -> int:
     from ..core.scenario import load_scenario
     from .progress import Progress
 
-    files = [config_path('sdbm.yaml')]
-    if args.params:
-        if not Path(args.params).exists():
-            raise ConfigError(f'--params: {args.params}: no such file')
-        files.append(Path(args.params))
-    setup, sensors, estimator = _setup(files)
+    setup, sensors, estimator = _setup(param_files(args.params))
     n = setup.vehicle.n
     variants = [('true speed', None, None), ('measured', sensors, estimator)]
     variants += [
