@@ -4,6 +4,7 @@ Tier (c): real node processes over real DDS, started with `sdbm launch`.
 Checked from the topics.
 """
 
+import json
 import os
 from pathlib import Path
 import re
@@ -14,6 +15,7 @@ import time
 from graph_helpers import aligned, BIN, env_for, launch, Observer
 import numpy as np
 import pytest
+from sdbm_ros.bag.reader import read_bag
 
 V_CUT = 3.0 / 3.6
 
@@ -155,12 +157,6 @@ end: {standstill_hold: 0.5, max_duration: 20.0}
 
 
 #: actuator watchdogs of 0.5 s for the wall-time tests that are not about the watchdogs
-_SLOW_WATCHDOGS = (
-    '/**/brake:\n  ros__parameters:\n    ref_timeout: 0.5\n'
-    '/**/drive:\n  ros__parameters:\n    ref_timeout: 0.5\n'
-)
-
-
 def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
     sc = tmp_path / 'short_good.yaml'
     sc.write_text(SHORT_GOOD)
@@ -245,16 +241,17 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
     sc = tmp_path / 'slide.yaml'
     sc.write_text(SLIDE)
     # the shipped loops with fixed references (the adhesion-seeking reference would stand below
-    # s_ref, which then only bounds it), so that a change of s_ref shows in the creepage
+    # s_ref, which then only bounds it), so that a change of s_ref shows in the creepage.
+    # Simulated time at real time (the default): the retune is what a user does to a running
+    # graph, and lockstep makes what the loop does of it independent of this 2-core machine's
+    # stalls (in wall time, seen in CI on an idle machine: a stall kicked the brake reference to
+    # the demand while the watchdogs held; the wall-time figures are bench/graph.py's)
     fixed = tmp_path / 'fixed.yaml'
-    # and watchdogs of 0.5 s: this test is about retuning, not the watchdogs (test_failsafe); on a
-    # loaded 2-core machine a composed wall-time process stalled past the 50 ms default (seen in
-    # CI with a second test run beside it: a fault in the middle of the retune)
     fixed.write_text(
         '/**/controller:\n  ros__parameters:\n'
         '    s_seek: {enabled: false}\n    v_s_seek: {enabled: false}\n'
-        '    stale_timeout: 0.5\n' + _SLOW_WATCHDOGS
     )
+    bag = tmp_path / 'run'
     obs = Observer(['/sdbm1', '/sdbm2'], domain_id)
     env = env_for(domain_id, tmp_path)
     try:
@@ -268,7 +265,8 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
                 '--sdbms',
                 '2',
                 '--composed',
-                '--wall-time',
+                '--record',
+                str(bag),
                 '--params',
                 str(fixed),
             ],
@@ -367,6 +365,38 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         )  # the other namespace is untouched
     finally:
         obs.close()
+    # the bag holds the controller's parameters at start and at the change and the reference the
+    # loop used at every sample (controller/reference: the change at its rate limit), and `bag
+    # check` judges each sample against the reference then in force
+    r = subprocess.run([sdbm_cmd, 'bag', 'check', str(bag), '--json'], env=env,
+                       capture_output=True, text=True, timeout=120)
+    run = {x['namespace']: x for x in json.loads(r.stdout)['sdbms']}['/sdbm1']
+    # the run is cut at 22 s, mid-stop, and the fixed references of the paper use 0.6-0.7 of the
+    # adhesion: the check fails those two, and only those
+    failed = {v['criterion'] for v in run['verdicts'] if not v['passed']}
+    assert r.returncode == 1 and failed == {
+        "the run reached its scenario's end", 'adhesion utilisation'
+    }, (failed, r.stderr)
+    ref = run['references']['s_ref']
+    assert ref['values'] == [0.2, 0.3] and '/sdbm1/controller/reference' in ref['source']
+    rec = read_bag(bag).runs['/sdbm1']
+    steps = rec.param_steps('controller', 's_ref')
+    assert [v for _, v in steps] == [0.3, 0.2]
+    assert t_change - 1.0 <= steps[1][0] <= t_change + 15.0  # stamped on the controller's clock
+    used = rec.series['controller/reference']
+    moving = used.t[(used.cols['s_R'] < 0.3 - 1e-9) & (used.cols['s_R'] > 0.2 + 1e-9)]
+    # the reference ramps at ref_rate (0.1 /s: 1 s for 0.1), from the change on
+    assert moving.size and steps[1][0] - 0.01 <= moving[0] and 0.8 < moving[-1] - moving[0] < 1.1
+    assert abs(run['slide_protection']['mean_error']) < 0.01
+    # the same bag judged against a fixed s_R = 0.3 (a criteria file overrides the recording)
+    # sees the retune
+    c = tmp_path / 'c.yaml'
+    c.write_text('s_ref: 0.3\n')
+    r2 = subprocess.run([sdbm_cmd, 'bag', 'check', str(bag), '--json', '--criteria', str(c)],
+                        env=env, capture_output=True, text=True, timeout=120)
+    r2 = {x['namespace']: x for x in json.loads(r2.stdout)['sdbms']}['/sdbm1']
+    assert r2['references']['s_ref']['source'] == 'criteria'
+    assert r2['slide_protection']['mean_error'] < run['slide_protection']['mean_error'] - 0.01
 
 
 def _children(pid):

@@ -110,69 +110,6 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
     assert m == info['message_count']
 
 
-def test_a_run_retuned_while_it_runs_is_judged_against_what_it_used(tmp_path, domain_id):
-    """
-    s_R set from 0.3 to 0.2 in the middle of the braking.
-
-    The bag holds the controller's parameters at start and at the change and the reference the
-    loop used at every sample (controller/reference: the change at its rate limit), and `bag
-    check` judges each sample against the reference then in force.  Fixed references (the
-    adhesion-seeking one would stand below s_ref, which then only bounds it).
-    """
-    bag = tmp_path / 'run'
-    fixed = tmp_path / 'fixed.yaml'
-    fixed.write_text(
-        '/**/controller:\n  ros__parameters:\n'
-        '    s_seek: {enabled: false}\n    v_s_seek: {enabled: false}\n'
-    )
-    p = launch(
-        ['--scenario', 'fig6', '--composed', '--record', str(bag), '--params', str(fixed)],
-        domain_id,
-        tmp_path,
-    )
-    env = env_for(domain_id, tmp_path)
-    obs = Observer(['/sdbm1'], domain_id)
-    try:
-
-        def sim_t():
-            a = obs.array('/sdbm1', 'wheel/creep')
-            return a[-1, 0] if a.shape[0] else -1.0
-
-        obs.wait_for(lambda: sim_t() > 10.5, 120, 'the braking phase (t > 10.5 s)')
-        r = sdbm(env, 'param', 'set', '/sdbm1/controller', 's_ref', '0.2', timeout=30)
-        assert r.returncode == 0, r.stdout + r.stderr
-        t_set = sim_t()
-    finally:
-        obs.close()
-    out, _ = p.communicate(timeout=300)
-    assert p.returncode == 0, out
-    r = sdbm(env, 'bag', 'check', str(bag), '--json')
-    assert r.returncode == 0, r.stdout[-3000:] + r.stderr
-    run = json.loads(r.stdout)['sdbms'][0]
-    ref = run['references']['s_ref']
-    assert ref['values'] == [0.2, 0.3] and '/sdbm1/controller/reference' in ref['source']
-    from sdbm_ros.bag.reader import read_bag
-
-    rec = read_bag(bag).runs['/sdbm1']
-    steps = rec.param_steps('controller', 's_ref')
-    assert [v for _, v in steps] == [0.3, 0.2]
-    assert 10.5 <= steps[1][0] <= t_set + 1.0  # the change's stamp is the controller's sim time
-    used = rec.series['controller/reference']
-    moving = used.t[(used.cols['s_R'] < 0.3 - 1e-9) & (used.cols['s_R'] > 0.2 + 1e-9)]
-    # the reference ramps at ref_rate (0.1 /s: 1 s for 0.1), from the change on
-    assert moving.size and steps[1][0] - 0.01 <= moving[0] and 0.8 < moving[-1] - moving[0] < 1.1
-    assert abs(run['slide_protection']['mean_error']) < 0.01
-    # the same bag judged against a fixed s_R = 0.3 (a criteria file overrides the recording) sees
-    # the retune
-    c = tmp_path / 'c.yaml'
-    c.write_text('s_ref: 0.3\n')
-    r2 = json.loads(sdbm(env, 'bag', 'check', str(bag), '--json', '--criteria', str(c)).stdout)[
-        'sdbms'
-    ][0]
-    assert r2['references']['s_ref']['source'] == 'criteria'
-    assert r2['slide_protection']['mean_error'] < run['slide_protection']['mean_error'] - 0.01
-
-
 def test_clean_stop_on_sigint_loses_nothing_that_arrived(tmp_path, domain_id):
     bag = tmp_path / 'sigint'
     p = launch(['--scenario', 'fig6', '--composed', '--record', str(bag)], domain_id, tmp_path)
