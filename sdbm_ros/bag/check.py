@@ -12,7 +12,9 @@ way.  Definitions (all on the plant's sample times, other topics held):
   v_s < ``skid_v_s`` (far beyond the reference v_s,R).
 * slide protection statistics: creepage over the samples in mode
   ``slide_protection`` (from ``settle`` s after it starts or after a
-  reference changed, above the cut-off speed): mean, p5, p95, mean |s - s_R| and RMS error.
+  reference changed, above the cut-off speed, and with the brake reference below the demand:
+  the loop's exit hold, when it already gives the wheel the whole demand, tracks nothing):
+  mean, p5, p95, mean |s - s_R| and RMS error.
 * UIC 541-05 share: of the braking time above the cut-off speed during
   which slide protection was active (the adhesion-limited braking; good
   adhesion needs no s > 0.1), the share with s > 0.1.  The share over all
@@ -101,6 +103,8 @@ class Criteria:
     #: adhesion-seeking reference holds s = 0.01-0.08 on them, and uses 0.9-0.98 of the adhesion)
     min_uic_share: float | None = None
     max_skid_tracking_error: float = 0.5  # |mean v_s - v_s,R| [m/s]
+    #: the tracking errors are judged over at least this much settled protection [s]
+    min_tracking_time: float = 1.0
     max_brake_release_s: float = 7.5
     max_missing_fraction: float = 0.02
     min_on_time: float = 0.999  # share of the plant's ticks within half a period of schedule
@@ -500,11 +504,15 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
             keep &= ~((t >= tc) & (t < tc + crit.settle))
         return keep
 
-    slide = settled((mode == 'slide_protection') & above)
+    # the loop limits: its brake reference stands below the demand (in its exit hold, EXIT_HOLD_S
+    # of the controller, it already hands the wheel the whole demand and tracks nothing)
+    limiting = d['T_B_ref'] < -dem - 0.5 if 'T_B_ref' in d else np.ones_like(braking)
+    slide = settled((mode == 'slide_protection') & above) & limiting
     if slide.any():
         e = s[slide] - ref['s_ref'][slide]
         res['slide_protection'] = {
             'samples': int(slide.sum()),
+            'time_s': float(slide.sum() * dt),
             'mean_s': float(s[slide].mean()),
             'p5_s': float(np.percentile(s[slide], 5)),
             'p95_s': float(np.percentile(s[slide], 95)),
@@ -526,6 +534,7 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
         e = v_s[skid] - ref['v_s_ref'][skid]
         res['skid_protection'] = {
             'samples': int(skid.sum()),
+            'time_s': float(skid.sum() * dt),
             'mean_v_s': float(v_s[skid].mean()),
             'mean_error': float(e.mean()),
             'mean_abs_error': float(np.abs(e).mean()),
@@ -706,7 +715,10 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
         f'<= {c.max_runaway_skids}',
         len(r['runaway_skids']) <= c.max_runaway_skids,
     )
-    if r['slide_protection']:
+    # the tracking errors are judged over at least min_tracking_time s of settled protection: a
+    # trailing wheel on cleaned rail, or the end of a stop, may have a few tenths of a second,
+    # all of them the loop letting go (seen: 0.26 s at 3 m/s, mean error -0.08)
+    if r['slide_protection'] and r['slide_protection']['time_s'] >= c.min_tracking_time:
         e = r['slide_protection']['mean_error']
         add(
             'slide protection |mean s - s_R|',
@@ -728,7 +740,7 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
             f'>= {c.min_uic_share}',
             share >= c.min_uic_share,
         )
-    if r['skid_protection']:
+    if r['skid_protection'] and r['skid_protection']['time_s'] >= c.min_tracking_time:
         e = r['skid_protection']['mean_error']
         add(
             'skid protection |mean v_s - v_s,R|',

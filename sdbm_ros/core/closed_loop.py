@@ -217,6 +217,7 @@ def simulate_vehicle(
     )
     radar = Radar(sensors.radar, dt, sensors.seed * 1000) if sensors is not None else None
     v_est = None
+    est_prev = None
     meas_prev = None
     rows: list[list] = [[] for _ in range(n)]
     modes: list[list] = [[] for _ in range(n)]
@@ -244,7 +245,9 @@ def simulate_vehicle(
                 torques=list(zip(T_D, T_B)),
                 wheel_prev=meas_prev,
                 vehicle=vp,
+                prev=est_prev,
             )
+            est_prev = est
             v_est = est.v_ref
             meas_prev = meas
         for i in range(n):

@@ -17,7 +17,26 @@ do:
   whichever is lower.  When every wheel slides at once, the prediction carries the estimate
   (corrected by the next wheel that rolls again);
 * with a radar sample, a complementary correction pulls the estimate towards it at
-  ``radar_gain`` [1/s].
+  ``radar_gain`` [1/s];
+* a wheel that has been *free* for ``free_time`` (its brake and drive torque both below
+  ``free_torque``: the creep force is then zero, so the wheel rolls at the vehicle's speed)
+  pulls the estimate towards itself from both sides at ``free_gain`` [1/s].  This is the
+  reference-speed check's wheel (:mod:`sdbm_ros.core.controller`): it corrects an estimate that
+  ran ahead of the train (uphill), which the braking rule above (no wheel faster than the
+  vehicle) never does;
+* the prediction carries a learned acceleration offset ``bias`` [m/s^2]: what the torques do
+  not tell, the gradient (g times the gradient, 0.2 m/s^2 on 20 per mille) and the error of the
+  model's mass.  When every wheel slides the prediction runs alone; the next correction (a
+  wheel that rolls again, a free wheel) measures its error over that time, and the offset
+  moves ``bias_gain`` of the way to the rate that error says, within ``bias_max``.
+  Corrections less than ``bias_gap`` after the previous ones (wheels that roll, and the noise
+  of their sensors) teach it nothing.  Measured on leaves with a 20 per mille downhill
+  gradient (``sdbm acceptance``, downhill_100): without it the estimate fell 0.2 m/s behind
+  the train every second of sliding, and every check corrected it by up to 1 m/s.
+
+Adhesion (reference-speed) estimation of this kind is described in the WSP literature, e.g.
+S. Spiryagin et al., "Design and Simulation of Rail Vehicles" (CRC Press, 2014), ch. 8 on
+adhesion and wheel slide control; the gains and thresholds here are this package's numbers.
 
 From the estimate each SDBM's creep velocity and creepage follow as the plant computes the true
 ones, eqs. (3)-(4) with the regularised speed: v_s,i = v_ref - R omega_i and
@@ -40,14 +59,24 @@ class EstimatorParams:
     accel_max: float = 1.5
     radar_gain: float = 5.0
     v_reg: float = 0.01
+    free_torque: float = 50.0  # N m: a wheel with less brake and drive torque is free
+    free_time: float = 0.15  # s: ... for this long (the brake's lag and the wheel's spin-up)
+    free_gain: float = 20.0  # 1/s: the free wheel's pull on the estimate
+    bias_gain: float = 0.5  # share of the measured prediction error taken per correction [-]
+    bias_gap: float = 0.5  # s: corrections closer than this to the previous ones teach nothing
+    bias_max: float = 0.5  # m/s^2: bound of the learned offset (0 = no learning)
 
     def __post_init__(self) -> None:
-        for name in ('decel_max', 'accel_max', 'v_reg'):
+        for name in ('decel_max', 'accel_max', 'v_reg', 'free_time', 'bias_gap'):
             val = getattr(self, name)
             if not (math.isfinite(val) and val > 0):
                 raise ConfigError(f'estimator: {name} must be a number > 0, got {val!r}')
-        if not (math.isfinite(self.radar_gain) and self.radar_gain >= 0):
-            raise ConfigError(f'estimator: radar_gain must be >= 0, got {self.radar_gain!r}')
+        for name in ('radar_gain', 'free_torque', 'free_gain', 'bias_max'):
+            val = getattr(self, name)
+            if not (math.isfinite(val) and val >= 0):
+                raise ConfigError(f'estimator: {name} must be >= 0, got {val!r}')
+        if not 0.0 <= self.bias_gain <= 1.0:
+            raise ConfigError(f'estimator: bias_gain must be in [0, 1], got {self.bias_gain!r}')
 
 
 @dataclass(frozen=True)
@@ -57,6 +86,14 @@ class Estimate:
     v_ref: float
     v_s: tuple[float, ...]
     s: tuple[float, ...]
+    #: the estimator's memory: the learned acceleration offset [m/s^2], the time since the
+    #: last correction [s], how long the prediction had run alone before the latest episode of
+    #: corrections and how long ago that began [s], and how long each wheel has been free [s]
+    bias: float = 0.0
+    since: float = 0.0
+    alone: float = 0.0
+    episode: float = 0.0
+    free: tuple[float, ...] = ()
 
 
 def estimator_step(
@@ -70,20 +107,38 @@ def estimator_step(
     torques=None,
     wheel_prev=None,
     vehicle=None,
+    prev: Estimate | None = None,
 ) -> Estimate:
     """
     Return the estimate of this sample.
 
-    ``v_prev``: the previous reference speed (None at the start); ``wheel_speeds``: R omega of
-    every SDBM [m/s] as measured (``wheel_prev``: the previous sample's); ``demand``: the
-    driver's demand (< 0 brake, > 0 drive); ``radar``: the radar's speed [m/s] or None;
-    ``torques``: (T_D, T_B) of every SDBM over the last interval [N m] and ``vehicle`` the
+    ``v_prev``: the previous reference speed (None at the start); ``prev``: the previous
+    :class:`Estimate` (its memory: the learned offset, the free wheels), which, when given, also
+    supplies ``v_prev``; ``wheel_speeds``: R omega of every SDBM [m/s] as measured
+    (``wheel_prev``: the previous sample's); ``demand``: the driver's demand (< 0 brake, > 0
+    drive); ``radar``: the radar's speed [m/s] or None; ``torques``: (T_D, T_B) of every SDBM
+    over the last interval [N m] and ``vehicle`` the
     :class:`~sdbm_ros.core.vehicle.VehicleParams`, for the prediction (without them the estimate
     may only move at the bounds).
     """
     ws = [float(w) for w in wheel_speeds]
+    if prev is not None:
+        v_prev = prev.v_ref
+    bias = prev.bias if prev is not None else 0.0
+    since = prev.since if prev is not None else 0.0
+    alone = prev.alone if prev is not None else 0.0
+    episode = prev.episode if prev is not None else 0.0
+    free_prev = prev.free if prev is not None and len(prev.free) == len(ws) else (0.0,) * len(ws)
+    if torques is not None:
+        free = tuple(
+            f + dt if (td < p.free_torque and tb < p.free_torque) else 0.0
+            for f, (td, tb) in zip(free_prev, torques)
+        )
+    else:
+        free = (0.0,) * len(ws)
     if v_prev is None or not math.isfinite(v_prev):
         v = max(ws) if demand <= 0.0 else min(ws)
+        corr = 0.0
     else:
         lo, hi = v_prev - p.decel_max * dt, v_prev + p.accel_max * dt
         if torques is not None and vehicle is not None and wheel_prev is not None:
@@ -91,16 +146,37 @@ def estimator_step(
             net = sum(tb - td for td, tb in torques)
             spin = sum(w - w0 for w, w0 in zip(ws, wheel_prev))  # sum of R domega over dt
             pred = v_prev - dt * net / (vp.R * vp.k * vp.M) - (vp.lam - 1.0) / (vp.n * vp.k) * spin
-            pred = min(max(pred, lo), hi)
+            pred = min(max(pred + dt * bias, lo), hi)
         else:
             pred = lo if demand <= 0.0 else hi  # the bound alone
         if demand <= 0.0:
             v = min(max(pred, max(ws)), hi)  # braking: no wheel is faster than the vehicle
         else:
             v = max(min(pred, min(ws)), lo)  # traction: no wheel is slower than the vehicle
+        # a free wheel rolls at the vehicle's speed: it pulls from both sides
+        rolling = [w for w, f in zip(ws, free) if f >= p.free_time]
+        if rolling and p.free_gain > 0:
+            target = max(rolling) if demand <= 0.0 else min(rolling)
+            v += min(p.free_gain * dt, 1.0) * (target - v)
+        corr = v - pred
+    # the learned offset: a correction after the prediction ran alone measures its error
+    # (an episode: the corrections of the bias_gap after a quiet spell of at least bias_gap,
+    # e.g. a check's wheel rolling up; later ones are the rolling wheels' and their noise's)
+    if abs(corr) > 1e-12:
+        if since >= p.bias_gap:
+            alone, episode = since, 0.0  # the first correction after a quiet spell
+        if alone >= p.bias_gap and episode < p.bias_gap and p.bias_max > 0:
+            bias = min(max(bias + p.bias_gain * corr / alone, -p.bias_max), p.bias_max)
+        since = 0.0
+    else:
+        since += dt
+    episode += dt
     if radar is not None and math.isfinite(radar):
         v += min(p.radar_gain * dt, 1.0) * (radar - v)
     v = max(v, 0.0)
     nu = math.sqrt(v * v + p.v_reg * p.v_reg)
     v_s = tuple(v - w for w in ws)  # eq. (3) with the estimate
-    return Estimate(v_ref=v, v_s=v_s, s=tuple(x / nu for x in v_s))  # eq. (4), regularised
+    return Estimate(
+        v_ref=v, v_s=v_s, s=tuple(x / nu for x in v_s),  # eq. (4), regularised
+        bias=bias, since=since, alone=alone, episode=episode, free=free,
+    )

@@ -784,6 +784,34 @@ NODE_PARAMS['estimator'] = [
         'estimator.v_reg', 0.01, 'creepage regularisation speed near v = 0', 'm/s', 1e-4, 1.0
     ),
     ParamSpec(
+        'estimator.free_torque', 50.0,
+        'a wheel whose brake and drive torque are both below this is free (rolls at the '
+        "vehicle's speed: the reference-speed check's wheel)", 'N m', 0.0, 5000.0,
+    ),
+    ParamSpec(
+        'estimator.free_time', 0.15,
+        'a free wheel corrects the estimate once it has been free this long', 's', 0.005, 5.0,
+    ),
+    ParamSpec(
+        'estimator.free_gain', 20.0,
+        "a free wheel's pull on the estimate, from both sides (0 = off)", '1/s', 0.0, 1000.0,
+    ),
+    ParamSpec(
+        'estimator.bias_gain', 0.5,
+        "share of the prediction's measured error taken into the learned acceleration offset "
+        '(gradient, mass error) per correction', '', 0.0, 1.0,
+    ),
+    ParamSpec(
+        'estimator.bias_gap', 0.5,
+        'corrections closer than this to the previous ones teach the offset nothing (rolling '
+        "wheels and their sensors' noise)", 's', 0.005, 60.0,
+    ),
+    ParamSpec(
+        'estimator.bias_max', 0.5,
+        'bound of the learned acceleration offset (0 = no learning; 0.2 m/s^2 is a 20 per '
+        'mille gradient)', 'm/s^2', 0.0, 5.0,
+    ),
+    ParamSpec(
         'radar',
         False,
         'the vehicle has a radar (/vehicle/vehicle/sensor/radar): take it in (with lockstep: '

@@ -286,7 +286,10 @@ def ideal_stop(
 
     The ideal a WSP is measured against: the wheel brakes at what the driver demands, but never
     beyond the creep-force peak of the rail under it, everywhere (the n-th part model, eq. 1:
-    dv/dt = -g (min(f_peak(v, x), |T_dem| / (R k M g / n)) + grade)).  ``creep_at(x)`` and
+    dv/dt = -g (min(f_peak(v, x), f_dem) + grade)).  A wheel that rolls turns the demand into
+    the creep force f_dem = |T_dem| / (R k M g / n) / (1 + (lambda - 1) / k): part of the brake
+    torque decelerates the wheel's own rotation (eq. 2 with R domega/dt = dv/dt, eq. 9; with
+    the paper's lambda = 1.1 a tenth of it).  ``creep_at(x)`` and
     ``grade_at(x)`` give the rail at the wheel's distance ``x`` from the start of the stop;
     ``demand(t)`` the driver's demand [N m] (< 0 braking) from the start of the stop.  With
     ``offsets`` (each wheel's distance behind the first) the body carries the mean of the
@@ -295,7 +298,7 @@ def ideal_stop(
     from .creep import peak
 
     cache: dict = {}
-    c = vp.creep_torque_gain
+    c = vp.creep_torque_gain * (1.0 + (vp.lam - 1.0) / vp.k)
     t = x = 0.0
     v = float(v0)
     while v > v_stop and t < 3600.0:

@@ -84,6 +84,7 @@ class EstimatorNode(SdbmNode):
         self._twist = StampedCodec(TWIST)
         self._vec = StampedCodec(VECTOR3)
         self.v_ref = None
+        self.est = None  # the last Estimate (the estimator's memory)
         self.meas_prev = None
         self.last_t = None
         self.start_supervision(self._watchdog)
@@ -189,8 +190,9 @@ class EstimatorNode(SdbmNode):
                 torques=torques,
                 wheel_prev=self.meas_prev,
                 vehicle=vp,
+                prev=self.est,
             )
-            self.v_ref, self.meas_prev = est.v_ref, meas
+            self.v_ref, self.meas_prev, self.est = est.v_ref, meas, est
             for i, (pv, pc) in enumerate(self.pubs):
                 self.emit(pv, self._twist.pack(t_ns, (est.v_ref, 0.0, 0.0, 0.0, 0.0, 0.0)))
                 self.emit(pc, self._vec.pack(t_ns, (est.s[i], est.v_s[i], 0.0)))
@@ -206,7 +208,10 @@ class EstimatorNode(SdbmNode):
         self.stats.tick(0, time.monotonic_ns() - t0)
 
     def diagnostic_values(self):
-        return {'v_ref': self.v_ref if self.v_ref is not None else float('nan')}
+        return {
+            'v_ref': self.v_ref if self.v_ref is not None else float('nan'),
+            'acceleration_offset': self.est.bias if self.est is not None else 0.0,
+        }
 
 
 def main(args=None):

@@ -551,12 +551,17 @@ def cmd_check(args) -> int:
                 print(
                     f'  slide protection: s mean {sp["mean_s"]:.3f} (p5 {sp["p5_s"]:.3f}, p95 '
                     f'{sp["p95_s"]:.3f}), '
-                    f'|s - s_R| mean {sp["mean_abs_error"]:.4f}, rms {sp["rms_error"]:.4f}'
+                    f'|s - s_R| mean {sp["mean_abs_error"]:.4f}, rms {sp["rms_error"]:.4f} '
+                    f'over {sp["time_s"]:.2f} s'
+                    + (' (too short to judge the tracking)'
+                       if sp['time_s'] < report['criteria']['min_tracking_time'] else '')
                 )
             if kp:
                 print(
                     f'  skid protection: v_s mean {kp["mean_v_s"]:.3f} m/s, |v_s - v_s,R| mean '
-                    f'{kp["mean_abs_error"]:.4f} m/s'
+                    f'{kp["mean_abs_error"]:.4f} m/s over {kp["time_s"]:.2f} s'
+                    + (' (too short to judge the tracking)'
+                       if kp['time_s'] < report['criteria']['min_tracking_time'] else '')
                 )
             if st and st.get('time_s') is not None:
                 print(

@@ -26,9 +26,13 @@ from ..core.creep import PolachParams
 def add_parser(sub) -> None:
     p = sub.add_parser(
         'sweep',
-        help='offline closed-loop runs over rail conditions, each checked',
+        help='offline closed-loop runs over rail conditions, each checked; --n N: a Monte '
+        'Carlo on dask',
         description="Run a scenario with the offline closed loop (the nodes' core code) on "
-        'several rail conditions and check every run like a recorded bag.',
+        'several rail conditions and check every run like a recorded bag; with --n N, a Monte '
+        'Carlo of N random cases over a box (in this process, on a dask LocalCluster or on a '
+        'dask scheduler), and `sdbm sweep replay` runs one of its cases through the ROS graph. '
+        'Exit codes: 0 every run passes, 1 a run (or a Monte Carlo target) fails, 2 bad input.',
     )
     p.add_argument('--scenario', default='fig6', help='scenario name or file (default fig6)')
     p.add_argument(
@@ -52,6 +56,11 @@ def add_parser(sub) -> None:
         '--out', default=None, metavar='DIR', help='keep every run as a bag in DIR/<condition>'
     )
     p.add_argument('--json', action='store_true')
+    from . import montecarlo
+
+    montecarlo.add_arguments(p)
+    sub2 = p.add_subparsers(dest='sweep_command', metavar='{replay}')
+    montecarlo.add_replay_parser(sub2)
     p.set_defaults(func=cmd_sweep)
 
 
@@ -72,6 +81,10 @@ def _conditions(args) -> dict[str, PolachParams]:
 
 
 def cmd_sweep(args) -> int:
+    if args.n is not None:
+        from .montecarlo import cmd_montecarlo
+
+        return cmd_montecarlo(args)
     from ..bag.check import check_bag, Criteria
     from ..bag.from_trace import setup_parameters, trace_to_bag
     from ..bag.reader import read_bag

@@ -1,0 +1,64 @@
+"""Tier a: the Monte Carlo's cases, box and figures (no ROS)."""
+
+import math
+
+import pytest
+from sdbm_ros.bag.check import Criteria
+from sdbm_ros.core.closed_loop import simulate_scenario
+from sdbm_ros.core.errors import ConfigError
+from sdbm_ros.core.montecarlo import Box, case, case_scenario, case_setup, DEFAULT_BOX, figures
+from sdbm_ros.core.track import ideal_stop
+from sdbm_ros.core.vehicle import VehicleParams
+
+
+def test_case_k_depends_on_seed_and_k_only_and_stays_in_the_box():
+    box = Box.from_mapping({}, where='t')
+    a = [case(box, 5, k) for k in range(200)]
+    assert a[:10] == [case(box, 5, k) for k in range(10)]
+    assert case(box, 6, 0) != a[0]
+    for c in a:
+        for name, (lo, hi) in box.ranges.items():
+            assert lo <= c[name] <= hi, (name, c)
+    share = sum(c['kind'] == 'driving' for c in a) / len(a)
+    assert abs(share - DEFAULT_BOX['driving_share']) < 0.1
+
+
+@pytest.mark.parametrize('data, words', [
+    ({'mu0': [0.3, 0.1]}, 'mu0'),
+    ({'A': [0.1, 1.5]}, 'A'),
+    ({'v0': [0.0, 10.0]}, 'v0'),
+    ({'driving_share': 2}, 'driving_share'),
+    ({'mu': [0.1, 0.2]}, 'unknown'),
+    ([1, 2], 'mapping'),
+])
+def test_a_bad_box_names_its_field(data, words):
+    with pytest.raises(ConfigError, match=words):
+        Box.from_mapping(data, where='box.yaml')
+
+
+def test_a_rolling_stop_on_dry_rail_uses_the_whole_ideal():
+    """The ideal stop counts the wheel's own rotation (eq. 9): a stop the demand limits is 1."""
+    box = Box.from_mapping({'mu0': [0.3, 0.3], 'brake_demand': [3000, 3000], 'v0': [10, 10],
+                            'driving_share': 0.0}, where='t')
+    from sdbm_ros.tools.vehicle_study import _setup, param_files
+
+    setup, _, _ = _setup(param_files(None))
+    c = case(box, 1, 0)
+    st, _ = case_setup(c, setup)
+    sc = case_scenario(c, box)
+    f = figures([simulate_scenario(st, sc)], sc, st, Criteria())
+    assert f['lockups'] == 0 and f['slide_p95_error'] is None  # no slide on this rail
+    # what is left is the brake's lag (70 ms and one sample) at 10 m/s: under 1 m of 28 m
+    assert 0.97 < f['utilisation'] <= 1.0, f
+
+
+def test_ideal_stop_of_a_rolling_wheel_is_the_demand_over_the_rotating_mass():
+    vp = VehicleParams()
+    T = 2000.0  # N m, far below the peak of this rail
+    from sdbm_ros.core.creep import PolachParams
+
+    cp = PolachParams(mu0=0.3, A=0.4, B=0.6)
+    t, x = ideal_stop(lambda d: cp, lambda d: 0.0, 10.0, lambda tt: -T, vp, dt=0.001)
+    # dv/dt = -T n / (R M (k + lambda - 1)) for a rolling wheel (eqs. 1, 2, 9)
+    a = T * vp.n / (vp.R * vp.M * (vp.k + vp.lam - 1.0))
+    assert math.isclose(x, 10.0 ** 2 / (2 * a), rel_tol=2e-3)
