@@ -146,7 +146,13 @@ def estimator_step(
             net = sum(tb - td for td, tb in torques)
             spin = sum(w - w0 for w, w0 in zip(ws, wheel_prev))  # sum of R domega over dt
             pred = v_prev - dt * net / (vp.R * vp.k * vp.M) - (vp.lam - 1.0) / (vp.n * vp.k) * spin
-            pred = min(max(pred + dt * bias, lo), hi)
+            # the offset is what the torques leave out while the wheels slide (the WSP holds a
+            # brake below its share of the demand); wheels that take the whole demand roll,
+            # and there a wrong offset would carry the estimate away from them unchecked
+            # (measured: +0.05 m/s at 5 m/s on dry rail made the WSP engage there)
+            share = -demand / len(ws)
+            protecting = demand < 0.0 and any(tb < 0.9 * share for _, tb in torques)
+            pred = min(max(pred + (dt * bias if protecting else 0.0), lo), hi)
         else:
             pred = lo if demand <= 0.0 else hi  # the bound alone
         if demand <= 0.0:
@@ -165,7 +171,11 @@ def estimator_step(
     if abs(corr) > 1e-12:
         if since >= p.bias_gap:
             alone, episode = since, 0.0  # the first correction after a quiet spell
-        if alone >= p.bias_gap and episode < p.bias_gap and p.bias_max > 0:
+        # only while a wheel is free (a check's wheel): a braked wheel that rolls again on a rail
+        # that got better corrects the estimate too, but says nothing of the prediction's rate
+        # (measured: learning from those flapped the modes on leaves recovering to dry rail)
+        learn = any(f > 0.0 for f in free)
+        if alone >= p.bias_gap and episode < p.bias_gap and p.bias_max > 0 and learn:
             bias = min(max(bias + p.bias_gain * corr / alone, -p.bias_max), p.bias_max)
         since = 0.0
     else:

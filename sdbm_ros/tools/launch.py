@@ -360,10 +360,13 @@ def cmd_launch(args) -> int:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     rc = 0
+    # an empty domain needs no discovery wait (before our own participant takes a port)
+    empty = domain_is_empty_here(int(os.environ.get('ROS_DOMAIN_ID', '0')))
     graph = _Graph(args)
     try:
         live = graph.live_namespaces(
-            [f'/sdbm{i}' for i in range(1, args.sdbms + 1)] + ['/', '/vehicle']
+            [f'/sdbm{i}' for i in range(1, args.sdbms + 1)] + ['/', '/vehicle'],
+            wait=0.0 if empty else 3.5,
         )
         if live:
             raise ConfigError(
@@ -415,6 +418,39 @@ def cmd_launch(args) -> int:
                     file=sys.stderr,
                 )
     return rc
+
+
+#: RTPS well-known ports (DDSI-RTPS 2.x, 9.6.1.1): PB + DG domain + d1 + PG participant
+_PB, _DG, _PG, _D1 = 7400, 250, 2, 10
+#: the most participants one host's port range holds per domain ((DG - d1) / PG)
+_MAX_PARTICIPANTS = 120
+
+
+def domain_is_empty_here(domain: int) -> bool:
+    """
+    Return True if no DDS participant of ``domain`` runs on this machine (so none can be live).
+
+    Every RTPS participant binds the metatraffic unicast port of its participant index,
+    PB + DG domain + d1 + PG index (7410 + 250 domain + 2 index), taking the lowest free index;
+    if every such port binds here, the domain has no participant on this host and the launcher
+    need not wait for discovery (Fast DDS finds a participant beyond the first few only at its
+    periodic announcement, every 3 s).  What it cannot see: participants on other hosts (only
+    with ROS_AUTOMATIC_DISCOVERY_RANGE other than LOCALHOST: then this returns False and the
+    launcher waits), a DDS configured with other port parameters, and a second launch started in
+    the same instant.
+    """
+    import socket
+
+    if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST') != 'LOCALHOST':
+        return False
+    base = _PB + _DG * domain + _D1
+    for i in range(_MAX_PARTICIPANTS):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sk:
+            try:
+                sk.bind(('0.0.0.0', base + _PG * i))
+            except OSError:
+                return False
+    return True
 
 
 class _Graph:

@@ -17,78 +17,6 @@ import numpy as np
 import pytest
 from sdbm_ros.bag.reader import read_bag
 
-V_CUT = 3.0 / 3.6
-
-
-def _check_fig6(obs, ns):
-    a = aligned(
-        obs,
-        ns,
-        [
-            'wheel/creep',
-            'vehicle/velocity',
-            'wheel/velocity',
-            'driver/torque_demand',
-            'drive/torque_ref',
-            'brake/torque_ref',
-            'controller/reference',
-        ],
-    )
-    t = a['wheel/creep'][:, 0]
-    s_R, v_s_R = a['controller/reference'][:, 1], a['controller/reference'][:, 2]
-    s, v_s = a['wheel/creep'][:, 1], a['wheel/creep'][:, 2]
-    v, omega = a['vehicle/velocity'][:, 1], a['wheel/velocity'][:, 1]
-    dem, ref_d, ref_b = (
-        a['driver/torque_demand'][:, 1],
-        a['drive/torque_ref'][:, 1],
-        a['brake/torque_ref'][:, 1],
-    )
-    assert (
-        ref_d.max() <= dem.max() + 1e-9 and ref_b.max() <= -dem.min() + 1e-9
-    )  # select-low: never above the demand
-    # driving: the wheel skids, then v_s is held near the creep-velocity reference the controller
-    # published (adhesion-seeking: near the traction peak, -0.2 to -0.5 m/s here)
-    skid = (dem > 0) & (ref_d < dem - 1.0)
-    assert skid.sum() > 200, 'skid protection never limited the drive torque'
-    # onset: limited while really skidding (the pipeline's first samples after a demand step lag it
-    # too)
-    t_on = t[np.argmax(skid)]
-    held = skid & (t > t_on + 1.0)
-    assert abs((v_s - v_s_R)[held].mean()) < 0.1 and -1.0 < v_s_R[held].mean() < -0.1
-    # braking: slide protection holds s near its reference (near the creep-force peak, which on
-    # fig6's rails rises from s = 0.03 at 8 m/s to 0.1 at 1 m/s: mean 0.06-0.10 measured), the
-    # wheel never locks, the train stops
-    slide = (dem < 0) & (ref_b < -dem - 1.0) & (v > 2.0)
-    assert slide.sum() > 100, 'slide protection never limited the brake torque'
-    t_on = t[np.argmax(slide)]
-    held = slide & (t > t_on + 1.0)
-    assert abs((s - s_R)[held].mean()) < 0.01 and 0.01 <= s_R[held].mean() < 0.15
-    braking_above_cut = (dem < 0) & (v > V_CUT + 0.2)
-    assert s[braking_above_cut].max() < 0.9 and omega[braking_above_cut].min() > 0.5  # no lock-up
-    assert v[-1] < 0.05  # stopped
-    modes = {m for _, m in obs.modes[ns]}
-    assert {'skid_protection', 'slide_protection', 'low_speed'} <= modes
-
-
-def test_fig6_every_node_its_own_process(tmp_path, domain_id):
-    obs = Observer(['/sdbm1'], domain_id)
-    try:
-        p = launch(['--sdbms', '1', '--scenario', 'fig6', '--wall-time'], domain_id, tmp_path)
-        out, _ = p.communicate(timeout=180)
-        assert p.returncode == 0, out
-        assert 'every scenario finished' in out and '5 processes' in out
-        # per-SDBM progress while it runs, and a summary at the end (issue #11)
-        assert re.search(
-            r'sdbm launch: /sdbm1 running +t +\d+\.\d+ s +v +\d+\.\d+ m/s +mode ', out
-        ), out
-        summary = out[out.index('sdbm launch: summary'):]
-        # (fig6 ends at 22.0 s: the adhesion-seeking drive reaches a higher speed in its 10 s)
-        assert re.search(r'/sdbm1: finished, scenario t = 2\d\.\d\d s', summary), summary
-        assert re.search(r'plant ticks \d+, late \d+, missed \d+', summary), summary
-        time.sleep(0.3)
-        _check_fig6(obs, '/sdbm1')
-    finally:
-        obs.close()
 
 
 @pytest.mark.parametrize('intra', [[], ['--no-intra-process']], ids=['in-process', 'dds-only'])
@@ -102,7 +30,10 @@ def test_sim_time_is_reproducible_and_equals_the_offline_closed_loop(tmp_path, d
     obs = Observer(['/sdbm1', '/sdbm2'], domain_id)
     try:
         p = launch(
-            ['--sdbms', '2', '--scenario', 'fig6', '--sim-time', '--composed', *intra],
+            # twice real time: lockstep makes the run the same at any pace; the observer (a
+            # Python node beside it) still takes most samples
+            ['--sdbms', '2', '--scenario', 'fig6', '--sim-time', '--composed', *intra,
+             '--real-time-factor', '2'],
             domain_id,
             tmp_path,
         )

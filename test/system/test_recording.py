@@ -10,6 +10,7 @@ import sys
 import time
 
 from graph_helpers import BIN, env_for, launch, Observer
+import numpy as np
 import pytest
 from test_graph import _children
 import yaml
@@ -21,13 +22,59 @@ def sdbm(env, *args, timeout=300):
     )
 
 
+V_CUT = 3.0 / 3.6
+
+
+def _check_fig6(d):
+    """Fig. 6 as the graph ran it, from the bag (resampled on the plant's samples)."""
+    s_R, v_s_R, s, v_s = d['s_R'], d['v_s_R'], d['s'], d['v_s']
+    v, omega, dem, ref_d, ref_b = d['v'], d['omega'], d['demand'], d['T_D_ref'], d['T_B_ref']
+    t = d['t']
+    # select-low: never above the demand
+    assert ref_d.max() <= dem.max() + 1e-9 and ref_b.max() <= -dem.min() + 1e-9
+    # driving: the wheel skids, then v_s is held near the creep-velocity reference the controller
+    # published (adhesion-seeking: near the traction peak, -0.2 to -0.5 m/s here)
+    skid = (dem > 0) & (ref_d < dem - 1.0)
+    assert skid.sum() > 200, 'skid protection never limited the drive torque'
+    held = skid & (t > t[np.argmax(skid)] + 1.0)
+    assert abs((v_s - v_s_R)[held].mean()) < 0.1 and -1.0 < v_s_R[held].mean() < -0.1
+    # braking: slide protection holds s near its reference (near the creep-force peak, which on
+    # fig6's rails rises from s = 0.03 at 8 m/s to 0.1 at 1 m/s: mean 0.06-0.10 measured), the
+    # wheel never locks, the train stops
+    slide = (dem < 0) & (ref_b < -dem - 1.0) & (v > 2.0)
+    assert slide.sum() > 100, 'slide protection never limited the brake torque'
+    held = slide & (t > t[np.argmax(slide)] + 1.0)
+    assert abs((s - s_R)[held].mean()) < 0.01 and 0.01 <= s_R[held].mean() < 0.15
+    braking_above_cut = (dem < 0) & (v > V_CUT + 0.2)
+    assert s[braking_above_cut].max() < 0.9 and omega[braking_above_cut].min() > 0.5  # no lock-up
+    assert v[-1] < 0.05  # stopped
+    assert {'skid_protection', 'slide_protection', 'low_speed'} <= set(d['mode'])
+
+
 def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_id):
+    """
+    Fig. 6 on two SDBMs, every node its own process: recorded, checked, plotted, read back.
+
+    (the fig6-as-processes case of test_graph folded in: the same graph, judged from the bag in
+    simulated time; the wall-time figures are bench/graph.py's)
+    """
     bag = tmp_path / 'run'
     # the issue's command as it stands: two SDBMs, every node its own process, (default) simulated
     # time
     p = launch(['--sdbms', '2', '--scenario', 'fig6', '--record', str(bag)], domain_id, tmp_path)
     out, _ = p.communicate(timeout=300)
     assert p.returncode == 0, out
+    assert 'every scenario finished' in out and '10 processes' in out
+    # per-SDBM progress while it runs, and a summary at the end (issue #11)
+    assert re.search(r'sdbm launch: /sdbm1 running +t +\d+\.\d+ s +v +\d+\.\d+ m/s +mode ', out), out
+    summary = out[out.index('sdbm launch: summary'):]
+    # (fig6 ends at 22.0 s: the adhesion-seeking drive reaches a higher speed in its 10 s)
+    assert re.search(r'/sdbm1: finished, scenario t = 2\d\.\d\d s', summary), summary
+    assert re.search(r'plant ticks \d+, late \d+, missed \d+', summary), summary
+    from sdbm_ros.bag.reader import read_bag, resample
+
+    for ns in ('/sdbm1', '/sdbm2'):
+        _check_fig6(resample(read_bag(bag).runs[ns]))
     env = env_for(domain_id, tmp_path)
     r = sdbm(env, 'bag', 'check', str(bag), '--json')
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr
