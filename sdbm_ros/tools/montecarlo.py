@@ -106,6 +106,12 @@ def cmd_montecarlo(args) -> int:
         raise ConfigError('--workers and --chunk must be >= 0')
     if args.workers and args.scheduler:
         raise ConfigError('give --workers (a LocalCluster here) or --scheduler, not both')
+    if args.format == 'parquet':  # before the run, not after it
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise ConfigError('--format parquet needs pyarrow (pip install pyarrow); '
+                              '--format csv needs nothing') from None
     box = _box(args)
     files = param_files(args.params)
     setup, sensors, estimator = _setup(files)
@@ -121,11 +127,18 @@ def cmd_montecarlo(args) -> int:
     where = 'this process (no dask)'
     bar = _Bar(n)
     if args.workers or args.scheduler:
-        from dask.distributed import as_completed, Client, LocalCluster
+        try:
+            from dask.distributed import as_completed, Client, LocalCluster
+        except ImportError:
+            raise ConfigError("--workers and --scheduler need dask.distributed: pip install "
+                              "'dask[distributed]' (or the package's 'sweep' extra)") from None
 
         cluster = None
         if args.scheduler:
-            client = Client(args.scheduler, timeout='20s')
+            try:
+                client = Client(args.scheduler, timeout='20s')
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise ConfigError(f'--scheduler: cannot reach {args.scheduler} ({exc})') from None
             where = f'the dask scheduler {args.scheduler}'
         else:
             # loopback only: the workers and the scheduler listen on 127.0.0.1, no dashboard
@@ -201,8 +214,12 @@ def _write_table(rows, out: Path, fmt: str) -> Path:
 
     cols = [*PARAM_COLUMNS, *FIGURE_COLUMNS]
     if fmt == 'parquet':
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise ConfigError('--format parquet needs pyarrow (pip install pyarrow); '
+                              '--format csv needs nothing') from None
 
         path = out / 'runs.parquet'
         pq.write_table(pa.table({c: [r[c] for r in rows] for c in cols}), path)
