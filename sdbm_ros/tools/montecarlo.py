@@ -130,7 +130,7 @@ def cmd_montecarlo(args) -> int:
         try:
             from dask.distributed import as_completed, Client, LocalCluster
         except ImportError:
-            raise ConfigError("--workers and --scheduler need dask.distributed: pip install "
+            raise ConfigError('--workers and --scheduler need dask.distributed: pip install '
                               "'dask[distributed]' (or the package's 'sweep' extra)") from None
 
         cluster = None

@@ -64,17 +64,18 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
     p = launch(['--sdbms', '2', '--scenario', 'fig6', '--record', str(bag)], domain_id, tmp_path)
     out, _ = p.communicate(timeout=300)
     assert p.returncode == 0, out
-    assert 'every scenario finished' in out and '10 processes' in out
+    assert 'every scenario finished' in out and '11 processes' in out  # with the recorder
     # per-SDBM progress while it runs, and a summary at the end (issue #11)
-    assert re.search(r'sdbm launch: /sdbm1 running +t +\d+\.\d+ s +v +\d+\.\d+ m/s +mode ', out), out
+    assert re.search(r'sdbm launch: /sdbm1 running +t +\d+\.\d+ s +v +\d+\.\d+ m/s +mode ',
+                     out), out
     summary = out[out.index('sdbm launch: summary'):]
     # (fig6 ends at 22.0 s: the adhesion-seeking drive reaches a higher speed in its 10 s)
     assert re.search(r'/sdbm1: finished, scenario t = 2\d\.\d\d s', summary), summary
     assert re.search(r'plant ticks \d+, late \d+, missed \d+', summary), summary
-    from sdbm_ros.bag.reader import read_bag, resample
+    from sdbm_ros.bag.reader import read_bag as read, resample
 
     for ns in ('/sdbm1', '/sdbm2'):
-        _check_fig6(resample(read_bag(bag).runs[ns]))
+        _check_fig6(resample(read(bag).runs[ns]))
     env = env_for(domain_id, tmp_path)
     r = sdbm(env, 'bag', 'check', str(bag), '--json')
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr

@@ -126,8 +126,11 @@ def test_a_vehicle_with_measured_speeds_composed(tmp_path, domain_id):
     assert rep['/sdbm1']['track']['drops'][0]['recovery_s'] < 1.0
     dists = {s['stopping']['distance_extension'] for s in rep.values()}
     # one vehicle, one stop, one ideal: each SDBM's figure comes from its own copy of the
-    # body's speed, and the sums over them differ in the last digits (seen: 2.7e-11, 1e-8)
-    assert max(dists) - min(dists) < 1e-6, dists
+    # body's speed, and the sums over them differ in the last digits (seen: 2.7e-11, 1e-8); and
+    # from its own brake onset in the bag: seen in CI, the recorder missed /sdbm1/wheel/creep at
+    # t = 0.005 s (1 of 3084 samples; the check's completeness allows 2 %), which moved that
+    # SDBM's onset by one sample and its figure by 1e-4 (one sample's travel is 7e-4 of the stop)
+    assert max(dists) - min(dists) < 1e-3, dists
     # the trailing wheels meet the drop later: 15 m at about 11 m/s
     t1, t3 = (rep[ns]['track']['drops'][0]['t_s'] for ns in ('/sdbm1', '/sdbm3'))
     assert t3 > t1 + 1.0, (t1, t3)
