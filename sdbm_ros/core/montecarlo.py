@@ -218,10 +218,8 @@ def figures(trs, sc, setup, crit) -> dict:
         sk = _settled(tr.mode == 'skid_protection', settle)
         if sk.any():
             skid_err.append(float(np.percentile(np.abs(tr.v_s - tr.v_s_ref)[sk], 95)))
-        if driving.any():
-            dr = driving & (tr.t >= tr.t[np.argmax(driving)] + crit.settle)
-            if dr.any():
-                traction.append(float(np.mean(tr.f_x[dr] / _peaks(tr.v[dr], sc.creep, -1.0))))
+        if sk.any():  # the traction the rail gave while skid protection held the wheel
+            traction.append(float(np.mean(tr.f_x[sk] / _peaks(tr.v[sk], sc.creep, -1.0))))
     out['slide_p95_error'] = max(slide_err) if slide_err else None
     out['skid_p95_error'] = max(skid_err) if skid_err else None
     out['force_utilisation'] = min(force_u) if force_u else None

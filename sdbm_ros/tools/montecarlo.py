@@ -295,7 +295,8 @@ def _figure(rows, summary, path: Path) -> None:
         (ax[0, 0], br, 'utilisation', 'adhesion utilisation (ideal stop / stop)', 'viridis',
          False),
         (ax[0, 1], br, 'slide_p95_error', 'slide protection p95 |s - s_R| [-]', 'magma_r', True),
-        (ax[1, 0], dr, 'traction_share', 'traction force / rail peak [-]', 'viridis', False),
+        (ax[1, 0], dr, 'traction_share', 'traction force / rail peak in skid protection [-]',
+         'viridis', False),
         (ax[1, 1], dr, 'skid_p95_error', 'skid protection p95 |v_s - v_s,R| [m/s]', 'magma_r',
          True),
     ]
