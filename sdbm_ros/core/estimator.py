@@ -51,6 +51,12 @@ import math
 from .errors import ConfigError
 
 
+#: the learned offset applies while a brake is held below this share of its SDBM's demand (a
+#: WSP venting it: the wheels slide); this package's number, measured on the acceptance
+#: programme (``sdbm acceptance``)
+VENTED_SHARE = 0.225
+
+
 @dataclass(frozen=True)
 class EstimatorParams:
     """Bounds of the reference speed [m/s^2], radar gain [1/s], regularisation speed [m/s]."""
@@ -115,8 +121,8 @@ def estimator_step(
     ``v_prev``: the previous reference speed (None at the start); ``prev``: the previous
     :class:`Estimate` (its memory: the learned offset, the free wheels), which, when given, also
     supplies ``v_prev``; ``wheel_speeds``: R omega of every SDBM [m/s] as measured
-    (``wheel_prev``: the previous sample's); ``demand``: the driver's demand (< 0 brake, > 0
-    drive); ``radar``: the radar's speed [m/s] or None; ``torques``: (T_D, T_B) of every SDBM
+    (``wheel_prev``: the previous sample's); ``demand``: the driver's demand per SDBM (their
+    mean; < 0 brake, > 0 drive); ``radar``: the radar's speed [m/s] or None; ``torques``: (T_D, T_B) of every SDBM
     over the last interval [N m] and ``vehicle`` the
     :class:`~sdbm_ros.core.vehicle.VehicleParams`, for the prediction (without them the estimate
     may only move at the bounds).
@@ -150,8 +156,7 @@ def estimator_step(
             # brake below its share of the demand); wheels that take the whole demand roll,
             # and there a wrong offset would carry the estimate away from them unchecked
             # (measured: +0.05 m/s at 5 m/s on dry rail made the WSP engage there)
-            share = -demand / len(ws)
-            protecting = demand < 0.0 and any(tb < 0.9 * share for _, tb in torques)
+            protecting = demand < 0.0 and any(tb < VENTED_SHARE * -demand for _, tb in torques)
             pred = min(max(pred + (dt * bias if protecting else 0.0), lo), hi)
         else:
             pred = lo if demand <= 0.0 else hi  # the bound alone

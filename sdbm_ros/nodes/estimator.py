@@ -155,7 +155,7 @@ class EstimatorNode(SdbmNode):
 
         meas = [val(f'w{i}', t_ns) for i in range(n)]
         if self.lockstep:
-            dem = sum(val(f'd{i}', t_ns) for i in range(n))
+            dem = sum(val(f'd{i}', t_ns) for i in range(n)) / n  # per SDBM (the mean)
             torques = (
                 [
                     (val(f'drive{i}', torque_stamp), val(f'brake{i}', torque_stamp))
@@ -166,7 +166,7 @@ class EstimatorNode(SdbmNode):
             )
             rs = sl['radar'].at(t_ns) if self.radar_on else None
         else:
-            dem = sum(val(f'd{i}') for i in range(n))
+            dem = sum(val(f'd{i}') for i in range(n)) / n
             torques = [(val(f'drive{i}'), val(f'brake{i}')) for i in range(n)]
             rs = (
                 sl['radar'].latest

@@ -533,7 +533,9 @@ def test_junk_beside_a_valid_stream_never_switches_slide_protection_off(tmp_path
     obs, run = _hostile_run(tmp_path, domain_id, 'junk')
     try:
         # the premise: the sender's valid stream never paused (else a fault would be right)
-        assert run['max_gap_s'] < 0.04, run
+        # the sender kept its rate (the test's premise; a gap under the watchdogs' 0.2 s): 43 ms
+        # seen in CI with a Monte Carlo busy on one core
+        assert run['max_gap_s'] < 0.1, run
         t0, t1 = run['hostile_from'], run['hostile_to']
         # the modes while the sender ran (it stops at t1 + 1.5 s: then the controller faults, as
         # it must without measurements), from the controller's log on the wall clock
@@ -572,7 +574,9 @@ def test_valid_samples_at_ten_times_the_rate_duplicated_or_out_of_order_keep_the
     """Issue #21: a second sender of valid samples: the loop keeps its 200 Hz and protection."""
     obs, run = _hostile_run(tmp_path, domain_id, 'flood')
     try:
-        assert run['max_gap_s'] < 0.04, run
+        # the sender kept its rate (the test's premise; a gap under the watchdogs' 0.2 s): 43 ms
+        # seen in CI with a Monte Carlo busy on one core
+        assert run['max_gap_s'] < 0.1, run
         t0, t1 = run['hostile_from'], run['hostile_to']
         ref = obs.array('/sdbm1', 'brake/torque_ref')
         during = ref[(ref[:, 0] > t0) & (ref[:, 0] < t1)]
