@@ -122,8 +122,8 @@ def estimator_step(
     :class:`Estimate` (its memory: the learned offset, the free wheels), which, when given, also
     supplies ``v_prev``; ``wheel_speeds``: R omega of every SDBM [m/s] as measured
     (``wheel_prev``: the previous sample's); ``demand``: the driver's demand per SDBM (their
-    mean; < 0 brake, > 0 drive); ``radar``: the radar's speed [m/s] or None; ``torques``: (T_D, T_B) of every SDBM
-    over the last interval [N m] and ``vehicle`` the
+    mean; < 0 brake, > 0 drive); ``radar``: the radar's speed [m/s] or None; ``torques``:
+    (T_D, T_B) of every SDBM over the last interval [N m] and ``vehicle`` the
     :class:`~sdbm_ros.core.vehicle.VehicleParams`, for the prediction (without them the estimate
     may only move at the bounds).
     """
