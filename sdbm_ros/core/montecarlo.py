@@ -193,7 +193,7 @@ def run_case(c: Mapping, box: Box, setup, criteria, sensors=None, estimator=None
 
 def figures(trs, sc, setup, crit) -> dict:
     """Return the figures of a run (one trace per SDBM; the worst SDBM's where they differ)."""
-    from .track import ideal_stop
+    from .track import stop_and_ideal
 
     p = setup.controller
     lead = trs[0]
@@ -218,32 +218,18 @@ def figures(trs, sc, setup, crit) -> dict:
         sk = _settled(tr.mode == 'skid_protection', settle)
         if sk.any():
             skid_err.append(float(np.percentile(np.abs(tr.v_s - tr.v_s_ref)[sk], 95)))
-        if sk.any():  # the traction the rail gave while skid protection held the wheel
+            # the traction the rail gave while skid protection held the wheel
             traction.append(float(np.mean(tr.f_x[sk] / _peaks(tr.v[sk], sc.creep, -1.0))))
     out['slide_p95_error'] = max(slide_err) if slide_err else None
     out['skid_p95_error'] = max(skid_err) if skid_err else None
     out['force_utilisation'] = min(force_u) if force_u else None
     out['traction_share'] = min(traction) if traction else None
     out['duration_s'] = float(lead.t[-1])
-    braking = lead.demand < 0
-    out['stop_m'] = out['ideal_m'] = out['utilisation'] = None
-    out['finished'] = True
-    if braking.any():
-        i0 = int(np.argmax(braking))
-        stop = np.nonzero((lead.v < crit.v_stop) & (np.arange(lead.t.size) >= i0))[0]
-        offsets = [sc.wheel_position(i) for i in range(1, len(trs) + 1)]
-        t0 = float(lead.t[i0])
-        _, ideal = ideal_stop(lambda x: sc.creep, lambda x: 0.0, float(lead.v[i0]),
-                              lambda tt: sc.demand_at(t0 + tt), setup.vehicle,
-                              offsets=[o - offsets[0] for o in offsets])
-        out['ideal_m'] = float(ideal)
-        if stop.size:
-            x = lead.x if lead.x is not None else np.r_[0.0, np.cumsum(
-                0.5 * (lead.v[1:] + lead.v[:-1]) * dt)]
-            out['stop_m'] = float(x[stop[0]] - x[i0])
-            out['utilisation'] = float(ideal / out['stop_m']) if out['stop_m'] > 0 else None
-        else:
-            out['finished'] = False  # no standstill within the case's longest duration
+    stop, ideal = stop_and_ideal(trs, sc, setup.vehicle, v_stop=crit.v_stop)
+    out['stop_m'], out['ideal_m'] = stop, ideal
+    out['utilisation'] = ideal / stop if stop else None
+    # a braking case that never reached standstill within its longest duration
+    out['finished'] = stop is not None or ideal is None
     return out
 
 

@@ -316,3 +316,37 @@ def ideal_stop(
         v = v_new
         t += dt
     return t, x
+
+
+def stop_and_ideal(trs, sc, vp, *, v_stop: float = 0.05):
+    """
+    Return (stop [m], ideal stop [m]) of a run from its brake onset (one trace per SDBM).
+
+    The stop is the lead trace's distance from its first braking sample to the first with
+    v < ``v_stop`` (None if it never stops); the ideal is :func:`ideal_stop` from the same onset,
+    speed and demand on the scenario's track (or rail condition), the SDBMs at their wheel
+    positions.  (None, None) without braking.
+    """
+    import numpy as np
+
+    lead = trs[0]
+    braking = lead.demand < 0
+    if not braking.any():
+        return None, None
+    i0 = int(np.argmax(braking))
+    stop = np.nonzero((lead.v < v_stop) & (np.arange(lead.t.size) >= i0))[0]
+    dist = float(lead.x[stop[0]] - lead.x[i0]) if stop.size else None
+    offsets = [sc.wheel_position(i) for i in range(1, len(trs) + 1)]
+    x0, t0 = float(lead.x[i0]), float(lead.t[i0])
+    track = sc.track
+
+    def creep_at(d):
+        return track.creep_at(x0 + d) if track is not None else sc.creep
+
+    def grade_at(d):
+        return track.grade_at(x0 + d) if track is not None else 0.0
+
+    _, ideal = ideal_stop(creep_at, grade_at, float(lead.v[i0]),
+                          lambda tt: sc.demand_at(t0 + tt), vp, v_stop=v_stop,
+                          offsets=[o - offsets[0] for o in offsets])
+    return dist, float(ideal)

@@ -108,42 +108,12 @@ def measures(sc, trs, setup) -> dict:
     release lockouts, the brake reference's p99 step in slide protection, mode changes, the
     creepage held and the estimator's error.
     """
-    from ..core.track import ideal_stop
+    from ..core.track import stop_and_ideal
 
-    n = len(trs)
     p = setup.controller
     lead = trs[0]
     braking = lead.demand < 0
-    i0 = int(np.argmax(braking))
-    stop = np.nonzero((lead.v < 0.05) & (np.arange(lead.t.size) >= i0))[0]
-    dist = float(lead.x[stop[0]] - lead.x[i0]) if stop.size else None
-    offsets = [sc.wheel_position(i) for i in range(1, n + 1)]
-    x0 = float(lead.x[i0])
-    if sc.track is not None:
-        track = sc.track
-
-        def creep_at(d):
-            return track.creep_at(x0 + d)
-
-        def grade_at(d):
-            return track.grade_at(x0 + d)
-    else:
-
-        def creep_at(d):
-            return sc.creep
-
-        def grade_at(d):
-            return 0.0
-
-    t0 = float(lead.t[i0])
-    _, ideal = ideal_stop(
-        creep_at,
-        grade_at,
-        float(lead.v[i0]),
-        lambda tt: sc.demand_at(t0 + tt),
-        setup.vehicle,
-        offsets=[o - offsets[0] for o in offsets],
-    )
+    dist, ideal = stop_and_ideal(trs, sc, setup.vehicle)
     out = {
         'stop_m': dist,
         'ideal_m': ideal,
