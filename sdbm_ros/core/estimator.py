@@ -35,8 +35,8 @@ do:
   the train every second of sliding, and every check corrected it by up to 1 m/s.
 
 Adhesion (reference-speed) estimation of this kind is described in the WSP literature, e.g.
-S. Spiryagin et al., "Design and Simulation of Rail Vehicles" (CRC Press, 2014), ch. 8 on
-adhesion and wheel slide control; the gains and thresholds here are this package's numbers.
+M. Spiryagin et al., "Design and Simulation of Rail Vehicles" (CRC Press, 2014), on adhesion
+and wheel slide control; the gains and thresholds here are this package's numbers.
 
 From the estimate each SDBM's creep velocity and creepage follow as the plant computes the true
 ones, eqs. (3)-(4) with the regularised speed: v_s,i = v_ref - R omega_i and
@@ -152,8 +152,8 @@ def estimator_step(
             net = sum(tb - td for td, tb in torques)
             spin = sum(w - w0 for w, w0 in zip(ws, wheel_prev))  # sum of R domega over dt
             pred = v_prev - dt * net / (vp.R * vp.k * vp.M) - (vp.lam - 1.0) / (vp.n * vp.k) * spin
-            # the offset is what the torques leave out while the wheels slide (the WSP holds a
-            # brake below its share of the demand); wheels that take the whole demand roll,
+            # the offset is what the torques leave out while the wheels slide (a WSP holds a
+            # brake below VENTED_SHARE of its demand); wheels that take the whole demand roll,
             # and there a wrong offset would carry the estimate away from them unchecked
             # (measured: +0.05 m/s at 5 m/s on dry rail made the WSP engage there)
             protecting = demand < 0.0 and any(tb < VENTED_SHARE * -demand for _, tb in torques)

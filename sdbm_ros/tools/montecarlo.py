@@ -74,17 +74,16 @@ def add_replay_parser(sub) -> None:
 
 
 def _box(args):
+    from dataclasses import replace
+
     from ..core.config import load_yaml
     from ..core.montecarlo import Box
 
     if args.box is None:
         box = Box.from_mapping({}, where='the default box')
-        return Box(ranges=box.ranges, driving_share=box.driving_share, vehicle=args.vehicle,
-                   drive_duration=box.drive_duration)
-    data = load_yaml(args.box) or {}
-    box = Box.from_mapping(data, where=str(args.box))
-    return Box(ranges=box.ranges, driving_share=box.driving_share,
-               vehicle=box.vehicle or args.vehicle, drive_duration=box.drive_duration)
+    else:
+        box = Box.from_mapping(load_yaml(args.box) or {}, where=str(args.box))
+    return replace(box, vehicle=box.vehicle or args.vehicle)
 
 
 def _run_chunk(cases, box, setup, sensors, estimator, crit):
