@@ -317,14 +317,17 @@ def _figure(rows, summary, path: Path) -> None:
         worst = order[-3:] if high else order[:3]
         a.scatter(x[worst], y[worst], s=120, facecolors='none', edgecolors='r', lw=1.5,
                   label='worst 3')
-        for j in worst:
+        mid = 0.5 * (x.min() + x.max())
+        for j in worst:  # labels towards the inside, clear of the colour bar
+            right = x[j] > mid
             a.annotate(f'case {rs[j]["case"]}: {z[j]:.3g}', (x[j], y[j]), fontsize=7,
-                       xytext=(4, 4), textcoords='offset points', color='r')
+                       xytext=(-6 if right else 6, 4), textcoords='offset points', color='r',
+                       ha='right' if right else 'left')
         locked = [r for r in rs if r['lockups'] or r['runaway_skids']]
         if locked:
             a.scatter([r['mu0'] for r in locked], [r['v0'] * 3.6 for r in locked], marker='x',
                       c='r', s=40, label='lock-up / runaway skid')
-        a.legend(fontsize=7, loc='upper right')
+        a.legend(fontsize=7, loc='best')
     fig.suptitle(f'Monte Carlo: {summary["cases"]} cases, seed {summary["seed"]}, '
                  f'{"PASSED" if summary["passed"] else "FAILED"} '
                  f'(lock-ups {summary["lockups"]}, runaway skids {summary["runaway_skids"]})',
