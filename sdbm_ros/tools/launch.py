@@ -444,7 +444,7 @@ def domain_is_empty_here(domain: int) -> bool:
     if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST') != 'LOCALHOST':
         return False
     base = _PB + _DG * domain + _D1
-    if not 0 <= domain or base + _PG * _MAX_PARTICIPANTS > 65535:
+    if domain < 0 or base + _PG * _MAX_PARTICIPANTS > 65535:
         return False  # no well-known ports for this domain: wait as before
     for i in range(_MAX_PARTICIPANTS):
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sk:
