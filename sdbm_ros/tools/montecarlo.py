@@ -31,24 +31,26 @@ import time
 
 import numpy as np
 
+from .argtypes import count, number
 from ..core.errors import ConfigError
 
 
 def add_arguments(p) -> None:
     """Add the Monte Carlo options to ``sdbm sweep``."""
     g = p.add_argument_group('Monte Carlo (with --n)')
-    g.add_argument('--n', type=int, default=None, metavar='N',
+    g.add_argument('--n', type=count(1, 10_000_000), default=None, metavar='N',
                    help='run N random cases drawn from --box (default box: mu0 0.03-0.3, '
                    'A 0.1-0.7, B 0.15-1.2, 5-45 m/s, braking 2-8 kN m, driving 2-6 kN m)')
-    g.add_argument('--seed', type=int, default=1, help='random seed of the cases (default 1)')
-    g.add_argument('--workers', type=int, default=0, metavar='W',
+    g.add_argument('--seed', type=count(0), default=1,
+                   help='random seed of the cases (default 1)')
+    g.add_argument('--workers', type=count(0, 1024), default=0, metavar='W',
                    help='run on a dask LocalCluster of W worker processes on loopback '
                    '(default 0: in this process)')
     g.add_argument('--scheduler', default=None, metavar='ADDR',
                    help='run on a running dask scheduler (e.g. tcp://10.0.0.1:8786)')
     g.add_argument('--vehicle', action='store_true',
                    help='whole-vehicle cases (4 SDBMs, sensors, estimator) instead of one SDBM')
-    g.add_argument('--chunk', type=int, default=0, metavar='C',
+    g.add_argument('--chunk', type=count(0), default=0, metavar='C',
                    help='cases per task (default: about 4 tasks per worker, at most 50)')
     g.add_argument('--format', choices=('parquet', 'csv'), default='parquet',
                    help='the result table (default parquet)')
@@ -65,9 +67,9 @@ def add_replay_parser(sub) -> None:
         'composed) and record it, so that `sdbm bag check` and `bag plot` show it. Exit codes: '
         '0 recorded and the check agrees with the Monte Carlo, 1 it does not, 2 bad input.')
     r.add_argument('result', metavar='DIR', help='the Monte Carlo output folder')
-    r.add_argument('--case', type=int, required=True, metavar='K')
+    r.add_argument('--case', type=count(0), required=True, metavar='K')
     r.add_argument('--record', required=True, metavar='BAG', help='the bag folder to write')
-    r.add_argument('--real-time-factor', type=float, default=1.0, metavar='F',
+    r.add_argument('--real-time-factor', type=number(0.0), default=1.0, metavar='F',
                    help='simulated s per wall s (default 1; faster and the recorder of a 2-core '
                    'machine loses samples: measured, 47 %% lost at 0 = as fast as it goes)')
     r.set_defaults(func=cmd_replay)
@@ -99,10 +101,6 @@ def cmd_montecarlo(args) -> int:
     from .vehicle_study import _setup, param_files
 
     n = args.n
-    if n < 1 or n > 10_000_000:
-        raise ConfigError(f'--n: expected 1 to 10000000 cases, got {n}')
-    if args.workers < 0 or args.chunk < 0:
-        raise ConfigError('--workers and --chunk must be >= 0')
     if args.workers and args.scheduler:
         raise ConfigError('give --workers (a LocalCluster here) or --scheduler, not both')
     if args.format == 'parquet':  # before the run, not after it
