@@ -60,6 +60,14 @@ class Observer:
             'geometry_msgs/msg/Vector3Stamped': Vector3Stamped,
             'geometry_msgs/msg/WrenchStamped': WrenchStamped,
         }
+        from rclpy.qos import QoSProfile
+
+        # every mode change, not only the latest: the publisher's latched depth-1 state, read
+        # with a deeper history so a burst of changes is not overwritten before the callback
+        mode_qos = QoSProfile(
+            history=STATE_QOS.history, depth=100, reliability=STATE_QOS.reliability,
+            durability=STATE_QOS.durability,
+        )
         self.ctx = rclpy.Context()
         # no rosout and no parameter services: the recorder under test records /rosout, and
         # Fast DDS can block for good deleting a writer whose matched reader was SIGKILLed (seen
@@ -71,7 +79,7 @@ class Observer:
             'test_observer', context=self.ctx, enable_rosout=False, start_parameter_services=False
         )
         self.data = defaultdict(list)  # (ns, topic) -> [(stamp_s, *values)]
-        self.modes = defaultdict(list)  # ns -> [(rx_time, mode)]
+        self.modes = defaultdict(list)  # ns -> [(rx wall time, mode)]
         self.status = {}
         self.lock = threading.Lock()
         for ns in namespaces:
@@ -86,8 +94,8 @@ class Observer:
             self.node.create_subscription(
                 String,
                 f'{ns}/controller/mode',
-                lambda m, ns=ns: self.modes[ns].append((time.monotonic(), m.data)),
-                STATE_QOS,
+                lambda m, ns=ns: self.modes[ns].append((time.time(), m.data)),
+                mode_qos,
             )
             self.node.create_subscription(
                 String,

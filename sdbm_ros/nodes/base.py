@@ -31,6 +31,7 @@ so a late subscriber gets the current state.
 
 from __future__ import annotations
 
+import collections
 import functools
 import signal
 import sys
@@ -234,7 +235,7 @@ class SdbmNode(Node):
         self._diag_t = time.monotonic_ns()
         self._diag_ticks = 0
         self.k_next = 0  # lockstep: the next tick to compute
-        # publisher -> the bytes it sent last (the lockstep re-sends them)
+        # publisher -> the bytes of its last RESEND_DEPTH samples (the lockstep re-sends them)
         self._last_out: dict = {}
         self._progress_ns = time.monotonic_ns()
         from rcl_interfaces.msg import ParameterEvent
@@ -283,11 +284,19 @@ class SdbmNode(Node):
         pub.publish(data)
         if BUS.enabled:
             BUS.deliver(pub, data)
-        self._last_out[pub] = data
+        if self.lockstep:
+            last = self._last_out.get(pub)
+            if last is None:
+                last = self._last_out[pub] = collections.deque(maxlen=self.RESEND_DEPTH)
+            last.append(data)
         self._progress_ns = time.monotonic_ns()
 
     #: lockstep: with no progress for this long, re-send the last outputs [ns]
     RESEND_NS = 300_000_000
+    #: lockstep: how many samples of each output are re-sent: a controller waits for the torques
+    #: of t_(k-2) while the actuators have already sent t_(k-1) (a reader that matched between the
+    #: two would otherwise wait for ever: seen in CI, a vehicle's second controller at t = 0.01 s)
+    RESEND_DEPTH = 4
 
     def _lockstep_resend(self) -> None:
         """
@@ -299,8 +308,9 @@ class SdbmNode(Node):
         """
         now = time.monotonic_ns()
         if self._last_out and now - self._progress_ns > self.RESEND_NS:
-            for pub, data in self._last_out.items():
-                pub.publish(data)
+            for pub, last in self._last_out.items():
+                for data in last:
+                    pub.publish(data)
             self._progress_ns = now
 
     def start_supervision(self, watchdog: Callable[[], None] | None = None) -> None:

@@ -18,6 +18,7 @@ at most ``flush_period`` seconds (``sdbm bag repair``).
 
 from __future__ import annotations
 
+import collections
 import importlib
 import re
 import time
@@ -93,6 +94,7 @@ class RecorderNode(Node):
         self._latest: dict[str, int] = {}  # namespace -> latest stamp seen (log_time: stamp)
         self.skipped = set()
         self.received = 0
+        self.resent = 0  # lockstep re-sends not recorded twice
         # what it records, announced (transient local): a simulated-time plant starts its clock
         # once every topic of its SDBM is in here, whatever its own view of the graph shows
         from std_msgs.msg import String
@@ -178,7 +180,17 @@ class RecorderNode(Node):
             latest = self._latest
             stamped = self.writer.topics[topic].header
 
+            # the lockstep's re-sends (a node that has not moved for 0.3 s sends its last samples
+            # again, base.SdbmNode._lockstep_resend) are the same bytes: recorded once
+            recent = collections.deque(maxlen=8)
+
             def cb(data):
+                if stamped:
+                    b = data
+                    if b in recent:
+                        self.resent += 1
+                        return
+                    recent.append(b)
                 st = stamp_from_cdr(data) if stamped else None
                 if st is not None and (ns or topic != '/diagnostics'):
                     if st > latest.get(ns, -1):

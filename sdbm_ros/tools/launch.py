@@ -521,6 +521,10 @@ class _Graph:
 LIVENESS_TIMEOUT = 6.0
 #: every node must have reported on /diagnostics this long after the start [s]
 STARTUP_TIMEOUT = 25.0
+#: simulated time: a running scenario whose clock has not moved this long (wall s, at least 20
+#: ticks at the real-time factor) while every node reports has stalled: a lost sample the
+#: lockstep waits for (each node re-sends its last samples after 0.3 s; this is the last resort)
+STALL_TIMEOUT = 15.0
 
 
 def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
@@ -737,6 +741,9 @@ def _watch(args, procs, stop, say, status, seen, info, board) -> int:
     t_start = time.monotonic()
     expected = expected_nodes(args)  # every node reports
     announced = set()
+    clocks: dict[str, tuple[float, float]] = {}  # clock owner -> (simulated t, wall when it moved)
+    rtf = getattr(args, 'real_time_factor', 1.0) or 0.0
+    stall_after = max(STALL_TIMEOUT, 20 * 0.005 / rtf) if rtf > 0 else STALL_TIMEOUT
     while stop['why'] is None:
         time.sleep(0.05)
         now = time.monotonic()
@@ -764,6 +771,11 @@ def _watch(args, procs, stop, say, status, seen, info, board) -> int:
                     'graph'
                 )
                 return 1
+        if args.sim_time:
+            stalled = _stalled_clock(args, status, info, clocks, now, stall_after)
+            if stalled:
+                say(stalled)
+                return 1
         # copies (one C-level call each): the DDS thread adds entries while this loop runs, and a
         # dict that changes size under a Python loop raises (seen under load at start-up)
         for i, st in list(status.items()):
@@ -779,6 +791,27 @@ def _watch(args, procs, stop, say, status, seen, info, board) -> int:
             say(f'sdbm launch: --duration {args.duration:g} s reached')
             stop['why'] = 'duration'
     return 0
+
+
+def _stalled_clock(args, status, info, clocks, now, stall_after) -> str | None:
+    """Simulated time: the line that names a running SDBM whose clock stopped, else None."""
+    for i, st in list(status.items()):
+        if st != 'running':
+            continue
+        who = '/vehicle/vehicle' if getattr(args, 'vehicle', False) else f'/sdbm{i}/plant'
+        t = _num(info.get(who, {}), 't')
+        if t is None:
+            continue
+        last = clocks.get(who)
+        if last is None or t != last[0]:
+            clocks[who] = (t, now)
+        elif now - last[1] > stall_after:
+            return (
+                f'sdbm launch: the simulated clock of /sdbm{i} stopped at t = {t:.3f} s for '
+                f'{now - last[1]:.0f} s while its nodes report (a sample the lockstep waits for '
+                'was lost: see the logs); stopping the graph'
+            )
+    return None
 
 
 def _shutdown(procs: list[Proc], say, timeout: float = 4.0) -> int:

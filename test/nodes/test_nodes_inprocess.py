@@ -254,3 +254,55 @@ def test_a_driver_whose_scenario_is_not_the_plants_rail_condition_says_so(ctx):
         ex.shutdown()
         d.destroy_node()
         p.destroy_node()
+
+
+@pytest.mark.parametrize(
+    'ctx', [['-p', 'lockstep:=true', '-p', 'use_sim_time:=true', '-r', '__ns:=/sdbm1']],
+    indirect=True,
+)
+def test_lockstep_resends_the_samples_a_late_reader_still_waits_for(ctx):
+    """
+    A reader that matched after t_0 was sent gets it (the controller waits for t_(k-2)).
+
+    The brake answers two references (t_0, t_1); a volatile subscriber made afterwards hears,
+    from the lockstep's re-send, both stamps, not only the last (seen in CI: a vehicle's second
+    controller waited for ever for the torques of t = 0).
+    """
+    import time
+
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from sdbm_ros.nodes.actuator import BrakeNode
+    from sdbm_ros.nodes.base import GRAPH_QOS
+
+    brake = BrakeNode(context=ctx)
+    aux = rclpy.create_node('late_reader', context=ctx, namespace='/sdbm1')
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(brake)
+    ex.add_node(aux)
+    try:
+        assert brake.lockstep
+        pub = aux.create_publisher(WrenchStamped, 'brake/torque_ref', GRAPH_QOS)
+        deadline = time.monotonic() + 10.0
+        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        for k in (0, 1):
+            m = WrenchStamped()
+            m.header.stamp.nanosec = k * brake.period_ns
+            m.wrench.torque.y = 1000.0
+            pub.publish(m)
+        while brake.last_t != brake.period_ns and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        assert brake.last_t == brake.period_ns  # both answered, before anyone listened
+        got = []
+        aux.create_subscription(
+            WrenchStamped, 'brake/torque',
+            lambda m: got.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), GRAPH_QOS,
+        )
+        while {0, brake.period_ns} - set(got) and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        assert {0, brake.period_ns} <= set(got), got
+    finally:
+        ex.shutdown()
+        aux.destroy_node()
+        brake.destroy_node()

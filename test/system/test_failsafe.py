@@ -538,12 +538,9 @@ def test_junk_beside_a_valid_stream_never_switches_slide_protection_off(tmp_path
         assert run['max_gap_s'] < 0.1, run
         t0, t1 = run['hostile_from'], run['hostile_to']
         # the modes while the sender ran (it stops at t1 + 1.5 s: then the controller faults, as
-        # it must without measurements), from the controller's log on the wall clock
-        log = (tmp_path / 'nodes' / 'controller.log').read_text()
-        modes = [
-            (float(ln.split('[')[2].split(']')[0]), ln.rsplit('-> ', 1)[1])
-            for ln in log.splitlines() if ']: mode ' in ln
-        ]
+        # it must without measurements), as the observer received them, on the wall clock (the
+        # controller's log pauses after 5 changes in 1 s: a flap at start-up hid the rest in CI)
+        modes = list(obs.modes['/sdbm1'])
         # while the junk flows and after it, until the sender stops: slide protection throughout
         # (a fault before the junk begins is no part of this claim: seen once in CI, a 2-core
         # machine's stall at start-up while the sender's valid stream had no gap)
