@@ -66,7 +66,17 @@ def test_design_flags_the_unscheduled_counter_example(sdbm_cmd):
 
 
 def test_suggest_prints_yaml_that_passes(sdbm_cmd, tmp_path):
-    res = run(sdbm_cmd, 'analyze', 'design', '--suggest')
+    # the shipped design config on 12 speeds instead of 40 (the search's cost is per point;
+    # the suggestion is checked below on the same points)
+    coarse = tmp_path / 'coarse.yaml'
+    coarse.write_text(
+        (REPO / 'config/design.yaml').read_text()
+        .replace('params: sdbm.yaml', f'params: {REPO / "config/sdbm.yaml"}')
+        .replace('box: box_slippery.yaml', f'box: {REPO / "config/box_slippery.yaml"}')
+        .replace('speed_points: 40', 'speed_points: 12')
+    )
+    assert 'speed_points: 12' in coarse.read_text()
+    res = run(sdbm_cmd, 'analyze', 'design', '--config', str(coarse), '--suggest')
     assert res.returncode == 0, res.stdout + res.stderr
     # the long search says how far it is, on stderr (stdout stays the YAML)
     assert (
@@ -83,6 +93,7 @@ def test_suggest_prints_yaml_that_passes(sdbm_cmd, tmp_path):
     cfg = tmp_path / 'd.yaml'
     cfg.write_text(
         f'params: {params}\nbox: {REPO / "config/box_slippery.yaml"}\nloop_delay_samples: graph\n'
+        'speed_points: 12\n'
         f'controller: {json.dumps(data["/**/controller"]["ros__parameters"])}\n'
     )
     res = run(sdbm_cmd, 'analyze', 'design', '--config', str(cfg), '--no-nonlinear')

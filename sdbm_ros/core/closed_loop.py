@@ -31,7 +31,7 @@ from .creep import PolachParams
 from .estimator import estimator_step, EstimatorParams
 from .scenario import Scenario
 from .schedule import LOOP_DELAY_SAMPLES
-from .sensors import Encoder, EncoderParams, Radar, RadarParams
+from .sensors import Encoder, encoder_seed, Radar, Sensors
 from .track import RailState, Track
 from .vehicle import integrate, kinematics, VehicleParams, VehicleSim, VehicleState
 
@@ -157,20 +157,6 @@ def simulate_scenario(setup: SdbmSetup, sc: Scenario, index: int = 1) -> Trace:
         track=sc.track,
         position_offset=sc.wheel_position(index),
     )
-
-
-@dataclass(frozen=True)
-class Sensors:
-    """The vehicle's sensors: one encoder per wheel, an optional radar, and their seed."""
-
-    encoder: EncoderParams = EncoderParams()
-    radar: RadarParams = RadarParams()
-    seed: int = 1
-
-
-def encoder_seed(seed: int, index: int) -> int:
-    """Return the noise seed of SDBM ``index``'s encoder (the vehicle node uses the same)."""
-    return seed * 1000 + index
 
 
 def simulate_vehicle(

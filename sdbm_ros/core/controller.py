@@ -112,6 +112,12 @@ class LoopParams:
         which makes the creepage loop's gain independent of v (G_WR2 = G_WR1/v, eq. 39)
     v_ref : speed at which K_R applies when scheduled [m/s]
     v_sched_min : lowest speed used by the schedule [m/s]
+    v_sched_max : highest speed used by the schedule [m/s] (150: none).  Above it the gain stays
+        at K_R v_sched_max / v_ref: the lead's high-frequency gain, K_R T_V / T times the
+        schedule, turns the wheel-speed sensor's noise into brake-reference steps in proportion
+        to v (measured: the p99 step at 160 km/h, 216 N m, against 150 N m at 100 km/h); the
+        unstable pole of the creepage loop is smallest at high speed, so a lower gain there
+        keeps the design's margins (``sdbm analyze design``)
     T_F : measurement filter time constant [s] of each of its two first-order sections; 0 =
         none (the paper).  A second-order low-pass on the measured part of the error before the
         lead (two sections: for the phase it costs at the crossover, twice the attenuation at
@@ -131,9 +137,10 @@ class LoopParams:
     v_ref: float = 10.0
     v_sched_min: float = 0.5
     T_F: float = 0.0
+    v_sched_max: float = 150.0
 
     def __post_init__(self) -> None:
-        for name in ('K_R', 'T_V', 'T', 'T_I', 'v_ref', 'v_sched_min', 'T_F'):
+        for name in ('K_R', 'T_V', 'T', 'T_I', 'v_ref', 'v_sched_min', 'T_F', 'v_sched_max'):
             val = getattr(self, name)
             if (
                 isinstance(val, bool)
@@ -160,13 +167,18 @@ class LoopParams:
             raise ConfigError(f"schedule must be 'none' or 'speed', got {self.schedule!r}")
         if self.v_ref <= 0 or self.v_sched_min <= 0:
             raise ConfigError('v_ref and v_sched_min must be > 0 m/s')
+        if self.v_sched_max < self.v_sched_min:
+            raise ConfigError(
+                f'v_sched_max must be >= v_sched_min, got {self.v_sched_max} < {self.v_sched_min}'
+            )
 
     @classmethod
     def from_mapping(cls, data: Mapping, *, where: str) -> 'LoopParams':
         """Build one loop from a mapping (K_R, T_V, T, T_I, schedule, v_ref, v_sched_min)."""
         check_keys(
             data,
-            known=('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min', 'T_F'),
+            known=('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min', 'T_F',
+                   'v_sched_max'),
             required=('K_R', 'T_V', 'T'),
             where=where,
             what='controller parameter',
@@ -183,14 +195,15 @@ class LoopParams:
     def gain(self, v: float) -> float:
         """K_R at vehicle speed v [m/s] (after the schedule)."""
         if self.schedule == 'speed':
-            return self.K_R * max(abs(v), self.v_sched_min) / self.v_ref
+            return self.K_R * min(max(abs(v), self.v_sched_min), self.v_sched_max) / self.v_ref
         return self.K_R
 
     def as_dict(self) -> dict:
         """Return the loop parameters as a plain mapping (the YAML form)."""
         return {
             k: getattr(self, k)
-            for k in ('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min', 'T_F')
+            for k in ('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min', 'T_F',
+                      'v_sched_max')
         }
 
 
@@ -300,7 +313,7 @@ def loop_step(
     K = loop.gain(v)
     y = K * lead
     key = (loop.K_R, loop.T_V, loop.T, loop.T_I, loop.schedule, loop.v_ref, loop.v_sched_min,
-           loop.T_F)
+           loop.T_F, loop.v_sched_max)
     if loop.T_I <= 0.0:
         # the paper's structure: select-low of the demand and the lead compensator (54);
         # continuous in time, so it needs no tracking
@@ -392,7 +405,7 @@ class ControllerParams:
     #: gradient the estimate followed the sliding wheels to 0 while the train ran at 80 km/h.
     #: 0 = off (the default with the plant's true speed)
     check_period: float = 0.0
-    check_time: float = 0.4
+    check_time: float = 0.5
     seek_b: SeekParams = SeekParams(enabled=False)  # braking: seek the creep-force peak
     seek_d: SeekParams = replace(DRIVE_SEEK, enabled=False)  # driving: seek the traction peak
     #: the SDBM's wheel, for the creep-force estimate (eq. 2): moment of inertia I_C [kg m^2]
@@ -468,6 +481,8 @@ class ControllerState:
     s_prev: float = math.nan
     v_s_prev: float = math.nan
     torques_prev: tuple = (math.nan, math.nan)
+    brake_prev: float = 0.0  # N m: the brake reference of the last sample
+    ramp: bool = False  # the brake ramps to the full demand at the cut-off
 
 
 @dataclass(frozen=True)
@@ -481,8 +496,14 @@ class ControllerOutput:
     v_s_ref: float = math.nan  # the creep-velocity reference the drive loop used [m/s]
 
 
-#: the reference-speed check with measured speeds (a vehicle with the estimator) [s]
-ESTIMATE_CHECK_PERIOD_S = 4.0
+#: below the cut-off the brake reaches the full demand in this long from what it had [s]
+LOW_SPEED_RAMP_S = 0.5
+
+#: the reference-speed check with measured speeds (a vehicle with the estimator) [s]: each
+#: check costs its wheel about 0.5 s of braking; 6 s, with the estimator's learned offset,
+#: keeps the estimate within 0.1 m/s on 20 per mille gradients (``sdbm acceptance``; 4 s cost
+#: 3 % more of the stop, 8 s let the estimate stray by 1.3 m/s uphill)
+ESTIMATE_CHECK_PERIOD_S = 6.0
 
 
 def check_offset(index: int, p: ControllerParams) -> float:
@@ -611,6 +632,18 @@ def controller_step(
     )
     if release:
         T_B = 0.0  # the reference-speed check: the wheel rolls up to the vehicle's speed
+    # below the cut-off the brake gets the full demand, reached within LOW_SPEED_RAMP_S from
+    # what the protection held (a stop that reaches the cut-off in protection; a brake applied
+    # below the cut-off gets the demand at once): the cut-off acts on the reference speed, whose
+    # error near standstill (0.1 m/s measured on 20 per mille downhill) made a step to the full
+    # demand lock every wheel at 3.06 km/h, above the cut-off the train really had
+    ramp = (
+        low and ok and brake_dem > 0.0 and not lockout
+        and (st.mode in ('slide_protection', 'speed_check') or st.ramp)
+        and st.brake_prev + brake_dem * Ts / LOW_SPEED_RAMP_S < T_B
+    )
+    if ramp:
+        T_B = st.brake_prev + brake_dem * Ts / LOW_SPEED_RAMP_S
     if lockout:
         # the supervisor's override, whatever the loop answers (a failed WSP's loop among them)
         T_B = brake_dem
@@ -666,5 +699,7 @@ def controller_step(
             s_prev=s if ok else math.nan,
             v_s_prev=v_s if ok else math.nan,
             torques_prev=torques,
+            brake_prev=T_B,
+            ramp=ramp,
         ),
     )

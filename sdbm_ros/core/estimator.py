@@ -20,15 +20,23 @@ do:
   ``radar_gain`` [1/s];
 * a wheel that has been *free* for ``free_time`` (its brake and drive torque both below
   ``free_torque``: the creep force is then zero, so the wheel rolls at the vehicle's speed)
-  pulls the estimate towards itself from both sides at ``free_gain`` [1/s].  This is the
-  reference-speed check's wheel (:mod:`sdbm_ros.core.controller`): it corrects an estimate that
-  ran ahead of the train (uphill), which the braking rule above (no wheel faster than the
-  vehicle) never does;
+  and has *settled* (its speed's rate, from the difference of two low-passes of it, 10 ms and
+  40 ms, is the prediction's within ``free_rate`` [m/s^2]: it neither spins up nor falls)
+  pulls the estimate towards itself from both sides at
+  ``free_gain`` [1/s].  A released wheel on a rail whose friction falls steeply with creep
+  velocity (Polach's B = 1.2) takes seconds to roll up from a deep slide: counted free before
+  it settles, it pulled the estimate down with it (measured: 17 m/s of error from 160 km/h).
+  This is the reference-speed check's wheel (:mod:`sdbm_ros.core.controller`): it corrects
+  an estimate that ran ahead of the train (uphill), which the braking rule above (no wheel
+  faster than the vehicle) never does;
 * the prediction carries a learned acceleration offset ``bias`` [m/s^2]: what the torques do
   not tell, the gradient (g times the gradient, 0.2 m/s^2 on 20 per mille) and the error of the
   model's mass.  When every wheel slides the prediction runs alone; the next correction (a
   wheel that rolls again, a free wheel) measures its error over that time, and the offset
-  moves ``bias_gain`` of the way to the rate that error says, within ``bias_max``.
+  moves ``bias_gain`` of the way to the rate that error says, within ``bias_max``: the sum of
+  an episode's corrections (those of the ``bias_gap`` after a quiet spell) counts once, when
+  a wheel was free in it, and it applies while a brake is held below ``PROTECTING_SHARE``
+  (90 %) of its demand.
   Corrections less than ``bias_gap`` after the previous ones (wheels that roll, and the noise
   of their sensors) teach it nothing.  Measured on leaves with a 20 per mille downhill
   gradient (``sdbm acceptance``, downhill_100): without it the estimate fell 0.2 m/s behind
@@ -52,9 +60,11 @@ from .errors import ConfigError
 
 
 #: the learned offset applies while a brake is held below this share of its SDBM's demand (a
-#: WSP venting it: the wheels slide); this package's number, measured on the acceptance
-#: programme (``sdbm acceptance``)
-VENTED_SHARE = 0.225
+#: WSP limiting it: the wheels slide); this package's number, measured on the acceptance
+#: programme (``sdbm acceptance``: 0.225, the share of a WSP venting the brake, left the offset
+#: off on leaves, where the WSP holds the brakes at about half the demand, and the estimate fell
+#: behind the train at the gradient's rate between the checks on 20 per mille downhill)
+PROTECTING_SHARE = 0.9
 
 
 @dataclass(frozen=True)
@@ -66,8 +76,14 @@ class EstimatorParams:
     radar_gain: float = 5.0
     v_reg: float = 0.01
     free_torque: float = 50.0  # N m: a wheel with less brake and drive torque is free
-    free_time: float = 0.15  # s: ... for this long (the brake's lag and the wheel's spin-up)
+    # s: ... for this long (the wheel's spin-up once the brake is off: a check's release of
+    # 0.5 s leaves about 0.15 s of pull after the brake's 70 ms lag has taken 4 kN m below
+    # 50 N m; 0.15 s left none, and the estimate ran ahead of the train uncorrected)
+    free_time: float = 0.05
     free_gain: float = 20.0  # 1/s: the free wheel's pull on the estimate
+    #: m/s^2: a free wheel pulls only once its speed's rate is below this (braking; above its
+    #: negative when driving): a wheel that still spins up from a slide does not roll yet
+    free_rate: float = 0.5
     bias_gain: float = 0.5  # share of the measured prediction error taken per correction [-]
     bias_gap: float = 0.5  # s: corrections closer than this to the previous ones teach nothing
     bias_max: float = 0.5  # m/s^2: bound of the learned offset (0 = no learning)
@@ -77,7 +93,7 @@ class EstimatorParams:
             val = getattr(self, name)
             if not (math.isfinite(val) and val > 0):
                 raise ConfigError(f'estimator: {name} must be a number > 0, got {val!r}')
-        for name in ('radar_gain', 'free_torque', 'free_gain', 'bias_max'):
+        for name in ('radar_gain', 'free_torque', 'free_gain', 'bias_max', 'free_rate'):
             val = getattr(self, name)
             if not (math.isfinite(val) and val >= 0):
                 raise ConfigError(f'estimator: {name} must be >= 0, got {val!r}')
@@ -100,6 +116,15 @@ class Estimate:
     alone: float = 0.0
     episode: float = 0.0
     free: tuple[float, ...] = ()
+    #: the latest episode: the sum of its corrections [m/s], whether a wheel was free in it,
+    #: and whether it has been learned from
+    ep_corr: float = 0.0
+    ep_free: bool = False
+    ep_done: bool = True
+    #: each wheel's speed low-passed at 10 ms and at 40 ms [m/s]: their difference is 30 ms
+    #: times its rate (the free wheel's settling)
+    w_fast: tuple[float, ...] = ()
+    w_slow: tuple[float, ...] = ()
 
 
 def estimator_step(
@@ -134,7 +159,16 @@ def estimator_step(
     since = prev.since if prev is not None else 0.0
     alone = prev.alone if prev is not None else 0.0
     episode = prev.episode if prev is not None else 0.0
+    ep_corr = prev.ep_corr if prev is not None else 0.0
+    ep_free = prev.ep_free if prev is not None else False
+    ep_done = prev.ep_done if prev is not None else True
     free_prev = prev.free if prev is not None and len(prev.free) == len(ws) else (0.0,) * len(ws)
+    if prev is not None and len(prev.w_fast) == len(ws):
+        af, asl = min(dt / 0.01, 1.0), min(dt / 0.04, 1.0)
+        w_fast = tuple(f + af * (w - f) for f, w in zip(prev.w_fast, ws))
+        w_slow = tuple(f + asl * (w - f) for f, w in zip(prev.w_slow, ws))
+    else:
+        w_fast = w_slow = tuple(ws)
     if torques is not None:
         free = tuple(
             f + dt if (td < p.free_torque and tb < p.free_torque) else 0.0
@@ -153,10 +187,10 @@ def estimator_step(
             spin = sum(w - w0 for w, w0 in zip(ws, wheel_prev))  # sum of R domega over dt
             pred = v_prev - dt * net / (vp.R * vp.k * vp.M) - (vp.lam - 1.0) / (vp.n * vp.k) * spin
             # the offset is what the torques leave out while the wheels slide (a WSP holds a
-            # brake below VENTED_SHARE of its demand); wheels that take the whole demand roll,
+            # brake below PROTECTING_SHARE of its demand); wheels that take the whole demand roll,
             # and there a wrong offset would carry the estimate away from them unchecked
             # (measured: +0.05 m/s at 5 m/s on dry rail made the WSP engage there)
-            protecting = demand < 0.0 and any(tb < VENTED_SHARE * -demand for _, tb in torques)
+            protecting = demand < 0.0 and any(tb < PROTECTING_SHARE * -demand for _, tb in torques)
             pred = min(max(pred + (dt * bias if protecting else 0.0), lo), hi)
         else:
             pred = lo if demand <= 0.0 else hi  # the bound alone
@@ -164,28 +198,44 @@ def estimator_step(
             v = min(max(pred, max(ws)), hi)  # braking: no wheel is faster than the vehicle
         else:
             v = max(min(pred, min(ws)), lo)  # traction: no wheel is slower than the vehicle
-        # a free wheel rolls at the vehicle's speed: it pulls from both sides
-        rolling = [w for w, f in zip(ws, free) if f >= p.free_time]
+        # a free wheel rolls at the vehicle's speed: it pulls from both sides, once it has
+        # settled: its rate ((fast - slow) / 30 ms) is the prediction's within free_rate (a
+        # wheel spinning up from a slide, or still falling, does not roll with the train; on a
+        # rail whose sliding friction is 0.005 a released wheel spins up at only 0.5 m/s^2)
+        a_pred = (pred - v_prev) / dt
+        rolling = [
+            w for w, f, wf, wsl in zip(ws, free, w_fast, w_slow)
+            if f >= p.free_time and abs((wf - wsl) - 0.03 * a_pred) < 0.03 * p.free_rate
+        ]
         if rolling and p.free_gain > 0:
             target = max(rolling) if demand <= 0.0 else min(rolling)
             v += min(p.free_gain * dt, 1.0) * (target - v)
         corr = v - pred
-    # the learned offset: a correction after the prediction ran alone measures its error
+    # the learned offset: the corrections after the prediction ran alone measure its error
     # (an episode: the corrections of the bias_gap after a quiet spell of at least bias_gap,
-    # e.g. a check's wheel rolling up; later ones are the rolling wheels' and their noise's)
+    # e.g. a check's wheel rolling up; later ones are the rolling wheels' and their noise's).
+    # Its corrections are summed and learned from once, at its end: the check's wheel corrects
+    # most of the error while its brake is still decaying, before it counts as free (measured:
+    # learning from the corrections of free wheels alone learned nothing, and the estimate fell
+    # behind the train at the gradient's 0.2 m/s^2 between checks on 20 per mille downhill)
     if abs(corr) > 1e-12:
-        if since >= p.bias_gap:
-            alone, episode = since, 0.0  # the first correction after a quiet spell
-        # only while a wheel is free (a check's wheel): a braked wheel that rolls again on a rail
-        # that got better corrects the estimate too, but says nothing of the prediction's rate
-        # (measured: learning from those flapped the modes on leaves recovering to dry rail)
-        learn = any(f > 0.0 for f in free)
-        if alone >= p.bias_gap and episode < p.bias_gap and p.bias_max > 0 and learn:
-            bias = min(max(bias + p.bias_gain * corr / alone, -p.bias_max), p.bias_max)
+        if since >= p.bias_gap:  # the first correction after a quiet spell
+            alone, episode, ep_corr, ep_free, ep_done = since, 0.0, 0.0, False, False
+        if episode < p.bias_gap:
+            ep_corr += corr
         since = 0.0
     else:
         since += dt
+    if not ep_done and episode < p.bias_gap:
+        # only with a free wheel (a check's wheel): a braked wheel that rolls again on a rail
+        # that got better corrects the estimate too, but says nothing of the prediction's rate
+        # (measured: learning from those flapped the modes on leaves recovering to dry rail)
+        ep_free = ep_free or any(f > 0.0 for f in free)
     episode += dt
+    if not ep_done and episode >= p.bias_gap:
+        if ep_free and alone >= p.bias_gap and p.bias_max > 0:
+            bias = min(max(bias + p.bias_gain * ep_corr / alone, -p.bias_max), p.bias_max)
+        ep_done = True
     if radar is not None and math.isfinite(radar):
         v += min(p.radar_gain * dt, 1.0) * (radar - v)
     v = max(v, 0.0)
@@ -194,4 +244,5 @@ def estimator_step(
     return Estimate(
         v_ref=v, v_s=v_s, s=tuple(x / nu for x in v_s),  # eq. (4), regularised
         bias=bias, since=since, alone=alone, episode=episode, free=free,
+        ep_corr=ep_corr, ep_free=ep_free, ep_done=ep_done, w_fast=w_fast, w_slow=w_slow,
     )

@@ -163,7 +163,7 @@ def scenario_mapping(c: Mapping, box: Box) -> dict:
 
 def case_setup(c: Mapping, setup, sensors=None):
     """Return (setup, sensors) with the case's actuator time constants and encoder noise."""
-    from .closed_loop import Sensors
+    from .sensors import Sensors
 
     st = replace(setup, brake=replace(setup.brake, tau=c['brake_tau']),
                  drive=replace(setup.drive, tau=c['drive_tau']))

@@ -264,6 +264,15 @@ def _loop(
             0.01,
             100.0,
         ),
+        ParamSpec(
+            f'{prefix}.v_sched_max',
+            150.0,
+            f'{what}: highest speed used by the schedule (150 = none): above it the gain stays, '
+            "so the sensor's noise through the lead does not grow with speed",
+            'm/s',
+            0.01,
+            150.0,
+        ),
     ]
 
 
@@ -464,14 +473,14 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
             0.0,
             'reference-speed check with measured speeds: every this long in slide protection the '
             'brake is released for check_time so the wheel rolls up to the vehicle speed and the '
-            'estimator sees it (0 = off; a vehicle launch with the estimator sets 4 s)',
+            'estimator sees it (0 = off; a vehicle launch with the estimator sets 6 s)',
             's',
             0.0,
             600.0,
         ),
         ParamSpec(
             'check_time',
-            0.4,
+            0.5,
             'reference-speed check: how long the brake is released',
             's',
             0.01,
@@ -789,12 +798,18 @@ NODE_PARAMS['estimator'] = [
         "vehicle's speed: the reference-speed check's wheel)", 'N m', 0.0, 5000.0,
     ),
     ParamSpec(
-        'estimator.free_time', 0.15,
+        'estimator.free_time', 0.05,
         'a free wheel corrects the estimate once it has been free this long', 's', 0.005, 5.0,
     ),
     ParamSpec(
         'estimator.free_gain', 20.0,
         "a free wheel's pull on the estimate, from both sides (0 = off)", '1/s', 0.0, 1000.0,
+    ),
+    ParamSpec(
+        'estimator.free_rate', 0.5,
+        "a free wheel pulls only once its speed's rate is below this (braking; above minus "
+        'this when driving): a wheel still spinning up from a slide does not roll yet',
+        'm/s^2', 0.0, 100.0,
     ),
     ParamSpec(
         'estimator.bias_gain', 0.5,
@@ -960,8 +975,7 @@ def estimator_from(vals: Mapping[str, Any]):
 
 def sensors_from(vals: Mapping[str, Any], Ts: float):
     """Build the vehicle's Sensors from flat vehicle-simulator parameter values."""
-    from .closed_loop import Sensors
-    from .sensors import EncoderParams, RadarParams
+    from .sensors import EncoderParams, RadarParams, Sensors
 
     return Sensors(
         encoder=EncoderParams(**_sub(vals, 'sensors.encoder')),

@@ -131,3 +131,17 @@ class Radar:
             self.out_left = p.dropout_s - self.Ts
             return None
         return max(v * (1.0 + p.scale_error) + self.rng.gauss(0.0, p.noise), 0.0)
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """The vehicle's sensors: one encoder per wheel, an optional radar, and their seed."""
+
+    encoder: EncoderParams = EncoderParams()
+    radar: RadarParams = RadarParams()
+    seed: int = 1
+
+
+def encoder_seed(seed: int, index: int) -> int:
+    """Return the noise seed of SDBM ``index``'s encoder (the vehicle node uses the same)."""
+    return seed * 1000 + index

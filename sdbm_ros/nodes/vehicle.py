@@ -29,10 +29,9 @@ import time
 from .base import PERIODIC_PUB_QOS, run, STATE_QOS
 from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped
 from .plant import PlantConfig, PlantNode
-from ..core.closed_loop import encoder_seed
 from ..core.errors import ConfigError
 from ..core.param_specs import creep_from, sensors_from, vehicle_from
-from ..core.sensors import Encoder, Radar
+from ..core.sensors import Encoder, encoder_seed, Radar
 from ..core.track import load_track, RailState
 from ..core.vehicle import VehicleSim, VehicleState
 

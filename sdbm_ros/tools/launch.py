@@ -794,7 +794,7 @@ def _watch(args, procs, stop, say, status, seen, info, board) -> int:
 
 
 def _stalled_clock(args, status, info, clocks, now, stall_after) -> str | None:
-    """Simulated time: the line that names a running SDBM whose clock stopped, else None."""
+    """Return the line naming a running SDBM whose simulated clock stopped, else None."""
     for i, st in list(status.items()):
         if st != 'running':
             continue

@@ -159,3 +159,18 @@ def test_a_lost_or_invalid_demand_brakes_with_the_last_braking_demand_never_less
         ControllerState(), -2000.0, -1e9, 0.01, 0.15, CP
     )  # implausible speed: fault
     assert out.mode == 'fault' and out.T_B_ref == 2000.0
+
+
+def test_at_the_cut_off_the_brake_ramps_from_what_protection_held_to_the_demand():
+    """A stop that reaches the cut-off in slide protection: no step to the demand (0.7.0)."""
+    from sdbm_ros.core.controller import LOW_SPEED_RAMP_S
+
+    st = ControllerState(mode='slide_protection', brake_prev=1000.0)
+    refs = []
+    for _ in range(int(LOW_SPEED_RAMP_S * CP.rate_hz) + 5):
+        out, st = controller_step(st, -4000.0, 0.5, 0.9, 0.45, CP)
+        assert out.mode == 'low_speed'
+        refs.append(out.T_B_ref)
+    steps = np.diff([1000.0] + refs)
+    assert steps.max() <= 4000.0 / (LOW_SPEED_RAMP_S * CP.rate_hz) + 1e-9
+    assert refs[0] < 1100.0 and refs[-1] == 4000.0

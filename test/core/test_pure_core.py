@@ -32,3 +32,31 @@ def test_docs_parameters_md_is_generated_from_the_table():
         'regenerate: python -c "from sdbm_ros.core.param_specs import '
         "markdown; open('docs/parameters.md','w').write(markdown())\""
     )
+
+
+def test_the_core_modules_import_each_other_without_a_circle():
+    """Issue #18: no circle among sdbm_ros.core's imports, the lazy ones in functions too."""
+    import ast
+    from pathlib import Path
+
+    core = Path(__file__).resolve().parents[2] / 'sdbm_ros' / 'core'
+    graph = {}
+    for f in core.glob('*.py'):
+        deps = set()
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                deps.update([node.module.split('.')[0]] if node.module
+                            else [a.name for a in node.names])
+        graph[f.stem] = deps
+    circles = []
+
+    def visit(mod, path):
+        for dep in sorted(graph.get(mod, ())):
+            if dep in path:
+                circles.append(' -> '.join(path[path.index(dep):] + [dep]))
+            elif len(path) < len(graph):
+                visit(dep, path + [dep])
+
+    for mod in sorted(graph):
+        visit(mod, [mod])
+    assert not circles, sorted(set(circles))[:5]
