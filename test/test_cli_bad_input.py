@@ -220,3 +220,16 @@ def test_output_into_a_closed_pipe_ends_quietly(sdbm_cmd):
     assert (
         r.stdout.strip() == '{' and 'Traceback' not in r.stderr and 'BrokenPipe' not in r.stderr
     ), r.stderr
+
+
+def test_a_mistyped_scenario_gets_a_did_you_mean_and_sdbm_scenarios_lists_them(sdbm_cmd):
+    """Issue #20: --scenario fig66 names fig6; `sdbm scenarios` lists every shipped file."""
+    _one_line_exit_2(_run(sdbm_cmd, 'launch', '--scenario', 'fig66'), "did you mean 'fig6'?")
+    r = _run(sdbm_cmd, 'scenarios')
+    assert r.returncode == 0, r.stderr
+    for f in sorted((REPO / 'config' / 'scenarios').glob('*.yaml')) + sorted(
+        (REPO / 'config' / 'tracks').glob('*.yaml')
+    ):
+        line = next(ln for ln in r.stdout.splitlines() if ln.split()[:1] == [f.stem])
+        assert len(line.split()) > 3, line  # with its description
+    assert 'Fig. 6: 4000 N m driving' in r.stdout  # a sentence, not cut at "Fig."

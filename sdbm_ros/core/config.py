@@ -173,6 +173,18 @@ def shipped_or_file(spec: str | os.PathLike, folder: str, kind: str) -> Path:
     d = package_share() / 'config' / folder
     p = d / f'{spec}.yaml'
     if not p.exists():
-        shipped = ', '.join(sorted(x.stem for x in d.glob('*.yaml')))
-        raise ConfigError(f'unknown {kind} {str(spec)!r}; shipped: {shipped}, or give a file')
+        import difflib
+
+        names = sorted(x.stem for x in d.glob('*.yaml'))
+        near = difflib.get_close_matches(str(spec), names, n=1)
+        hint = f' (did you mean {near[0]!r}?)' if near else ''
+        raise ConfigError(
+            f'unknown {kind} {str(spec)!r}{hint}; shipped: {", ".join(names)}, or give a file '
+            '(`sdbm scenarios` lists them)'
+        )
     return p
+
+
+def shipped(folder: str) -> list[Path]:
+    """Return the shipped files of ``config/<folder>`` (scenarios, tracks), sorted by name."""
+    return sorted((package_share() / 'config' / folder).glob('*.yaml'))

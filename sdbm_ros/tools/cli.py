@@ -34,7 +34,7 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import acceptance, analyze, bag_cli, compare, demo, launch, param, sweep
+    from . import acceptance, analyze, bag_cli, compare, demo, launch, param, scenarios, sweep
 
     parser = OneLineParser(
         prog='sdbm',
@@ -50,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_parser(sub)
     compare.add_parser(sub)
     acceptance.add_parser(sub)
+    scenarios.add_parser(sub)
     demo.add_parser(sub)
     return parser
 
