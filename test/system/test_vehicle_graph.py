@@ -150,9 +150,12 @@ def test_a_vehicle_with_measured_speeds_composed(tmp_path, domain_id):
         brake = run.series['brake/torque']
         on = (np.interp(brake.t, x.t, pos) > 35.0) & (np.interp(brake.t, x.t, x.cols['v']) > 1.0)
         tb.append(float(brake.cols['T_B'][on].mean()))
-    # wheel after wheel brakes harder (measured with the adaptive reference and the speed checks:
-    # 2292 / 2524 / 3222 / 3843 N m; it slides less than s_R = 0.3 did, so it cleans less)
-    assert tb[3] > tb[2] > tb[1] > tb[0] and tb[3] > 1.5 * tb[0], tb
+    # wheel after wheel brakes harder, up to the whole demand (4000 N m) where the rail the
+    # wheels ahead cleaned carries it (measured, 0.7.0: 2327 / 3787 / 4000 / 4000 N m; 0.6.0:
+    # 2292 / 2524 / 3222 / 3843); the adaptive reference slides less than s_R = 0.3 did, so it
+    # cleans less
+    assert tb[1] > tb[0] and tb[2] > tb[1] and tb[3] >= tb[2] - 1e-6, tb
+    assert tb[3] > 1.5 * tb[0] and tb[3] <= 4000.0 + 1e-6, tb
     v1 = b.runs['/sdbm1'].series['vehicle/velocity'].cols['v']
     v4 = b.runs['/sdbm4'].series['vehicle/velocity'].cols['v']
     n = min(v1.size, v4.size)
