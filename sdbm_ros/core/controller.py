@@ -405,7 +405,7 @@ class ControllerParams:
     #: gradient the estimate followed the sliding wheels to 0 while the train ran at 80 km/h.
     #: 0 = off (the default with the plant's true speed)
     check_period: float = 0.0
-    check_time: float = 0.5
+    check_time: float = 0.45
     seek_b: SeekParams = SeekParams(enabled=False)  # braking: seek the creep-force peak
     seek_d: SeekParams = replace(DRIVE_SEEK, enabled=False)  # driving: seek the traction peak
     #: the SDBM's wheel, for the creep-force estimate (eq. 2): moment of inertia I_C [kg m^2]
@@ -597,7 +597,12 @@ def controller_step(
             )
     seek_on = ok and not low and not lockout
     # the reference-speed check: a short release once every check period of slide protection
-    checking = p.check_period > 0 and seek_on and brake_dem > 0.0 and st.wsp.limiting
+    # (a release, once begun, lasts its check_time: the loop, whose output the release overrides,
+    # stops limiting while the wheel rolls up, which ended the releases after about 0.3 s, before
+    # a brake that held 4 kN m was below the estimator's free torque)
+    checking = p.check_period > 0 and seek_on and brake_dem > 0.0 and (
+        st.wsp.limiting or st.mode == 'speed_check'
+    )
     clock = st.check_clock + Ts if checking else st.check_clock
     phase = clock % p.check_period if p.check_period > 0 else 0.0
     release = checking and phase >= p.check_period - p.check_time

@@ -77,7 +77,7 @@ class EstimatorParams:
     v_reg: float = 0.01
     free_torque: float = 50.0  # N m: a wheel with less brake and drive torque is free
     # s: ... for this long (the wheel's spin-up once the brake is off: a check's release of
-    # 0.5 s leaves about 0.15 s of pull after the brake's 70 ms lag has taken 4 kN m below
+    # 0.45 s leaves about 0.1 s of pull after the brake's 70 ms lag has taken 4 kN m below
     # 50 N m; 0.15 s left none, and the estimate ran ahead of the train uncorrected)
     free_time: float = 0.05
     free_gain: float = 20.0  # 1/s: the free wheel's pull on the estimate

@@ -480,7 +480,7 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ),
         ParamSpec(
             'check_time',
-            0.5,
+            0.45,
             'reference-speed check: how long the brake is released',
             's',
             0.01,

@@ -174,3 +174,32 @@ def test_at_the_cut_off_the_brake_ramps_from_what_protection_held_to_the_demand(
     steps = np.diff([1000.0] + refs)
     assert steps.max() <= 4000.0 / (LOW_SPEED_RAMP_S * CP.rate_hz) + 1e-9
     assert refs[0] < 1100.0 and refs[-1] == 4000.0
+
+
+def test_a_speed_check_release_lasts_its_check_time_while_the_wheel_rolls_up():
+    """
+    0.7.0: the release lasted only until the loop stopped limiting (about 0.3 s).
+
+    The wheel rolls up (s = 0) as soon as the brake is off; the loop, whose output the release
+    overrides, stops limiting then, which ended the release before a brake that held 4 kN m was
+    below the estimator's free torque.
+    """
+    from dataclasses import replace as _replace
+
+    p = _replace(CP, check_period=6.0, check_time=0.45)
+    st = ControllerState()
+    modes = []
+    for k in range(int(8.0 * p.rate_hz)):
+        in_release = modes[-1:] == ['speed_check']
+        s = 0.0 if in_release else 0.35  # sliding past s_R, rolled up once released
+        out, st = controller_step(st, -4000.0, 15.0, s, s * 15.0, p)
+        modes.append(out.mode)
+    runs, n = [], 0
+    for m in modes:
+        if m == 'speed_check':
+            n += 1
+        elif n:
+            runs.append(n)
+            n = 0
+    assert runs, sorted(set(modes))
+    assert all(abs(r - 0.45 * p.rate_hz) <= 1 for r in runs), runs
