@@ -233,3 +233,28 @@ def test_a_mistyped_scenario_gets_a_did_you_mean_and_sdbm_scenarios_lists_them(s
         line = next(ln for ln in r.stdout.splitlines() if ln.split()[:1] == [f.stem])
         assert len(line.split()) > 3, line  # with its description
     assert 'Fig. 6: 4000 N m driving' in r.stdout  # a sentence, not cut at "Fig."
+
+
+def test_every_help_page_names_its_exit_codes():
+    """Issue #20: `--help` of every command and subcommand says what its exit codes mean."""
+    import argparse
+
+    from sdbm_ros.tools.cli import build_parser
+
+    pages = []
+
+    def walk(p, path):
+        pages.append((path, p.format_help()))
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for name, sp in a.choices.items():
+                    walk(sp, f'{path} {name}')
+
+    walk(build_parser(), 'sdbm')
+    assert len(pages) > 15
+    missing = [
+        path for path, text in pages[1:] if 'exit code' not in ' '.join(text.lower().split())
+    ]
+    assert not missing, missing
+    bag_check = dict(pages)['sdbm bag check']
+    assert '1 a criterion failed' in ' '.join(bag_check.split())

@@ -52,7 +52,34 @@ def build_parser() -> argparse.ArgumentParser:
     acceptance.add_parser(sub)
     scenarios.add_parser(sub)
     demo.add_parser(sub)
+    _exit_codes(parser, 'sdbm')
     return parser
+
+
+#: what exit code 1 means, by command (0 is success, 2 bad input, 130 Ctrl-C everywhere); a
+#: command whose description already names its exit codes keeps them
+EXIT_1 = {
+    'sdbm launch': 'a node died, hung or stopped reporting, or a simulated clock stalled',
+    'sdbm param': 'the node refused the change or could not be reached',
+    'sdbm bag check': 'a criterion failed',
+    'sdbm compare': 'a run failed its check',
+    'sdbm demo': "the design check or the recorded run's check failed",
+}
+
+
+def _exit_codes(parser: argparse.ArgumentParser, path: str) -> None:
+    """Give every help page its exit codes (one table: :data:`EXIT_1`)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sp in action.choices.items():
+                _exit_codes(sp, f'{path} {name}')
+    if path == 'sdbm' or 'exit code' in (parser.description or '').lower():
+        return
+    one = EXIT_1.get(path)
+    parser.epilog = (
+        'Exit codes: 0 done; ' + (f'1 {one}; ' if one else '')
+        + '2 bad input (one line on stderr naming the file, field or option); 130 interrupted.'
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
