@@ -86,13 +86,27 @@ end: {standstill_hold: 0.5, max_duration: 20.0}
 """
 
 
-#: actuator watchdogs of 0.5 s for the wall-time tests that are not about the watchdogs
+#: watchdogs of 0.5 s for the wall-time tests that are not about the watchdogs: seen in CI, a
+#: stall of the whole composed process on the 2-core machine (every node's 50 ms watchdog
+#: tripped in the same millisecond, 8 ms of mode fault) under a loaded suite
+RELAXED_WATCHDOGS = (
+    '/**/driver:\n  ros__parameters:\n    start_delay: 2.0\n'
+    '/**/controller:\n  ros__parameters:\n    stale_timeout: 0.5\n'
+    '/**/brake:\n  ros__parameters:\n    ref_timeout: 0.5\n'
+    '/**/drive:\n  ros__parameters:\n    ref_timeout: 0.5\n'
+    '/**/plant:\n  ros__parameters:\n    torque_timeout: 0.5\n'
+)
+
+
 def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
     sc = tmp_path / 'short_good.yaml'
     sc.write_text(SHORT_GOOD)
+    pf = tmp_path / 'relaxed.yaml'
+    pf.write_text(RELAXED_WATCHDOGS)
     obs = Observer(['/sdbm1'], domain_id)
     try:
-        p = launch(['--scenario', str(sc), '--composed', '--wall-time'], domain_id, tmp_path)
+        p = launch(['--scenario', str(sc), '--composed', '--wall-time', '--params', str(pf)],
+                   domain_id, tmp_path)
         out, _ = p.communicate(timeout=120)
         assert p.returncode == 0, out
         time.sleep(0.3)
