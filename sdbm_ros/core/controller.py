@@ -500,9 +500,9 @@ class ControllerOutput:
 LOW_SPEED_RAMP_S = 0.5
 
 #: the reference-speed check with measured speeds (a vehicle with the estimator) [s]: each
-#: check costs its wheel about 0.5 s of braking; 6 s, with the estimator's learned offset,
-#: keeps the estimate within 0.1 m/s on 20 per mille gradients (``sdbm acceptance``; 4 s cost
-#: 3 % more of the stop, 8 s let the estimate stray by 1.3 m/s uphill)
+#: check costs its wheel about half a second of braking; measured on ``sdbm acceptance`` and
+#: a 20 per mille uphill on leaves: 4 s cost up to 3 % more of the stop, 8 s let the estimate
+#: stray by up to 1.6 m/s uphill (6 s: 0.7 m/s, mostly before the learned offset converges)
 ESTIMATE_CHECK_PERIOD_S = 6.0
 
 
