@@ -334,3 +334,17 @@ class DemandLoop:
     def stop(self):
         self._run = False
         self.thread.join(timeout=2)
+
+
+#: watchdogs of 0.5 s for the wall-time tests that are not about the watchdogs: seen in CI, a
+#: stall of the whole composed process on the 2-core machine (every node's 50 ms watchdog
+#: tripped in the same millisecond, 8 ms of mode fault) under a loaded suite; and a
+#: test that is the driver itself can pause its 200 Hz thread past a 50 ms demand watchdog (the
+#: controller then brakes with failsafe_brake, 4000 N m: seen in CI on the future-stamps test)
+RELAXED_WATCHDOGS = (
+    '/**/driver:\n  ros__parameters:\n    start_delay: 2.0\n'
+    '/**/controller:\n  ros__parameters:\n    stale_timeout: 0.5\n    demand_timeout: 0.5\n'
+    '/**/brake:\n  ros__parameters:\n    ref_timeout: 0.5\n'
+    '/**/drive:\n  ros__parameters:\n    ref_timeout: 0.5\n'
+    '/**/plant:\n  ros__parameters:\n    torque_timeout: 0.5\n'
+)

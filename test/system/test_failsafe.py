@@ -12,7 +12,16 @@ import signal
 import subprocess
 import time
 
-from graph_helpers import DemandLoop, env_for, Injector, launch, Observer, start_nodes, stop_nodes
+from graph_helpers import (
+    DemandLoop,
+    env_for,
+    Injector,
+    launch,
+    Observer,
+    RELAXED_WATCHDOGS,
+    start_nodes,
+    stop_nodes,
+)
 import numpy as np
 
 BRAKE_DRY = """name: brake_dry
@@ -42,7 +51,13 @@ def test_future_stamps_and_a_clock_stepping_back_never_disable_braking(tmp_path,
     """Finding 1: 30 ms of zeros stamped 1e6 s ahead, on the demand and on the brake reference."""
     obs = Observer(['/sdbm1'], domain_id)
     inj = Injector(obs)
-    procs = start_nodes(tmp_path, domain_id, _scenario(tmp_path, BRAKE_DRY), nodes=NO_DRIVER)
+    # the test is the driver: a pause of its thread past a 50 ms demand watchdog would brake with
+    # failsafe_brake (right, but not this test's claim), so the watchdogs are relaxed
+    pf = tmp_path / 'relaxed.yaml'
+    pf.write_text(RELAXED_WATCHDOGS)
+    procs = start_nodes(
+        tmp_path, domain_id, _scenario(tmp_path, BRAKE_DRY), nodes=NO_DRIVER, params=str(pf)
+    )
     try:
         drv = DemandLoop(inj)
         obs.wait_for(
@@ -124,7 +139,13 @@ def test_not_a_number_and_absurd_inputs_brake_fully(tmp_path, domain_id):
     """Findings 3 and 4: NaN, -inf and -1e9 demands, and v = -1e9, never reduce braking."""
     obs = Observer(['/sdbm1'], domain_id)
     inj = Injector(obs)
-    procs = start_nodes(tmp_path, domain_id, _scenario(tmp_path, BRAKE_DRY), nodes=NO_DRIVER)
+    # the test is the driver: a pause of its thread past a 50 ms demand watchdog would brake with
+    # failsafe_brake (right, but not this test's claim), so the watchdogs are relaxed
+    pf = tmp_path / 'relaxed.yaml'
+    pf.write_text(RELAXED_WATCHDOGS)
+    procs = start_nodes(
+        tmp_path, domain_id, _scenario(tmp_path, BRAKE_DRY), nodes=NO_DRIVER, params=str(pf)
+    )
     try:
         drv = DemandLoop(inj)
         obs.wait_for(

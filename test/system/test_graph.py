@@ -12,7 +12,7 @@ import signal
 import subprocess
 import time
 
-from graph_helpers import aligned, BIN, env_for, launch, Observer
+from graph_helpers import aligned, BIN, env_for, launch, Observer, RELAXED_WATCHDOGS
 import numpy as np
 import pytest
 from sdbm_ros.bag.reader import read_bag
@@ -84,18 +84,6 @@ demand:
   - {t: 1.5, torque: -1500.0, ramp: 0.3}
 end: {standstill_hold: 0.5, max_duration: 20.0}
 """
-
-
-#: watchdogs of 0.5 s for the wall-time tests that are not about the watchdogs: seen in CI, a
-#: stall of the whole composed process on the 2-core machine (every node's 50 ms watchdog
-#: tripped in the same millisecond, 8 ms of mode fault) under a loaded suite
-RELAXED_WATCHDOGS = (
-    '/**/driver:\n  ros__parameters:\n    start_delay: 2.0\n'
-    '/**/controller:\n  ros__parameters:\n    stale_timeout: 0.5\n'
-    '/**/brake:\n  ros__parameters:\n    ref_timeout: 0.5\n'
-    '/**/drive:\n  ros__parameters:\n    ref_timeout: 0.5\n'
-    '/**/plant:\n  ros__parameters:\n    torque_timeout: 0.5\n'
-)
 
 
 def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
