@@ -510,20 +510,30 @@ def test_a_node_whose_middleware_clean_up_hangs_is_ended_by_its_shutdown_watchdo
     assert SHUTDOWN_GRACE_S - 0.5 < took < SHUTDOWN_GRACE_S + 1.5, took
 
 
+#: the hostile tests' watchdogs [s], and the premise on the sender's valid stream: its longest
+#: gap stays 0.1 s under them (a gap that a watchdog may catch would make a fault right); the
+#: sender, a Python process writing junk on four topics beside its 200 Hz stream, paused 118 ms
+#: in CI with the suite's other processes on the two cores
+HOSTILE_WATCHDOG_S = 0.3
+SENDER_GAP_MAX_S = HOSTILE_WATCHDOG_S - 0.1
+
+
 def _hostile_run(tmp_path, domain_id, mode):
     """Run the controller, brake and drive; a sender process plays plant and driver, attacks."""
     import json
     import sys
 
     obs = Observer(['/sdbm1'], domain_id)
-    # watchdogs of 0.2 s (50 ms by default): the junk that switched the protection off did so for
-    # its whole second, which 0.2 s still catches, while the 50 ms default also caught stalls of
-    # this 2-core machine running three nodes, the sender and the observer (seen in CI)
+    # watchdogs of HOSTILE_WATCHDOG_S (50 ms by default): the junk that switched the protection
+    # off did so for its whole second, which 0.3 s still catches, while the 50 ms default also
+    # caught stalls of this 2-core machine running three nodes, the sender and the observer (seen
+    # in CI)
     wd = tmp_path / 'watchdogs.yaml'
+    w = HOSTILE_WATCHDOG_S
     wd.write_text(
-        '/**/controller:\n  ros__parameters:\n    stale_timeout: 0.2\n'
-        '/**/brake:\n  ros__parameters:\n    ref_timeout: 0.2\n'
-        '/**/drive:\n  ros__parameters:\n    ref_timeout: 0.2\n'
+        f'/**/controller:\n  ros__parameters:\n    stale_timeout: {w}\n'
+        f'/**/brake:\n  ros__parameters:\n    ref_timeout: {w}\n'
+        f'/**/drive:\n  ros__parameters:\n    ref_timeout: {w}\n'
     )
     procs = start_nodes(tmp_path, domain_id, _scenario(tmp_path, BRAKE_SLIDE),
                         nodes=('brake', 'drive', 'controller'), params=str(wd))
@@ -553,10 +563,9 @@ def test_junk_beside_a_valid_stream_never_switches_slide_protection_off(tmp_path
     """
     obs, run = _hostile_run(tmp_path, domain_id, 'junk')
     try:
-        # the premise: the sender's valid stream never paused (else a fault would be right)
-        # the sender kept its rate (the test's premise; a gap under the watchdogs' 0.2 s): 43 ms
-        # seen in CI with a Monte Carlo busy on one core
-        assert run['max_gap_s'] < 0.1, run
+        # the premise: the sender's valid stream never paused for as long as a watchdog (else a
+        # fault would be right)
+        assert run['max_gap_s'] < SENDER_GAP_MAX_S, run
         t0, t1 = run['hostile_from'], run['hostile_to']
         # the modes while the sender ran (it stops at t1 + 1.5 s: then the controller faults, as
         # it must without measurements), as the observer received them, on the wall clock (the
@@ -592,9 +601,8 @@ def test_valid_samples_at_ten_times_the_rate_duplicated_or_out_of_order_keep_the
     """Issue #21: a second sender of valid samples: the loop keeps its 200 Hz and protection."""
     obs, run = _hostile_run(tmp_path, domain_id, 'flood')
     try:
-        # the sender kept its rate (the test's premise; a gap under the watchdogs' 0.2 s): 43 ms
-        # seen in CI with a Monte Carlo busy on one core
-        assert run['max_gap_s'] < 0.1, run
+        # the premise: the sender kept its rate (no gap a watchdog may catch)
+        assert run['max_gap_s'] < SENDER_GAP_MAX_S, run
         t0, t1 = run['hostile_from'], run['hostile_to']
         ref = obs.array('/sdbm1', 'brake/torque_ref')
         during = ref[(ref[:, 0] > t0) & (ref[:, 0] < t1)]
