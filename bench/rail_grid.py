@@ -42,7 +42,8 @@ def one(args):
     return {
         'run': name, 'mu0': mu0, 'A': a, 'B': b, 'v0_kmh': v, 'gradient': g,
         'lockups': m['lockups'], 'release_lockouts': m['release_lockouts'],
-        'utilisation': m['utilisation'], 'p99_step_Nm': m['brake_ref_step_p99_Nm'],
+        'utilisation': m['utilisation'], 'ideal_m': m['ideal_m'],
+        'p99_step_Nm': m['brake_ref_step_p99_Nm'],
         'mode_changes': m['mode_changes_max'], 'estimator_max_error_mps':
         m['estimator_max_error_mps'],
     }
@@ -64,9 +65,14 @@ def main() -> None:
     locked = [r for r in rows if r['lockups']]
     done = sorted((r for r in rows if r['utilisation'] is not None),
                   key=lambda r: r['utilisation'])
+    no_ideal = [r for r in rows if r['ideal_m'] is None]
+    missed = [r for r in rows if r['utilisation'] is None and r['ideal_m'] is not None]
     print(f'{len(rows)} runs: {len(locked)} with lock-ups '
           f'({sum(r["lockups"] for r in locked)} wheels), '
-          f'{len(rows) - len(done)} not stopped within 400 s (the rail cannot stop the train)')
+          f'{len(no_ideal)} on rails that cannot stop the train (no ideal stop), '
+          f'{len(missed)} not stopped within 400 s although the rail could stop it')
+    for r in missed:
+        print(f'  not stopped: {r["run"]} (ideal stop {r["ideal_m"]:.0f} m)')
     for r in locked:
         print(f'  locked: {r["run"]} ({r["lockups"]} wheels, estimator error '
               f'{r["estimator_max_error_mps"]:.2f} m/s)')

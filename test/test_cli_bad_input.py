@@ -27,13 +27,39 @@ def _one_line_exit_2(r, *needles):
         assert n in err, (n, err)
 
 
-def test_an_integer_where_a_float_goes_is_named_before_anything_starts(tmp_path, sdbm_cmd):
+def test_an_integer_where_a_float_goes_is_that_float_and_checked_before_anything_starts(
+    tmp_path, sdbm_cmd
+):
+    """`T_max: 2000000` means 2000000.0 (as `sdbm param set` takes it): out of range."""
+    from sdbm_ros.core.param_specs import node_values
+
+    assert node_values('brake', {'T_max': 9000}, where='f')['T_max'] == 9000.0
+    assert isinstance(node_values('brake', {'T_max': 9000}, where='f')['T_max'], float)
     p = tmp_path / 'p.yaml'
-    p.write_text('/**/brake:\n  ros__parameters:\n    T_max: 9000\n')
+    p.write_text('/**/brake:\n  ros__parameters:\n    T_max: 2000000\n')
     t0 = time.monotonic()
     r = _run(sdbm_cmd, 'launch', '--params', str(p))
-    _one_line_exit_2(r, 'T_max', '9000.0', str(p))
+    _one_line_exit_2(r, 'T_max', '2000000.0', 'outside', str(p))
     assert time.monotonic() - t0 < 20
+
+
+@pytest.mark.parametrize('how', ['p', 'file'])
+def test_a_node_started_by_hand_takes_an_integer_for_a_float(tmp_path, domain_id, how):
+    """`-p s_ref:=5` is 5.0 to the node (rclpy alone refuses its type): here out of range."""
+    if how == 'file':
+        f = tmp_path / 'int.yaml'
+        f.write_text('/**/controller:\n  ros__parameters:\n    s_ref: 5\n')
+        args = ['--params-file', str(f)]
+    else:
+        args = ['-p', 's_ref:=5']
+    r = subprocess.run(
+        [str(BIN / 'controller'), '--ros-args', '-r', '__ns:=/sdbm1', *args],
+        capture_output=True, text=True, timeout=60, env=env_for(domain_id, tmp_path),
+    )
+    assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
+    err = r.stderr.strip()
+    assert 'Traceback' not in err and len(err.splitlines()) == 1, err
+    assert 'INTEGER' not in err and 'value: 5.0' in err and 's_ref' in err, err
 
 
 def test_bad_scenario_files(tmp_path, sdbm_cmd):

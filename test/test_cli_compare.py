@@ -15,9 +15,14 @@ def test_compare_measures_both_controllers_on_a_scenario(sdbm_cmd):
         text=True,
         timeout=300,
     )
-    assert r.returncode == 0, r.stderr
     assert 'compare [' in r.stderr  # progress on stderr, the result alone on stdout
     res = json.loads(r.stdout)
+    # exit 1 when a run fails its check or a design check fails, and it says which
+    failed = [
+        s for c in res['configs'] for s, run in c['runs'].items() if not run['passed']
+    ] + [k for c in res['configs'] for k, m in c['margins'].items() if not m['passed']]
+    assert r.returncode == (1 if failed else 0), (r.returncode, failed, r.stderr[-2000:])
+    assert ('failed:' in r.stderr) == bool(failed), r.stderr[-2000:]
     shipped, paper = res['configs']
     assert shipped['config'].endswith('design.yaml') and paper['config'].endswith(
         'design_paper.yaml'

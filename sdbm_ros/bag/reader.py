@@ -131,6 +131,8 @@ def read_metadata(directory: Path) -> dict:
     if not directory.is_dir():
         raise BagError(f'{directory}: no such bag directory')
     if not meta.exists():
+        if not any(directory.glob('*.mcap')):
+            raise BagError(f'{directory}: not a bag (no metadata.yaml and no .mcap file)')
         raise BagError(
             f'{directory}: no metadata.yaml (a crashed recording?): run `sdbm bag repair '
             f'{directory}`'

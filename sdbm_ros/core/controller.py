@@ -496,6 +496,15 @@ class ControllerOutput:
     v_s_ref: float = math.nan  # the creep-velocity reference the drive loop used [m/s]
 
 
+#: the mode says slide (skid) protection from when the loop holds the torque below this share
+#: of the demand until the loop stops limiting: a loop that takes over and trims the last per
+#: cent is not protecting anything (measured at the end of ``sdbm acceptance``'s patches_160, at
+#: 2-3 m/s: the reference speed's noise made the loop take over at 99.6 % of the demand and hand
+#: back, and the mode flapped 4 times in 0.7 s with the brake at the demand throughout; a
+#: threshold without the hysteresis flapped 81 times where the rail recovers and the loop holds
+#: the brake at 97-99 %); this package's number
+PROTECTING = 0.98
+
 #: below the cut-off the brake reaches the full demand in this long from what it had [s]
 LOW_SPEED_RAMP_S = 0.5
 
@@ -679,9 +688,17 @@ def controller_step(
         elif release:
             mode = 'speed_check'
         else:
-            mode = 'low_speed' if low else ('slide_protection' if wsp.limiting else 'braking')
+            # hysteresis: protection begins once the loop holds the brake below PROTECTING of
+            # the demand, and lasts while the loop limits
+            protecting = wsp.limiting and (
+                st.mode in ('slide_protection', 'speed_check') or T_B < PROTECTING * brake_dem
+            )
+            mode = 'low_speed' if low else ('slide_protection' if protecting else 'braking')
     elif drive_dem > 0.0:
-        mode = 'skid_protection' if wkp.limiting else 'traction'
+        protecting = wkp.limiting and (
+            st.mode == 'skid_protection' or T_D < PROTECTING * drive_dem
+        )
+        mode = 'skid_protection' if protecting else 'traction'
     else:
         mode = 'idle'
     return (

@@ -66,6 +66,14 @@ from .errors import ConfigError
 #: behind the train at the gradient's rate between the checks on 20 per mille downhill)
 PROTECTING_SHARE = 0.9
 
+#: the learned offset moves at most this far per episode [m/s^2]: an episode measures the error
+#: the prediction gathered since the previous correction, and after a check that corrected only
+#: part of an error gathered over 30 s the rest came 1.3 s later and was taken for a rate of
+#: 1.1 m/s^2 (measured on mu0 = 0.03, A = 0.1, B = 0.15, 20 per mille downhill from 160 km/h:
+#: the offset went from +0.30 to -0.27, the estimate fell behind the train for good and the
+#: wheels locked); this package's number
+BIAS_STEP_MAX = 0.1
+
 
 @dataclass(frozen=True)
 class EstimatorParams:
@@ -84,6 +92,9 @@ class EstimatorParams:
     #: m/s^2: a free wheel pulls only once its speed's rate is below this (braking; above its
     #: negative when driving): a wheel that still spins up from a slide does not roll yet
     free_rate: float = 0.5
+    #: m/s^2: ... and only while it rises no faster than this above the prediction's rate
+    #: (braking; falls, when driving): a released wheel that the rail still pushes up slides
+    free_rise: float = 0.1
     bias_gain: float = 0.5  # share of the measured prediction error taken per correction [-]
     bias_gap: float = 0.5  # s: corrections closer than this to the previous ones teach nothing
     bias_max: float = 0.5  # m/s^2: bound of the learned offset (0 = no learning)
@@ -93,7 +104,9 @@ class EstimatorParams:
             val = getattr(self, name)
             if not (math.isfinite(val) and val > 0):
                 raise ConfigError(f'estimator: {name} must be a number > 0, got {val!r}')
-        for name in ('radar_gain', 'free_torque', 'free_gain', 'bias_max', 'free_rate'):
+        for name in (
+            'radar_gain', 'free_torque', 'free_gain', 'bias_max', 'free_rate', 'free_rise'
+        ):
             val = getattr(self, name)
             if not (math.isfinite(val) and val >= 0):
                 raise ConfigError(f'estimator: {name} must be >= 0, got {val!r}')
@@ -125,6 +138,10 @@ class Estimate:
     #: times its rate (the free wheel's settling)
     w_fast: tuple[float, ...] = ()
     w_slow: tuple[float, ...] = ()
+    #: how long each free wheel's rate has been within the settling window [s], and the
+    #: prediction's rate low-passed at 40 ms [m/s^2]
+    settled: tuple[float, ...] = ()
+    a_f: float = math.nan
 
 
 def estimator_step(
@@ -163,6 +180,11 @@ def estimator_step(
     ep_free = prev.ep_free if prev is not None else False
     ep_done = prev.ep_done if prev is not None else True
     free_prev = prev.free if prev is not None and len(prev.free) == len(ws) else (0.0,) * len(ws)
+    settled_prev = (
+        prev.settled if prev is not None and len(prev.settled) == len(ws) else (0.0,) * len(ws)
+    )
+    settled = (0.0,) * len(ws)
+    a_f = math.nan
     if prev is not None and len(prev.w_fast) == len(ws):
         af, asl = min(dt / 0.01, 1.0), min(dt / 0.04, 1.0)
         w_fast = tuple(f + af * (w - f) for f, w in zip(prev.w_fast, ws))
@@ -202,10 +224,33 @@ def estimator_step(
         # settled: its rate ((fast - slow) / 30 ms) is the prediction's within free_rate (a
         # wheel spinning up from a slide, or still falling, does not roll with the train; on a
         # rail whose sliding friction is 0.005 a released wheel spins up at only 0.5 m/s^2)
+        # the prediction's rate through the wheels' 40 ms low-pass (its spin term carries
+        # every wheel's sample noise: measured +-0.1 m/s^2 from one sample to the next, which
+        # let a wheel spinning up at 0.16 m/s^2 through for one sample)
         a_pred = (pred - v_prev) / dt
+        a_f = a_pred if prev is None or not math.isfinite(prev.a_f) else (
+            prev.a_f + min(dt / 0.04, 1.0) * (a_pred - prev.a_f)
+        )
+        # one-sided: a free wheel's speed may fall faster than the prediction by up to
+        # free_rate, but rise above it by free_rise only (braking; mirrored when driving): a
+        # released wheel that the rail pushes up is still sliding (a wheel that rolls with a
+        # decelerating train cannot gain on it), and the pull is there to bring down an
+        # estimate that ran ahead of the train, whose wheel then falls against the prediction
+        # (measured: a two-sided 0.5 m/s^2 took wheels spinning up at 0.2-0.4 m/s^2 from a
+        # 3 m/s slide on mu0 = 0.03, A = 0.1, B = 1.2 for rolling ones, and the estimate and the
+        # learned offset followed them down to a lock-up)
+        # and it pulls only once it has been free and within that window for free_time on end
+        # (a wheel's rate passes through the window when its brake comes back on)
+        sign = 1.0 if demand <= 0.0 else -1.0
+        settled = tuple(
+            st + dt if (
+                f > 0.0
+                and -0.03 * p.free_rate < sign * ((wf - wsl) - 0.03 * a_f) < 0.03 * p.free_rise
+            ) else 0.0
+            for st, f, wf, wsl in zip(settled_prev, free, w_fast, w_slow)
+        )
         rolling = [
-            w for w, f, wf, wsl in zip(ws, free, w_fast, w_slow)
-            if f >= p.free_time and abs((wf - wsl) - 0.03 * a_pred) < 0.03 * p.free_rate
+            w for w, f, st in zip(ws, free, settled) if f >= p.free_time and st >= p.free_time
         ]
         if rolling and p.free_gain > 0:
             target = max(rolling) if demand <= 0.0 else min(rolling)
@@ -234,7 +279,9 @@ def estimator_step(
     episode += dt
     if not ep_done and episode >= p.bias_gap:
         if ep_free and alone >= p.bias_gap and p.bias_max > 0:
-            bias = min(max(bias + p.bias_gain * ep_corr / alone, -p.bias_max), p.bias_max)
+            step = p.bias_gain * ep_corr / alone
+            step = min(max(step, -BIAS_STEP_MAX), BIAS_STEP_MAX)
+            bias = min(max(bias + step, -p.bias_max), p.bias_max)
         ep_done = True
     if radar is not None and math.isfinite(radar):
         v += min(p.radar_gain * dt, 1.0) * (radar - v)
@@ -245,4 +292,5 @@ def estimator_step(
         v_ref=v, v_s=v_s, s=tuple(x / nu for x in v_s),  # eq. (4), regularised
         bias=bias, since=since, alone=alone, episode=episode, free=free,
         ep_corr=ep_corr, ep_free=ep_free, ep_done=ep_done, w_fast=w_fast, w_slow=w_slow,
+        settled=settled, a_f=a_f,
     )

@@ -46,11 +46,9 @@ class ParamSpec:
         """Return ``value`` if it fits the spec, else raise a ConfigError naming it."""
         t = self.type
         if t is float and isinstance(value, int) and not isinstance(value, bool):
-            # rcl's parser makes `3` an integer and the node then refuses it: say so before
-            # anything starts
-            raise ConfigError(
-                f'{where}: parameter {self.name!r} is a float: write {value}.0, not {value}'
-            )
+            # rcl's parser makes `3` an integer: it means 3.0 (the nodes take it too,
+            # :func:`sdbm_ros.nodes.base.floats_from_integers`, as `sdbm param set` does)
+            value = float(value)
         if not isinstance(value, t) or (t is not bool and isinstance(value, bool)):
             raise ConfigError(
                 f'{where}: parameter {self.name!r} must be {t.__name__}, got {value!r}'
@@ -807,8 +805,14 @@ NODE_PARAMS['estimator'] = [
     ),
     ParamSpec(
         'estimator.free_rate', 0.5,
-        "a free wheel pulls only once its speed's rate is below this (braking; above minus "
-        'this when driving): a wheel still spinning up from a slide does not roll yet',
+        "a free wheel pulls only while its speed falls no faster than this below the "
+        "prediction's rate (braking; rises, when driving): a wheel still falling does not roll",
+        'm/s^2', 0.0, 100.0,
+    ),
+    ParamSpec(
+        'estimator.free_rise', 0.1,
+        "... and rises no faster than this above the prediction's rate (braking; falls, when "
+        'driving): a released wheel that the rail still pushes up slides',
         'm/s^2', 0.0, 100.0,
     ),
     ParamSpec(

@@ -48,6 +48,7 @@ import rclpy
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .intra import BUS
@@ -187,6 +188,23 @@ def refuse_unknown_overrides(nodes: list[Node]) -> None:
             )
 
 
+def floats_from_integers(node, specs) -> None:
+    """
+    Take an integer override of a float parameter (``-p s_ref:=1``, ``T_max: 9000``) as a float.
+
+    rcl's parser makes ``1`` an integer and rclpy would refuse it for a double parameter, while
+    ``sdbm param set`` and the launcher's check take it as 1.0: one rule on every path.  Before
+    the parameters are declared (rclpy has no public accessor for the overrides).
+    """
+    ov = getattr(node, '_parameter_overrides', None)
+    if not ov:
+        return
+    for sp in specs:
+        p = ov.get(sp.name)
+        if sp.type is float and p is not None and p.type_ == Parameter.Type.INTEGER:
+            ov[sp.name] = Parameter(sp.name, Parameter.Type.DOUBLE, float(p.value))
+
+
 class SdbmNode(Node):
     """Base of the plant, actuator, controller and driver nodes."""
 
@@ -196,6 +214,7 @@ class SdbmNode(Node):
     def __init__(self, name: str, **kw):
         super().__init__(name, **kw)
         self._specs = NODE_PARAMS[self.SPEC_KEY]
+        floats_from_integers(self, self._specs)
         for sp in self._specs:
             self.declare_parameter(sp.name, sp.default, descriptor(sp))
         self._vals = {sp.name: self.get_parameter(sp.name).value for sp in self._specs}

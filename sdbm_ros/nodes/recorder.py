@@ -27,7 +27,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .base import descriptor, refuse_unknown_overrides, run, STATE_QOS
+from .base import descriptor, floats_from_integers, refuse_unknown_overrides, run, STATE_QOS
 from ..bag.errors import BagError
 from ..bag.writer import BagWriter
 from ..core.param_specs import NODE_PARAMS
@@ -64,6 +64,7 @@ class RecorderNode(Node):
 
     def __init__(self, **kw):
         super().__init__('recorder', **kw)
+        floats_from_integers(self, NODE_PARAMS['recorder'])
         for sp in NODE_PARAMS['recorder']:
             if sp.type is list:
                 self.declare_parameter(

@@ -12,6 +12,7 @@ controller against the shipped one is this command's output (a markdown table).
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 import tempfile
 
@@ -203,4 +204,13 @@ def cmd_compare(args) -> int:
         print(json.dumps(res, indent=2))
     else:
         print(markdown(res))
+    failed = [
+        f'{Path(c["config"]).stem}: {what}'
+        for c in res['configs']
+        for what in [f'{k} design check' for k, m in c['margins'].items() if not m['passed']]
+        + [s for s, r in c['runs'].items() if not r['passed']]
+    ]
+    if failed:
+        print(f'sdbm compare: {len(failed)} failed: {", ".join(failed)}', file=sys.stderr)
+        return 1
     return 0

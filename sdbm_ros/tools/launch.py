@@ -117,8 +117,8 @@ def add_parser(sub) -> None:
         type=number(0.0),
         default=1.0,
         help='with --sim-time: simulated s per wall s (default 1; 0 = as fast as the graph '
-        'answers, '
-        'which a recorder or observer on a 2-core machine cannot follow without losses)',
+        'answers, which a recorder or an observer on a machine with few cores may not follow '
+        'without losses: the bag check then says so)',
     )
     p.add_argument(
         '--record',
@@ -396,7 +396,8 @@ def cmd_launch(args) -> int:
                 )
             )
         say(
-            f'sdbm launch: {len(procs)} processes for {args.sdbms} SDBM(s), scenario '
+            f'sdbm launch: {len(procs)} process{"" if len(procs) == 1 else "es"} for '
+            f'{args.sdbms} SDBM{"" if args.sdbms == 1 else "s"}, scenario '
             f'{args.scenario}, '
             f'{"sim time" if args.sim_time else "wall time"}; logs in {run_dir}'
         )

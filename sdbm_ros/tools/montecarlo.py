@@ -70,8 +70,9 @@ def add_replay_parser(sub) -> None:
     r.add_argument('--case', type=count(0), required=True, metavar='K')
     r.add_argument('--record', required=True, metavar='BAG', help='the bag folder to write')
     r.add_argument('--real-time-factor', type=number(0.0), default=1.0, metavar='F',
-                   help='simulated s per wall s (default 1; faster and the recorder of a 2-core '
-                   'machine loses samples: measured, 47 %% lost at 0 = as fast as it goes)')
+                   help='simulated s per wall s (default 1; faster, and the recorder of a machine '
+                   'with few cores may lose samples: measured on 2 cores, 47 %% lost at 0 = as '
+                   'fast as it goes)')
     r.set_defaults(func=cmd_replay)
 
 

@@ -71,9 +71,9 @@ def test_a_released_wheel_pulls_the_estimate_down_only_once_it_rolls():
 
 
 def test_without_the_settling_rule_the_spinning_wheel_would_have_pulled():
-    """The premise of the test above: with free_rate = 100 m/s^2 the pull starts at once."""
+    """The premise of the test above: with a window of +-100 m/s^2 the pull starts at once."""
     global P
-    keep, P = P, EstimatorParams(free_rate=100.0)
+    keep, P = P, EstimatorParams(free_rate=100.0, free_rise=100.0)
     try:
         def wheels(k, vt):
             return (vt - 0.5 + min(2.0 * k * DT, 0.5), vt - 0.5, vt - 0.5, vt - 0.5)
@@ -128,3 +128,88 @@ def test_the_offset_is_learned_from_a_check_whose_wheel_corrects_before_it_count
 
     out = _run(30.0, 10 * n_per, wheels, torques, v_true=v_true)
     assert 0.1 < out[-1].bias <= 0.25, out[-1].bias
+
+
+def _slow_spin_up(p):
+    """
+    Every wheel slid 3 m/s below a train on a rail that carries almost nothing (mu 0.003).
+
+    The brakes hold 100 N m; wheel 1 is released and the rail pushes it up at 0.3 m/s^2 (98
+    mu: what a free wheel gets on mu0 = 0.03, A = 0.1, B = 1.2 at 4 m/s of creep velocity), for
+    3 s.  The sensors' noise is a fixed jitter of +-1 mm/s on every wheel (seeded, no chance).
+    Returns the largest amount by which the estimate fell below the train [m/s].
+    """
+    import numpy as np
+
+    rng = np.random.default_rng(17)
+    jitter = rng.uniform(-0.001, 0.001, size=(600, 4))
+    decel = _decel(300.0)
+
+    def v_true(k):
+        return 40.0 - decel * k * DT
+
+    def wheels(k, vt):
+        w1 = vt - 3.0 + 0.3 * k * DT
+        return tuple(w + j for w, j in zip((w1, vt - 3.0, vt - 3.0, vt - 3.0), jitter[k]))
+
+    ws0 = wheels(0, v_true(0))
+    est = replace(estimator_step(None, ws0, -4000.0, None, p, DT), v_ref=v_true(0))
+    prev_ws, worst = ws0, 0.0
+    for k in range(1, 600):
+        ws = wheels(k, v_true(k))
+        est = estimator_step(None, ws, -4000.0, None, p, DT,
+                             torques=((0.0, 0.0),) + ((0.0, 100.0),) * 3,
+                             wheel_prev=prev_ws, vehicle=VP, prev=est)
+        prev_ws = ws
+        worst = max(worst, v_true(k) - est.v_ref)
+    return worst
+
+
+def test_a_released_wheel_the_rail_pushes_up_slowly_does_not_pull_the_estimate_down():
+    """The rule that a rolling wheel cannot gain on a decelerating train (free_rise)."""
+    assert _slow_spin_up(P) < 0.05
+
+
+def test_with_a_two_sided_window_the_slowly_spinning_wheel_would_have_pulled():
+    """The premise of the test above: +-0.5 m/s^2 takes that wheel for a rolling one."""
+    assert _slow_spin_up(EstimatorParams(free_rise=0.5)) > 1.0
+
+
+def _episode_after_a_short_quiet_spell():
+    """
+    The estimate stands 3 m/s ahead of the train after 1 s of braked, sliding wheels.
+
+    Then wheel 1 is released and rolls with the train: its pull corrects the 3 m/s in one
+    episode after 1 s alone, a rate of 3 m/s^2 that no gradient makes.  Returns the offset.
+    """
+    def wheels(k, vt):
+        w1 = vt if k >= 200 else vt - 3.5
+        return (w1, vt - 3.5, vt - 3.5, vt - 3.5)
+
+    def torques(k):
+        return ((0.0, 0.0 if k >= 200 else 2000.0),) + ((0.0, 2000.0),) * 3
+
+    ws0 = wheels(0, 20.0)
+    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0 + 3.0)
+    out, prev_ws = [first], ws0
+    for k in range(400):
+        vt = 20.0 - _decel(8000.0) * k * DT
+        ws = wheels(k, vt)
+        out.append(estimator_step(None, ws, -4000.0, None, P, DT, torques=torques(k),
+                                  wheel_prev=prev_ws, vehicle=VP, prev=out[-1]))
+        prev_ws = ws
+    return out[-1].bias
+
+
+def test_one_episode_moves_the_learned_offset_by_at_most_a_step():
+    from sdbm_ros.core.estimator import BIAS_STEP_MAX
+
+    assert _episode_after_a_short_quiet_spell() == -BIAS_STEP_MAX
+
+
+def test_without_the_step_bound_that_episode_would_have_taken_the_whole_bound(monkeypatch):
+    """The premise: unbounded, the episode's 3 m/s over 1 s takes the offset to -bias_max."""
+    import sdbm_ros.core.estimator as est
+
+    monkeypatch.setattr(est, 'BIAS_STEP_MAX', 100.0)
+    assert _episode_after_a_short_quiet_spell() == -P.bias_max

@@ -197,7 +197,7 @@ def test_a_two_sdbm_vehicle_as_processes_with_the_true_speed(tmp_path, domain_id
     )
     out, _ = p.communicate(timeout=400)
     assert p.returncode == 0, out
-    assert '10 processes for 2 SDBM(s)' in out, out  # the vehicle, 2 x 4 nodes, the recorder
+    assert '10 processes for 2 SDBMs' in out, out  # the vehicle, 2 x 4 nodes, the recorder
     trs = _offline(load_scenario(sc_file), [config_path('sdbm.yaml'), pf], 2, estimate=False)
     b = _same_as_offline(bag, trs, 2)
     assert 'estimate/velocity' not in b.runs['/sdbm1'].series
