@@ -20,9 +20,11 @@ do:
   ``radar_gain`` [1/s];
 * a wheel that has been *free* for ``free_time`` (its brake and drive torque both below
   ``free_torque``: the creep force is then zero, so the wheel rolls at the vehicle's speed)
-  and has *settled* (its speed's rate, from the difference of two low-passes of it, 10 ms and
-  40 ms, is the prediction's within ``free_rate`` [m/s^2]: it neither spins up nor falls)
-  pulls the estimate towards itself from both sides at
+  and has *settled* for as long (its speed's rate, from the difference of two low-passes of
+  it, 10 ms and 40 ms, lies between the prediction's 40 ms low-passed rate minus
+  ``free_rate`` and plus ``free_rise`` [m/s^2], when braking; mirrored when driving: a wheel
+  that rolls with a decelerating train cannot gain on it, so one the rail still pushes up
+  slides) pulls the estimate towards itself from both sides at
   ``free_gain`` [1/s].  A released wheel on a rail whose friction falls steeply with creep
   velocity (Polach's B = 1.2) takes seconds to roll up from a deep slide: counted free before
   it settles, it pulled the estimate down with it (measured: 17 m/s of error from 160 km/h).

@@ -805,7 +805,7 @@ NODE_PARAMS['estimator'] = [
     ),
     ParamSpec(
         'estimator.free_rate', 0.5,
-        "a free wheel pulls only while its speed falls no faster than this below the "
+        'a free wheel pulls only while its speed falls no faster than this below the '
         "prediction's rate (braking; rises, when driving): a wheel still falling does not roll",
         'm/s^2', 0.0, 100.0,
     ),

@@ -19,6 +19,9 @@ from .argtypes import count, number
 from ..bag.errors import BagError
 
 
+DIR_HELP = 'the bag directory (metadata.yaml and its .mcap files)'
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser(
         'bag',
@@ -27,17 +30,19 @@ def add_parser(sub) -> None:
     )
     s = p.add_subparsers(dest='verb', metavar='VERB', required=True)
     q = s.add_parser('info', help='duration, topics, types, counts, rates, gaps')
-    q.add_argument('bag', metavar='DIR')
-    q.add_argument('--json', action='store_true')
+    q.add_argument('bag', metavar='DIR', help=DIR_HELP)
+    q.add_argument('--json', action='store_true', help='print the same as one JSON document')
     q.set_defaults(func=cmd_info)
     q = s.add_parser('plot', help="the paper's Fig. 6/7 layout, one figure per SDBM")
-    q.add_argument('bag', metavar='DIR')
+    q.add_argument('bag', metavar='DIR', help=DIR_HELP)
     q.add_argument('--sdbm', type=count(1), default=None, help='only this SDBM (number, e.g. 1)')
     q.add_argument(
         '-o',
         '--output',
         default=None,
-        help='PNG file (several SDBMs: _sdbmN is added); default DIR/plot.png',
+        help='PNG file (several SDBMs: _sdbmN before the suffix, a whole vehicle also '
+        '_vehicle; .png added when it has no suffix); default: beside the bag, named after it '
+        '(run -> run.png, run_sdbm1.png, ...)',
     )
     q.add_argument(
         '--s-ref',
@@ -53,18 +58,21 @@ def add_parser(sub) -> None:
     )
     q.set_defaults(func=cmd_plot)
     q = s.add_parser('export', help="CSV, one table per SDBM, aligned on the plant's sample times")
-    q.add_argument('bag', metavar='DIR')
+    q.add_argument('bag', metavar='DIR', help=DIR_HELP)
     q.add_argument(
-        '--csv', required=True, metavar='OUT', help='output file (several SDBMs: _sdbmN is added)'
+        '--csv', required=True, metavar='OUT',
+        help='output file (several SDBMs: _sdbmN before the suffix; .csv added when it has none)',
     )
     q.set_defaults(func=cmd_export)
     q = s.add_parser('check', help='acceptance checks of a wheelslide/wheelskid protection run')
-    q.add_argument('bag', metavar='DIR')
+    q.add_argument('bag', metavar='DIR', help=DIR_HELP)
     q.add_argument('--criteria', default=None, help='criteria YAML (defaults: docs/bag_checks.md)')
-    q.add_argument('--json', action='store_true')
+    q.add_argument(
+        '--json', action='store_true', help='print the report as one JSON document (every figure)'
+    )
     q.set_defaults(func=cmd_check)
     q = s.add_parser('repair', help='rebuild metadata.yaml and a readable file after a crash')
-    q.add_argument('bag', metavar='DIR')
+    q.add_argument('bag', metavar='DIR', help=DIR_HELP)
     q.set_defaults(func=cmd_repair)
 
 
@@ -198,12 +206,27 @@ def _runs(bag, sdbm):
     return runs
 
 
-def _out(base: str, ns: str, many: bool) -> Path:
+def _out(base: str, ns: str, many: bool, suffix: str) -> Path:
+    """
+    Return the path of one output file: ``NAME[_sdbmN|_vehicle].EXT``, the one naming scheme.
+
+    ``base`` is what the user asked for (``-o``, ``--csv``), or the bag's own name beside the
+    bag (``run`` -> ``run.png``, never inside the bag directory); without a suffix it gets
+    ``suffix``; with several SDBMs each file gets its namespace before the suffix.
+    """
     p = Path(base)
+    if not p.suffix:
+        p = p.with_name(p.name + suffix)
     if many:
         p = p.with_name(f'{p.stem}_{ns.strip("/").replace("/", "_")}{p.suffix}')
     p.parent.mkdir(parents=True, exist_ok=True)
     return p
+
+
+def _beside(bag: str) -> str:
+    """Return the default output base of a bag's files: its name, beside it (not inside)."""
+    d = Path(bag).resolve()
+    return str(d.parent / d.name)
 
 
 # ---------------------------------------------------------------- plot
@@ -225,7 +248,7 @@ def cmd_plot(args) -> int:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    base = args.output or str(Path(args.bag) / 'plot.png')
+    base = args.output or _beside(args.bag)
     # one time axis for every SDBM of the bag: from the earliest sample of any of them
     firsts = [r.series['wheel/creep'].t[0] for _, r in runs]
     lasts = [r.series['wheel/creep'].t[-1] for _, r in runs]
@@ -238,7 +261,7 @@ def cmd_plot(args) -> int:
     span = (min(firsts) - origin, max(lasts) - origin)
     for ns, run in runs:
         fig = plot_run(ns, run, origin, span, simulated, s_ref=args.s_ref, v_s_ref=args.v_s_ref)
-        out = _out(base, ns, len(runs) > 1)
+        out = _out(base, ns, len(runs) > 1, '.png')
         fig.savefig(out, dpi=110, bbox_inches='tight')
         plt.close(fig)
         print(f'wrote {out}')
@@ -248,7 +271,7 @@ def cmd_plot(args) -> int:
         r.params.get('vehicle') and not r.params.get('plant') for _, r in runs
     ):
         fig = plot_vehicle(runs, origin, span, simulated)
-        out = _out(base, 'vehicle', True)
+        out = _out(base, 'vehicle', True, '.png')
         fig.savefig(out, dpi=110, bbox_inches='tight')
         plt.close(fig)
         print(f'wrote {out}')
@@ -498,7 +521,7 @@ def cmd_export(args) -> int:
         if 'wheel/creep' not in run.series:
             return _fail(BagError(f"{ns}: missing topic wheel/creep (the table's time base)"))
         d = resample(run)
-        out = _out(args.csv, ns, len(runs) > 1)
+        out = _out(args.csv, ns, len(runs) > 1, '.csv')
         cols = [c for c in COLUMNS if c in d]
         from ..core.interface import TOPICS
 

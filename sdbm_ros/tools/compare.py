@@ -12,8 +12,8 @@ controller against the shipped one is this command's output (a markdown table).
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
+import sys
 import tempfile
 
 import numpy as np

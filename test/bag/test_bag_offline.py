@@ -137,6 +137,12 @@ def test_check_passes_on_the_core_loop_and_plot_export_work(fig6_bag, tmp_path):
     assert 'e-3' not in (tmp_path / 'x.csv').read_text()  # no denormal noise (4.94e-324)
     r = sdbm('bag', 'info', str(bag))
     assert r.returncode == 0 and '/sdbm1/wheel/creep' in r.stdout
+    # one naming scheme: beside the bag, named after it; the suffix added when missing
+    r = sdbm('bag', 'plot', str(bag))
+    assert r.returncode == 0 and (bag.parent / 'fig6.png').stat().st_size > 20000, r.stderr
+    assert not list(bag.glob('*.png'))  # nothing written into the bag
+    r = sdbm('bag', 'export', str(bag), '--csv', str(tmp_path / 'no_suffix'))
+    assert r.returncode == 0 and (tmp_path / 'no_suffix.csv').exists(), r.stdout
 
 
 def test_check_fails_a_run_that_locks_the_wheel(tmp_path):

@@ -177,7 +177,7 @@ def test_with_a_two_sided_window_the_slowly_spinning_wheel_would_have_pulled():
 
 def _episode_after_a_short_quiet_spell():
     """
-    The estimate stands 3 m/s ahead of the train after 1 s of braked, sliding wheels.
+    Return the offset learned when the estimate stood 3 m/s ahead after 1 s alone.
 
     Then wheel 1 is released and rolls with the train: its pull corrects the 3 m/s in one
     episode after 1 s alone, a rate of 3 m/s^2 that no gradient makes.  Returns the offset.
