@@ -520,6 +520,12 @@ def cmd_export(args) -> int:
     for ns, run in runs:
         if 'wheel/creep' not in run.series:
             return _fail(BagError(f"{ns}: missing topic wheel/creep (the table's time base)"))
+    # t on the plots' axis: the simulated clock, or the wall clock from the earliest sample of
+    # any SDBM of the bag; the stamps themselves (the epoch in wall time) in the last column
+    origin = min(r.series['wheel/creep'].t[0] for _, r in runs)
+    if origin < 1e6:  # a simulated clock starts near 0; the wall clock is ~1.7e9 s
+        origin = 0.0
+    for ns, run in runs:
         d = resample(run)
         out = _out(args.csv, ns, len(runs) > 1, '.csv')
         cols = [c for c in COLUMNS if c in d]
@@ -532,17 +538,18 @@ def cmd_export(args) -> int:
 
         with open(out, 'w', newline='') as f:
             w = csv.writer(f)
-            w.writerow([f'{c} [{units[c]}]' if units.get(c) else c for c in cols])
+            w.writerow([f'{c} [{units[c]}]' if units.get(c) else c for c in cols] + ['stamp [s]'])
             for i in range(d['t'].size):
                 w.writerow(
                     [
                         d[c][i]
                         if c == 'mode'
-                        else f'{d[c][i]:.6f}'
+                        else f'{d[c][i] - origin:.6f}'
                         if c == 't'
                         else num(float(d[c][i]))
                         for c in cols
                     ]
+                    + [f'{d["t"][i]:.6f}']
                 )
         print(f'wrote {out} ({d["t"].size} rows: {", ".join(cols)})')
     return 0

@@ -145,6 +145,22 @@ def test_check_passes_on_the_core_loop_and_plot_export_work(fig6_bag, tmp_path):
     assert r.returncode == 0 and (tmp_path / 'no_suffix.csv').exists(), r.stdout
 
 
+def test_a_wall_time_csv_starts_at_0_as_the_plots_and_keeps_the_stamps(fig6_bag, tmp_path):
+    """Issue #20: t [s] was the epoch in wall-time CSVs while the plots start at 0."""
+    _, tr = fig6_bag
+    wall = trace_to_bag(tr, tmp_path / 'wall', t0_ns=1_797_000_000_000_000_000)
+    r = sdbm('bag', 'export', str(wall), '--csv', str(tmp_path / 'wall.csv'))
+    assert r.returncode == 0, r.stderr
+    lines = (tmp_path / 'wall.csv').read_text().splitlines()
+    head = lines[0].split(',')
+    assert head[0] == 't [s]' and head[-1] == 'stamp [s]'
+    rows = [ln.split(',') for ln in lines[1:]]
+    t = np.array([float(x[0]) for x in rows])
+    stamp = np.array([float(x[-1]) for x in rows])
+    assert t[0] == 0.0 and t[-1] == pytest.approx(tr.t[-1], abs=1e-6)
+    np.testing.assert_allclose(stamp - t, 1_797_000_000.0, atol=1e-5)
+
+
 def test_check_fails_a_run_that_locks_the_wheel(tmp_path):
     """
     Slide protection set to s_R = 0.97.
