@@ -843,5 +843,43 @@ def check_bag(bag: BagData, crit: Criteria) -> dict:
         'bag': str(bag.path),
         'criteria': asdict(crit),
         'sdbms': runs,
+        'vehicle': vehicle_summary(bag, runs),
         'passed': all(v['passed'] for r in runs for v in r['verdicts']),
+    }
+
+
+def is_vehicle(bag: BagData) -> bool:
+    """Return True for a whole vehicle: several SDBMs on one body (the vehicle simulator)."""
+    return len(bag.runs) > 1 and all(
+        r.params.get('vehicle') and not r.params.get('plant') for r in bag.runs.values()
+    )
+
+
+def vehicle_summary(bag: BagData, runs: list[dict]) -> dict | None:
+    """
+    Return one summary of a whole vehicle's SDBMs (None for independent SDBMs).
+
+    One body: one stop (every SDBM's report has the same), so it is said once; the wheels'
+    figures as their worst, and where.
+    """
+    if not is_vehicle(bag):
+        return None
+
+    def worst(key, pick):
+        vals = [(pick(r), r['namespace']) for r in runs]
+        vals = [(v, ns) for v, ns in vals if v is not None]
+        return (min if key == 'min' else max)(vals) if vals else (None, None)
+
+    u, u_ns = worst('min', lambda r: r['adhesion_utilisation']['mean'])
+    e, e_ns = worst('max', lambda r: (r.get('estimator') or {}).get('max_abs_error_mps'))
+    return {
+        'sdbms': len(runs),
+        'stopping': runs[0]['stopping'],
+        'lockups': sum(len(r['lockups']) for r in runs),
+        'wheels_locked': [r['namespace'] for r in runs if r['lockups']],
+        'adhesion_utilisation_worst': u,
+        'adhesion_utilisation_worst_at': u_ns,
+        'estimator_max_abs_error_mps': e,
+        'estimator_max_abs_error_at': e_ns,
+        'sdbms_passed': sum(all(v['passed'] for v in r['verdicts']) for r in runs),
     }

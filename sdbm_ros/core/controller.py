@@ -505,6 +505,22 @@ class ControllerOutput:
 #: the brake at 97-99 %); this package's number
 PROTECTING = 0.98
 
+#: the WSP takes over only from this creep velocity on [m/s], whatever the creepage: near
+#: standstill one encoder tooth is several samples long and the measured wheel speed lags the
+#: train by a tooth's worth, which reads as creepage (measured at 1 m/s on ``sdbm acceptance``'s
+#: patches_160: 0.02 measured against 0.003 true, and the loop trimmed the brake in a saw-tooth
+#: of 500 N m at the tooth rate the last 0.35 s before the cut-off, the wheel never sliding);
+#: 0.05 m/s is 5 % creepage at 1 m/s, 0.1 % at 50 m/s; this package's number
+ENGAGE_V_S_MIN = 0.05
+
+#: no reference-speed check begins below this speed [m/s] (9 km/h; one begun runs its course):
+#: the last metres of a stop gain nothing from it, and the loop's return to the demand after
+#: the release threw the wheel from s = 0.05 to 0.9 within 0.3 s at 1.2 m/s, a lock-up just
+#: above the cut-off (measured with 0.02 rad/s of encoder noise on mu0 = 0.05, A = 0.7,
+#: B = 0.15 from 40 km/h and on mu0 = 0.08, A = 0.1, B = 0.15 from 160 km/h, 20 per mille
+#: downhill); this package's number
+CHECK_V_MIN = 2.5
+
 #: below the cut-off the brake reaches the full demand in this long from what it had [s]
 LOW_SPEED_RAMP_S = 0.5
 
@@ -610,7 +626,7 @@ def controller_step(
     # stops limiting while the wheel rolls up, which ended the releases after about 0.3 s, before
     # a brake that held 4 kN m was below the estimator's free torque)
     checking = p.check_period > 0 and seek_on and brake_dem > 0.0 and (
-        st.wsp.limiting or st.mode == 'speed_check'
+        (st.wsp.limiting and v >= CHECK_V_MIN) or st.mode == 'speed_check'
     )
     clock = st.check_clock + Ts if checking else st.check_clock
     phase = clock % p.check_period if p.check_period > 0 else 0.0
@@ -642,7 +658,7 @@ def controller_step(
     T_B, wsp = loop_step(
         st.wsp, e_b, brake_dem, v_use, p.wsp, Ts, allow_limit=ok and not low and not lockout,
         ref=s_R if ok else 0.0,
-        may_engage=ok and s >= p.slide_fraction * s_R,
+        may_engage=ok and s >= p.slide_fraction * s_R and v_s >= ENGAGE_V_S_MIN,
     )
     if release:
         T_B = 0.0  # the reference-speed check: the wheel rolls up to the vehicle's speed

@@ -267,9 +267,9 @@ def cmd_plot(args) -> int:
         print(f'wrote {out}')
     # a whole vehicle (one simulator for the body and every wheel): every wheel in one figure;
     # independent SDBMs (a plant each) have a body each and get their own figures only
-    if len(runs) > 1 and all(
-        r.params.get('vehicle') and not r.params.get('plant') for _, r in runs
-    ):
+    from ..bag.check import is_vehicle
+
+    if len(runs) > 1 and is_vehicle(bag):
         fig = plot_vehicle(runs, origin, span, simulated)
         out = _out(base, 'vehicle', True, '.png')
         fig.savefig(out, dpi=110, bbox_inches='tight')
@@ -574,6 +574,7 @@ def cmd_check(args) -> int:
     if args.json:
         print(json.dumps(_clean(report), indent=2))
     else:
+        veh = report.get('vehicle')
         for r in report['sdbms']:
             print(f'{r["namespace"]}: {r["duration_s"]:.2f} s, {r["samples"]} samples')
             sp, kp, st = r['slide_protection'], r['skid_protection'], r['stopping']
@@ -593,7 +594,7 @@ def cmd_check(args) -> int:
                     + (' (too short to judge the tracking)'
                        if kp['time_s'] < report['criteria']['min_tracking_time'] else '')
                 )
-            if st and st.get('time_s') is not None:
+            if st and st.get('time_s') is not None and not veh:  # a vehicle's: said once below
                 print(
                     f'  stop from {st["v_onset_mps"]:.2f} m/s: {st["time_s"]:.2f} s, '
                     f'{st["distance_m"]:.1f} m'
@@ -698,6 +699,8 @@ def cmd_check(args) -> int:
                     f'  [{"PASS" if v["passed"] else "FAIL"}] {v["criterion"]}: {val} {v["unit"]} '
                     f'(limit {v["limit"]})'
                 )
+        if veh:
+            _print_vehicle(veh)
         failed = [
             f'{r["namespace"]}: {v["criterion"]}'
             for r in report['sdbms']
@@ -706,6 +709,35 @@ def cmd_check(args) -> int:
         ]
         print('PASSED' if not failed else 'FAILED: ' + '; '.join(failed))
     return 0 if report['passed'] else 1
+
+
+def _print_vehicle(veh: dict) -> None:
+    st = veh['stopping'] or {}
+    stop = (
+        f'stop from {st["v_onset_mps"]:.2f} m/s: {st["time_s"]:.2f} s, {st["distance_m"]:.1f} m'
+        + (
+            f' (ideal stop {st["ideal_distance_m"]:.1f} m: extension '
+            f'{100 * st["distance_extension"]:+.1f} %)'
+            if st.get('distance_extension') is not None
+            else ''
+        )
+        if st.get('time_s') is not None
+        else 'no stop in the bag'
+    )
+    print(f'vehicle ({veh["sdbms"]} SDBMs on one body): {stop}')
+    locked = ', '.join(veh['wheels_locked'])
+    print(f'  lock-ups: {veh["lockups"]}' + (f' ({locked})' if locked else ''))
+    if veh['adhesion_utilisation_worst'] is not None:
+        print(
+            f'  adhesion utilisation, worst wheel: {veh["adhesion_utilisation_worst"]:.3f} '
+            f'({veh["adhesion_utilisation_worst_at"]})'
+        )
+    if veh['estimator_max_abs_error_mps'] is not None:
+        print(
+            f'  speed estimator, worst max |error|: {veh["estimator_max_abs_error_mps"]:.3f} m/s '
+            f'({veh["estimator_max_abs_error_at"]})'
+        )
+    print(f'  SDBMs passing every criterion: {veh["sdbms_passed"]} of {veh["sdbms"]}')
 
 
 # ---------------------------------------------------------------- repair

@@ -203,3 +203,47 @@ def test_a_speed_check_release_lasts_its_check_time_while_the_wheel_rolls_up():
             n = 0
     assert runs, sorted(set(modes))
     assert all(abs(r - 0.45 * p.rate_hz) <= 1 for r in runs), runs
+
+
+def _checks_at(v):
+    """Return the modes of 8 s of slide protection at a steady ``v`` [m/s], checks every 6 s."""
+    from dataclasses import replace as _replace
+
+    p = _replace(CP, check_period=6.0, check_time=0.45)
+    st = ControllerState()
+    modes = []
+    for _ in range(int(8.0 * p.rate_hz)):
+        s = 0.0 if modes[-1:] == ['speed_check'] else 0.35
+        out, st = controller_step(st, -4000.0, v, s, s * v, p)
+        modes.append(out.mode)
+    return modes
+
+
+def test_no_reference_speed_check_begins_near_standstill():
+    """Below CHECK_V_MIN (9 km/h) a check's return to the demand locked wheels above cut-off."""
+    from sdbm_ros.core.controller import CHECK_V_MIN
+
+    assert 'speed_check' not in _checks_at(CHECK_V_MIN - 0.1)
+    assert 'speed_check' in _checks_at(CHECK_V_MIN + 0.1)  # the premise: above it they do
+
+
+def _engages(v, s):
+    """Return True if 0.2 s at speed ``v`` and creepage ``s`` (s_R = 0.03) engage the WSP."""
+    from dataclasses import replace as _replace
+
+    p = _replace(CP, s_ref=0.03, check_period=0.0)
+    st = ControllerState()
+    modes = []
+    for _ in range(int(0.2 * p.rate_hz)):
+        out, st = controller_step(st, -4000.0, v, s, s * v, p)
+        modes.append(out.mode)
+    return 'slide_protection' in modes
+
+
+def test_near_standstill_the_wsp_takes_over_only_from_a_creep_velocity():
+    """A tooth's lag of the encoder at 1 m/s reads as creepage 0.02-0.04 (ENGAGE_V_S_MIN)."""
+    from sdbm_ros.core.controller import ENGAGE_V_S_MIN
+
+    s = 0.04  # past s_R = 0.03
+    assert not _engages(0.9 * ENGAGE_V_S_MIN / s, s)
+    assert _engages(1.1 * ENGAGE_V_S_MIN / s, s)  # the premise: a real creep velocity does

@@ -110,8 +110,18 @@ def test_a_vehicle_with_measured_speeds_composed(tmp_path, domain_id):
         env=env,
     )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr
-    rep = {s['namespace']: s for s in json.loads(r.stdout)['sdbms']}
+    report = json.loads(r.stdout)
+    rep = {s['namespace']: s for s in report['sdbms']}
     assert set(rep) == {f'/sdbm{i}' for i in range(1, 5)}
+    # one body, one stop: said once, in the vehicle's summary (issue #20)
+    veh = report['vehicle']
+    assert veh['sdbms'] == 4 and veh['lockups'] == 0 and veh['sdbms_passed'] == 4, veh
+    assert veh['stopping'] == rep['/sdbm1']['stopping']
+    text = subprocess.run(
+        [str(BIN / 'sdbm'), 'bag', 'check', str(bag)], capture_output=True, text=True,
+        timeout=300, env=env,
+    ).stdout
+    assert text.count('stop from') == 1 and 'vehicle (4 SDBMs on one body): stop' in text, text
     for ns, s in rep.items():
         assert not s['lockups'], ns
         assert s['estimator']['max_abs_error_mps'] < 0.3, s['estimator']
