@@ -483,6 +483,7 @@ class ControllerState:
     torques_prev: tuple = (math.nan, math.nan)
     brake_prev: float = 0.0  # N m: the brake reference of the last sample
     ramp: bool = False  # the brake ramps to the full demand at the cut-off
+    check_hold: float = 0.0  # N m: the brake reference when the latest check's release began
 
 
 @dataclass(frozen=True)
@@ -513,13 +514,14 @@ PROTECTING = 0.98
 #: 0.05 m/s is 5 % creepage at 1 m/s, 0.1 % at 50 m/s; this package's number
 ENGAGE_V_S_MIN = 0.05
 
-#: no reference-speed check begins below this speed [m/s] (9 km/h; one begun runs its course):
-#: the last metres of a stop gain nothing from it, and the loop's return to the demand after
-#: the release threw the wheel from s = 0.05 to 0.9 within 0.3 s at 1.2 m/s, a lock-up just
-#: above the cut-off (measured with 0.02 rad/s of encoder noise on mu0 = 0.05, A = 0.7,
-#: B = 0.15 from 40 km/h and on mu0 = 0.08, A = 0.1, B = 0.15 from 160 km/h, 20 per mille
-#: downhill); this package's number
-CHECK_V_MIN = 2.5
+#: below this speed [m/s] (9 km/h) the brake returns from a reference-speed check on the
+#: cut-off's ramp (LOW_SPEED_RAMP_S to the demand), not in a step: the loop's step back to the
+#: demand threw the wheel from s = 0.05 to 0.9 within 0.3 s at 1.2 m/s, a lock-up just above
+#: the cut-off (measured with 0.02 rad/s of encoder noise on mu0 = 0.05, A = 0.7, B = 0.15 from
+#: 40 km/h and on mu0 = 0.08, A = 0.1, B = 0.15 from 160 km/h, 20 per mille downhill); no check
+#: below it instead locked wheels of three other rails of the grid (their estimate was not
+#: corrected for the last metres, and the cut-off came early); this package's number
+SOFT_RETURN_V = 2.5
 
 #: below the cut-off the brake reaches the full demand in this long from what it had [s]
 LOW_SPEED_RAMP_S = 0.5
@@ -626,7 +628,7 @@ def controller_step(
     # stops limiting while the wheel rolls up, which ended the releases after about 0.3 s, before
     # a brake that held 4 kN m was below the estimator's free torque)
     checking = p.check_period > 0 and seek_on and brake_dem > 0.0 and (
-        (st.wsp.limiting and v >= CHECK_V_MIN) or st.mode == 'speed_check'
+        st.wsp.limiting or st.mode == 'speed_check'
     )
     clock = st.check_clock + Ts if checking else st.check_clock
     phase = clock % p.check_period if p.check_period > 0 else 0.0
@@ -667,13 +669,25 @@ def controller_step(
     # below the cut-off gets the demand at once): the cut-off acts on the reference speed, whose
     # error near standstill (0.1 m/s measured on 20 per mille downhill) made a step to the full
     # demand lock every wheel at 3.06 km/h, above the cut-off the train really had
+    # and below SOFT_RETURN_V the brake returns from a reference-speed check on that ramp up to
+    # the torque it held before the release, then at a tenth of its rate (the loop takes over
+    # from the ramp as the wheel slides: at 1 m/s the creepage rises from 0.1 to 0.9 in 0.2 s)
+    hold = st.brake_prev if release and st.mode != 'speed_check' else st.check_hold
+    returning = v < SOFT_RETURN_V and (st.mode == 'speed_check' or (st.ramp and not low))
+    rate = brake_dem / LOW_SPEED_RAMP_S
+    if returning and st.brake_prev >= hold:
+        rate *= 0.1
+    step_up = st.brake_prev + rate * Ts
     ramp = (
-        low and ok and brake_dem > 0.0 and not lockout
-        and (st.mode in ('slide_protection', 'speed_check') or st.ramp)
-        and st.brake_prev + brake_dem * Ts / LOW_SPEED_RAMP_S < T_B
+        ok and brake_dem > 0.0 and not lockout and not release
+        and (
+            (low and (st.mode in ('slide_protection', 'speed_check') or st.ramp))
+            or returning
+        )
+        and step_up < T_B
     )
     if ramp:
-        T_B = st.brake_prev + brake_dem * Ts / LOW_SPEED_RAMP_S
+        T_B = step_up
     if lockout:
         # the supervisor's override, whatever the loop answers (a failed WSP's loop among them)
         T_B = brake_dem
@@ -739,5 +753,6 @@ def controller_step(
             torques_prev=torques,
             brake_prev=T_B,
             ramp=ramp,
+            check_hold=hold,
         ),
     )

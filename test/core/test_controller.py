@@ -205,26 +205,30 @@ def test_a_speed_check_release_lasts_its_check_time_while_the_wheel_rolls_up():
     assert all(abs(r - 0.45 * p.rate_hz) <= 1 for r in runs), runs
 
 
-def _checks_at(v):
-    """Return the modes of 8 s of slide protection at a steady ``v`` [m/s], checks every 6 s."""
+def _return_from_a_check(v):
+    """Return the largest brake-reference step [N m] in the 0.3 s after a check at ``v`` [m/s]."""
     from dataclasses import replace as _replace
 
     p = _replace(CP, check_period=6.0, check_time=0.45)
     st = ControllerState()
-    modes = []
-    for _ in range(int(8.0 * p.rate_hz)):
-        s = 0.0 if modes[-1:] == ['speed_check'] else 0.35
+    refs, modes = [], []
+    for _ in range(int(7.0 * p.rate_hz)):
+        # sliding past s_R, rolled up once released, and still rolling after the release
+        s = 0.0 if 'speed_check' in modes[-100:] else 0.35
         out, st = controller_step(st, -4000.0, v, s, s * v, p)
+        refs.append(out.T_B_ref)
         modes.append(out.mode)
-    return modes
+    end = max(i for i, m in enumerate(modes) if m == 'speed_check') + 1
+    return max(abs(b - a) for a, b in zip(refs[end - 1:end + 60], refs[end:end + 60]))
 
 
-def test_no_reference_speed_check_begins_near_standstill():
-    """Below CHECK_V_MIN (9 km/h) a check's return to the demand locked wheels above cut-off."""
-    from sdbm_ros.core.controller import CHECK_V_MIN
+def test_near_standstill_the_brake_returns_from_a_check_on_a_ramp():
+    """Below SOFT_RETURN_V (9 km/h) the loop's step back to the demand locked wheels."""
+    from sdbm_ros.core.controller import LOW_SPEED_RAMP_S, SOFT_RETURN_V
 
-    assert 'speed_check' not in _checks_at(CHECK_V_MIN - 0.1)
-    assert 'speed_check' in _checks_at(CHECK_V_MIN + 0.1)  # the premise: above it they do
+    ramp_step = 4000.0 * CP.Ts / LOW_SPEED_RAMP_S
+    assert _return_from_a_check(SOFT_RETURN_V - 0.1) <= ramp_step + 1e-9
+    assert _return_from_a_check(SOFT_RETURN_V + 0.1) > 10 * ramp_step  # the premise: a step
 
 
 def _engages(v, s):
