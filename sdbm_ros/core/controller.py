@@ -657,37 +657,35 @@ def controller_step(
     e_b = (s_R - s) if ok else 0.0
     e_d = (v_s - v_s_R) if ok else 0.0
     v_use = v if ok else 0.0
-    T_B, wsp = loop_step(
-        st.wsp, e_b, brake_dem, v_use, p.wsp, Ts, allow_limit=ok and not low and not lockout,
-        ref=s_R if ok else 0.0,
-        may_engage=ok and s >= p.slide_fraction * s_R and v_s >= ENGAGE_V_S_MIN,
-    )
-    if release:
-        T_B = 0.0  # the reference-speed check: the wheel rolls up to the vehicle's speed
     # below the cut-off the brake gets the full demand, reached within LOW_SPEED_RAMP_S from
     # what the protection held (a stop that reaches the cut-off in protection; a brake applied
     # below the cut-off gets the demand at once): the cut-off acts on the reference speed, whose
     # error near standstill (0.1 m/s measured on 20 per mille downhill) made a step to the full
-    # demand lock every wheel at 3.06 km/h, above the cut-off the train really had
+    # demand lock every wheel at 3.06 km/h, above the cut-off the train really had;
     # and below SOFT_RETURN_V the brake returns from a reference-speed check on that ramp up to
-    # the torque it held before the release, then at a tenth of its rate (the loop takes over
-    # from the ramp as the wheel slides: at 1 m/s the creepage rises from 0.1 to 0.9 in 0.2 s)
+    # the torque it held before the release, then at a tenth of its rate.  The ramp is the
+    # loop's ceiling, so the loop tracks it and takes over from it as the wheel slides (a loop
+    # that tracked the demand took over at the demand and let the ramp lock a wheel at 1.6 m/s)
     hold = st.brake_prev if release and st.mode != 'speed_check' else st.check_hold
     returning = v < SOFT_RETURN_V and (st.mode == 'speed_check' or (st.ramp and not low))
     rate = brake_dem / LOW_SPEED_RAMP_S
     if returning and st.brake_prev >= hold:
         rate *= 0.1
     step_up = st.brake_prev + rate * Ts
-    ramp = (
+    ramp_on = (
         ok and brake_dem > 0.0 and not lockout and not release
-        and (
-            (low and (st.mode in ('slide_protection', 'speed_check') or st.ramp))
-            or returning
-        )
-        and step_up < T_B
+        and ((low and (st.mode in ('slide_protection', 'speed_check') or st.ramp)) or returning)
+        and step_up < brake_dem
     )
-    if ramp:
-        T_B = step_up
+    ceiling = step_up if ramp_on else brake_dem
+    T_B, wsp = loop_step(
+        st.wsp, e_b, ceiling, v_use, p.wsp, Ts, allow_limit=ok and not low and not lockout,
+        ref=s_R if ok else 0.0,
+        may_engage=ok and s >= p.slide_fraction * s_R and v_s >= ENGAGE_V_S_MIN,
+    )
+    if release:
+        T_B = 0.0  # the reference-speed check: the wheel rolls up to the vehicle's speed
+    ramp = ramp_on and T_B >= ceiling  # the ramp limits; once the loop holds less, it has ended
     if lockout:
         # the supervisor's override, whatever the loop answers (a failed WSP's loop among them)
         T_B = brake_dem

@@ -471,8 +471,8 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
             0.0,
             'reference-speed check with measured speeds: every this long in slide protection the '
             'brake is released for check_time so the wheel rolls up to the vehicle speed and the '
-            'estimator sees it (0 = off; a vehicle launch with the estimator sets 6 s; none '
-            'begins below 2.5 m/s)',
+            'estimator sees it (0 = off; a vehicle launch with the estimator sets 6 s; below '
+            '2.5 m/s the brake returns on a ramp)',
             's',
             0.0,
             600.0,
