@@ -154,6 +154,8 @@ def _figure(name: str, text: str, sc, trs, path: Path, R: float) -> None:
     ax[2].set_ylabel('deceleration [m/s^2]')
     ax[3].set_ylabel('brake torque [N m]')
     ax[4].set_ylabel('rail mu0 under the wheel')
+    # from 0: a constant rail got matplotlib's offset ticks (0.0285-0.0315 around mu0 = 0.03)
+    ax[4].set_ylim(0.0, 1.15 * max(sc.track.creep_at(x).mu0 for x in trs[0].x))
     ax[4].set_xlabel('distance from brake onset [m]')
     for a in ax:
         a.grid(alpha=0.3)

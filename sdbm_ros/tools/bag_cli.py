@@ -551,7 +551,7 @@ def cmd_export(args) -> int:
                     ]
                     + [f'{d["t"][i]:.6f}']
                 )
-        print(f'wrote {out} ({d["t"].size} rows: {", ".join(cols)})')
+        print(f'wrote {out} ({d["t"].size} rows: {", ".join(cols)}, stamp)')
     return 0
 
 
