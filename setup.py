@@ -67,7 +67,7 @@ setup(
         # make bench: the profiler of bench/cpu_profile.py
         'bench': ['py-spy'],
         # sdbm sweep --n: the result table (parquet) and the distributed engine (dask)
-        'sweep': ['pyarrow', 'dask[distributed]'],
+        'sweep': ['pyarrow', 'dask[distributed]', 'numba'],
     },
     zip_safe=True,
     maintainer='Sdbmros maintainers',

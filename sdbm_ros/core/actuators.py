@@ -85,7 +85,7 @@ def clip_reference(T_ref: float, p: ActuatorParams) -> float:
 def lag_step(T: float, T_ref: float, dt: float, p: ActuatorParams) -> float:
     """Advance the actual torque T [N m] by dt [s] towards T_ref, eqs. (19)/(20), exactly."""
     if not dt > 0.0:
-        raise ValueError(f'lag_step: dt must be > 0 s, got {dt}')
+        raise ValueError('lag_step: dt must be > 0 s')
     ref = clip_reference(T_ref, p)
     if p.tau > 0.0:
         nxt = ref + (T - ref) * math.exp(-dt / p.tau)

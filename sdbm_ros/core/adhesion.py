@@ -56,8 +56,9 @@ tracks and on a box of rails not shipped; see docs/vehicle.md.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 import math
+from typing import NamedTuple
 
 from .errors import ConfigError
 
@@ -139,9 +140,8 @@ class SeekParams:
 DRIVE_SEEK = SeekParams(start=0.3, lo=0.05, hi=6.0, rate_max=1.0)
 
 
-@dataclass(frozen=True)
-class SeekState:
-    """The seeking law between samples."""
+class SeekState(NamedTuple):
+    """The seeking law between samples (a NamedTuple: the batch engine compiles its steps)."""
 
     centre: float = math.nan  # the reference without the dither (nan: not started)
     phase: float = 0.0  # dither phase [rad]
@@ -153,14 +153,19 @@ class SeekState:
     slope: float = math.nan  # the last estimate df/dx (nan: not enough excitation)
 
     def reference(self, p: SeekParams, hi: float | None = None) -> float:
-        """Return the reference with its dither (the centre alone before the loop starts)."""
-        top = p.hi if hi is None else max(min(p.hi, hi), p.lo)
-        c = min(p.start if math.isnan(self.centre) else self.centre, top)
-        return c * (1.0 + p.dither * math.sin(self.phase))
+        """Return the reference with its dither (see :func:`seek_reference`)."""
+        return seek_reference(self, p, p.hi if hi is None else hi)
+
+
+def seek_reference(st: SeekState, p: SeekParams, hi: float) -> float:
+    """Return the reference with its dither (the centre alone before the loop starts)."""
+    top = max(min(p.hi, hi), p.lo)
+    c = min(p.start if math.isnan(st.centre) else st.centre, top)
+    return c * (1.0 + p.dither * math.sin(st.phase))
 
 
 def seek_step(
-    st: SeekState, p: SeekParams, *, f: float, x: float, dt: float, adapt: bool,
+    st: SeekState, p: SeekParams, f: float, x: float, dt: float, adapt: bool,
     hi: float | None = None,
 ) -> SeekState:
     """
@@ -176,8 +181,8 @@ def seek_step(
     if not p.enabled:
         return st
     if not adapt or not (math.isfinite(f) and math.isfinite(x)):
-        return replace(st, phase=0.0, lp_f=math.nan, lp_x=math.nan, c_fx=0.0, c_xx=0.0,
-                       slope=math.nan)
+        return SeekState(centre=st.centre, phase=0.0, lp_f=math.nan, lp_x=math.nan, c_fx=0.0,
+                         c_xx=0.0, f_mean=st.f_mean, slope=math.nan)
     top = p.hi if hi is None else max(min(p.hi, hi), p.lo)
     centre = min(p.start, top) if math.isnan(st.centre) else min(st.centre, top)
     w = 2.0 * math.pi * p.dither_hz

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, fields, replace
+import math
+import numbers
 
 import numpy as np
 
@@ -26,14 +28,18 @@ from .controller import (
     ControllerParams,
     ControllerState,
     ESTIMATE_CHECK_PERIOD_S,
+    mode_index,
+    MODES,
 )
 from .creep import PolachParams
 from .estimator import estimator_step, EstimatorParams
-from .scenario import Scenario
+from .scenario import _table, demand_from_table, DemandStep, Scenario, scenario_finished
 from .schedule import LOOP_DELAY_SAMPLES
 from .sensors import Encoder, encoder_seed, Radar, Sensors
-from .track import RailState, Track
-from .vehicle import integrate, kinematics, VehicleParams, VehicleSim, VehicleState
+from .track import creep_at_rows, creep_rows, RailState, Track
+from .vehicle import (
+    advance_wheels, new_work, Tolerances, VehicleParams, VehicleSim, wheel_kinematics,
+)
 
 
 @dataclass(frozen=True)
@@ -45,6 +51,7 @@ class SdbmSetup:
     brake: ActuatorParams
     controller: ControllerParams
     loop_delay: int = LOOP_DELAY_SAMPLES  # samples between controller output and actuator input
+    tolerances: Tolerances = Tolerances()  # the plant integrator's
 
 
 @dataclass
@@ -74,6 +81,116 @@ class Trace:
 _SAMPLED = tuple(f.name for f in fields(Trace))[:11]
 
 
+#: the columns :func:`run_lane` records, one row per controller sample (``mode``: the index in
+#: :data:`sdbm_ros.core.controller.MODES`; ``x``: the wheel's position)
+LANE_COLUMNS = (*_SAMPLED, 'mode', 'x', 's_ref', 'v_s_ref')
+
+
+def run_lane(setup, cst, rail, demand, v0, n, end, position_offset, rec):
+    """
+    One SDBM's closed loop for up to ``n`` + 1 samples: the sequence of one sample, once.
+
+    Each sample: the rail under the wheel, its kinematics (eqs. 3-4), the driver's demand, the
+    controller (:func:`~sdbm_ros.core.controller.controller_step`), ``setup.loop_delay``
+    samples of delay, the actuators (eqs. 19-20), then the plant over the interval (eqs. 1-2,
+    :func:`~sdbm_ros.core.vehicle.advance_wheels`) and the distance run.  ``rail``: (starts,
+    transitions, creep rows) of :func:`~sdbm_ros.core.track.creep_rows`; ``demand``: (start
+    times, torques, ramps) of :attr:`~sdbm_ros.core.scenario.Scenario.demand_table`; ``end``:
+    (v_stop, max_duration, standstill_hold) of the scenario.  Writes :data:`LANE_COLUMNS`
+    into ``rec`` (at least n + 1 rows) and returns (rows written, controller state).
+
+    :func:`simulate` runs it as it stands, one lane; the batch engine
+    (:mod:`sdbm_ros.core.batch`) compiles this very function and runs it for many lanes.
+    """
+    p = setup.controller
+    dt = p.Ts
+    vp = setup.vehicle
+    starts, trans, rows = rail
+    dem_t, dem_q, dem_r = demand
+    v_stop, max_t, hold = end
+    v = float(v0)
+    w = v / vp.R  # rolling
+    delay = setup.loop_delay
+    fifo = np.zeros((max(delay, 1), 2))
+    head = 0
+    T_D = T_B = 0.0
+    h = 0.0
+    stopped = math.nan
+    pos = 0.0
+    tol = setup.tolerances
+    wk = new_work(1)
+    k = 0
+    for i in range(n + 1):
+        t = i * dt
+        cp = creep_at_rows(pos - position_offset, starts, trans, rows)
+        v_s, s, f_x = wheel_kinematics(v, w, vp, cp)
+        dem = demand_from_table(t, dem_t, dem_q, dem_r)
+        # the wheel's speed and the torques applied over the last interval (the force estimate)
+        out, cst = controller_step(cst, dem, v, s, v_s, p, True, True, (w, T_D, T_B))
+        if delay > 0:
+            ref_d, ref_b = float(fifo[head, 0]), float(fifo[head, 1])
+            fifo[head, 0], fifo[head, 1] = out.T_D_ref, out.T_B_ref
+            head = (head + 1) % delay
+        else:
+            ref_d, ref_b = out.T_D_ref, out.T_B_ref
+        T_D = lag_step(T_D, ref_d, dt, setup.drive)  # eq. (19)
+        T_B = lag_step(T_B, ref_b, dt, setup.brake)  # eq. (20)
+        r = rec[i]
+        r[0], r[1], r[2], r[3], r[4], r[5] = t, v, w, v_s, s, f_x
+        r[6], r[7], r[8], r[9], r[10] = dem, out.T_D_ref, out.T_B_ref, T_D, T_B
+        r[11], r[12], r[13], r[14] = mode_index(out.mode), pos - position_offset, out.s_ref, \
+            out.v_s_ref
+        k = i + 1
+        if v <= v_stop:
+            stopped = t if math.isnan(stopped) else stopped
+        else:
+            stopped = math.nan
+        if scenario_finished(t, stopped, max_t, hold, dem):
+            break
+        v_before = v
+        ws, tds, tbs = wk[0], wk[1], wk[2]  # the work array's rows _WS, _TD, _TB
+        ws[0], tds[0], tbs[0] = w, max(T_D, 0.0), max(T_B, 0.0)
+        v, _, _, h, _ = advance_wheels(v, 1, dt, vp, [cp], h, tol, 0.0, wk)
+        w = ws[0]
+        pos += 0.5 * (v_before + v) * dt
+    return k, cst
+
+
+def lane_inputs(creep: PolachParams, demand, *, duration: float, dt: float,
+                scenario: Scenario | None = None, track=None):
+    """Return (rail, demand table, end, n) of :func:`run_lane` for a run as :func:`simulate`."""
+    if track is not None:
+        rail = track.rows
+    else:
+        rail = creep_rows([-math.inf], [0.0], [creep])
+    if isinstance(demand, numbers.Real):
+        table = _table([DemandStep(t=0.0, torque=float(demand))])
+    elif isinstance(getattr(demand, '__self__', None), Scenario):
+        table = demand.__self__.demand_table  # a scenario's demand_at
+    elif isinstance(demand, Scenario):
+        table = demand.demand_table
+    else:
+        raise TypeError('simulate: demand is a number [N m] or a scenario (or its demand_at)')
+    if scenario is not None:
+        end = (scenario.v_stop, scenario.max_duration, scenario.standstill_hold)
+    else:
+        end = (0.01, math.inf, math.inf)
+    return rail, table, end, int(round(duration / dt))
+
+
+def trace_of(rec: np.ndarray, k: int) -> Trace:
+    """Return the :class:`Trace` of the first ``k`` rows :func:`run_lane` wrote."""
+    a = rec[:k]
+    col = {c: a[:, j] for j, c in enumerate(LANE_COLUMNS)}
+    return Trace(
+        **{c: col[c].copy() for c in _SAMPLED},
+        mode=np.asarray(MODES)[col['mode'].astype(int)],
+        x=col['x'].copy(),
+        s_ref=col['s_ref'].copy(),
+        v_s_ref=col['v_s_ref'].copy(),
+    )
+
+
 def simulate(
     setup: SdbmSetup,
     creep: PolachParams,
@@ -86,63 +203,19 @@ def simulate(
     position_offset: float = 0.0,
 ) -> Trace:
     """
-    Run the closed loop for ``duration`` s with ``demand(t)`` [N m].
+    Run the closed loop for ``duration`` s with ``demand`` [N m] (a number, or a scenario's).
 
     With a ``scenario`` the run also stops as the scenario says (standstill hold).  With a
     ``track`` (:class:`sdbm_ros.core.track.Track`) the rail condition is the track's at the
     wheel's position: the distance run (trapezoidal in v, as the plant node integrates it)
-    minus ``position_offset`` [m behind the vehicle's front].
+    minus ``position_offset`` [m behind the vehicle's front].  One lane of :func:`run_lane`.
     """
-    p = setup.controller
-    dt = p.Ts
-    vp = setup.vehicle
-    x = VehicleState.rolling(v0, vp)
-    cst = ControllerState()
-    fifo = deque([(0.0, 0.0)] * setup.loop_delay)
-    T_D = T_B = 0.0
-    h = None
-    rows, modes, refs = [], [], []
-    n = int(round(duration / dt))
-    stopped_since = None
-    pos = 0.0
-    positions = []
-    for i in range(n + 1):
-        t = i * dt
-        if track is not None:
-            creep = track.creep_at(pos - position_offset)
-        k = kinematics(x, vp, creep)
-        positions.append(pos)
-        dem = demand(t)
-        # the wheel's speed and the torques applied over the last interval (the force estimate)
-        out, cst = controller_step(cst, dem, x.v, k.s, k.v_s, p, wheel=(x.omega, T_D, T_B))
-        fifo.append((out.T_D_ref, out.T_B_ref))
-        ref_d, ref_b = fifo.popleft()
-        T_D = lag_step(T_D, ref_d, dt, setup.drive)  # eq. (19)
-        T_B = lag_step(T_B, ref_b, dt, setup.brake)  # eq. (20)
-        rows.append((t, x.v, x.omega, k.v_s, k.s, k.f_x, dem, out.T_D_ref, out.T_B_ref, T_D, T_B))
-        modes.append(out.mode)
-        refs.append((out.s_ref, out.v_s_ref))
-        if scenario is not None:
-            if x.v <= scenario.v_stop:
-                stopped_since = t if stopped_since is None else stopped_since
-            else:
-                stopped_since = None
-            if scenario.is_finished(t, x.v, stopped_since):
-                break
-        v_before = x.v
-        x, info = integrate(x, T_D, T_B, dt, vp, creep, h0=h)
-        h = info.h_next
-        pos += 0.5 * (v_before + x.v) * dt
-    a = np.asarray(rows)
-    cols = {f.name: a[:, j] for j, f in enumerate(fields(Trace)) if f.name in _SAMPLED}
-    r = np.asarray(refs)
-    return Trace(
-        **cols,
-        mode=np.asarray(modes),
-        x=np.asarray(positions) - position_offset,
-        s_ref=r[:, 0],
-        v_s_ref=r[:, 1],
-    )
+    dt = setup.controller.Ts
+    rail, table, end, n = lane_inputs(creep, demand, duration=duration, dt=dt,
+                                      scenario=scenario, track=track)
+    rec = np.empty((n + 1, len(LANE_COLUMNS)))
+    k, _ = run_lane(setup, ControllerState(), rail, table, v0, n, end, position_offset, rec)
+    return trace_of(rec, k)
 
 
 def simulate_scenario(setup: SdbmSetup, sc: Scenario, index: int = 1) -> Trace:

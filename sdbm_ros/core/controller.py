@@ -75,11 +75,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 import math
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
-from .adhesion import DRIVE_SEEK, force_estimate, seek_step, SeekParams, SeekState
+from .adhesion import (
+    DRIVE_SEEK, force_estimate, seek_reference, seek_step, SeekParams, SeekState,
+)
 from .errors import check_keys, ConfigError
 from .vehicle import VehicleParams
 
@@ -94,6 +96,14 @@ MODES = (
     'speed_check',
     'fault',
 )
+
+
+def mode_index(mode: str) -> int:
+    """Return the index of ``mode`` in :data:`MODES` (-1: none of them)."""
+    for i in range(len(MODES)):
+        if MODES[i] == mode:
+            return i
+    return -1
 
 
 @dataclass(frozen=True)
@@ -193,10 +203,8 @@ class LoopParams:
             raise ConfigError(f'{where}: {exc}') from None
 
     def gain(self, v: float) -> float:
-        """K_R at vehicle speed v [m/s] (after the schedule)."""
-        if self.schedule == 'speed':
-            return self.K_R * min(max(abs(v), self.v_sched_min), self.v_sched_max) / self.v_ref
-        return self.K_R
+        """K_R at vehicle speed v [m/s] (after the schedule, :func:`loop_gain`)."""
+        return loop_gain(self, v)
 
     def as_dict(self) -> dict:
         """Return the loop parameters as a plain mapping (the YAML form)."""
@@ -205,6 +213,13 @@ class LoopParams:
             for k in ('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min', 'T_F',
                       'v_sched_max')
         }
+
+
+def loop_gain(loop: LoopParams, v: float) -> float:
+    """K_R at vehicle speed v [m/s] (after the schedule)."""
+    if loop.schedule == 'speed':
+        return loop.K_R * min(max(abs(v), loop.v_sched_min), loop.v_sched_max) / loop.v_ref
+    return loop.K_R
 
 
 def lead_tustin(T_V: float, T: float, Ts: float) -> tuple[float, float, float]:
@@ -231,7 +246,7 @@ def filter_tustin(T_F: float, Ts: float) -> tuple[float, float]:
 def controller_tf_z(loop: LoopParams, v: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Return the discrete controller C(z) as implemented by :class:`LoopState` (num, den in z)."""
     b0, b1, a1 = lead_tustin(loop.T_V, loop.T, Ts)
-    num: np.ndarray = np.array([b0, b1]) * loop.gain(v)
+    num: np.ndarray = np.array([b0, b1]) * loop_gain(loop, v)
     den: np.ndarray = np.array([1.0, a1])
     if loop.T_F > 0:  # two equal first-order sections
         fb, fa = filter_tustin(loop.T_F, Ts)
@@ -243,8 +258,12 @@ def controller_tf_z(loop: LoopParams, v: float, Ts: float) -> tuple[np.ndarray, 
     return num, den
 
 
-@dataclass(frozen=True)
-class LoopState:
+#: a loop's parameters as its state remembers them (a change at runtime is re-initialised);
+#: none yet (K_R, the first, is > 0 once set)
+_NO_KEY = (0.0,) * 9
+
+
+class LoopState(NamedTuple):
     """State of one loop: previous error and lead output, integrator [N m], limiting flag."""
 
     e_prev: float = 0.0
@@ -256,7 +275,7 @@ class LoopState:
     u_prev: float = 0.0  # the last output [N m]
     x_prev: float = 0.0  # the last raw error (the measurement filter's input)
     m_prev: float = 0.0  # the last output of the filter's first section
-    key: tuple = ()  # the loop parameters of the last sample (a change is re-initialised)
+    key: tuple = _NO_KEY  # the loop parameters of the last sample (a change is re-initialised)
 
 
 #: a limiting loop hands the wheel back the whole demand only after its output has stood at the
@@ -276,7 +295,6 @@ def loop_step(
     v: float,
     loop: LoopParams,
     Ts: float,
-    *,
     allow_limit: bool = True,
     ref: float = 0.0,
     may_engage: bool = True,
@@ -310,10 +328,10 @@ def loop_step(
     )  # start at the lead's steady state
     lead_m = b0 * e + b1 * e_prev - a1 * l_prev
     lead = lead_m + ref
-    K = loop.gain(v)
+    K = loop_gain(loop, v)
     y = K * lead
-    key = (loop.K_R, loop.T_V, loop.T, loop.T_I, loop.schedule, loop.v_ref, loop.v_sched_min,
-           loop.T_F, loop.v_sched_max)
+    key = (loop.K_R, loop.T_V, loop.T, loop.T_I, 1.0 if loop.schedule == 'speed' else 0.0,
+           loop.v_ref, loop.v_sched_min, loop.T_F, loop.v_sched_max)
     if loop.T_I <= 0.0:
         # the paper's structure: select-low of the demand and the lead compensator (54);
         # continuous in time, so it needs no tracking
@@ -322,19 +340,22 @@ def loop_step(
             if (allow_limit and demand > 0.0 and (may_engage or st.limiting))
             else demand
         )
+        lim = allow_limit and 0.0 < demand and u < demand
         return u, LoopState(
             e_prev=e,
             l_prev=lead_m,
-            limiting=allow_limit and 0.0 < demand and u < demand,
+            integ=0.0,
+            limiting=lim,
             started=True,
+            above_s=0.0,
             u_prev=u,
-            key=key,
             x_prev=x,
             m_prev=m,
+            key=key,
         )
     limiting = st.limiting
     integ0 = st.integ
-    if st.started and st.key and key != st.key and st.limiting:
+    if st.started and st.key[0] > 0.0 and key != st.key and st.limiting:  # K_R > 0: set
         # bumpless: parameters changed at runtime; the integrator takes the new lead's output so
         # that this sample's output equals the last one
         integ0 = st.u_prev - y * (1.0 + Ts / loop.T_I)
@@ -456,12 +477,11 @@ class ControllerParams:
         return 1.0 / self.rate_hz
 
 
-@dataclass(frozen=True)
-class ControllerState:
+class ControllerState(NamedTuple):
     """The controller between samples: both loops, the mode, the cut-off and vent supervision."""
 
-    wsp: LoopState = field(default_factory=LoopState)
-    wkp: LoopState = field(default_factory=LoopState)
+    wsp: LoopState = LoopState()
+    wkp: LoopState = LoopState()
     low_speed: bool = False
     mode: str = 'idle'
     last_brake_demand: float = 0.0  # N m, the newest valid braking demand (fail-safe)
@@ -469,8 +489,8 @@ class ControllerState:
     lockout: bool = False  # release supervision tripped: full demand until the driver releases
     s_ref: float = math.nan  # the active creepage reference (after the rate limit; nan: unset)
     v_s_ref: float = math.nan  # the active creep-velocity reference [m/s]
-    seek_b: SeekState = field(default_factory=SeekState)
-    seek_d: SeekState = field(default_factory=SeekState)
+    seek_b: SeekState = SeekState()
+    seek_d: SeekState = SeekState()
     #: the force estimate's memory: the last two measured wheel speeds [rad/s], the last
     #: creepage and creep velocity, and the last torques applied [N m]
     #: the reference-speed check's clock [s]: runs while the brake loop limits; its start value
@@ -486,8 +506,7 @@ class ControllerState:
     check_hold: float = 0.0  # N m: the brake reference when the latest check's release began
 
 
-@dataclass(frozen=True)
-class ControllerOutput:
+class ControllerOutput(NamedTuple):
     """One sample of the controller: drive and brake torque references [N m] and the mode."""
 
     T_D_ref: float  # N m, >= 0
@@ -571,7 +590,6 @@ def controller_step(
     s: float,
     v_s: float,
     p: ControllerParams,
-    *,
     valid: bool = True,
     demand_valid: bool = True,
     wheel: tuple[float, float, float] | None = None,
@@ -636,18 +654,16 @@ def controller_step(
     # the seeking law learns nothing from a release and the wheel's return (one check time)
     quiet = p.check_period > 0 and (release or phase < p.check_time)
     # with seeking, s_ref and |v_s_ref| are the highest references it may choose
-    sb = seek_step(
-        st.seek_b, p.seek_b, f=f_hat, x=st.s_prev, dt=Ts,
-        adapt=seek_on and brake_dem > 0.0 and st.wsp.limiting and wheel is not None and not quiet,
-        hi=p.s_ref,
-    )
+    # (conditions are computed before the calls: the batch engine's compiler takes no control
+    # flow inside a call's keyword arguments)
+    adapt_b = seek_on and brake_dem > 0.0 and st.wsp.limiting and wheel is not None and not quiet
+    adapt_d = ok and drive_dem > 0.0 and st.wkp.limiting and wheel is not None
+    sb = seek_step(st.seek_b, p.seek_b, f=f_hat, x=st.s_prev, dt=Ts, adapt=adapt_b, hi=p.s_ref)
     sd = seek_step(
-        st.seek_d, p.seek_d, f=-f_hat, x=-st.v_s_prev, dt=Ts,
-        adapt=ok and drive_dem > 0.0 and st.wkp.limiting and wheel is not None,
-        hi=-p.v_s_ref,
+        st.seek_d, p.seek_d, f=-f_hat, x=-st.v_s_prev, dt=Ts, adapt=adapt_d, hi=-p.v_s_ref
     )
-    want_s = sb.reference(p.seek_b, p.s_ref) if p.seek_b.enabled else p.s_ref
-    want_vs = -sd.reference(p.seek_d, -p.v_s_ref) if p.seek_d.enabled else p.v_s_ref
+    want_s = seek_reference(sb, p.seek_b, p.s_ref) if p.seek_b.enabled else p.s_ref
+    want_vs = -seek_reference(sd, p.seek_d, -p.v_s_ref) if p.seek_d.enabled else p.v_s_ref
     s_R = want_s if math.isnan(st.s_ref) else st.s_ref + max(
         -p.ref_rate * Ts, min(p.ref_rate * Ts, want_s - st.s_ref)
     )
@@ -674,14 +690,17 @@ def controller_step(
     step_up = st.brake_prev + rate * Ts
     ramp_on = (
         ok and brake_dem > 0.0 and not lockout and not release
-        and ((low and (st.mode in ('slide_protection', 'speed_check') or st.ramp)) or returning)
+        and ((low and (st.mode == 'slide_protection' or st.mode == 'speed_check' or st.ramp))
+             or returning)
         and step_up < brake_dem
     )
     ceiling = step_up if ramp_on else brake_dem
+    allow_b = ok and not low and not lockout
+    ref_b = s_R if ok else 0.0
+    engage_b = ok and s >= p.slide_fraction * s_R and v_s >= ENGAGE_V_S_MIN
     T_B, wsp = loop_step(
-        st.wsp, e_b, ceiling, v_use, p.wsp, Ts, allow_limit=ok and not low and not lockout,
-        ref=s_R if ok else 0.0,
-        may_engage=ok and s >= p.slide_fraction * s_R and v_s >= ENGAGE_V_S_MIN,
+        st.wsp, e_b, ceiling, v_use, p.wsp, Ts, allow_limit=allow_b, ref=ref_b,
+        may_engage=engage_b,
     )
     if release:
         T_B = 0.0  # the reference-speed check: the wheel rolls up to the vehicle's speed
@@ -689,10 +708,11 @@ def controller_step(
     if lockout:
         # the supervisor's override, whatever the loop answers (a failed WSP's loop among them)
         T_B = brake_dem
+    dem_d = drive_dem if ok else 0.0
+    ref_d = -v_s_R if ok else 0.0
+    engage_d = ok and -v_s >= p.slide_fraction * -v_s_R
     T_D, wkp = loop_step(
-        st.wkp, e_d, drive_dem if ok else 0.0, v_use, p.wkp, Ts, allow_limit=ok,
-        ref=-v_s_R if ok else 0.0,
-        may_engage=ok and -v_s >= p.slide_fraction * -v_s_R,
+        st.wkp, e_d, dem_d, v_use, p.wkp, Ts, allow_limit=ok, ref=ref_d, may_engage=engage_d,
     )
     # the safety timer: the brake vented while the wheel does not slide (nothing to protect it
     # from: a failed WSP); a wheel held at its reference on a slippery rail resets it
@@ -719,7 +739,8 @@ def controller_step(
             # hysteresis: protection begins once the loop holds the brake below PROTECTING of
             # the demand, and lasts while the loop limits
             protecting = wsp.limiting and (
-                st.mode in ('slide_protection', 'speed_check') or T_B < PROTECTING * brake_dem
+                st.mode == 'slide_protection' or st.mode == 'speed_check'
+                or T_B < PROTECTING * brake_dem
             )
             mode = 'low_speed' if low else ('slide_protection' if protecting else 'braking')
     elif drive_dem > 0.0:
@@ -729,6 +750,9 @@ def controller_step(
         mode = 'skid_protection' if protecting else 'traction'
     else:
         mode = 'idle'
+    omega_keep = omega if math.isfinite(omega) else math.nan
+    s_keep = s if ok else math.nan
+    v_s_keep = v_s if ok else math.nan
     return (
         ControllerOutput(T_D_ref=T_D, T_B_ref=T_B, mode=mode, s_ref=s_R, v_s_ref=v_s_R),
         ControllerState(
@@ -744,10 +768,10 @@ def controller_step(
             check_clock=clock,
             seek_b=sb,
             seek_d=sd,
-            omega_prev=omega if math.isfinite(omega) else math.nan,
+            omega_prev=omega_keep,
             omega_prev2=st.omega_prev,
-            s_prev=s if ok else math.nan,
-            v_s_prev=v_s if ok else math.nan,
+            s_prev=s_keep,
+            v_s_prev=v_s_keep,
             torques_prev=torques,
             brake_prev=T_B,
             ramp=ramp,

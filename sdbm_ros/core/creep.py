@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 import math
-from typing import Mapping
+from typing import Mapping, NamedTuple
 
 import numpy as np
 
@@ -128,6 +128,16 @@ def named_set(name: str) -> PolachParams:
         raise ConfigError(
             f'unknown creep parameter set {name!r}; known: {sorted(NAMED_SETS)}'
         ) from None
+
+
+class Creep(NamedTuple):
+    """A creep-force set as plain numbers (what the compiled batch engine passes around)."""
+
+    mu0: float
+    A: float
+    B: float
+    KA: float
+    KS: float
 
 
 def friction_coefficient(v_s, p: PolachParams):

@@ -458,12 +458,12 @@ def nonlinear_tracking(
 
     p = setup.controller
     if kind == 'wsp':
-        tr = simulate(setup, cp, lambda t: -demand, v0=20.0, duration=80.0)
+        tr = simulate(setup, cp, -demand, v0=20.0, duration=80.0)
         active = tr.mode == 'slide_protection'
         err = tr.s - tr.s_ref  # against the reference the loop used (fixed or adaptive)
         bands = {'': tr.v > v_split, 'low_speed': (tr.v > p.v_cutoff) & (tr.v <= v_split)}
     else:
-        tr = simulate(setup, cp, lambda t: demand, v0=1.0, duration=15.0)
+        tr = simulate(setup, cp, demand, v0=1.0, duration=15.0)
         active = tr.mode == 'skid_protection'
         err = tr.v_s - tr.v_s_ref
         bands = {'': np.ones_like(active)}

@@ -191,6 +191,29 @@ def run_case(c: Mapping, box: Box, setup, criteria, sensors=None, estimator=None
     return {**dict(c), **figures(trs, sc, st, criteria)}
 
 
+def run_cases(cases, box: Box, setup, criteria, sensors=None, estimator=None, *,
+              engine: str = 'auto') -> list[dict]:
+    """
+    Run a chunk of cases; return their rows (as :func:`run_case`, case for case).
+
+    One-SDBM cases run on the batch engine (:mod:`sdbm_ros.core.batch`, all the chunk's cases
+    as lanes; ``engine='auto'`` compiled when numba is there, ``'python'`` its Python
+    functions, ``'scalar'`` :func:`run_case` one by one); whole-vehicle cases on the scalar loop.
+    Every row is the same whichever runs it (``test_batch``).
+    """
+    if engine not in ('auto', 'python', 'scalar'):
+        raise ValueError(f"engine must be 'auto', 'python' or 'scalar', got {engine!r}")
+    if box.vehicle or engine == 'scalar' or not cases:
+        return [run_case(c, box, setup, criteria, sensors, estimator) for c in cases]
+    from .batch import simulate_lanes
+
+    scs = [case_scenario(c, box) for c in cases]
+    setups = [case_setup(c, setup, sensors)[0] for c in cases]
+    trs = simulate_lanes(setups, scs, compiled=None if engine == 'auto' else False)
+    return [{**dict(c), **figures([tr], sc, st, criteria)}
+            for c, sc, st, tr in zip(cases, scs, setups, trs)]
+
+
 def figures(trs, sc, setup, crit) -> dict:
     """Return the figures of a run (one trace per SDBM; the worst SDBM's where they differ)."""
     from .track import stop_and_ideal

@@ -24,10 +24,13 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+import functools
 import math
 import os
 from pathlib import Path
 from typing import Mapping
+
+import numpy as np
 
 from .config import load_yaml, number_field, package_share, shipped_or_file
 from .creep import NAMED_SETS, PolachParams
@@ -64,27 +67,53 @@ class Scenario:
             return 0.0
         return self.wheel_positions[(index - 1) % len(self.wheel_positions)]
 
+    @functools.cached_property
+    def demand_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return the demand's steps as arrays: start times [s], torques [N m], ramps [s]."""
+        return _table(self.demand)
+
     def demand_at(self, t: float) -> float:
         """T_des(t) [N m]: piecewise constant, with optional linear ramps."""
-        prev = 0.0
-        val = 0.0
-        for st in self.demand:
-            if t < st.t:
-                break
-            if st.ramp > 0.0 and t < st.t + st.ramp:
-                return prev + (st.torque - prev) * (t - st.t) / st.ramp
-            val = prev = st.torque
-        return val
+        ts, tq, rp = self.demand_table
+        return demand_from_table(t, ts, tq, rp)
 
     def is_finished(self, t: float, v: float, stopped_since: float | None) -> bool:
         """Return True when the scenario has ended (standstill hold or max duration)."""
-        if t >= self.max_duration:
-            return True
-        return (
-            stopped_since is not None
-            and self.demand_at(t) < 0.0
-            and t - stopped_since >= self.standstill_hold
+        return scenario_finished(
+            t, math.nan if stopped_since is None else stopped_since, self.max_duration,
+            self.standstill_hold, self.demand_at(t),
         )
+
+
+def _table(steps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return (start times, torques, ramps) of demand steps as float arrays."""
+    return (
+        np.array([float(st.t) for st in steps]),
+        np.array([float(st.torque) for st in steps]),
+        np.array([float(st.ramp) for st in steps]),
+    )
+
+
+def demand_from_table(t: float, ts, tq, rp) -> float:
+    """T_des(t) [N m] from the steps' arrays (:attr:`Scenario.demand_table`)."""
+    prev = 0.0
+    val = 0.0
+    for j in range(len(ts)):
+        if t < ts[j]:
+            break
+        if rp[j] > 0.0 and t < ts[j] + rp[j]:
+            return float(prev + (tq[j] - prev) * (t - ts[j]) / rp[j])
+        val = prev = float(tq[j])
+    return val
+
+
+def scenario_finished(
+    t: float, stopped_since: float, max_duration: float, hold: float, demand: float
+) -> bool:
+    """Return True at a scenario's end: its longest duration, or a standstill held ``hold`` s."""
+    if t >= max_duration:
+        return True
+    return not math.isnan(stopped_since) and demand < 0.0 and t - stopped_since >= hold
 
 
 def scenario_from_mapping(data, *, where: str) -> Scenario:

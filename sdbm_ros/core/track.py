@@ -41,16 +41,47 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+import functools
 import math
 import os
 from pathlib import Path
 from typing import Mapping
 
+import numpy as np
+
 from .config import load_yaml, number_field, package_share, shipped_or_file
-from .creep import NAMED_SETS, PolachParams
+from .creep import Creep, NAMED_SETS, PolachParams
 from .errors import ConfigError
 
 _FIELDS = ('mu0', 'A', 'B', 'KA', 'KS')
+
+
+def creep_rows(starts, transitions, creeps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return a track's (or one rail's: one row from -inf) arrays for :func:`creep_at_rows`."""
+    return (
+        np.array(starts, dtype=float), np.array(transitions, dtype=float),
+        np.array([[getattr(c, f) for f in _FIELDS] for c in creeps], dtype=float),
+    )
+
+
+def creep_at_rows(x: float, starts, trans, rows) -> Creep:
+    """Return the creep-force set at ``x`` [m] from a track's arrays (:attr:`Track.rows`)."""
+    i = 0
+    for j in range(len(starts)):
+        if starts[j] <= x:
+            i = j
+        else:
+            break
+    if i == 0 or trans[i] <= 0.0 or x >= starts[i] + trans[i]:
+        return Creep(float(rows[i, 0]), float(rows[i, 1]), float(rows[i, 2]), float(rows[i, 3]),
+                     float(rows[i, 4]))
+    w = (x - starts[i]) / trans[i]
+    a, b = rows[i - 1], rows[i]
+    return Creep(
+        float((1.0 - w) * a[0] + w * b[0]), float((1.0 - w) * a[1] + w * b[1]),
+        float((1.0 - w) * a[2] + w * b[2]), float((1.0 - w) * a[3] + w * b[3]),
+        float((1.0 - w) * a[4] + w * b[4]),
+    )
 
 
 @dataclass(frozen=True)
@@ -82,21 +113,17 @@ class Track:
     segments: tuple[Segment, ...]
     source: str = ''
 
+    @functools.cached_property
+    def rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return the segments as arrays: starts [m], transitions [m], creep sets (a row each)."""
+        return creep_rows(
+            [s.start_m for s in self.segments], [s.transition_m for s in self.segments],
+            [s.creep for s in self.segments],
+        )
+
     def creep_at(self, x: float) -> PolachParams:
         """Return the creep-force set at position ``x`` [m] (blended inside a transition)."""
-        segs = self.segments
-        i = 0
-        for j, s in enumerate(segs):
-            if s.start_m <= x:
-                i = j
-            else:
-                break
-        seg = segs[i]
-        if i == 0 or seg.transition_m <= 0.0 or x >= seg.start_m + seg.transition_m:
-            return seg.creep
-        w = (x - seg.start_m) / seg.transition_m
-        a, b = segs[i - 1].creep, seg.creep
-        return PolachParams(**{f: (1.0 - w) * getattr(a, f) + w * getattr(b, f) for f in _FIELDS})
+        return PolachParams(*creep_at_rows(x, *self.rows))
 
     def segment_at(self, x: float) -> Segment:
         """Return the segment that holds position ``x`` (the first one before it starts)."""

@@ -182,10 +182,16 @@ def creepage(v: float, v_s: float, v_reg: float) -> float:
 
 def kinematics(x: VehicleState, vp: VehicleParams, cp: PolachParams) -> Kinematics:
     """Return the creep velocity, creepage and creep force coefficient of a state."""
-    v_s = x.v - vp.R * x.omega  # eq. (3)
-    s = creepage(x.v, v_s, vp.v_reg)  # eq. (4), regularised
-    f, _, _ = creep_force_partials(s, v_s, cp)
+    v_s, s, f = wheel_kinematics(x.v, x.omega, vp, cp)
     return Kinematics(v_s=v_s, s=s, f_x=f)
+
+
+def wheel_kinematics(v: float, omega: float, vp: VehicleParams, cp: PolachParams):
+    """Return (v_s [m/s], s [-], f_x [-]) of a wheel at omega [rad/s] on a body at v [m/s]."""
+    v_s = v - vp.R * omega  # eq. (3)
+    s = creepage(v, v_s, vp.v_reg)  # eq. (4), regularised
+    f, _, _ = creep_force_partials(s, v_s, cp)
+    return v_s, s, f
 
 
 def _wheel(
@@ -196,16 +202,17 @@ def _wheel(
     T_B: float,
     vp: VehicleParams,
     cp: PolachParams,
-    held: bool | None,
+    held: bool,
+    decide: bool,
     jac: bool,
 ):
     """
     One wheel's part of eqs. (1)-(2): (f_x, domega/dt, held, df/dv, df/domega).
 
-    ``held`` fixes the brake's friction mode: True means the wheel is held at omega = 0
-    (domega/dt = 0), False means it turns and eq. (2) applies as is (also, smoothly, just past
-    omega = 0, which the integrator needs inside a substep); None decides from the state.
-    ``nu`` is the regularised speed sqrt(v^2 + v_reg^2).
+    ``held`` fixes the brake's friction mode unless ``decide``: True means the wheel is held at
+    omega = 0 (domega/dt = 0), False means it turns and eq. (2) applies as is (also, smoothly,
+    just past omega = 0, which the integrator needs inside a substep); ``decide`` decides from
+    the state.  ``nu`` is the regularised speed sqrt(v^2 + v_reg^2).
     """
     R = vp.R
     v_s = v - R * w
@@ -213,7 +220,7 @@ def _wheel(
     f, df_ds, df_dvs = creep_force_partials(s, v_s, cp)
     c = vp.creep_torque_gain
     net = c * f + T_D - T_B
-    if held is None:
+    if decide:
         held = w <= 0.0 and net <= 0.0  # static friction: the brake holds the wheel
     dw = 0.0 if held else net / vp.I_C  # eq. (2)
     if not jac:
@@ -224,36 +231,37 @@ def _wheel(
     return f, dw, held, fv, fw
 
 
-def _rhs_wheels(v, ws, T_Ds, T_Bs, vp, cps, grade, helds, jac):
+def _rhs_wheels(v, ws, T_Ds, T_Bs, vp, cps, grade, helds, decide, jac, dws, hs, jvw, jwv, jww):
     """
     Right-hand side of the body (1) and n wheels (2); optional arrowhead Jacobian.
 
     The body carries the mean creep force of its wheels: dv/dt = -g (mean f_x,i + grade), so one
     wheel is the paper's n-th part model and n wheels on the same rail with the same torques are
-    it exactly.  Returns (dv, [domega_i], [held_i], J) with J = (J_vv, [J_v,wi], [J_wi,v],
-    [J_wi,wi]) or None.
+    it exactly.  ``helds``: each wheel's friction mode (1.0 held), used unless ``decide`` (see
+    :func:`_wheel`).  Writes domega_i into ``dws``, the modes into ``hs`` and the Jacobian's
+    rows J_v,wi, J_wi,v, J_wi,wi into ``jvw``, ``jwv``, ``jww`` (with ``jac``); returns
+    (dv, J_vv).  No allocation: the batch engine compiles it for its inner loop.
     """
     m = len(ws)
     nu = math.sqrt(v * v + vp.v_reg * vp.v_reg)
     g = vp.g
     fsum = 0.0
-    dws, hs, jvw, jwv, jww = [], [], [], [], []
     jvv = 0.0
     k = vp.creep_torque_gain / vp.I_C
     for i in range(m):
         f, dw, h, fv, fw = _wheel(
-            v, nu, ws[i], T_Ds[i], T_Bs[i], vp, cps[i], None if helds is None else helds[i], jac
+            v, nu, ws[i], T_Ds[i], T_Bs[i], vp, cps[i], helds[i] != 0.0, decide, jac
         )
         fsum += f
-        dws.append(dw)
-        hs.append(h)
+        dws[i] = dw
+        hs[i] = 1.0 if h else 0.0
         if jac:
             jvv -= g * fv / m
-            jvw.append(-g * fw / m)
-            jwv.append(0.0 if h else k * fv)
-            jww.append(0.0 if h else k * fw)
+            jvw[i] = -g * fw / m
+            jwv[i] = 0.0 if h else k * fv
+            jww[i] = 0.0 if h else k * fw
     dv = -g * (fsum / m + grade)  # eq. (1), with the gradient's share of gravity
-    return dv, dws, hs, ((jvv, jvw, jwv, jww) if jac else None)
+    return dv, jvv
 
 
 def _rhs(
@@ -269,14 +277,16 @@ def _rhs(
     """
     Right-hand side of eqs. (1)-(2) for one wheel; optional 2x2 Jacobian (row-major tuple).
 
-    ``held`` as in :func:`_wheel`.  Returns (dv, domega, J, held).
+    ``held`` as in :func:`_wheel` (None: decide from the state).  Returns (dv, domega, J, held).
     """
-    dv, dws, hs, J = _rhs_wheels(
-        v, [w], [T_D], [T_B], vp, [cp], 0.0, None if held is None else [held], jac
+    r = new_work(1)
+    dv, jvv = _rhs_wheels(
+        v, [w], [T_D], [T_B], vp, [cp], 0.0, [1.0 if held else 0.0], held is None, jac,
+        r[0], r[1], r[2], r[3], r[4],
     )
-    if J is None:
-        return dv, dws[0], None, hs[0]
-    return dv, dws[0], (J[0], J[1][0], J[2][0], J[3][0]), hs[0]
+    if not jac:
+        return dv, r[0][0], None, r[1][0] != 0.0
+    return dv, r[0][0], (jvv, r[2][0], r[3][0], r[4][0]), r[1][0] != 0.0
 
 
 def derivatives(
@@ -409,15 +419,54 @@ def integrate_wheels(
             )
     if not (math.isfinite(v) and all(math.isfinite(w) for w in omegas) and math.isfinite(grade)):
         raise ValueError(f'integrate: state is not finite: v={v}, omega={list(omegas)}')
-    v = float(v)
-    ws = [float(w) for w in omegas]
+    wk = new_work(m)
+    for i in range(m):
+        wk[W_WS][i], wk[W_TD][i], wk[W_TB][i] = float(omegas[i]), T_Ds[i], T_Bs[i]
+    v, steps, rejected, h_next, forced = advance_wheels(
+        float(v), m, float(dt), vp, list(cps), float(h0) if h0 else 0.0, tol, float(grade), wk,
+    )
+    info = StepInfo(steps=steps, rejected=rejected, h_next=h_next, forced=forced)
+    return v, list(wk[W_WS]), info
+
+
+#: rows of the integrator's work array (one column per wheel): the wheel speeds (in and out),
+#: the torques, and the stages' scratch
+(W_WS, W_TD, W_TB, W_WN, W_F0, W_F1, W_F2, W_HELD, W_FREE, W_JVW, W_JWV, W_JWW, W_B, W_C,
+ W_D, W_K1, W_K2, W_K3, W_Y, W_R) = range(20)
+WORK_ROWS = 20
+
+
+def new_work(m: int):
+    """
+    Return a work array for :func:`advance_wheels`: rows of ``m`` zeros.
+
+    Compiled it is a 2-D array (:mod:`sdbm_ros.core.batch` overloads this function).
+    """
+    return [[0.0] * m for _ in range(WORK_ROWS)]
+
+
+def advance_wheels(v, m, dt, vp, cps, h0, tol, grade, wk):
+    """
+    Advance the body and ``m`` wheels on checked input: :func:`integrate_wheels`'s method.
+
+    The wheel speeds [rad/s] and the torques [N m] (clipped at 0) are rows ``W_WS``, ``W_TD`` and
+    ``W_TB`` of the work array ``wk`` (:func:`new_work`); the new wheel speeds replace row
+    ``W_WS``.  ``h0`` 0: no step-size hint.  Returns (v, accepted, rejected, h_next, forced).  It
+    allocates nothing: the batch engine (:mod:`sdbm_ros.core.batch`) compiles this very
+    function, so the nodes, the offline loops and the engine integrate alike.
+    """
+    ws, T_Ds, T_Bs, wn = wk[W_WS], wk[W_TD], wk[W_TB], wk[W_WN]
+    f0w, f1w, f2w, held, free = wk[W_F0], wk[W_F1], wk[W_F2], wk[W_HELD], wk[W_FREE]
+    jvw, jwv, jww, b, c, d = wk[W_JVW], wk[W_JWV], wk[W_JWW], wk[W_B], wk[W_C], wk[W_D]
+    k1w, k2w, k3w, y, r = wk[W_K1], wk[W_K2], wk[W_K3], wk[W_Y], wk[W_R]
     t = 0.0
-    h = min(h0 if h0 else dt, dt)
+    h = min(h0 if h0 > 0.0 else dt, dt)
     steps = rejected = 0
     h_next = h
     rtol, atv, atw = tol.rtol, tol.atol_v, tol.atol_omega
     forced = False
-    rng = range(m)
+    for i in range(m):
+        free[i] = 0.0
     while t < dt:
         if steps + rejected >= tol.max_substeps and not forced:
             forced = True  # work bound reached: finish in one step, accepted whatever its error
@@ -427,45 +476,38 @@ def integrate_wheels(
         if last:
             h = dt - t
         # the friction mode is fixed for the whole substep, so the stages see smooth dynamics
-        f0v, f0w, held, J = _rhs_wheels(v, ws, T_Ds, T_Bs, vp, cps, grade, None, True)
+        f0v, jvv = _rhs_wheels(v, ws, T_Ds, T_Bs, vp, cps, grade, free, True, True, f0w, held,
+                               jvw, jwv, jww)
         # W = I - h d J (arrowhead), solved in closed form: eliminate each wheel, then the body
         hd = h * _D
-        jvv, jvw, jwv, jww = J
         a = 1.0 - hd * jvv
-        b = [-hd * x for x in jvw]  # W[v, wi]
-        c = [-hd * x for x in jwv]  # W[wi, v]
-        d = [1.0 - hd * x for x in jww]  # W[wi, wi]
-        schur = a - sum(b[i] * c[i] / d[i] for i in rng)
-
-        def solve(rv, rw):
-            xv = (rv - sum(b[i] * rw[i] / d[i] for i in rng)) / schur
-            return xv, [(rw[i] - c[i] * xv) / d[i] for i in rng]
-
-        k1v, k1w = solve(f0v, f0w)
-        f1v, f1w, _, _ = _rhs_wheels(
-            v + 0.5 * h * k1v,
-            [ws[i] + 0.5 * h * k1w[i] for i in rng],
-            T_Ds,
-            T_Bs,
-            vp,
-            cps,
-            grade,
-            held,
-            False,
-        )
-        x2v, x2w = solve(f1v - k1v, [f1w[i] - k1w[i] for i in rng])
+        for i in range(m):
+            b[i] = -hd * jvw[i]  # W[v, wi]
+            c[i] = -hd * jwv[i]  # W[wi, v]
+            d[i] = 1.0 - hd * jww[i]  # W[wi, wi]
+        schur = a - _dot_over(b, c, d, m)
+        k1v = _solve(f0v, f0w, b, c, d, schur, m, k1w)
+        for i in range(m):
+            y[i] = ws[i] + 0.5 * h * k1w[i]
+        f1v, _ = _rhs_wheels(v + 0.5 * h * k1v, y, T_Ds, T_Bs, vp, cps, grade, held, False,
+                             False, f1w, r, r, r, r)
+        for i in range(m):
+            r[i] = f1w[i] - k1w[i]
+        x2v = _solve(f1v - k1v, r, b, c, d, schur, m, k2w)
         k2v = x2v + k1v
-        k2w = [x2w[i] + k1w[i] for i in rng]
+        for i in range(m):
+            k2w[i] = k2w[i] + k1w[i]
         vn = v + h * k2v
-        wn = [ws[i] + h * k2w[i] for i in rng]
-        f2v, f2w, _, _ = _rhs_wheels(vn, wn, T_Ds, T_Bs, vp, cps, grade, held, False)
-        k3v, k3w = solve(
-            f2v - _E32 * (k2v - f1v) - 2.0 * (k1v - f0v),
-            [f2w[i] - _E32 * (k2w[i] - f1w[i]) - 2.0 * (k1w[i] - f0w[i]) for i in rng],
-        )
+        for i in range(m):
+            wn[i] = ws[i] + h * k2w[i]
+        f2v, _ = _rhs_wheels(vn, wn, T_Ds, T_Bs, vp, cps, grade, held, False, False, f2w, y, y,
+                             y, y)
+        for i in range(m):
+            r[i] = f2w[i] - _E32 * (k2w[i] - f1w[i]) - 2.0 * (k1w[i] - f0w[i])
+        k3v = _solve(f2v - _E32 * (k2v - f1v) - 2.0 * (k1v - f0v), r, b, c, d, schur, m, k3w)
         ev = h / 6.0 * (k1v - 2.0 * k2v + k3v)
         err = abs(ev) / (atv + rtol * max(abs(v), abs(vn)))
-        for i in rng:
+        for i in range(m):
             ew = h / 6.0 * (k1w[i] - 2.0 * k2w[i] + k3w[i])
             err = max(err, abs(ew) / (atw + rtol * max(abs(ws[i]), abs(wn[i]))))
         if forced:
@@ -474,19 +516,23 @@ def integrate_wheels(
             # a wheel would turn backwards inside this step: the brake locks it at omega = 0
             # first.  Redo the step up to the earliest (secant) crossing time, so the next
             # substep starts held; no Zeno chain of tiny steps.
-            cross = [ws[i] / (ws[i] - wn[i]) for i in rng if wn[i] < 0.0 and ws[i] > atw]
-            if cross:
+            cross = math.inf
+            for i in range(m):
+                if wn[i] < 0.0 and ws[i] > atw:
+                    cross = min(cross, ws[i] / (ws[i] - wn[i]))
+            if cross < math.inf:
                 rejected += 1
-                h = max(h * min(cross), tol.h_min)
+                h = max(h * cross, tol.h_min)
                 continue
         if err <= 1.0 or h <= tol.h_min:
-            for i in rng:
-                if wn[i] <= atw and not held[i] and T_Bs[i] > 0.0:
+            for i in range(m):
+                if wn[i] <= atw and held[i] == 0.0 and T_Bs[i] > 0.0:
                     wn[i] = 0.0  # landed on the lock within tolerance
             t = dt if last else t + h
             # friction limits: projection onto v >= 0, omega >= 0 (see module docstring)
             v = vn if vn > 0.0 else 0.0
-            ws = [w if w > 0.0 else 0.0 for w in wn]
+            for i in range(m):
+                ws[i] = wn[i] if wn[i] > 0.0 else 0.0
             steps += 1
             fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.8 * err ** (-1.0 / 3.0)))
             h_next = max(h * fac, h_try) if last else h * fac
@@ -494,7 +540,23 @@ def integrate_wheels(
         else:
             rejected += 1
             h = max(h * max(0.2, 0.8 * err ** (-1.0 / 3.0)), tol.h_min)
-    return v, ws, StepInfo(steps=steps, rejected=rejected, h_next=min(h_next, dt), forced=forced)
+    return v, steps, rejected, min(h_next, dt), forced
+
+
+def _dot_over(b, c, d, m):
+    """Return sum(b_i c_i / d_i), in order (the arrowhead's Schur complement)."""
+    acc = 0.0
+    for i in range(m):
+        acc += b[i] * c[i] / d[i]
+    return acc
+
+
+def _solve(rv, rw, b, c, d, schur, m, xw):
+    """Solve the arrowhead system W x = r in closed form: return x_v, write x_wi into ``xw``."""
+    xv = (rv - _dot_over(b, rw, d, m)) / schur
+    for i in range(m):
+        xw[i] = (rw[i] - c[i] * xv) / d[i]
+    return xv
 
 
 class VehicleSim:

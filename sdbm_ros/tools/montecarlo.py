@@ -52,6 +52,10 @@ def add_arguments(p) -> None:
                    help='whole-vehicle cases (4 SDBMs, sensors, estimator) instead of one SDBM')
     g.add_argument('--chunk', type=count(0), default=0, metavar='C',
                    help='cases per task (default: about 4 tasks per worker, at most 50)')
+    g.add_argument('--engine', choices=('auto', 'python', 'scalar'), default='auto',
+                   help='one-SDBM cases: auto = the batch engine compiled with numba when it '
+                   'is installed, python = its Python functions, scalar = the offline loop one '
+                   'case after the other (all give the same table)')
     g.add_argument('--format', choices=('parquet', 'csv'), default='parquet',
                    help='the result table (default parquet)')
     g.add_argument('--params', default=None, metavar='FILE',
@@ -89,11 +93,22 @@ def _box(args):
     return replace(box, vehicle=box.vehicle or args.vehicle)
 
 
-def _run_chunk(cases, box, setup, sensors, estimator, crit):
-    """Run a chunk of cases (a dask task, or in this process)."""
-    from ..core.montecarlo import run_case
+def _run_chunk(cases, box, setup, sensors, estimator, crit, engine='auto'):
+    """Run a chunk of cases (a dask task, or in this process): the batch engine's lanes."""
+    from ..core.montecarlo import run_cases
 
-    return [run_case(c, box, setup, crit, sensors, estimator) for c in cases]
+    return run_cases(cases, box, setup, crit, sensors, estimator, engine=engine)
+
+
+def _engine_name(engine: str, box) -> str:
+    """Say what ran the cases."""
+    from ..core import batch
+
+    if box.vehicle or engine == 'scalar':
+        return 'the scalar offline loop'
+    if engine == 'auto' and batch.available():
+        return 'the batch engine, compiled (numba)'
+    return 'the batch engine as Python (no numba)'
 
 
 def cmd_montecarlo(args) -> int:
@@ -149,7 +164,7 @@ def cmd_montecarlo(args) -> int:
             parts = [setup, sensors, estimator, crit, box]
             s_setup, s_sens, s_est, s_crit, s_box = client.scatter(parts, broadcast=True)
             futs = [client.submit(_run_chunk, ch, s_box, s_setup, s_sens, s_est, s_crit,
-                                  pure=False) for ch in chunks]
+                                  args.engine, pure=False) for ch in chunks]
             for fut in as_completed(futs):
                 res = fut.result()
                 rows.extend(res)
@@ -160,7 +175,7 @@ def cmd_montecarlo(args) -> int:
                 cluster.close()
     else:
         for ch in chunks:
-            res = _run_chunk(ch, box, setup, sensors, estimator, crit)
+            res = _run_chunk(ch, box, setup, sensors, estimator, crit, args.engine)
             rows.extend(res)
             bar.add(len(res))
     bar.close()
@@ -171,6 +186,7 @@ def cmd_montecarlo(args) -> int:
     summary.update({
         'seed': args.seed, 'box': box.as_dict(), 'ran_on': where, 'wall_s': round(wall, 2),
         'cases_per_s': round(n / wall, 2) if wall > 0 else None,
+        'engine': _engine_name(args.engine, box),
         'parameters': [str(f) for f in files], 'table': table.name,
     })
     (out / 'summary.json').write_text(json.dumps(summary, indent=2))
@@ -264,7 +280,8 @@ def read_table(folder: Path) -> list[dict]:
 
 def _print(summary: dict, out: Path) -> None:
     print(f'{summary["cases"]} cases ({summary["braking"]} braking, {summary["driving"]} driving) '
-          f'on {summary["ran_on"]}: {summary["wall_s"]:.1f} s, {summary["cases_per_s"]} cases/s')
+          f'on {summary["ran_on"]}, {summary["engine"]}: {summary["wall_s"]:.1f} s, '
+          f'{summary["cases_per_s"]} cases/s')
     for v in summary['verdicts']:
         val = v['value']
         txt = '-' if val is None else (f'{val:.4g}' if isinstance(val, float) else str(val))

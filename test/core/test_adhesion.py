@@ -94,7 +94,7 @@ def test_the_force_estimate_inverts_the_wheel_balance():
 
 
 def _stop(creep, v0, demand, setup=SETUP, duration=60.0):
-    return simulate(setup, creep, lambda t: -demand, v0=v0, duration=duration)
+    return simulate(setup, creep, -demand, v0=v0, duration=duration)
 
 
 def test_a_rail_that_carries_a_tenth_of_the_demand_for_40_s_neither_locks_nor_trips():

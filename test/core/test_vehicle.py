@@ -223,6 +223,6 @@ def test_an_ordinary_stop_with_the_brake_applied_ends_in_bounded_work():
     )
     cp = PolachParams(mu0=0.24539, A=0.20200, B=0.37909, KA=250.0, KS=100.0)
     t0 = _time.perf_counter()
-    tr = simulate(setup, cp, lambda t: -3059.287, v0=13.5718, duration=25.0)
+    tr = simulate(setup, cp, -3059.287, v0=13.5718, duration=25.0)
     assert _time.perf_counter() - t0 < 20.0
     assert tr.v[-1] == 0.0 and tr.t[-1] == 25.0
