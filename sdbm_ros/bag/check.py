@@ -68,7 +68,7 @@ import numpy as np
 from .errors import BagError
 from .reader import BagData, missing_topics, resample, SdbmRun
 from ..core.config import load_yaml
-from ..core.creep import named_set, peak, PolachParams
+from ..core.creep import named_set, peak, peaks, PolachParams
 from ..core.errors import ConfigError
 from ..core.interface import OPTIONAL_PERIODIC, PERIODIC
 
@@ -342,7 +342,7 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
             continue
         vs = v[sel]
         grid = np.linspace(vs.min(), vs.max(), 40) if vs.max() > vs.min() else np.array([vs.min()])
-        f_pk[sel] = np.interp(vs, grid, np.array([peak(float(x), cp)[1] for x in grid]))
+        f_pk[sel] = np.interp(vs, grid, peaks(grid, cp)[1])
     ok = slide_all & np.isfinite(f_pk) & (f_pk > 0) & np.isfinite(f_x)
     if not ok.any():
         return {

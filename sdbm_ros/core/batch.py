@@ -46,7 +46,7 @@ KERNELS = (
     actuators.clip_reference, actuators.lag_step,
     adhesion.seek_reference, adhesion.seek_step, adhesion.force_estimate,
     controller.loop_gain, controller.lead_tustin, controller.filter_tustin, controller.loop_step,
-    controller.measurements_plausible, controller.demand_plausible, controller.mode_index,
+    controller.measurements_plausible, controller.demand_plausible,
     controller.controller_step,
     scenario.demand_from_table, scenario.scenario_finished,
     track.creep_at_rows,
@@ -54,7 +54,8 @@ KERNELS = (
 )
 
 #: properties the compiled code reads as fields
-_PROPERTIES = {'ControllerParams': ('Ts',), 'VehicleParams': ('I_C', 'creep_torque_gain')}
+_PROPERTIES = {'ControllerParams': ('Ts',), 'VehicleParams': ('I_C', 'creep_torque_gain'),
+               'LoopParams': ('scheduled',)}
 #: fields that stay integers
 _INTEGERS = ('n', 'max_substeps', 'loop_delay')
 
@@ -65,17 +66,32 @@ _lock = threading.Lock()
 _compiled = None
 
 
+def _twin_type(cls):
+    """
+    Return the named tuple standing for dataclass ``cls``.
+
+    It is a module attribute, so that the compiled code's disk cache finds the same type in
+    the next process.
+    """
+    nt = _types.get(cls)
+    if nt is None:
+        # text fields stay out (a compiled string is reference-counted at every copy): the
+        # kernels read the flags derived from them (LoopParams.scheduled)
+        names = [f.name for f in dataclasses.fields(cls) if f.type not in ('str', str)]
+        names += list(_PROPERTIES.get(cls.__name__, ()))
+        name = cls.__name__ + 'K'
+        nt = _types[cls] = collections.namedtuple(name, names, module=__name__)
+        globals()[name] = nt
+    return nt
+
+
 def twin(obj):
     """Return a frozen dataclass (nested ones too) as a named tuple with the same fields."""
     if not dataclasses.is_dataclass(obj):
         return obj
-    cls = type(obj)
-    names = [f.name for f in dataclasses.fields(obj)] + list(_PROPERTIES.get(cls.__name__, ()))
-    nt = _types.get(cls)
-    if nt is None:
-        nt = _types[cls] = collections.namedtuple(cls.__name__ + 'K', names)
+    nt = _twin_type(type(obj))
     vals = []
-    for n in names:
+    for n in nt._fields:
         v = getattr(obj, n)
         if dataclasses.is_dataclass(v):
             v = twin(v)
@@ -85,6 +101,11 @@ def twin(obj):
             v = int(v)
         vals.append(v)
     return nt(*vals)
+
+
+for _cls in (vehicle.VehicleParams, vehicle.Tolerances, actuators.ActuatorParams,
+             controller.LoopParams, adhesion.SeekParams, controller.ControllerParams, SdbmSetup):
+    _twin_type(_cls)
 
 
 def _source_hash() -> str:
@@ -133,17 +154,8 @@ def _compile():
     with _lock:
         if _compiled is not None:
             return _compiled
-        if 'numba' not in sys.modules:
-            d = cache_dir()
-            d.mkdir(parents=True, exist_ok=True)
-            os.environ.setdefault('NUMBA_CACHE_DIR', str(d))
-            cache = True
-        else:
-            cache = os.environ.get('NUMBA_CACHE_DIR') == str(cache_dir())
         import numba
-        from numba.extending import register_jitable
-
-        from numba.extending import overload
+        from numba.extending import overload, register_jitable
 
         for f in KERNELS:
             if not getattr(f, '_sdbm_jitable', False):
@@ -157,7 +169,16 @@ def _compile():
                 return lambda m: np.zeros((rows, m))
 
             vehicle.new_work._sdbm_jitable = True
-        _compiled = numba.njit(cache=cache, nogil=True)(_lanes_py)
+        # numba's cache folder for this dispatcher only (it reads the setting when the cache
+        # is set up): one named after the sources, never a stale one
+        d = cache_dir()
+        d.mkdir(parents=True, exist_ok=True)
+        before = numba.config.CACHE_DIR
+        numba.config.CACHE_DIR = str(d)
+        try:
+            _compiled = numba.njit(cache=True, nogil=True)(_lanes_py)
+        finally:
+            numba.config.CACHE_DIR = before
         return _compiled
 
 

@@ -28,7 +28,6 @@ from .controller import (
     ControllerParams,
     ControllerState,
     ESTIMATE_CHECK_PERIOD_S,
-    mode_index,
     MODES,
 )
 from .creep import PolachParams
@@ -138,8 +137,7 @@ def run_lane(setup, cst, rail, demand, v0, n, end, position_offset, rec):
         r = rec[i]
         r[0], r[1], r[2], r[3], r[4], r[5] = t, v, w, v_s, s, f_x
         r[6], r[7], r[8], r[9], r[10] = dem, out.T_D_ref, out.T_B_ref, T_D, T_B
-        r[11], r[12], r[13], r[14] = mode_index(out.mode), pos - position_offset, out.s_ref, \
-            out.v_s_ref
+        r[11], r[12], r[13], r[14] = out.mode_id, pos - position_offset, out.s_ref, out.v_s_ref
         k = i + 1
         if v <= v_stop:
             stopped = t if math.isnan(stopped) else stopped

@@ -98,6 +98,12 @@ MODES = (
 )
 
 
+#: the modes' indices in :data:`MODES` (the state holds the index: the batch engine compiles
+#: the step, and a number costs it nothing to copy)
+(M_IDLE, M_TRACTION, M_SKID, M_BRAKING, M_SLIDE, M_LOW_SPEED, M_LOCKOUT, M_SPEED_CHECK,
+ M_FAULT) = range(len(MODES))
+
+
 def mode_index(mode: str) -> int:
     """Return the index of ``mode`` in :data:`MODES` (-1: none of them)."""
     for i in range(len(MODES)):
@@ -206,6 +212,11 @@ class LoopParams:
         """K_R at vehicle speed v [m/s] (after the schedule, :func:`loop_gain`)."""
         return loop_gain(self, v)
 
+    @property
+    def scheduled(self) -> bool:
+        """Return True if the gain is scheduled with the speed (``schedule='speed'``)."""
+        return self.schedule == 'speed'
+
     def as_dict(self) -> dict:
         """Return the loop parameters as a plain mapping (the YAML form)."""
         return {
@@ -217,7 +228,7 @@ class LoopParams:
 
 def loop_gain(loop: LoopParams, v: float) -> float:
     """K_R at vehicle speed v [m/s] (after the schedule)."""
-    if loop.schedule == 'speed':
+    if loop.scheduled:
         return loop.K_R * min(max(abs(v), loop.v_sched_min), loop.v_sched_max) / loop.v_ref
     return loop.K_R
 
@@ -330,7 +341,7 @@ def loop_step(
     lead = lead_m + ref
     K = loop_gain(loop, v)
     y = K * lead
-    key = (loop.K_R, loop.T_V, loop.T, loop.T_I, 1.0 if loop.schedule == 'speed' else 0.0,
+    key = (loop.K_R, loop.T_V, loop.T, loop.T_I, 1.0 if loop.scheduled else 0.0,
            loop.v_ref, loop.v_sched_min, loop.T_F, loop.v_sched_max)
     if loop.T_I <= 0.0:
         # the paper's structure: select-low of the demand and the lead compensator (54);
@@ -483,7 +494,7 @@ class ControllerState(NamedTuple):
     wsp: LoopState = LoopState()
     wkp: LoopState = LoopState()
     low_speed: bool = False
-    mode: str = 'idle'
+    mode_id: int = M_IDLE  # the mode: its index in MODES (``mode`` gives its name)
     last_brake_demand: float = 0.0  # N m, the newest valid braking demand (fail-safe)
     vent_time: float = 0.0  # s of continuous brake venting while the wheel does not slide
     lockout: bool = False  # release supervision tripped: full demand until the driver releases
@@ -505,15 +516,25 @@ class ControllerState(NamedTuple):
     ramp: bool = False  # the brake ramps to the full demand at the cut-off
     check_hold: float = 0.0  # N m: the brake reference when the latest check's release began
 
+    @property
+    def mode(self) -> str:
+        """Return the mode's name (:data:`MODES`)."""
+        return MODES[self.mode_id]
+
 
 class ControllerOutput(NamedTuple):
     """One sample of the controller: drive and brake torque references [N m] and the mode."""
 
     T_D_ref: float  # N m, >= 0
     T_B_ref: float  # N m, >= 0
-    mode: str
+    mode_id: int  # the mode: its index in MODES (``mode`` gives its name)
     s_ref: float = math.nan  # the creepage reference the brake loop used [-]
     v_s_ref: float = math.nan  # the creep-velocity reference the drive loop used [m/s]
+
+    @property
+    def mode(self) -> str:
+        """Return the mode's name (:data:`MODES`)."""
+        return MODES[self.mode_id]
 
 
 #: the mode says slide (skid) protection from when the loop holds the torque below this share
@@ -646,7 +667,7 @@ def controller_step(
     # stops limiting while the wheel rolls up, which ended the releases after about 0.3 s, before
     # a brake that held 4 kN m was below the estimator's free torque)
     checking = p.check_period > 0 and seek_on and brake_dem > 0.0 and (
-        st.wsp.limiting or st.mode == 'speed_check'
+        st.wsp.limiting or st.mode_id == M_SPEED_CHECK
     )
     clock = st.check_clock + Ts if checking else st.check_clock
     phase = clock % p.check_period if p.check_period > 0 else 0.0
@@ -682,15 +703,15 @@ def controller_step(
     # the torque it held before the release, then at a tenth of its rate.  The ramp is the
     # loop's ceiling, so the loop tracks it and takes over from it as the wheel slides (a loop
     # that tracked the demand took over at the demand and let the ramp lock a wheel at 1.6 m/s)
-    hold = st.brake_prev if release and st.mode != 'speed_check' else st.check_hold
-    returning = v < SOFT_RETURN_V and (st.mode == 'speed_check' or (st.ramp and not low))
+    hold = st.brake_prev if release and st.mode_id != M_SPEED_CHECK else st.check_hold
+    returning = v < SOFT_RETURN_V and (st.mode_id == M_SPEED_CHECK or (st.ramp and not low))
     rate = brake_dem / LOW_SPEED_RAMP_S
     if returning and st.brake_prev >= hold:
         rate *= 0.1
     step_up = st.brake_prev + rate * Ts
     ramp_on = (
         ok and brake_dem > 0.0 and not lockout and not release
-        and ((low and (st.mode == 'slide_protection' or st.mode == 'speed_check' or st.ramp))
+        and ((low and (st.mode_id == M_SLIDE or st.mode_id == M_SPEED_CHECK or st.ramp))
              or returning)
         and step_up < brake_dem
     )
@@ -727,39 +748,39 @@ def controller_step(
     if vent > p.max_vent_time and not lockout:
         lockout = True  # the brake was vented too long: full demand from the next sample
     if not ok or not dem_ok:
-        mode = 'fault'
+        mode = M_FAULT
         if not ok:
             T_D = 0.0
     elif brake_dem > 0.0:
         if lockout:
-            mode = 'release_lockout'
+            mode = M_LOCKOUT
         elif release:
-            mode = 'speed_check'
+            mode = M_SPEED_CHECK
         else:
             # hysteresis: protection begins once the loop holds the brake below PROTECTING of
             # the demand, and lasts while the loop limits
             protecting = wsp.limiting and (
-                st.mode == 'slide_protection' or st.mode == 'speed_check'
+                st.mode_id == M_SLIDE or st.mode_id == M_SPEED_CHECK
                 or T_B < PROTECTING * brake_dem
             )
-            mode = 'low_speed' if low else ('slide_protection' if protecting else 'braking')
+            mode = M_LOW_SPEED if low else (M_SLIDE if protecting else M_BRAKING)
     elif drive_dem > 0.0:
         protecting = wkp.limiting and (
-            st.mode == 'skid_protection' or T_D < PROTECTING * drive_dem
+            st.mode_id == M_SKID or T_D < PROTECTING * drive_dem
         )
-        mode = 'skid_protection' if protecting else 'traction'
+        mode = M_SKID if protecting else M_TRACTION
     else:
-        mode = 'idle'
+        mode = M_IDLE
     omega_keep = omega if math.isfinite(omega) else math.nan
     s_keep = s if ok else math.nan
     v_s_keep = v_s if ok else math.nan
     return (
-        ControllerOutput(T_D_ref=T_D, T_B_ref=T_B, mode=mode, s_ref=s_R, v_s_ref=v_s_R),
+        ControllerOutput(T_D_ref=T_D, T_B_ref=T_B, mode_id=mode, s_ref=s_R, v_s_ref=v_s_R),
         ControllerState(
             wsp=wsp,
             wkp=wkp,
             low_speed=low,
-            mode=mode,
+            mode_id=mode,
             last_brake_demand=last_brake,
             vent_time=vent,
             lockout=lockout,

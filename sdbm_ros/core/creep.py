@@ -218,20 +218,29 @@ def peak(v: float, p: PolachParams, *, sign: float = 1.0) -> tuple[float, float]
 
     Returns ``(s_peak, f_peak)`` for braking (``sign=+1``) or the minimum for
     driving (``sign=-1``).  Found on a log grid and refined by bisection on
-    the analytic slope, so it is exact to ~1e-10 in s.
+    the analytic slope, so it is exact to ~1e-10 in s (:func:`peaks`, one speed).
     """
+    s_pk, f_pk = peaks(np.array([float(v)]), p, sign=sign)
+    return float(s_pk[0]), float(f_pk[0])
+
+
+def peaks(v, p: PolachParams, *, sign: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Return :func:`peak` at each of the speeds ``v`` [m/s] (arrays of s_peak and f_peak)."""
+    v = np.asarray(v, dtype=float).reshape(-1)
     grid = np.logspace(-5, 0.5, 600)
-    f = creep_force_curve(sign * grid, v, p) * sign
-    i = int(np.argmax(f))
-    lo = grid[max(i - 1, 0)]
-    hi = grid[min(i + 1, grid.size - 1)]
-    if i == grid.size - 1:  # still rising at |s| = 3: no interior peak
-        return float(sign * grid[-1]), float(sign * f[-1])
+    f = creep_force_curve(sign * grid[None, :], v[:, None], p) * sign
+    i = np.argmax(f, axis=1)
+    lo = grid[np.maximum(i - 1, 0)]
+    hi = grid[np.minimum(i + 1, grid.size - 1)]
     for _ in range(80):
         mid = 0.5 * (lo + hi)
-        if creep_force_curve_slope(sign * mid, v, p) > 0.0:
-            lo = mid
-        else:
-            hi = mid
+        up = creep_force_curve_slope(sign * mid, v, p) > 0.0
+        lo = np.where(up, mid, lo)
+        hi = np.where(up, hi, mid)
     s_pk = 0.5 * (lo + hi)
-    return float(sign * s_pk), float(creep_force_curve(sign * s_pk, v, p))
+    f_pk = creep_force_curve(sign * s_pk, v, p)
+    # still rising at |s| = 3: no interior peak
+    edge = i == grid.size - 1
+    s_pk = np.where(edge, grid[-1], s_pk)
+    f_pk = np.where(edge, sign * f[np.arange(v.size), -1], f_pk)
+    return sign * s_pk, f_pk

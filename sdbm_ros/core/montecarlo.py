@@ -25,7 +25,7 @@ from typing import Mapping
 
 import numpy as np
 
-from .creep import peak, PolachParams
+from .creep import peaks, PolachParams
 from .errors import ConfigError
 
 #: the box's ranges [lo, hi] and their units; ``driving_share`` is the share of driving cases
@@ -274,8 +274,8 @@ def _settled(active: np.ndarray, settle: int) -> np.ndarray:
 def _peaks(v: np.ndarray, cp: PolachParams, sign: float) -> np.ndarray:
     """Return the creep-force peak (braking, sign +1) or trough (driving) at each speed."""
     grid = np.round(np.maximum(v, 0.05), 1)
-    cache = {x: peak(float(x), cp, sign=sign)[1] for x in np.unique(grid)}
-    return np.array([cache[x] for x in grid])
+    speeds, where = np.unique(grid, return_inverse=True)
+    return peaks(speeds, cp, sign=sign)[1][where.reshape(-1)]
 
 
 def summarise(rows: list[dict], targets: Mapping[str, float] | None = None) -> dict:

@@ -322,22 +322,35 @@ def ideal_stop(
     ``offsets`` (each wheel's distance behind the first) the body carries the mean of the
     wheels' forces, each on the rail under it (the coupled vehicle).
     """
-    from .creep import peak
+    from .creep import peaks
 
+    # the peak on the speeds rounded to 0.1 m/s, at least 0.05, each rail's at once
     cache: dict = {}
+    top = int(round(float(v0), 1) * 10) + 2
+    speeds = np.maximum(np.round(np.arange(top) / 10.0, 1), 0.05)
     c = vp.creep_torque_gain * (1.0 + (vp.lam - 1.0) / vp.k)
     t = x = 0.0
     v = float(v0)
+    m = len(offsets)
+    last = [None] * m  # each wheel's last rail and its peaks (a rail is hashed once, not per step)
+    last_pk: list = [None] * m
     while v > v_stop and t < 3600.0:
         f_dem = max(-float(demand(t)), 0.0) / c
         f = 0.0
-        for o in offsets:
+        grade = 0.0
+        j = int(round(round(v, 1) * 10))
+        for i, o in enumerate(offsets):
             cp = creep_at(x - o)
-            key = (cp, round(v, 1))
-            if key not in cache:
-                cache[key] = peak(max(key[1], 0.05), cp)[1]
-            f += min(cache[key], f_dem) / len(offsets)
-        a = vp.g * (f + sum(grade_at(x - o) for o in offsets) / len(offsets))
+            if cp is not last[i]:
+                f_pk = cache.get(cp)
+                if f_pk is None:
+                    f_pk = cache[cp] = peaks(speeds, cp)[1].tolist()
+                last[i], last_pk[i] = cp, f_pk
+            f_pk = last_pk[i]
+            pk = f_pk[j] if j < len(f_pk) else peaks([max(round(v, 1), 0.05)], cp)[1][0]
+            f += min(pk, f_dem) / m
+            grade += grade_at(x - o)
+        a = vp.g * (f + grade / m)
         v_new = max(v - a * dt, 0.0)
         x += 0.5 * (v + v_new) * dt
         v = v_new

@@ -12,6 +12,7 @@ from sdbm_ros.core.controller import (
     loop_step,
     LoopParams,
     LoopState,
+    MODES,
 )
 from sdbm_ros.core.errors import ConfigError
 
@@ -165,7 +166,7 @@ def test_at_the_cut_off_the_brake_ramps_from_what_protection_held_to_the_demand(
     """A stop that reaches the cut-off in slide protection: no step to the demand (0.7.0)."""
     from sdbm_ros.core.controller import LOW_SPEED_RAMP_S
 
-    st = ControllerState(mode='slide_protection', brake_prev=1000.0)
+    st = ControllerState(mode_id=MODES.index('slide_protection'), brake_prev=1000.0)
     refs = []
     for _ in range(int(LOW_SPEED_RAMP_S * CP.rate_hz) + 5):
         out, st = controller_step(st, -4000.0, 0.5, 0.9, 0.45, CP)
