@@ -5,6 +5,8 @@ Speed measurements of sdbm_ros (printed, never asserted). Run: make bench.
 * offline closed loop: simulated seconds per wall second (fig6)
 * design check: seconds for the shipped config
 * bag writer: messages per second
+* batch engine (issue #18): lane-ticks per second against the scalar loop in the same run, and
+  10 000 fig6 stops on a dask LocalCluster of 2 workers (``--batch-only`` runs this part alone)
 * the node graph's figures (CPU per node included): bench/graph.py
 """
 
@@ -93,8 +95,63 @@ def bench_writer():
         print(f'bag writer: {n / (time.perf_counter() - t0):,.0f} msg/s')
 
 
+def _fig6_chunk(n):
+    """Run ``n`` fig6 stops on the batch engine (a dask task); return (lane-ticks, s in lanes)."""
+    from sdbm_ros.core import batch
+    from sdbm_ros.core.config import config_path
+    from sdbm_ros.core.scenario import load_scenario
+    from sdbm_ros.tools.vehicle_study import _setup
+
+    setup = _setup([config_path('sdbm.yaml')])[0]
+    batch.simulate_lanes(setup, [load_scenario('fig6')] * n)
+    return batch.LAST['lane_ticks'], batch.LAST['run_s']
+
+
+def bench_batch(total: int = 10_000, chunk: int = 500):
+    from sdbm_ros.core import batch
+    from sdbm_ros.core.closed_loop import simulate_scenario
+    from sdbm_ros.core.config import config_path
+    from sdbm_ros.core.scenario import load_scenario
+    from sdbm_ros.tools.vehicle_study import _setup
+
+    setup = _setup([config_path('sdbm.yaml')])[0]
+    sc = load_scenario('fig6')
+    t0 = time.perf_counter()
+    tr = simulate_scenario(setup, sc)
+    scalar = len(tr.t) / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    batch.simulate_lanes(setup, [sc])
+    first = time.perf_counter() - t0
+    lanes = 1000
+    t0 = time.perf_counter()
+    batch.simulate_lanes(setup, [sc] * lanes)
+    wall = time.perf_counter() - t0
+    eng = batch.LAST['lane_ticks'] / batch.LAST['run_s']
+    print(f'batch engine ({"numba" if batch.available() else "Python, no numba"}), fig6, '
+          f'{lanes} lanes in one process: {eng:,.0f} lane-ticks/s in the lanes, '
+          f'{batch.LAST["lane_ticks"] / wall:,.0f} with the traces (target 2e6 per core); '
+          f'the scalar loop: {scalar:,.0f} ticks/s ({eng / scalar:.0f}x); first call '
+          f'{first:.1f} s (compile or disk cache)')
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host='127.0.0.1',
+                      dashboard_address=None, silence_logs=40) as cluster, Client(cluster) as c:
+        c.run(_fig6_chunk, 1)  # each worker loads the compiled code first
+        t0 = time.perf_counter()
+        res = c.gather([c.submit(_fig6_chunk, chunk, pure=False)
+                        for _ in range(total // chunk)])
+        wall = time.perf_counter() - t0
+    ticks = sum(r[0] for r in res)
+    print(f'batch engine: {total} fig6 stops ({ticks:,} lane-ticks) on a LocalCluster of 2 '
+          f'workers: {wall:.1f} s (target 30 s)')
+
+
 if __name__ == '__main__':
-    bench_integrator()
-    bench_closed_loop()
-    bench_writer()
+    import sys
+
+    if '--batch-only' not in sys.argv:
+        bench_integrator()
+        bench_closed_loop()
+        bench_writer()
+    bench_batch()
     print('the node graph: bench/graph.py (make bench runs it next)')

@@ -38,6 +38,7 @@ def test_a_local_cluster_gives_the_same_table_case_for_case_as_one_process(tmp_p
                         '--chunk', '2')
     assert dask.returncode == one.returncode, dask.stderr
     assert 'a dask LocalCluster of 2 workers on loopback' in dask.stdout
+    assert 'the batch engine, compiled (numba)' in one.stdout  # one-SDBM cases: the engine
     a, b = read_table(out1), read_table(out2)
     assert [r['case'] for r in a] == list(range(6))
     assert a == b  # csv and parquet, one process and two workers: the same rows
