@@ -116,21 +116,27 @@ def bench_batch(total: int = 10_000, chunk: int = 500):
 
     setup = _setup([config_path('sdbm.yaml')])[0]
     sc = load_scenario('fig6')
-    t0 = time.perf_counter()
-    tr = simulate_scenario(setup, sc)
-    scalar = len(tr.t) / (time.perf_counter() - t0)
+    scalar = 0.0
+    for _ in range(2):  # the second run: warm
+        t0 = time.perf_counter()
+        tr = simulate_scenario(setup, sc)
+        scalar = max(scalar, len(tr.t) / (time.perf_counter() - t0))
     t0 = time.perf_counter()
     batch.simulate_lanes(setup, [sc])
     first = time.perf_counter() - t0
     lanes = 1000
-    t0 = time.perf_counter()
-    batch.simulate_lanes(setup, [sc] * lanes)
-    wall = time.perf_counter() - t0
-    eng = batch.LAST['lane_ticks'] / batch.LAST['run_s']
+    figs = []
+    for _ in range(3):  # the first batch also pays for its fresh record pages
+        t0 = time.perf_counter()
+        batch.simulate_lanes(setup, [sc] * lanes)
+        wall = time.perf_counter() - t0
+        figs.append((batch.LAST['lane_ticks'] / batch.LAST['run_s'],
+                     batch.LAST['lane_ticks'] / wall))
+    eng, tot = max(figs[1:])
     print(f'batch engine ({"numba" if batch.available() else "Python, no numba"}), fig6, '
           f'{lanes} lanes in one process: {eng:,.0f} lane-ticks/s in the lanes, '
-          f'{batch.LAST["lane_ticks"] / wall:,.0f} with the traces (target 2e6 per core); '
-          f'the scalar loop: {scalar:,.0f} ticks/s ({eng / scalar:.0f}x); first call '
+          f'{tot:,.0f} with the traces (the first batch: {figs[0][0]:,.0f}; target 2e6 per '
+          f'core); the scalar loop: {scalar:,.0f} ticks/s ({eng / scalar:.0f}x); first call '
           f'{first:.1f} s (compile or disk cache)')
     from dask.distributed import Client, LocalCluster
 

@@ -6,7 +6,7 @@ it (the plant with its true speed, the actuators, the controller with its modes,
 supervision and the adaptive references, the scenario's demand and end).  The engine does not
 copy the loop: it compiles the core's own functions (:func:`~sdbm_ros.core.closed_loop.run_lane`
 and everything it calls: :func:`~sdbm_ros.core.controller.controller_step`,
-:func:`~sdbm_ros.core.vehicle.advance_wheels`, ...) with numba and calls them lane after lane
+:func:`~sdbm_ros.core.vehicle.advance_wheel`, ...) with numba and calls them lane after lane
 in machine code, so one lane reproduces the scalar loop to round-off (``test_batch``) and a
 change to the controller reaches the nodes, the offline loops and the engine alike.  The
 parameters (frozen dataclasses, validated where they are built) enter the compiled code as
@@ -42,7 +42,8 @@ from .controller import ControllerState
 KERNELS = (
     creep.creep_force_partials,
     vehicle.creepage, vehicle.wheel_kinematics, vehicle._wheel, vehicle._rhs_wheels,
-    vehicle._dot_over, vehicle._solve, vehicle.advance_wheels,
+    vehicle._dot_over, vehicle._solve, vehicle.advance_wheels, vehicle._rhs_wheel,
+    vehicle.advance_wheel,
     actuators.clip_reference, actuators.lag_step,
     adhesion.seek_reference, adhesion.seek_step, adhesion.force_estimate,
     controller.loop_gain, controller.lead_tustin, controller.filter_tustin, controller.loop_step,
@@ -182,6 +183,22 @@ def _compile():
         return _compiled
 
 
+_buf = threading.local()
+
+
+def _buffer(rows: int) -> np.ndarray:
+    """
+    Return a record buffer of ``rows`` rows, reused from batch to batch in this thread.
+
+    Fresh pages cost a page fault each on the first write, a good part of the lanes' time in a
+    worker that runs chunk after chunk; the buffer keeps the largest batch's size.
+    """
+    b = getattr(_buf, 'rec', None)
+    if b is None or b.shape[0] < rows:
+        b = _buf.rec = np.empty((max(rows, 1), len(LANE_COLUMNS)))
+    return b[:rows]
+
+
 def _packed(parts):
     """Concatenate per-lane arrays; return (flat, offsets)."""
     off = np.zeros(len(parts) + 1, dtype=np.int64)
@@ -226,7 +243,7 @@ def simulate_lanes(setups, scenarios, *, index: int = 1, compiled: bool | None =
     ns_a = np.asarray(ns, dtype=np.int64)
     rec_off = np.zeros(len(ns) + 1, dtype=np.int64)
     rec_off[1:] = np.cumsum(ns_a + 1)
-    rec = np.empty((int(rec_off[-1]), len(LANE_COLUMNS)))
+    rec = _buffer(int(rec_off[-1]))
     out_k = np.zeros(len(ns), dtype=np.int64)
     out_clock = np.zeros(len(ns))
     use = available() if compiled is None else compiled

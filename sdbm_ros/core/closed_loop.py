@@ -37,7 +37,7 @@ from .schedule import LOOP_DELAY_SAMPLES
 from .sensors import Encoder, encoder_seed, Radar, Sensors
 from .track import creep_at_rows, creep_rows, RailState, Track
 from .vehicle import (
-    advance_wheels, new_work, Tolerances, VehicleParams, VehicleSim, wheel_kinematics,
+    advance_wheel, Tolerances, VehicleParams, VehicleSim, wheel_kinematics,
 )
 
 
@@ -92,7 +92,7 @@ def run_lane(setup, cst, rail, demand, v0, n, end, position_offset, rec):
     Each sample: the rail under the wheel, its kinematics (eqs. 3-4), the driver's demand, the
     controller (:func:`~sdbm_ros.core.controller.controller_step`), ``setup.loop_delay``
     samples of delay, the actuators (eqs. 19-20), then the plant over the interval (eqs. 1-2,
-    :func:`~sdbm_ros.core.vehicle.advance_wheels`) and the distance run.  ``rail``: (starts,
+    :func:`~sdbm_ros.core.vehicle.advance_wheel`) and the distance run.  ``rail``: (starts,
     transitions, creep rows) of :func:`~sdbm_ros.core.track.creep_rows`; ``demand``: (start
     times, torques, ramps) of :attr:`~sdbm_ros.core.scenario.Scenario.demand_table`; ``end``:
     (v_stop, max_duration, standstill_hold) of the scenario.  Writes :data:`LANE_COLUMNS`
@@ -117,7 +117,6 @@ def run_lane(setup, cst, rail, demand, v0, n, end, position_offset, rec):
     stopped = math.nan
     pos = 0.0
     tol = setup.tolerances
-    wk = new_work(1)
     k = 0
     for i in range(n + 1):
         t = i * dt
@@ -146,10 +145,8 @@ def run_lane(setup, cst, rail, demand, v0, n, end, position_offset, rec):
         if scenario_finished(t, stopped, max_t, hold, dem):
             break
         v_before = v
-        ws, tds, tbs = wk[0], wk[1], wk[2]  # the work array's rows _WS, _TD, _TB
-        ws[0], tds[0], tbs[0] = w, max(T_D, 0.0), max(T_B, 0.0)
-        v, _, _, h, _ = advance_wheels(v, 1, dt, vp, [cp], h, tol, 0.0, wk)
-        w = ws[0]
+        v, w, _, _, h, _ = advance_wheel(v, w, max(T_D, 0.0), max(T_B, 0.0), dt, vp, cp, h, tol,
+                                         0.0)
         pos += 0.5 * (v_before + v) * dt
     return k, cst
 

@@ -543,6 +543,101 @@ def advance_wheels(v, m, dt, vp, cps, h0, tol, grade, wk):
     return v, steps, rejected, min(h_next, dt), forced
 
 
+def _rhs_wheel(v, w, T_D, T_B, vp, cp, grade, held, decide, jac):
+    """
+    :func:`_rhs_wheels` for one wheel, on scalars: (dv, domega, held, J_vv, J_vw, J_wv, J_ww).
+
+    The same operations in the same order as the m-wheel form with m = 1 (``test_vehicle``
+    checks the two integrators agree bit for bit).
+    """
+    nu = math.sqrt(v * v + vp.v_reg * vp.v_reg)
+    g = vp.g
+    k = vp.creep_torque_gain / vp.I_C
+    f, dw, h, fv, fw = _wheel(v, nu, w, T_D, T_B, vp, cp, held, decide, jac)
+    jvv = jvw = jwv = jww = 0.0
+    if jac:
+        jvv = 0.0 - g * fv / 1.0
+        jvw = -g * fw / 1.0
+        jwv = 0.0 if h else k * fv
+        jww = 0.0 if h else k * fw
+    dv = -g * ((0.0 + f) / 1.0 + grade)  # eq. (1), with the gradient's share of gravity
+    return dv, dw, h, jvv, jvw, jwv, jww
+
+
+def advance_wheel(v, w, T_D, T_B, dt, vp, cp, h0, tol, grade):
+    """
+    :func:`advance_wheels` for one SDBM (the paper's n-th part model), on scalars.
+
+    Returns (v, omega, accepted, rejected, h_next, forced).  The same method, step for step and
+    operation for operation (``test_vehicle`` holds the two to the same bits): without arrays
+    the batch engine's inner loop runs about six times faster.
+    """
+    t = 0.0
+    h = min(h0 if h0 > 0.0 else dt, dt)
+    steps = rejected = 0
+    h_next = h
+    rtol, atv, atw = tol.rtol, tol.atol_v, tol.atol_omega
+    forced = False
+    while t < dt:
+        if steps + rejected >= tol.max_substeps and not forced:
+            forced = True  # work bound reached: finish in one step, accepted whatever its error
+            h = dt - t
+        h_try = h
+        last = forced or t + h >= dt * (1.0 - 1e-12)
+        if last:
+            h = dt - t
+        f0v, f0w, held, jvv, jvw, jwv, jww = _rhs_wheel(v, w, T_D, T_B, vp, cp, grade, False,
+                                                        True, True)
+        hd = h * _D
+        a = 1.0 - hd * jvv
+        b = -hd * jvw
+        c = -hd * jwv
+        d = 1.0 - hd * jww
+        schur = a - (0.0 + b * c / d)
+        k1v = (f0v - (0.0 + b * f0w / d)) / schur
+        k1w = (f0w - c * k1v) / d
+        f1v, f1w, _, _, _, _, _ = _rhs_wheel(v + 0.5 * h * k1v, w + 0.5 * h * k1w, T_D, T_B, vp,
+                                             cp, grade, held, False, False)
+        r = f1w - k1w
+        x2v = (f1v - k1v - (0.0 + b * r / d)) / schur
+        k2w = (r - c * x2v) / d
+        k2v = x2v + k1v
+        k2w = k2w + k1w
+        vn = v + h * k2v
+        wn = w + h * k2w
+        f2v, f2w, _, _, _, _, _ = _rhs_wheel(vn, wn, T_D, T_B, vp, cp, grade, held, False, False)
+        r = f2w - _E32 * (k2w - f1w) - 2.0 * (k1w - f0w)
+        k3v = (f2v - _E32 * (k2v - f1v) - 2.0 * (k1v - f0v) - (0.0 + b * r / d)) / schur
+        k3w = (r - c * k3v) / d
+        ev = h / 6.0 * (k1v - 2.0 * k2v + k3v)
+        err = abs(ev) / (atv + rtol * max(abs(v), abs(vn)))
+        ew = h / 6.0 * (k1w - 2.0 * k2w + k3w)
+        err = max(err, abs(ew) / (atw + rtol * max(abs(w), abs(wn))))
+        if forced:
+            err = 0.0
+        if (err <= 1.0 or h <= tol.h_min) and not forced and h > 10.0 * tol.h_min:
+            # a wheel would turn backwards inside this step: the brake locks it at omega = 0
+            # first (see advance_wheels)
+            if wn < 0.0 and w > atw:
+                rejected += 1
+                h = max(h * min(math.inf, w / (w - wn)), tol.h_min)
+                continue
+        if err <= 1.0 or h <= tol.h_min:
+            if wn <= atw and not held and T_B > 0.0:
+                wn = 0.0  # landed on the lock within tolerance
+            t = dt if last else t + h
+            v = vn if vn > 0.0 else 0.0
+            w = wn if wn > 0.0 else 0.0
+            steps += 1
+            fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.8 * err ** (-1.0 / 3.0)))
+            h_next = max(h * fac, h_try) if last else h * fac
+            h = h_next
+        else:
+            rejected += 1
+            h = max(h * max(0.2, 0.8 * err ** (-1.0 / 3.0)), tol.h_min)
+    return v, w, steps, rejected, min(h_next, dt), forced
+
+
 def _dot_over(b, c, d, m):
     """Return sum(b_i c_i / d_i), in order (the arrowhead's Schur complement)."""
     acc = 0.0

@@ -334,11 +334,18 @@ def _figure(rows, summary, path: Path) -> None:
         a.scatter(x[worst], y[worst], s=120, facecolors='none', edgecolors='r', lw=1.5,
                   label='worst 3')
         mid = 0.5 * (x.min() + x.max())
-        for j in worst:  # labels towards the inside, clear of the colour bar
+        # labels towards the inside, clear of the colour bar, stacked so that the worst cases
+        # of one corner do not write over each other, on a white ground over the dots
+        low = y < 0.5 * (y.min() + y.max())  # above a low case, below a high one
+        for k, j in enumerate(sorted(worst, key=lambda i: y[i] if low[i] else -y[i])):
             right = x[j] > mid
             a.annotate(f'case {rs[j]["case"]}: {z[j]:.3g}', (x[j], y[j]), fontsize=7,
-                       xytext=(-6 if right else 6, 4), textcoords='offset points', color='r',
-                       ha='right' if right else 'left')
+                       xytext=(-8 if right else 8, (6 + 12 * k) * (1 if low[j] else -1)),
+                       textcoords='offset points',
+                       color='r', ha='right' if right else 'left',
+                       bbox={'boxstyle': 'round,pad=0.15', 'fc': 'white', 'ec': 'none',
+                             'alpha': 0.85},
+                       arrowprops={'arrowstyle': '-', 'color': 'r', 'lw': 0.6})
         locked = [r for r in rs if r['lockups'] or r['runaway_skids']]
         if locked:
             a.scatter([r['mu0'] for r in locked], [r['v0'] * 3.6 for r in locked], marker='x',

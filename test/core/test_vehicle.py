@@ -226,3 +226,34 @@ def test_an_ordinary_stop_with_the_brake_applied_ends_in_bounded_work():
     tr = simulate(setup, cp, -3059.287, v0=13.5718, duration=25.0)
     assert _time.perf_counter() - t0 < 20.0
     assert tr.v[-1] == 0.0 and tr.t[-1] == 25.0
+
+
+def test_the_one_wheel_integrator_is_the_m_wheel_one_bit_for_bit():
+    """advance_wheel (the batch engine's, on scalars) against advance_wheels with m = 1."""
+    from sdbm_ros.core.vehicle import advance_wheel, advance_wheels, new_work, Tolerances, W_TB
+    from sdbm_ros.core.vehicle import W_TD, W_WS
+
+    vp = VehicleParams()
+    rng = np.random.default_rng(5)
+    tight = Tolerances(max_substeps=3)  # the work bound's forced step too
+    kinds = {'locks': 0, 'forced': 0, 'rejected': 0}
+    for k in range(3000):
+        cp = NAMED_SETS[('fig6', 'dry', 'oil', 'leaves')[k % 4]]
+        v = float(rng.choice([0.0, rng.uniform(0.0, 1.0), rng.uniform(0.0, 45.0)]))
+        w = max(v / vp.R - float(rng.uniform(-2.0, 40.0)), 0.0) * float(rng.random() < 0.9)
+        if k % 5 == 1:  # nearly stopped, braked hard: the lock crossings
+            w = float(rng.uniform(0.0, 0.5))
+        T_D = float(rng.uniform(0.0, 6000.0)) * float(rng.random() < 0.3)
+        T_B = float(rng.uniform(0.0, 12000.0))
+        h0 = float(rng.choice([0.0, 1e-4, 0.005]))
+        tol = tight if k % 7 == 0 else Tolerances()
+        grade = float(rng.choice([0.0, -0.02, 0.02]))
+        one = advance_wheel(v, w, T_D, T_B, 0.005, vp, cp, h0, tol, grade)
+        wk = new_work(1)
+        wk[W_WS][0], wk[W_TD][0], wk[W_TB][0] = w, T_D, T_B
+        many = advance_wheels(v, 1, 0.005, vp, [cp], h0, tol, grade, wk)
+        assert (one[0], one[1], *one[2:]) == (many[0], wk[W_WS][0], *many[1:]), k
+        kinds['locks'] += one[1] == 0.0 < w
+        kinds['forced'] += bool(one[5])
+        kinds['rejected'] += one[3] > 0
+    assert min(kinds.values()) >= 20, kinds  # premise: every branch was taken
