@@ -24,3 +24,50 @@ def test_beyond_this_machine_the_launcher_always_waits(monkeypatch):
 def test_a_domain_without_well_known_ports_waits(monkeypatch):
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     assert not domain_is_empty_here(240)  # 7410 + 250 * 240 is past the last port
+
+
+def test_participants_here_counts_every_bound_participant_port(monkeypatch):
+    from sdbm_ros.tools.launch import participants_here
+
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    domain = 231
+    assert participants_here(domain) == 0
+    socks = []
+    try:
+        for i in (0, 7, 33):  # participant indices 0, 7 and 33
+            sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sk.bind(('127.0.0.1', 7400 + 250 * domain + 10 + 2 * i))
+            socks.append(sk)
+        assert participants_here(domain) == 3
+    finally:
+        for sk in socks:
+            sk.close()
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')
+    assert participants_here(domain) is None
+
+
+def test_the_live_check_stops_waiting_once_it_has_seen_every_participant_here(
+    monkeypatch, domain_id
+):
+    """A node of another namespace on the domain: no 3.5 s wait, and no refusal."""
+    import types
+
+    from graph_helpers import Observer
+    from sdbm_ros.tools.launch import _Graph, participants_here
+
+    domain = domain_id
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    obs = Observer(['/other'], domain)
+    try:
+        n = participants_here(domain)
+        assert n == 1  # premise: the observer's participant, and nothing else here
+        g = _Graph(types.SimpleNamespace())
+        try:
+            assert g.live_namespaces(['/sdbm1', '/', '/vehicle'], participants=n) == {}
+            assert g.why == 'every participant here discovered'
+            assert g.participants_seen() == 1
+        finally:
+            g.close()
+    finally:
+        obs.close()

@@ -360,13 +360,14 @@ def cmd_launch(args) -> int:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     rc = 0
-    # an empty domain needs no discovery wait (before our own participant takes a port)
-    empty = domain_is_empty_here(int(os.environ.get('ROS_DOMAIN_ID', '0')))
+    # the participants already here (counted before our own takes a port): none needs no
+    # discovery wait, some one until each is discovered with its nodes
+    others = participants_here(int(os.environ.get('ROS_DOMAIN_ID', '0')))
     graph = _Graph(args)
     try:
         live = graph.live_namespaces(
             [f'/sdbm{i}' for i in range(1, args.sdbms + 1)] + ['/', '/vehicle'],
-            wait=0.0 if empty else 3.5,
+            wait=0.0 if others == 0 else 3.5, participants=others,
         )
         if live:
             raise ConfigError(
@@ -428,32 +429,39 @@ _MAX_PARTICIPANTS = 120
 
 
 def domain_is_empty_here(domain: int) -> bool:
+    """Return True if no DDS participant of ``domain`` runs on this machine (see below)."""
+    return participants_here(domain) == 0
+
+
+def participants_here(domain: int) -> int | None:
     """
-    Return True if no DDS participant of ``domain`` runs on this machine (so none can be live).
+    Return how many DDS participants of ``domain`` run on this machine (None: cannot tell).
 
     Every RTPS participant binds the metatraffic unicast port of its participant index,
     PB + DG domain + d1 + PG index (7410 + 250 domain + 2 index), taking the lowest free index;
-    if every such port binds here, the domain has no participant on this host and the launcher
-    need not wait for discovery (Fast DDS finds a participant beyond the first few only at its
-    periodic announcement, every 3 s).  What it cannot see: participants on other hosts (only
-    with ROS_AUTOMATIC_DISCOVERY_RANGE other than LOCALHOST: then this returns False and the
-    launcher waits), a DDS configured with other port parameters, and a second launch started in
-    the same instant.
+    a port that does not bind here is a participant.  With none the launcher need not wait for
+    discovery at all; with some it waits until it has discovered each (its endpoints) instead
+    of a whole periodic announcement (Fast DDS finds a participant beyond the first few
+    only then, every 3 s).  What it cannot see: participants on other hosts (only with
+    ROS_AUTOMATIC_DISCOVERY_RANGE other than LOCALHOST: then this returns None and the launcher
+    waits the whole time), a DDS configured with other port parameters, and a second launch
+    started in the same instant.
     """
     import socket
 
     if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST') != 'LOCALHOST':
-        return False
+        return None
     base = _PB + _DG * domain + _D1
     if domain < 0 or base + _PG * _MAX_PARTICIPANTS > 65535:
-        return False  # no well-known ports for this domain: wait as before
+        return None  # no well-known ports for this domain: wait as before
+    n = 0
     for i in range(_MAX_PARTICIPANTS):
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sk:
             try:
                 sk.bind(('0.0.0.0', base + _PG * i))
             except OSError:
-                return False
-    return True
+                n += 1
+    return n
 
 
 class _Graph:
@@ -489,27 +497,54 @@ class _Graph:
             ex.add_node(self.node)
         ex.spin_once(timeout_sec=timeout)
 
-    def live_namespaces(self, namespaces, wait: float = 3.5) -> dict[str, str]:
+    def live_namespaces(self, namespaces, wait: float = 3.5,
+                        participants: int | None = None) -> dict[str, str]:
         """
         Return the namespaces of ``namespaces`` that have nodes on this domain already.
 
-        After a discovery wait.
-
-        Fast DDS with localhost discovery finds a participant beyond the first few only at its
-        periodic announcement (every 3 s, measured), hence the wait; it ends early on a find.
+        After a discovery wait of at most ``wait`` s.  Fast DDS with localhost discovery finds a
+        participant beyond the first few only at its periodic announcement (every 3 s,
+        measured), hence the wait; it ends early on a find, and once it has discovered
+        ``participants`` others (those on this machine before the launcher's own,
+        :func:`participants_here`) with their endpoints: their nodes are then known.
         """
         end = time.monotonic() + wait
         found: dict[str, str] = {}
+        self.why = 'waited'  # why the wait ended (the tests read it)
         while time.monotonic() < end:
-            self.spin(0.1)
+            self.spin(0.05)
             for name, ns in self.node.get_node_names_and_namespaces():
                 if name == 'sdbm_launch':
                     continue
                 if ns in namespaces and (ns != '/' or name in ('recorder',)):
                     found[ns] = f'{ns.rstrip("/")}/{name}'
             if found:
+                self.why = 'found'
                 break
+            if participants is not None and self.participants_seen() >= participants:
+                self.why = 'every participant here discovered'
+                break
+        else:
+            self.why = 'waited'
         return found
+
+    def participants_seen(self) -> int:
+        """
+        Return how many other participants this node has discovered with their endpoints.
+
+        A participant is the GUID prefix (the first 12 bytes) of its endpoints' GIDs; one
+        without any publisher or subscription, or whose nodes are not known yet, is not counted
+        (the wait then runs on, at most its time).
+        """
+        prefixes = set()
+        for topic, _ in self.node.get_topic_names_and_types():
+            for info in (self.node.get_publishers_info_by_topic(topic)
+                         + self.node.get_subscriptions_info_by_topic(topic)):
+                # an endpoint whose node is not known yet (its participant's node list, on
+                # ros_discovery_info, still on its way) does not count: the nodes must be known
+                if info.node_name not in ('sdbm_launch', '_NODE_NAME_UNKNOWN_'):
+                    prefixes.add(bytes(info.endpoint_gid[:12]))
+        return len(prefixes)
 
     def close(self) -> None:
         try:
