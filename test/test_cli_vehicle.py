@@ -35,6 +35,9 @@ def test_analyze_vehicle_measures_true_and_measured_speed(sdbm_cmd, tmp_path):
     for row in json.loads(r.stdout)['rows']:
         assert row['extension'] < 0.1, row  # within 10 % of the ideal stop
         assert max(x for x in row['slide_mean_s'] if x is not None) < 0.1  # near the peak
+        # the drop to leaves at 20 m: the leading wheel back in band as bag check measures it
+        assert 0.0 < row['recovery_s'] < 1.0 and row['not_recovered'] == 0, row
+        assert row['traction_share'] is None  # no driving
     fixed = tmp_path / 'fixed.yaml'  # the shipped loops with the paper's fixed references
     fixed.write_text(
         '/**/controller:\n  ros__parameters:\n'
@@ -62,6 +65,22 @@ def test_analyze_vehicle_measures_true_and_measured_speed(sdbm_cmd, tmp_path):
         tb = row['brake_on_patch_Nm']
         assert tb[3] > 1.5 * tb[0]  # the leading wheels clean the leaves for the trailing ones
         assert abs(row['slide_mean_s'][0] - 0.3) < 0.02  # the leading wheel holds s_R
+
+
+def test_analyze_vehicle_measures_the_traction_on_fig7(sdbm_cmd):
+    r = subprocess.run([sdbm_cmd, 'analyze', 'vehicle', '--scenario', 'fig7', '--json'],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    true, measured = json.loads(r.stdout)['rows']
+    for row in (true, measured):
+        # skid protection holds the traction near the rail's peak (issue #17: >= 0.9)
+        assert 0.9 <= row['traction_share'] <= 1.0, row
+        assert row['recovery_s'] is None  # no track, no drop
+    # fig7 brakes only below the cut-off: no settled slide-protection sample, no step figure
+    r = subprocess.run([sdbm_cmd, 'analyze', 'vehicle', '--scenario', 'fig7'],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert '| fig7 | true speed |' in r.stdout
 
 
 def test_analyze_vehicle_refuses_bad_input_in_one_line(sdbm_cmd, tmp_path):

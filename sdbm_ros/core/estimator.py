@@ -14,8 +14,10 @@ do:
   bounded to ``decel_max`` and ``accel_max``;
 * braking: no wheel turns faster than the vehicle moves, so the estimate is the prediction or
   the fastest wheel, whichever is higher; traction: the prediction or the slowest wheel,
-  whichever is lower.  When every wheel slides at once, the prediction carries the estimate
-  (corrected by the next wheel that rolls again);
+  whichever is lower, except while every wheel reads below ``v_resolved`` (a start from
+  standstill, before the encoders' first teeth): then the prediction alone, up to that
+  speed.  When every wheel slides at once, the prediction carries the estimate (corrected by
+  the next wheel that rolls again);
 * with a radar sample, a complementary correction pulls the estimate towards it at
   ``radar_gain`` [1/s];
 * a wheel that has been *free* for ``free_time`` (its brake and drive torque both below
@@ -100,9 +102,16 @@ class EstimatorParams:
     bias_gain: float = 0.5  # share of the measured prediction error taken per correction [-]
     bias_gap: float = 0.5  # s: corrections closer than this to the previous ones teach nothing
     bias_max: float = 0.5  # m/s^2: bound of the learned offset (0 = no learning)
+    #: m/s: driving, wheel speeds below this say nothing: from standstill an encoder of 100
+    #: teeth gives its first speed after about a tooth's travel (29 mm; 0.25 s on fig7's
+    #: start), and the estimate, held at the slowest wheel's 0 by the traction rule, stayed
+    #: 0.2 m/s behind the train for good: the skid protection read that as wheelspin and held
+    #: the drive at 3-8 % of the demand (measured: fig7 with measured speeds, traction 1 % of
+    #: the rail's peak).  Below it the prediction carries the estimate, at most up to it
+    v_resolved: float = 0.3
 
     def __post_init__(self) -> None:
-        for name in ('decel_max', 'accel_max', 'v_reg', 'free_time', 'bias_gap'):
+        for name in ('decel_max', 'accel_max', 'v_reg', 'free_time', 'bias_gap', 'v_resolved'):
             val = getattr(self, name)
             if not (math.isfinite(val) and val > 0):
                 raise ConfigError(f'estimator: {name} must be a number > 0, got {val!r}')
@@ -220,6 +229,10 @@ def estimator_step(
             pred = lo if demand <= 0.0 else hi  # the bound alone
         if demand <= 0.0:
             v = min(max(pred, max(ws)), hi)  # braking: no wheel is faster than the vehicle
+        elif max(ws) < p.v_resolved:
+            # traction from (near) standstill: no wheel speed is resolved yet; the prediction
+            # alone, up to the speed the wheels would resolve
+            v = max(min(pred, p.v_resolved), lo)
         else:
             v = max(min(pred, min(ws)), lo)  # traction: no wheel is slower than the vehicle
         # a free wheel rolls at the vehicle's speed: it pulls from both sides, once it has

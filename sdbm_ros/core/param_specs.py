@@ -832,6 +832,12 @@ NODE_PARAMS['estimator'] = [
         'mille gradient)', 'm/s^2', 0.0, 5.0,
     ),
     ParamSpec(
+        'estimator.v_resolved', 0.3,
+        'driving: while every wheel reads below this (a start from standstill, before the '
+        "encoders' first teeth) the prediction alone carries the reference speed, up to it",
+        'm/s', 0.01, 5.0,
+    ),
+    ParamSpec(
         'radar',
         False,
         'the vehicle has a radar (/vehicle/vehicle/sensor/radar): take it in (with lockstep: '

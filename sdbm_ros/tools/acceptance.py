@@ -107,14 +107,14 @@ def _scenario(name: str, v_kmh: float, demand: float, segments, out: Path):
 def judge(row: dict) -> list[tuple[str, str, bool]]:
     """[(criterion, value text, passed)] of one run."""
     u = row['utilisation']
+    step = row['brake_ref_step_p99_Nm']  # None: no settled slide-protection sample, no step
     return [
         ('no lock-up', str(row['lockups']), row['lockups'] == 0),
         (f'adhesion utilisation >= {LIMITS["min_utilisation"]}',
          '-' if u is None else f'{u:.3f}', u is not None and u >= LIMITS['min_utilisation']),
         ('no release lockout', str(row['release_lockouts']), row['release_lockouts'] == 0),
         (f'brake reference p99 step <= {LIMITS["max_step_p99_Nm"]:g} N m',
-         f'{row["brake_ref_step_p99_Nm"]:.0f}',
-         row['brake_ref_step_p99_Nm'] <= LIMITS['max_step_p99_Nm']),
+         _f(step, '.0f'), step is None or step <= LIMITS['max_step_p99_Nm']),
         (f'mode changes <= {LIMITS["max_mode_changes"]}', str(row['mode_changes_max']),
          row['mode_changes_max'] <= LIMITS['max_mode_changes']),
     ]
@@ -221,7 +221,8 @@ def cmd_acceptance(args) -> int:
         lines.append(
             f'| {r["run"]} | {r["what"]} | {r["v0_kmh"]:g} | {r["demand_Nm"]:g} | '
             f'{_f(r["stop_m"], ".1f")} | {r["ideal_m"]:.1f} | {_f(r["utilisation"], ".3f")} | '
-            f'{r["lockups"]} | {r["release_lockouts"]} | {r["brake_ref_step_p99_Nm"]:.0f} | '
+            f'{r["lockups"]} | {r["release_lockouts"]} | '
+            f'{_f(r["brake_ref_step_p99_Nm"], ".0f")} | '
             f'{r["mode_changes_max"]} | {"pass" if not fails else "FAIL: " + "; ".join(fails)} |'
         )
     lines.append('')

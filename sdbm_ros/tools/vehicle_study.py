@@ -106,9 +106,13 @@ def measures(sc, trs, setup) -> dict:
 
     Stop and ideal stop from brake onset, their ratio (the adhesion utilisation), lock-ups,
     release lockouts, the brake reference's p99 step in slide protection, mode changes, the
-    creepage held and the estimator's error.
+    creepage held, the estimator's error, the time back in band after each sudden drop (as
+    ``bag check`` measures it) and the traction force over the rail's peak in skid protection
+    (as the Monte Carlo does).
     """
-    from ..core.track import stop_and_ideal
+    from ..bag.check import _drop_recovery, Criteria
+    from ..core.montecarlo import _peaks, _settled
+    from ..core.track import stop_and_ideal, Track
 
     p = setup.controller
     lead = trs[0]
@@ -125,8 +129,13 @@ def measures(sc, trs, setup) -> dict:
         'estimator_max_error_mps': None,
         'lockups': 0,
         'release_lockouts': 0,
-        'brake_ref_step_p99_Nm': 0.0,
+        'brake_ref_step_p99_Nm': None,
+        'recovery_s': None,  # the slowest wheel's time back in band after a sudden drop
+        'not_recovered': 0,  # drops a wheel met and did not recover from
+        'traction_share': None,  # the lowest wheel's traction / rail peak in skid protection
     }
+    crit = Criteria()
+    settle = int(round(crit.settle / p.Ts))
     patch = _patch(sc)
     for tr in trs:
         above = (tr.demand < 0) & (tr.v > p.v_cutoff)
@@ -142,8 +151,19 @@ def measures(sc, trs, setup) -> dict:
         if both.any():
             step = np.abs(np.diff(tr.T_B_ref))[both]
             out['brake_ref_step_p99_Nm'] = max(
-                out['brake_ref_step_p99_Nm'], float(np.percentile(step, 99))
+                out['brake_ref_step_p99_Nm'] or 0.0, float(np.percentile(step, 99))
             )
+        if isinstance(sc.track, Track):
+            for d in _drop_recovery(sc.track, tr.x, tr.t, tr.s, tr.v, tr.demand < 0, tr.s_ref,
+                                    crit):
+                if d['recovery_s'] is not None:
+                    out['recovery_s'] = max(out['recovery_s'] or 0.0, d['recovery_s'])
+                elif not d['not_needed']:
+                    out['not_recovered'] += 1
+        sk = _settled(tr.mode == 'skid_protection', settle)
+        if sk.any() and sc.track is None:
+            share = float(np.mean(tr.f_x[sk] / _peaks(tr.v[sk], sc.creep, -1.0)))
+            out['traction_share'] = min(out['traction_share'] or 1e9, share)
         sl = (tr.mode == 'slide_protection') & (tr.v > 2.0)
         out['slide_mean_s'].append(float(tr.s[sl].mean()) if sl.any() else None)
         m = tr.mode[chk == 0]
@@ -155,6 +175,12 @@ def measures(sc, trs, setup) -> dict:
         sel = braking & (lead.v > p.v_cutoff)
         out['estimator_max_error_mps'] = float(np.max(np.abs(lead.v_est[sel] - lead.v[sel])))
     return out
+
+
+def _recovery(r) -> str:
+    """Return the time back in band after a drop, and how many drops were not recovered."""
+    txt = '-' if r['recovery_s'] is None else f'{r["recovery_s"]:.2f}'
+    return txt + (f' ({r["not_recovered"]} not recovered)' if r['not_recovered'] else '')
 
 
 def param_files(params: str | None) -> list:
@@ -207,16 +233,18 @@ def cmd_vehicle(args) -> int:
         f'| scenario ({n} SDBMs) | controllers read | stop [m] | ideal stop [m] | extension | '
         'lock-ups | brake ref. p99 step [N m] | '
         'estimator max error [m/s] | s in slide protection, wheel 1..n | mode changes (max) | '
+        'back within 0.05 of s_R after a drop [s] | traction / rail peak in skid protection | '
         'brake torque on the low-adhesion stretch, wheel 1..n [N m] |'
     )
-    print('|---|---|---|---|---|---|---|---|---|---|---|')
+    print('|---|---|---|---|---|---|---|---|---|---|---|---|---|')
     for r in rows:
         print(
             f'| {r["scenario"]} | {r["speed"]} | {f(r["stop_m"], ".1f")} | '
             f'{r["ideal_m"]:.1f} | {f(r["extension"] and 100 * r["extension"], "+.1f")} % | '
-            f'{r["lockups"]} | {r["brake_ref_step_p99_Nm"]:.0f} | '
+            f'{r["lockups"]} | {f(r["brake_ref_step_p99_Nm"], ".0f")} | '
             f'{f(r["estimator_max_error_mps"], ".3f")} | '
             f'{" / ".join(f(x, ".3f") for x in r["slide_mean_s"])} | {r["mode_changes_max"]} | '
+            f'{_recovery(r)} | {f(r["traction_share"], ".3f")} | '
             f'{" / ".join(f(x, ".0f") for x in r["brake_on_patch_Nm"])} |'
         )
     return 0

@@ -213,3 +213,28 @@ def test_without_the_step_bound_that_episode_would_have_taken_the_whole_bound(mo
 
     monkeypatch.setattr(est, 'BIAS_STEP_MAX', 100.0)
     assert _episode_after_a_short_quiet_spell() == -P.bias_max
+
+
+def _start(p):
+    """Start from standstill: 4 x 4000 N m of drive; the encoders read ~0 for 0.25 s."""
+    a = 4 * 4000.0 / (VP.R * VP.k * VP.M) / (1.0 + (VP.lam - 1.0) / VP.k)  # eqs. (1), (2), (9)
+
+    def wheels(k, vt):
+        return [0.002 if k * DT < 0.25 else vt] * 4  # their noise, then rolling with the train
+
+    return a, _run(0.0, 160, wheels, lambda k: [(4000.0, 0.0)] * 4, p=p, demand=4000.0,
+                   v_true=lambda k: a * k * DT)
+
+
+def test_a_start_from_standstill_is_carried_by_the_prediction_until_the_wheels_resolve():
+    a, est = _start(P)
+    vt = a * 159 * DT
+    assert vt > 0.5  # premise: the train is well past the encoders' resolution
+    assert abs(est[-1].v_ref - vt) < 0.02
+    assert max(e.v_ref for e in est[:50]) <= P.v_resolved  # the prediction alone, up to it
+
+
+def test_without_it_the_estimate_stays_behind_the_train_for_good():
+    a, est = _start(replace(P, v_resolved=0.001))
+    vt = a * 159 * DT
+    assert vt - est[-1].v_ref > 0.2  # the 0 of the unresolved wheels held it back
