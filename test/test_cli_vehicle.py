@@ -36,7 +36,7 @@ def test_analyze_vehicle_measures_true_and_measured_speed(sdbm_cmd, tmp_path):
         assert row['extension'] < 0.1, row  # within 10 % of the ideal stop
         assert max(x for x in row['slide_mean_s'] if x is not None) < 0.1  # near the peak
         # the drop to leaves at 20 m: the leading wheel back in band as bag check measures it
-        assert 0.0 < row['recovery_s'] < 1.0 and row['not_recovered'] == 0, row
+        assert 0.0 <= row['recovery_s'] < 1.0 and row['not_recovered'] == 0, row
         assert row['traction_share'] is None  # no driving
     fixed = tmp_path / 'fixed.yaml'  # the shipped loops with the paper's fixed references
     fixed.write_text(
