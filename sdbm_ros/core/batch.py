@@ -41,8 +41,7 @@ from .controller import ControllerState
 #: the functions a lane runs, compiled together (each module's kernels)
 KERNELS = (
     creep.creep_force_partials,
-    vehicle.creepage, vehicle.wheel_kinematics, vehicle._wheel, vehicle._rhs_wheels,
-    vehicle._dot_over, vehicle._solve, vehicle.advance_wheels, vehicle._rhs_wheel,
+    vehicle.creepage, vehicle.wheel_kinematics, vehicle._wheel, vehicle._rhs_wheel,
     vehicle.advance_wheel,
     actuators.clip_reference, actuators.lag_step,
     adhesion.seek_reference, adhesion.seek_step, adhesion.force_estimate,
@@ -156,20 +155,12 @@ def _compile():
         if _compiled is not None:
             return _compiled
         import numba
-        from numba.extending import overload, register_jitable
+        from numba.extending import register_jitable
 
         for f in KERNELS:
             if not getattr(f, '_sdbm_jitable', False):
                 register_jitable(f)
                 f._sdbm_jitable = True
-        if not getattr(vehicle.new_work, '_sdbm_jitable', False):
-            rows = vehicle.WORK_ROWS
-
-            @overload(vehicle.new_work)
-            def _new_work(m):  # compiled: one 2-D array (Python: a list of lists)
-                return lambda m: np.zeros((rows, m))
-
-            vehicle.new_work._sdbm_jitable = True
         # numba's cache folder for this dispatcher only (it reads the setting when the cache
         # is set up): one named after the sources, never a stale one
         d = cache_dir()

@@ -439,8 +439,6 @@ WORK_ROWS = 20
 def new_work(m: int):
     """
     Return a work array for :func:`advance_wheels`: rows of ``m`` zeros.
-
-    Compiled it is a 2-D array (:mod:`sdbm_ros.core.batch` overloads this function).
     """
     return [[0.0] * m for _ in range(WORK_ROWS)]
 
