@@ -646,12 +646,17 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
     res['scenario_status'] = (
         str(st_ser.cols['status'][-1]) if st_ser is not None and st_ser.t.size else None
     )
-    # where the scenario ended (the status' receive time mapped to sample time), and what was
-    # recorded after
-    # it (a wall-time plant ticks on until the launch stops; in simulated time each SDBM's clock
-    # stops there)
+    # where the scenario ended (the driver's report of the sample it finished at; bags before
+    # 0.10: the status' receive time mapped to sample time), and what was recorded after it (a
+    # wall-time plant ticks on until the launch stops; in simulated time each SDBM's clock stops
+    # there)
     end = None
-    if res['scenario_status'] == 'finished':
+    drv = run.health.get('driver')
+    fin_ns = [r[3].get('finished_stamp_ns') for r in drv.reports] if drv is not None else []
+    fin_ns = [x for x in fin_ns if isinstance(x, float) and x > 0]
+    if res['scenario_status'] == 'finished' and fin_ns:
+        end = fin_ns[0] / 1e9  # the stamp of the sample the driver finished at (since 0.10)
+    elif res['scenario_status'] == 'finished':
         fin = st_ser.log_t[np.asarray(st_ser.cols['status']) == 'finished']
         ref = run.series.get('wheel/creep')
         if fin.size and ref is not None and ref.log_t.size > 1:
@@ -667,6 +672,14 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
             '(the train at standstill, brake applied)',
         }
     )
+    if res['scenario_status'] == 'interrupted' and t.size:
+        # the driver stopped before its scenario's end (Ctrl-C, SIGTERM, --duration): where,
+        # on the scenario's clock (its final report; else the recording's span)
+        drv = run.health.get('driver')
+        t_sc = drv.last.get('scenario_t') if drv is not None else None
+        if not isinstance(t_sc, float) or not np.isfinite(t_sc):
+            t_sc = float(t[-1]) - float(t[0])
+        res['scenario_status'] = f'interrupted at scenario t = {t_sc:.2f} s'
     res['faults'] = {name: h.episodes() for name, h in sorted(run.health.items()) if h.episodes()}
     res['verdicts'] = _verdicts(res, crit)
     return res

@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .writer import BagWriter, typestore
+from ..core.controller import MODES
 from ..core.interface import PARAMETER_EVENT, PARAMETERS, TOPICS
 
 
@@ -134,7 +135,10 @@ def trace_to_bag(
             if trace.s_ref is not None:
                 msgs['controller/reference'] = Vector3Stamped(
                     header=hdr,
-                    vector=Vector3(x=float(trace.s_ref[i]), y=float(trace.v_s_ref[i]), z=0.0),
+                    vector=Vector3(
+                        x=float(trace.s_ref[i]), y=float(trace.v_s_ref[i]),
+                        z=float(MODES.index(str(trace.mode[i])) + 1),  # the mode's number
+                    ),
                 )
             for rel, m in msgs.items():
                 w.write(f'{ns}/{rel}', ts.serialize_cdr(m, topics[rel]), ns_t)

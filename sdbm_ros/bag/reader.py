@@ -353,11 +353,25 @@ def _map_mode_time(run: SdbmRun) -> None:
     """
     Give the (unstamped) mode samples the controller's sample time.
 
-    The controller publishes its mode in the same tick as the stamped torque
-    references, so their receive times map receive time -> sample time; in
-    wall time this is nearly the identity, in sim time it recovers the
-    simulated time.
+    Since 0.10 the mode is also on ``controller/reference``, stamped (``mode_no``): its
+    changes are the mode's samples, on the plant's timeline, so identical SDBMs change mode at
+    identical times.  Older bags: the controller publishes its mode in the same tick as the
+    stamped torque references, so their receive times map receive time -> sample time; in
+    wall time this is nearly the identity, in sim time it recovers the simulated time.
     """
+    ref = run.series.get('controller/reference')
+    no = ref.cols.get('mode_no') if ref is not None else None
+    if no is not None and no.size and np.all(no >= 1):
+        from ..core.controller import MODES
+
+        order = np.argsort(ref.t, kind='stable')
+        t, k = ref.t[order], np.clip(np.rint(no[order]).astype(int) - 1, 0, len(MODES) - 1)
+        at = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
+        run.series['controller/mode'] = Series(
+            t=t[at], cols={'mode': np.array([MODES[j] for j in k[at]])},
+            log_t=ref.log_t[order][at],
+        )
+        return
     if 'controller/mode' not in run.series:
         return
     ref = next(

@@ -435,6 +435,10 @@ class ControllerParams:
     #: vehicle's speed and the estimator's reference speed (the fastest wheel) is corrected.
     #: When every wheel slides at once the reference speed is not observable: on a downhill
     #: gradient the estimate followed the sliding wheels to 0 while the train ran at 80 km/h.
+    #: A check that found the reference speed right (corrected by at most CHECK_RIGHT) doubles
+    #: the time to the next one, up to CHECK_BACKOFF times this period; one that corrected it
+    #: brings the period back (each check costs its wheel half a second of braking: measured,
+    #: 3-4 % of a low-adhesion stop with measured speeds).
     #: 0 = off (the default with the plant's true speed)
     check_period: float = 0.0
     check_time: float = 0.45
@@ -515,6 +519,18 @@ class ControllerState(NamedTuple):
     brake_prev: float = 0.0  # N m: the brake reference of the last sample
     ramp: bool = False  # the brake ramps to the full demand at the cut-off
     check_hold: float = 0.0  # N m: the brake reference when the latest check's release began
+    #: the check's period now [s] (0: ``check_period``): it doubles after a check that found
+    #: the reference speed right (:data:`CHECK_RIGHT`), up to ``CHECK_BACKOFF`` times the
+    #: configured period, and returns to the configured one after a check that corrected it
+    check_every: float = 0.0
+    #: the reference speed at the latest release's start [m/s], its rate then [m/s^2], and
+    #: the clock then [s]: what the speed would have been without the check's correction
+    check_v0: float = math.nan
+    check_a0: float = 0.0
+    check_t0: float = 0.0
+    #: the reference speed of the last sample [m/s] and its rate low-passed (RATE_TAU) [m/s^2]
+    v_last: float = math.nan
+    v_rate: float = 0.0
 
     @property
     def mode(self) -> str:
@@ -553,6 +569,15 @@ PROTECTING = 0.98
 #: of 500 N m at the tooth rate the last 0.35 s before the cut-off, the wheel never sliding);
 #: 0.05 m/s is 5 % creepage at 1 m/s, 0.1 % at 50 m/s; this package's number
 ENGAGE_V_S_MIN = 0.05
+
+#: a reference-speed check that corrected the reference speed by at most this much [m/s]
+#: found it right, and the next one comes after twice the period, up to CHECK_BACKOFF times
+#: ``check_period``; this package's numbers
+CHECK_RIGHT = 0.1
+CHECK_BACKOFF = 2.0
+
+#: the low-pass of the reference speed's rate the check's correction is measured against [s]
+RATE_TAU = 0.5
 
 #: below this speed [m/s] (9 km/h) the brake returns from a reference-speed check on the
 #: cut-off's ramp (LOW_SPEED_RAMP_S to the demand), not in a step: the loop's step back to the
@@ -669,11 +694,32 @@ def controller_step(
     checking = p.check_period > 0 and seek_on and brake_dem > 0.0 and (
         st.wsp.limiting or st.mode_id == M_SPEED_CHECK
     )
+    every = st.check_every if st.check_every > 0.0 else p.check_period
     clock = st.check_clock + Ts if checking else st.check_clock
-    phase = clock % p.check_period if p.check_period > 0 else 0.0
-    release = checking and phase >= p.check_period - p.check_time
+    # the reference speed's rate, low-passed, outside the releases (what it would have done
+    # without a check's correction)
+    v_rate = st.v_rate
+    if ok and math.isfinite(st.v_last) and st.mode_id != M_SPEED_CHECK:
+        v_rate += min(Ts / RATE_TAU, 1.0) * ((v - st.v_last) / Ts - v_rate)
+    check_v0, check_a0, check_t0 = st.check_v0, st.check_a0, st.check_t0
+    if p.check_period > 0 and clock >= every:
+        # a check's release has ended: the correction it brought says when to check next
+        # (a reference speed that was right needs checking less often; doubling the period
+        # halves the checks' cost to the stop)
+        ended = every
+        if math.isfinite(check_v0) and ok:
+            corr = v - (check_v0 + check_a0 * (clock - check_t0))
+            if abs(corr) <= CHECK_RIGHT:
+                every = min(2.0 * every, CHECK_BACKOFF * p.check_period)
+            else:
+                every = p.check_period
+        clock -= ended
+        check_v0 = math.nan
+    release = checking and clock >= every - p.check_time
+    if release and st.mode_id != M_SPEED_CHECK:
+        check_v0, check_a0, check_t0 = v, v_rate, clock
     # the seeking law learns nothing from a release and the wheel's return (one check time)
-    quiet = p.check_period > 0 and (release or phase < p.check_time)
+    quiet = p.check_period > 0 and (release or clock < p.check_time)
     # with seeking, s_ref and |v_s_ref| are the highest references it may choose
     # (conditions are computed before the calls: the batch engine's compiler takes no control
     # flow inside a call's keyword arguments)
@@ -774,6 +820,7 @@ def controller_step(
     omega_keep = omega if math.isfinite(omega) else math.nan
     s_keep = s if ok else math.nan
     v_s_keep = v_s if ok else math.nan
+    v_last = v if ok else math.nan
     return (
         ControllerOutput(T_D_ref=T_D, T_B_ref=T_B, mode_id=mode, s_ref=s_R, v_s_ref=v_s_R),
         ControllerState(
@@ -797,5 +844,11 @@ def controller_step(
             brake_prev=T_B,
             ramp=ramp,
             check_hold=hold,
+            check_every=every,
+            check_v0=check_v0,
+            check_a0=check_a0,
+            check_t0=check_t0,
+            v_last=v_last,
+            v_rate=v_rate,
         ),
     )

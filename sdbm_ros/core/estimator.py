@@ -12,12 +12,15 @@ do:
   spinning the wheels, from eqs. (1)-(2) and (9) summed over the n SDBMs,
   dv/dt = -(sum (T_B,i - T_D,i) / (R k M)) - ((lambda - 1) / (n k)) sum R domega_i/dt,
   bounded to ``decel_max`` and ``accel_max``;
-* braking: no wheel turns faster than the vehicle moves, so the estimate is the prediction or
-  the fastest wheel, whichever is higher; traction: the prediction or the slowest wheel,
-  whichever is lower, except while every wheel reads below ``v_resolved`` (a start from
-  standstill, before the encoders' first teeth): then the prediction alone, up to that
-  speed.  When every wheel slides at once, the prediction carries the estimate (corrected by
-  the next wheel that rolls again);
+* braking: no braked wheel turns faster than the vehicle moves, so the estimate is the
+  prediction or the fastest wheel, whichever is higher; traction: the prediction or the
+  slowest wheel, whichever is lower, except while every wheel reads below ``v_resolved`` (a
+  start from standstill, where the encoders' teeth are samples apart and a period
+  measurement reads the speed of half a tooth's travel ago): then the prediction alone, up
+  to that speed.  Only wheels whose torque agrees with the demand bound it: a wheel whose
+  drive still beats its brake by ``free_torque`` when braking begins runs ahead of the train
+  (and mirrored when driving).  When every wheel slides at once, the prediction carries the
+  estimate (corrected by the next wheel that rolls again);
 * with a radar sample, a complementary correction pulls the estimate towards it at
   ``radar_gain`` [1/s];
 * a wheel that has been *free* for ``free_time`` (its brake and drive torque both below
@@ -102,13 +105,17 @@ class EstimatorParams:
     bias_gain: float = 0.5  # share of the measured prediction error taken per correction [-]
     bias_gap: float = 0.5  # s: corrections closer than this to the previous ones teach nothing
     bias_max: float = 0.5  # m/s^2: bound of the learned offset (0 = no learning)
-    #: m/s: driving, wheel speeds below this say nothing: from standstill an encoder of 100
-    #: teeth gives its first speed after about a tooth's travel (29 mm; 0.25 s on fig7's
+    #: m/s: driving, wheel speeds below this say too little: from standstill an encoder of
+    #: 100 teeth gives its first speed after about a tooth's travel (29 mm; 0.25 s on fig7's
     #: start), and the estimate, held at the slowest wheel's 0 by the traction rule, stayed
     #: 0.2 m/s behind the train for good: the skid protection read that as wheelspin and held
     #: the drive at 3-8 % of the demand (measured: fig7 with measured speeds, traction 1 % of
-    #: the rail's peak).  Below it the prediction carries the estimate, at most up to it
-    v_resolved: float = 0.3
+    #: the rail's peak).  Past the first teeth a period measurement reads the speed of half a
+    #: tooth ago: at 1 m/s/s, 0.05 m/s behind at 0.3 m/s, 0.02 m/s at 1 m/s, and nothing lifts
+    #: a low estimate in traction (measured with 0.3 m/s here: 0.15 m/s behind the train on
+    #: fig7 for good, the traction at 0.47 of the rail's peak with 0.02 rad/s of encoder
+    #: noise; with 1 m/s, 0.96).  Below it the prediction carries the estimate, at most up to it
+    v_resolved: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ('decel_max', 'accel_max', 'v_reg', 'free_time', 'bias_gap', 'v_resolved'):
@@ -227,14 +234,27 @@ def estimator_step(
             pred = min(max(pred + (dt * bias if protecting else 0.0), lo), hi)
         else:
             pred = lo if demand <= 0.0 else hi  # the bound alone
-        if demand <= 0.0:
-            v = min(max(pred, max(ws)), hi)  # braking: no wheel is faster than the vehicle
-        elif max(ws) < p.v_resolved:
+        # the bounds come from the wheels whose torque agrees with the demand: a wheel still
+        # driven when the demand turns to braking runs ahead of the train until its creep
+        # reverses (measured on fig6: the estimate rose to the spinning wheels, 0.1 m/s above
+        # the train, and stayed there through the braking), and mirrored
+        if torques is not None:
+            if demand <= 0.0:
+                agree = [w for w, (td, tb) in zip(ws, torques) if td - tb < p.free_torque]
+            else:
+                agree = [w for w, (td, tb) in zip(ws, torques) if tb - td < p.free_torque]
+        else:
+            agree = ws
+        if not agree:
+            v = pred  # no wheel bounds the vehicle's speed yet
+        elif demand <= 0.0:
+            v = min(max(pred, max(agree)), hi)  # braking: no wheel is faster than the vehicle
+        elif max(agree) < p.v_resolved:
             # traction from (near) standstill: no wheel speed is resolved yet; the prediction
             # alone, up to the speed the wheels would resolve
             v = max(min(pred, p.v_resolved), lo)
         else:
-            v = max(min(pred, min(ws)), lo)  # traction: no wheel is slower than the vehicle
+            v = max(min(pred, min(agree)), lo)  # traction: no wheel is slower than the vehicle
         # a free wheel rolls at the vehicle's speed: it pulls from both sides, once it has
         # settled: its rate ((fast - slow) / 30 ms) is the prediction's within free_rate (a
         # wheel spinning up from a slide, or still falling, does not roll with the train; on a

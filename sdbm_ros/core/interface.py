@@ -166,6 +166,13 @@ TOPICS: tuple[Topic, ...] = (
             Field(
                 'v_s_R', 'vector.y', 'm/s', 'creep velocity reference v_s,R the drive loop used'
             ),
+            Field(
+                'mode_no', 'vector.z', '-',
+                "the controller's mode at this sample, stamped: its number in the mode table "
+                'from 1 (1 idle, 2 traction, 3 skid_protection, 4 braking, 5 slide_protection, '
+                '6 low_speed, 7 release_lockout, 8 speed_check, 9 fault; 0: not recorded, bags '
+                'before 0.10)',
+            ),
         ),
         'controller',
         True,
@@ -210,7 +217,12 @@ TOPICS: tuple[Topic, ...] = (
     Topic(
         'driver/status',
         STRING,
-        (Field('status', 'data', '', 'waiting, running or finished'),),
+        (
+            Field(
+                'status', 'data', '',
+                'waiting, running, finished or interrupted (stopped before its end)',
+            ),
+        ),
         'driver',
         False,
         required=False,

@@ -832,9 +832,10 @@ NODE_PARAMS['estimator'] = [
         'mille gradient)', 'm/s^2', 0.0, 5.0,
     ),
     ParamSpec(
-        'estimator.v_resolved', 0.3,
-        'driving: while every wheel reads below this (a start from standstill, before the '
-        "encoders' first teeth) the prediction alone carries the reference speed, up to it",
+        'estimator.v_resolved', 1.0,
+        'driving: while every wheel reads below this (a start from standstill, where the '
+        "encoders' teeth are samples apart and their speeds lag the train) the prediction "
+        'alone carries the reference speed, up to it',
         'm/s', 0.01, 5.0,
     ),
     ParamSpec(

@@ -437,9 +437,7 @@ WORK_ROWS = 20
 
 
 def new_work(m: int):
-    """
-    Return a work array for :func:`advance_wheels`: rows of ``m`` zeros.
-    """
+    """Return a work array for :func:`advance_wheels`: rows of ``m`` zeros."""
     return [[0.0] * m for _ in range(WORK_ROWS)]
 
 

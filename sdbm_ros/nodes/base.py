@@ -142,6 +142,10 @@ def set_stamp(msg, ns: int) -> None:
 FAILED = []  # (node name, traceback) of callbacks that raised; run() exits 1 then
 
 
+#: how long a stopping process waits for its nodes' final /diagnostics to be acknowledged [s]
+FINAL_ACK_S = 0.3
+
+
 def guarded(fn):
     """
     Wrap a callback: quiet when the context is already shut down, fatal otherwise.
@@ -231,19 +235,16 @@ class SdbmNode(Node):
         # simulated time: the lockstep (the plant as the clock master publishes the clock and is in
         # it too)
         self.lockstep = bool(self._vals.get('lockstep', self._vals.get('publish_clock', False)))
-        if self.get_parameter('use_sim_time').value and not self.lockstep:
-            # the graph's simulated time is the plant's own clock, computed tick by tick
-            # (lockstep); the
-            # wall-time graph checks stamps and watchdogs against the system clock: an external
-            # /clock
-            # would make every input look stale or skewed, and a plant that is not the clock never
-            # ticks
-            raise ConfigError(
-                f'{self.get_fully_qualified_name()}: use_sim_time is true but the node is not in '
-                'the lockstep: '
-                "simulated time is the plant's own clock (plant publish_clock: true, every other "
-                'node '
-                'lockstep: true, as `sdbm launch` sets them); an external /clock is not supported'
+        # an external /clock (use_sim_time without the lockstep: `ros2 bag play --clock`, a
+        # simulator's or a HIL rig's clock): the nodes follow it as any ROS node does.  The plant
+        # ticks on it (its timer is on the node's clock), the stamps are on it and the inputs'
+        # skew is checked against it; the watchdogs stay on the steady clock (an input silent
+        # for its timeout in real time is a fault, whatever the clock says: a paused clock
+        # brakes)
+        self.external_clock = bool(self.get_parameter('use_sim_time').value) and not self.lockstep
+        if self.external_clock:
+            self.get_logger().info(
+                'use_sim_time without the lockstep: following an external /clock'
             )
         self.skew_ns = int(self._vals.get('max_stamp_skew', 0.5) * 1e9)
         self.stats = TimingStats(self.period_ns)
@@ -251,6 +252,7 @@ class SdbmNode(Node):
         self.faults: dict[str, str] = {}  # active fault -> reason (diagnostics, WARN logs)
         self._warned: dict[str, int] = {}
         self._diag = None
+        self._final = False  # the report at shutdown says so ('final': 1)
         self._diag_t = time.monotonic_ns()
         self._diag_ticks = 0
         self.k_next = 0  # lockstep: the next tick to compute
@@ -265,8 +267,10 @@ class SdbmNode(Node):
         self._publish_parameters(first=True)
 
     def node_time_ns(self) -> int:
-        """Return the node's time: the next tick (lockstep), else the system clock."""
-        return self.k_next * self.period_ns if self.lockstep else time.time_ns()
+        """Return the node's time: the next tick (lockstep), the external clock or the system's."""
+        if self.lockstep:
+            return self.k_next * self.period_ns
+        return self.get_clock().now().nanoseconds if self.external_clock else time.time_ns()
 
     def _publish_parameters(self, first: bool = False) -> None:
         """
@@ -407,7 +411,9 @@ class SdbmNode(Node):
         # the node's clock in wall time is the system clock (ROS time without use_sim_time):
         # time.time_ns
         # is the same reading without rclpy's Time object (a tenth of this callback's cost)
-        now_ns = time.time_ns
+        clock = self.get_clock()
+        # the node's clock follows /clock: read it
+        now_ns = (lambda: clock.now().nanoseconds) if self.external_clock else time.time_ns
 
         def cb(data, self=self):
             try:
@@ -475,6 +481,29 @@ class SdbmNode(Node):
         """Node-specific figures for /diagnostics (override)."""
         return {}
 
+    def final_report(self) -> None:
+        """
+        Publish the last /diagnostics, at shutdown (``final``: 1).
+
+        The launcher's summary and the bag then hold the node's final counts, not those of the
+        last periodic report, up to a second old.
+        """
+        if self._diag is not None:
+            self._final = True
+            self._publish_diagnostics()
+
+    def final_acked(self, timeout: float) -> None:
+        """Wait up to ``timeout`` [s] until the final report is acknowledged (best effort)."""
+        if self._diag is None or timeout <= 0:
+            return
+        from rclpy.duration import Duration
+
+        try:
+            # delivered before the node goes (a writer deleted at once can drop what it sent)
+            self._diag.wait_for_all_acked(Duration(seconds=timeout))
+        except Exception:  # noqa: BLE001 - the context is going: the report is best effort
+            pass
+
     def create_publisher(self, *args, **kwargs):
         """Create a publisher (registered for in-process delivery in a composed process)."""
         pub = super().create_publisher(*args, **kwargs)
@@ -499,6 +528,8 @@ class SdbmNode(Node):
             vals[f'{name}.age_ms'] = float('nan') if age is None else age / 1e6
             vals[f'{name}.rejected'] = slot.n_rejected
         vals.update(self.diagnostic_values())
+        if self._final:
+            vals['final'] = 1
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         st = DiagnosticStatus()
@@ -651,6 +682,16 @@ def run(
             traceback.print_exc()
             rc = 1
     finally:
+        if stopping:
+            # the final counts, while the context is up (a signal only set a flag): every
+            # node's report first, then one wait for their delivery, FINAL_ACK_S in all (a
+            # vehicle's process has 22 nodes, and its shutdown watchdog allows 3 s)
+            finals = [n for n in nodes if hasattr(n, 'final_report')]
+            for n in finals:
+                n.final_report()
+            deadline = time.monotonic() + FINAL_ACK_S
+            for n in finals:
+                n.final_acked(deadline - time.monotonic())
         for n in nodes:
             try:
                 # the recorder closes its bag here: nothing below may cut that short

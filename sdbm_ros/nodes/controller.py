@@ -27,9 +27,12 @@ import time
 
 from .base import PERIODIC_PUB_QOS, run, SdbmNode, STATE_QOS
 from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped
-from ..core.controller import check_offset, controller_step, ControllerState
+from ..core.controller import check_offset, controller_step, ControllerState, MODES
 from ..core.interface import pack_string, StampedCodec, VECTOR3, WRENCH
 from ..core.param_specs import controller_from
+
+#: the mode's number on ``controller/reference`` (docs/interface.md): its place in MODES from 1
+MODE_NO = {m: float(i + 1) for i, m in enumerate(MODES)}
 
 # slot bounds: only non-finite is rejected there; plausibility is the core's (a fault, not a drop)
 BIG = 1e12
@@ -240,7 +243,9 @@ class ControllerNode(SdbmNode):
             # a rejected demand is a fault (not a stale value) once no good demand came for two
             # periods: a broken driver is caught within 10 ms, while junk from another sender
             # beside a driver that keeps sending good demands every period changes nothing
-            bad = self.demand_bad and dslot.age_ns(t0) > 2 * self.period_ns
+            # (a rejected sample before any good one: no age yet; the controller still idles)
+            age = dslot.age_ns(t0)
+            bad = self.demand_bad and (age is None or age > 2 * self.period_ns)
             ok = not have or (not bad and dslot.fresh(t0, demand_ns))
         else:
             value, ok = demand
@@ -267,7 +272,8 @@ class ControllerNode(SdbmNode):
         self.emit(self.pub_d, self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_D, 0.0)))
         self.emit(self.pub_b, self._codec.pack(t_ns, (0.0, 0.0, 0.0, 0.0, T_B, 0.0)))
         if math.isfinite(s_R):  # the references the loops used (nan before the first sample)
-            self.emit(self.pub_ref, self._vec.pack(t_ns, (s_R, v_s_R, 0.0)))
+            # with the mode, stamped on the plant's timeline (controller/mode is a String)
+            self.emit(self.pub_ref, self._vec.pack(t_ns, (s_R, v_s_R, MODE_NO[mode])))
         if mode != self._last_mode:
             self.pub_mode.publish(pack_string(mode))  # state: latched, not re-sent
             self.mode_changes += 1

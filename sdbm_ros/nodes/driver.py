@@ -8,7 +8,8 @@ Wall time: waits until the loop is connected (every hop of the loop has its
 publisher and subscriber on the graph) and the plant ticks, then starts the
 scenario clock.  Lockstep (simulated time):
 the scenario starts at t = 0 of the simulated clock.  Publishes
-``driver/status`` (``waiting``, ``running``, ``finished``; on change, latched)
+``driver/status`` (``waiting``, ``running``, ``finished``, and ``interrupted`` when the node
+stops before its scenario finished; on change, latched)
 so a launcher knows when the run is over (the scenario's ``end``
 conditions: standstill hold or max duration).  It compares the plant's
 recorded rail condition (``plant/parameters``) with its scenario's and
@@ -40,6 +41,7 @@ class DriverNode(SdbmNode):
         )
         self.t0_ns = 0 if self.lockstep else None
         self.last_t = None
+        self.finished_ns = None
         self.stopped_since = None
         self.status = None
         self.start_delay_ns = int(self._vals['start_delay'] * 1e9)
@@ -109,6 +111,7 @@ class DriverNode(SdbmNode):
             t, v if v is not None else 0.0, self.stopped_since
         ):
             self.get_logger().info(f'scenario {sc.name!r} finished at t = {t:.2f} s')
+            self.finished_ns = now_ns  # the sample's stamp: where the check says the run ended
             self._status('finished')
         elif self.status == 'waiting':
             self._status('running')
@@ -129,6 +132,13 @@ class DriverNode(SdbmNode):
             self.count_publishers(t) > 0 and self.subscribers(t) > 0 for t, _ in self.LOOP
         )
 
+    def final_report(self) -> None:
+        """At shutdown: a scenario that has not finished was interrupted (status, then report)."""
+        if self.status != 'finished':
+            self._final = True
+            self._status('interrupted')
+        super().final_report()
+
     def _status(self, text: str) -> None:
         if text != self.status:
             self.status = text
@@ -141,6 +151,8 @@ class DriverNode(SdbmNode):
     def diagnostic_values(self):
         return {
             'status': self.status or '',
+            # the stamp of the sample at which the scenario finished [ns] (0: not yet)
+            'finished_stamp_ns': self.finished_ns or 0,
             'scenario_t': 0.0
             if self.t0_ns is None or self.last_t is None
             else max(0.0, (self.last_t - self.t0_ns) / 1e9),

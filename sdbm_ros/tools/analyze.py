@@ -128,6 +128,23 @@ def creep_figure(sets: dict, speeds: list, s_max: float):
     ax.plot([], [], 'o', color='0.4', ms=4, label='peak of the full curve (adhesion limit)')
     ax.axhline(0, color='k', lw=0.5)
     ax.axvline(0, color='k', lw=0.5)
+    # the peaks lie at |s| < 0.05, a sliver of the whole axis: an inset around them
+    lim = min(s_max, max([3.0 * abs(pk['s_peak']) for pk in peaks] + [0.01]))
+    ins = ax.inset_axes([0.56, 0.06, 0.42, 0.4])
+    z = np.linspace(-lim, lim, 801)
+    for j, (name, p) in enumerate(sets.items()):
+        for k, v in enumerate(speeds):
+            ls = styles[k % len(styles)] if len(speeds) > 1 else '-'
+            ins.plot(z, cr.creep_force_curve(z, v, p), ls=ls, color=f'C{j % 10}', lw=1.2)
+    for pk in peaks:
+        j = list(sets).index(pk['set'])
+        ins.plot([pk['s_peak']], [pk['f_peak']], 'o', color=f'C{j % 10}', ms=3)
+    ins.axhline(0, color='k', lw=0.4)
+    ins.axvline(0, color='k', lw=0.4)
+    ins.set_xlim(-lim, lim)
+    ins.tick_params(labelsize=7)
+    ins.set_title(f'the peaks: |s| <= {lim:.3g}', fontsize=8)
+    ins.grid(True, alpha=0.3)
     ax.set_xlabel('longitudinal creepage s [-]')
     ax.set_ylabel('non-dimensional creep force f_x [-]')
     ax.set_title('Polach creep force (Fig. 4): s > 0 braking, s < 0 driving')
@@ -222,9 +239,12 @@ def phase_figure(runs, name: str, v0: float):
     }
     brakes = [r for r in runs if r.mode == 'braking']
     drives = [r for r in runs if r.mode != 'braking']
-    for group, cmap, ls in ((brakes, plt.cm.autumn, '-'), (drives, plt.cm.winter, '--')):
+    # distinct hues per torque (a colour ramp made the stable runs near-identical reds)
+    warm = ('#d62728', '#ff7f0e', '#8c564b', '#e377c2', '#bcbd22', '#7f0000', '#ffbb78')
+    cold = ('#1f77b4', '#17becf', '#2ca02c', '#9467bd', '#393b79', '#98df8a', '#aec7e8')
+    for group, palette, ls in ((brakes, warm, '-'), (drives, cold, '--')):
         for k, r in enumerate(group):
-            colour = cmap(k / max(1, len(group) - 1) * 0.85)
+            colour = palette[k % len(palette)]
             # heavier lines below: traces that run on top of each other stay distinguishable
             lw = 3.2 - 2.4 * k / max(1, len(group) - 1)
             what = (f'{"T_B" if r.mode == "braking" else "T_D"} = {r.torque:g} N m: '
@@ -246,7 +266,13 @@ def phase_figure(runs, name: str, v0: float):
     )
     ax.axvline(v0, color='0.5', lw=0.6, ls=':')
     ax.set_xlabel('vehicle velocity v [m/s]')
-    ax.set_ylabel('creep velocity v_s = v - R omega [m/s]')
+    # stable runs hold v_s of centimetres per second, unstable ones reach metres: a symmetric
+    # log scale shows both (linear within +-0.01 m/s)
+    ax.set_yscale('symlog', linthresh=0.01, linscale=1.0)
+    ticks = [-10.0, -1.0, -0.1, -0.01, 0.0, 0.01, 0.1, 1.0, 10.0]
+    ax.set_yticks(ticks, [f'{x:g}' for x in ticks])
+    ax.set_ylabel('creep velocity v_s = v - R omega [m/s]\n(symmetric log scale, linear within '
+                  '+-0.01)')
     ax.set_title(
         f'Phase portrait, creep set {name} (Fig. 5): from v = {v0:g} m/s, v_s = 0; '
         f'braking solid (v_s > 0), driving dashed (v_s < 0)',

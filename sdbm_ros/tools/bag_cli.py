@@ -280,59 +280,72 @@ def cmd_plot(args) -> int:
 
 def plot_vehicle(runs, origin: float, span: tuple[float, float], simulated: bool):
     """
-    Every SDBM of a run in one figure: speeds, creepage, brake torque, the rail under each wheel.
+    Draw every SDBM of a run in one figure: speeds, wheels against the train, creep, torque, rail.
 
-    Returns the Figure.
+    The wheels of one axle run alike: each SDBM has its own line style as well as its colour,
+    so that curves on top of each other still show.  Returns the Figure.
     """
     import matplotlib.pyplot as plt
 
     from ..bag.check import Criteria, references, run_track
     from ..bag.reader import resample
 
-    fig, ax = plt.subplots(4, 1, figsize=(11, 11), sharex=True, constrained_layout=True)
-    est_drawn = False
+    fig, ax = plt.subplots(5, 1, figsize=(11, 13), sharex=True, constrained_layout=True,
+                           gridspec_kw={'height_ratios': [2.5, 2, 2.5, 2.5, 1.5]})
+    styles = ('-', '--', ':', '-.')
     conditions = False
+    s_top = 0.1
+    kmh = 3.6
     for j, (ns, run) in enumerate(runs):
         d = resample(run)
         t = d['t'] - origin
-        c = f'C{j % 10}'
+        c, ls = f'C{j % 10}', styles[j % len(styles)]
         name = ns.strip('/')
         if j == 0:
-            ax[0].plot(t, d['v'], 'k', lw=2, label='v (vehicle, true)')
+            ax[0].plot(t, d['v'] * kmh, 'k', lw=2, label='v (vehicle, true)')
+            if 'v_est' in d:
+                ax[0].plot(t, d['v_est'] * kmh, color='0.6', ls='--', lw=1.2,
+                           label='v_ref (estimator)')
+                ax[1].plot(t, (d['v_est'] - d['v']) * kmh, color='k', lw=1.5,
+                           label='v_ref - v (estimator error)')
             ref, _ = references(run, Criteria(), d['t'])
-            ax[1].plot(t, ref['s_ref'], 'k:', label='s_R')
-        if 'v_est' in d and not est_drawn:
-            ax[0].plot(t, d['v_est'], 'k--', lw=1, label='v_ref (estimator)')
-            est_drawn = True
-        ax[0].plot(t, d['R_omega'], color=c, lw=0.8, label=f'R omega {name}')
+            ax[2].plot(t, np.where(d['demand'] < 0, ref['s_ref'], np.nan), 'k:', lw=1.5,
+                       label='s_R (SDBM 1)')
+        ax[1].plot(t, (d['R_omega'] - d['v']) * kmh, color=c, ls=ls, lw=0.9,
+                   label=f'R omega - v, {name}')
         braking = d['demand'] < 0
-        ax[1].plot(t, np.where(braking, d['s'], np.nan), color=c, lw=0.8, label=f's {name}')
-        ax[2].plot(t, d['T_B'], color=c, lw=0.8, label=f'T_B {name}')
+        prot = braking & (d['v'] > 1.0)
+        ax[2].plot(t, np.where(braking, d['s'], np.nan), color=c, ls=ls, lw=0.9, label=f's {name}')
+        if prot.any():
+            s_top = max(s_top, 1.1 * float(np.nanpercentile(d['s'][prot], 99.5)))
+        ax[3].plot(t, d['T_B'], color=c, ls=ls, lw=0.9, label=f'T_B {name}')
         track, x, _ = run_track(run, d['t'], d['v'])
         if track is not None:
             conditions = conditions or track.conditions
-            ax[3].plot(
-                t, [track.creep_at(float(p)).mu0 for p in x], color=c, label=f'mu0 under {name}'
-            )
-    ax[0].set_ylabel('speed [m/s]')
-    ax[1].set_ylabel('creepage s (braking) [-]')
-    ax[1].set_ylim(-0.05, 1.05)
-    ax[2].set_ylabel('brake torque T_B [N m]')
-    ax[3].set_ylabel('rail mu0 at the wheel [-]')
-    if not ax[3].lines:
-        ax[3].text(
-            0.5, 0.5, 'no track: one rail condition', ha='center', transform=ax[3].transAxes
+            ax[4].plot(t, [track.creep_at(float(p)).mu0 for p in x], color=c, ls=ls,
+                       label=f'mu0 under {name}')
+    ax[0].set_ylabel('speed [km/h]')
+    ax[1].set_ylabel('against the train\n[km/h]')
+    ax[1].axhline(0.0, color='0.5', lw=0.5)
+    ax[2].set_ylabel('creepage s (braking) [-]')
+    ax[2].set_ylim(-0.1 * s_top, min(s_top, 1.05))  # the band around s_R; a lock-up still shows
+    ax[3].set_ylabel('brake torque T_B [N m]')
+    ax[4].set_ylabel('rail mu0 at\nthe wheel [-]')
+    if not ax[4].lines:
+        ax[4].text(
+            0.5, 0.5, 'no track: one rail condition', ha='center', transform=ax[4].transAxes
         )
-    ax[3].set_ylim(0, None)
-    ax[3].set_xlabel(('simulated' if simulated else 'wall-clock') + ' time [s]')
-    ax[3].set_xlim(*span)
+    ax[4].set_ylim(0, None)
+    ax[4].set_xlabel(('simulated' if simulated else 'wall-clock') + ' time [s]')
+    ax[4].set_xlim(*span)
     for a in ax:
         a.grid(alpha=0.3)
         a.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
+    title = _run_title('the whole vehicle', runs[0][1]).split(': ', 1)[1]
     fig.suptitle(
-        f'the whole vehicle: {len(runs)} SDBMs'
+        f'the whole vehicle: {len(runs)} SDBMs, {title}'
         + (
-            '; mu0 as the track gives it (before sliding wheels condition it)'
+            '\nmu0 as the track gives it (before sliding wheels condition it)'
             if conditions
             else ''
         )
@@ -354,6 +367,26 @@ MODE_COLOURS = {
 }
 
 
+def _run_title(ns: str, run) -> str:
+    """Return a run plot's title: the SDBM, its scenario and the rail it ran on (from the bag)."""
+    from ..bag.check import simulator_params
+
+    drv = run.params.get('driver') or []
+    scenario = str((drv[-1][1].get('scenario') if drv else None) or '?')
+    if scenario.endswith(('.yaml', '.yml')):  # a shipped scenario's file: its name
+        scenario = Path(scenario).stem
+    snaps = simulator_params(run)
+    vals = snaps[-1][1] if snaps else {}
+    if vals.get('track'):
+        rail = f'track {Path(str(vals["track"])).stem}'
+    elif 'creep.mu0' in vals:
+        rail = (f'rail mu0 {vals["creep.mu0"]:g}, A {vals.get("creep.A", float("nan")):g}, '
+                f'B {vals.get("creep.B", float("nan")):g}')
+    else:
+        rail = 'rail not recorded'
+    return f'{ns}: scenario {scenario}, {rail}'
+
+
 def plot_run(
     ns: str,
     run,
@@ -365,13 +398,15 @@ def plot_run(
     v_s_ref=None,
 ):
     """
-    One SDBM in the paper's Fig. 6/7 layout, with the controller's mode as a band.
+    One SDBM: speeds in km/h, creep, torques, deceleration, the rail, the controller's mode.
 
-    Returns the Figure.
+    One quantity per panel, against time, with the distance run on the top axis (brake
+    engineers read a stop against distance); the creep-velocity panel only where the run
+    drives, the creepage panel only where it brakes.  Returns the Figure.
     """
     import matplotlib.pyplot as plt
 
-    from ..bag.check import Criteria, references
+    from ..bag.check import Criteria, references, run_track
     from ..bag.reader import resample
 
     d = resample(run)
@@ -384,109 +419,105 @@ def plot_run(
         if 'controller/reference' in info['s_ref']['source']
         else info['s_ref']['source'].split(' of ')[0]
     )
-    fig, ax = plt.subplots(
-        4,
-        1,
-        figsize=(11, 10),
-        sharex=True,
-        constrained_layout=True,
-        gridspec_kw={'height_ratios': [3, 3, 3, 0.6]},
-    )
     driving, braking = d['demand'] > 0, d['demand'] < 0
     below = braking & (d['v'] <= ref['v_cutoff'])
-    ax[0].plot(t, d['v'], label='v (vehicle)')
-    ax[0].plot(t, d['R_omega'], '--', label='R omega (wheel)')
-    ax[0].plot(
-        t,
-        ref['v_cutoff'],
-        ':',
-        color='0.3',
-        label=f'cut-off {ref["v_cutoff"][0] * 3.6:.0f} km/h: below it the brake\ngets the full '
-        'demand '
-        '(no protection)',
+    track, x_wheel, _ = run_track(run, d['t'], d['v'])
+    panels = ['speed'] + (['v_s'] if driving.any() else []) + (['s'] if braking.any() else [])
+    panels += ['torque', 'decel'] + (['rail'] if track is not None else []) + ['mode']
+    heights = {'mode': 0.5, 'rail': 1.2, 'decel': 1.5}
+    fig, axs = plt.subplots(
+        len(panels), 1, figsize=(11, 2.0 + 2.0 * len(panels)), sharex=True,
+        constrained_layout=True,
+        gridspec_kw={'height_ratios': [heights.get(p, 2.5) for p in panels]},
     )
-    ax[0].set_ylabel('velocity [m/s]')
-    from ..bag.check import run_track
-
-    track, x, _ = run_track(run, d['t'], d['v'])
-    if track is not None:  # the rail under the wheel: the track's adhesion at its position
-        ax0r = ax[0].twinx()
-        ax0r.fill_between(
-            t,
-            [track.creep_at(float(p)).mu0 for p in x],
-            color='0.6',
-            alpha=0.25,
-            step='post',
-            label=f'mu0 of the rail under the wheel (track {track.name})',
-        )
-        ax0r.set_ylabel('rail: mu0 at the wheel [-]', color='0.4')
-        ax0r.set_ylim(0, None)
-        ax0r.legend(fontsize=8, loc='lower left', bbox_to_anchor=(1.08, 0.0))
-    ax1 = ax[1]
-    ax1.plot(t, np.where(driving, d['v_s'], np.nan), 'C0', label='v_s (driving)')
-    ax1.plot(
-        t,
-        np.where(driving, ref['v_s_ref'], np.nan),
-        color='C0',
-        ls=':',
-        label=f'v_s,R ({src}) [m/s]',
-    )
-    ax1.set_ylabel('creep velocity v_s [m/s]', color='C0')
-    ax2 = ax1.twinx()
-    ax2.plot(t, np.where(braking & ~below, d['s'], np.nan), 'C3', label='s (braking)')
-    ax2.plot(
-        t,
-        np.where(below, d['s'], np.nan),
-        'C3',
-        lw=0.8,
-        alpha=0.5,
-        label='s below the cut-off speed (unprotected;\nnear standstill s is not meaningful)',
-    )
-    ax2.plot(t, np.where(braking, ref['s_ref'], np.nan), color='C3', ls=':', label=f's_R ({src})')
-    ax2.set_ylabel('creepage s [-]', color='C3')
-    h1, l1 = ax1.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax1.legend(h1 + h2, l1 + l2, fontsize=8, loc='upper left', bbox_to_anchor=(1.08, 1.0))
-    ax[2].plot(t, d['demand'], 'k--', label='desired T_D,des - T_B,des')
-    ax[2].plot(t, d['T_D'] - d['T_B'], 'C2', label='actual T_D - T_B')
-    ax[2].plot(
-        t,
-        d['T_D_ref'] - d['T_B_ref'],
-        'C1',
-        lw=0.7,
-        alpha=0.8,
-        label='reference T_D,ref - T_B,ref',
-    )
-    ax[2].set_ylabel('torque [N m]')
-    for a in (ax[0], ax[2]):
-        a.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.08, 1.0))
+    ax = dict(zip(panels, axs))
+    kmh = 3.6
+    a = ax['speed']
+    a.plot(t, d['v'] * kmh, label='v (vehicle)')
+    a.plot(t, d['R_omega'] * kmh, '--', lw=1, label='R omega (wheel)')
+    if 'v_est' in d:
+        a.plot(t, d['v_est'] * kmh, ':', lw=1.2, label='v_ref (estimator)')
+    a.plot(t, ref['v_cutoff'] * kmh, ':', color='0.3',
+           label=f'cut-off {ref["v_cutoff"][0] * kmh:.0f} km/h: below it the brake\n'
+                 'gets the full demand (no protection)')
+    a.set_ylabel('speed [km/h]')
+    if 'v_s' in ax:
+        a = ax['v_s']
+        a.plot(t, np.where(driving, d['v_s'], np.nan), 'C0', label='v_s (driving)')
+        a.plot(t, np.where(driving, ref['v_s_ref'], np.nan), color='C0', ls=':',
+               label=f'v_s,R ({src})')
+        a.set_ylabel('creep velocity\nv_s [m/s]')
+    if 's' in ax:
+        a = ax['s']
+        prot = braking & ~below
+        a.plot(t, np.where(prot, d['s'], np.nan), 'C3', label='s (braking)')
+        a.plot(t, np.where(below, d['s'], np.nan), 'C3', lw=0.8, alpha=0.4,
+               label='s below the cut-off speed (unprotected;\nnear standstill s is not '
+                     'meaningful)')
+        a.plot(t, np.where(braking, ref['s_ref'], np.nan), color='k', ls=':', label=f's_R ({src})')
+        # the band around s_R, not a lock-up near standstill, sets the scale: a wheel locked
+        # above the cut-off still shows (s up to 1)
+        held = d['s'][prot] if prot.any() else np.zeros(1)
+        top = max(0.1, 2.5 * float(np.nanmax(np.where(braking, ref['s_ref'], 0.0))),
+                  1.1 * float(np.nanpercentile(held, 99.5)))
+        a.set_ylim(-0.1 * top, min(top, 1.05))
+        a.set_ylabel('creepage s [-]')
+    a = ax['torque']
+    a.plot(t, d['demand'], 'k--', label='desired T_D,des - T_B,des')
+    a.plot(t, d['T_D'] - d['T_B'], 'C2', label='actual T_D - T_B')
+    a.plot(t, d['T_D_ref'] - d['T_B_ref'], 'C1', lw=0.7, alpha=0.8,
+           label='reference T_D,ref - T_B,ref')
+    a.set_ylabel('torque [N m]')
+    a = ax['decel']
+    # deceleration from the speed, over 0.2 s (a brake engineer's m/s^2; driving: negative)
+    dt_med = float(np.median(np.diff(d['t']))) if t.size > 1 else 0.005
+    w = max(1, int(round(0.2 / max(dt_med, 1e-4))))
+    dec = np.full(t.size, np.nan)
+    if t.size > 2 * w:
+        dec[w:-w] = -(d['v'][2 * w:] - d['v'][:-2 * w]) / (d['t'][2 * w:] - d['t'][:-2 * w])
+    a.plot(t, dec, 'C4', lw=1, label='deceleration -dv/dt (0.4 s difference)')
+    a.axhline(0.0, color='0.5', lw=0.5)
+    a.set_ylabel('deceleration\n[m/s^2]')
+    if 'rail' in ax:
+        a = ax['rail']
+        a.fill_between(t, [track.creep_at(float(p)).mu0 for p in x_wheel], color='0.5',
+                       alpha=0.35, step='post', label=f'mu0 under the wheel (track {track.name})')
+        a.set_ylim(0, None)
+        a.set_ylabel('rail mu0 [-]')
     # the controller's mode as a band: one coloured span per interval
     mode = np.asarray(d['mode']).astype(str)
     change = np.r_[0, np.nonzero(mode[1:] != mode[:-1])[0] + 1, mode.size]
     seen = {}
-    for a, b in zip(change[:-1], change[1:]):
-        m = mode[a]
-        t1 = t[b] if b < t.size else t[-1]
-        seen[m] = ax[3].axvspan(t[a], t1, color=MODE_COLOURS.get(m, '0.5'), lw=0)
-    ax[3].set_yticks([])
-    ax[3].set_ylabel('mode', rotation=0, ha='right', va='center')
-    ax[3].legend(
-        list(seen.values()),
-        [m.replace('_', ' ') for m in seen],
-        fontsize=8,
-        ncol=1,
-        loc='upper left',
-        bbox_to_anchor=(1.08, 1.6),
-    )
-    ax[3].set_xlabel(
-        'time [s], simulated clock'
-        if simulated
-        else "time [s] from the bag's first sample, wall clock"
-    )
-    ax[3].set_xlim(span[0], span[1] + 0.01 * (span[1] - span[0] + 1))
-    for a in ax[:3]:
-        a.grid(True, alpha=0.3)
-    ax[0].set_title(f"{ns}: creep velocity and creepage control (the paper's Fig. 6/7 layout)")
+    a = ax['mode']
+    for i0, i1 in zip(change[:-1], change[1:]):
+        m = mode[i0]
+        t1 = t[i1] if i1 < t.size else t[-1]
+        seen[m] = a.axvspan(t[i0], t1, color=MODE_COLOURS.get(m, '0.5'), lw=0)
+    a.set_yticks([])
+    a.set_ylabel('mode', rotation=0, ha='right', va='center')
+    a.legend(list(seen.values()), [m.replace('_', ' ') for m in seen], fontsize=8, ncol=1,
+             loc='upper left', bbox_to_anchor=(1.01, 1.6))
+    a.set_xlabel('time [s], simulated clock' if simulated
+                 else "time [s] from the bag's first sample, wall clock")
+    a.set_xlim(span[0], span[1] + 0.01 * (span[1] - span[0] + 1))
+    for name, a in ax.items():
+        if name != 'mode':
+            a.grid(True, alpha=0.3)
+            a.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0))
+    # the distance run on the top axis (the vehicle's, from the first sample)
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (d['v'][1:] + d['v'][:-1]) * np.diff(d['t']))])
+    if t.size > 1 and x[-1] > 0:
+        xs = x + 1e-9 * np.arange(x.size)  # strictly increasing through standstill
+
+        def to_x(tt):
+            return np.interp(tt, t, xs)
+
+        def to_t(xx):
+            return np.interp(xx, xs, t)
+
+        top = axs[0].secondary_xaxis('top', functions=(to_x, to_t))
+        top.set_xlabel('distance run [m]')
+    axs[0].set_title(_run_title(ns, run))
     return fig
 
 

@@ -34,7 +34,9 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import acceptance, analyze, bag_cli, compare, demo, launch, param, scenarios, sweep
+    from . import (
+        acceptance, analyze, bag_cli, compare, demo, launch, param, scenarios, sweep, topic,
+    )
 
     parser = OneLineParser(
         prog='sdbm',
@@ -46,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_parsers(sub)
     launch.add_parser(sub)
     param.add_parser(sub)
+    topic.add_parser(sub)
     bag_cli.add_parser(sub)
     sweep.add_parser(sub)
     compare.add_parser(sub)

@@ -105,9 +105,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
     print('\n== sdbm bag check', flush=True)
     rc_check = bag_cli.cmd_check(argparse.Namespace(bag=str(bag), criteria=None, json=False))
     print('\n== sdbm bag plot', flush=True)
+    if args.sdbms > 1:
+        # every SDBM ran the same scenario on the same rail in simulated time: their records are
+        # the same (the check above judges each); one figure says it all
+        print(f'the {args.sdbms} SDBMs ran the same scenario on the same rail: their records '
+              'are identical; plotting /sdbm1 (sdbm bag plot --sdbm N for another)')
     bag_cli.cmd_plot(
         argparse.Namespace(
-            bag=str(bag), sdbm=None, output=str(out / 'run.png'), s_ref=None, v_s_ref=None
+            bag=str(bag), sdbm=1 if args.sdbms > 1 else None, output=str(out / 'run.png'),
+            s_ref=None, v_s_ref=None,
         )
     )
     bag_cli.cmd_export(argparse.Namespace(bag=str(bag), csv=str(out / 'run.csv')))

@@ -309,6 +309,8 @@ def cmd_design(args) -> int:
         print(json.dumps(_clean(report), indent=2))
     else:
         _print_report(report, cfg)
+        for f in report.get('plots', []):
+            print(f'wrote {f}')
     return 0 if report['passed'] else 1
 
 
@@ -587,7 +589,9 @@ def _plots(spec: DesignSpec, reps: dict, out: Path) -> list[str]:
             )
             a.grid(True, alpha=0.3)
             a.legend(fontsize=7, loc='lower left')
-        fig.colorbar(sc, ax=ax[:, j], label='vehicle speed v [m/s] (colour)', shrink=0.5)
+    # one colour scale (the same speeds for both loops), along the whole right edge
+    fig.colorbar(sc, ax=ax.ravel().tolist(), location='right', shrink=0.95, aspect=40,
+                 label='vehicle speed v [m/s] (colour)')
     save(fig, 'closed_loop_poles.png')
     return files
 

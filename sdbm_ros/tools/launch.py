@@ -354,6 +354,7 @@ def cmd_launch(args) -> int:
         )
     procs: list[Proc] = []
     stop = {'why': None}
+    ending: dict = {}  # what the supervision leaves for after the shutdown (_supervise)
 
     def on_signal(signum, _frame):
         stop['why'] = 'interrupted' if signum == signal.SIGINT else 'terminated'  # SIGTERM, SIGHUP
@@ -402,12 +403,19 @@ def cmd_launch(args) -> int:
             f'{args.scenario}, '
             f'{"sim time" if args.sim_time else "wall time"}; logs in {run_dir}'
         )
-        rc = _supervise(args, procs, stop, say, graph)
+        rc = _supervise(args, procs, stop, say, graph, ending)
     finally:
+        # the nodes' final reports (nodes/base.final_report) reach the summary while the DDS
+        # thread still spins: it stops after the nodes
+        rc = max(rc, _shutdown(procs, say, before_recorder=ending.get('nodes_stopped')))
+        if ending.get('spin_stop'):
+            ending['spin_stop']()
         graph.close()
-        rc = max(rc, _shutdown(procs, say))
         for s, h in old.items():
             signal.signal(s, h)
+    if ending.get('summary') and not args.quiet:
+        for line in ending['summary']():
+            print(line, flush=True)
     if rc == 0 and stop['why'] in ('interrupted', 'terminated'):
         return 130 if stop['why'] == 'interrupted' else 143
     if rc:
@@ -462,6 +470,26 @@ def participants_here(domain: int) -> int | None:
             except OSError:
                 n += 1
     return n
+
+
+def participants_seen(node, own: tuple[str, ...]) -> int:
+    """
+    Return how many participants ``node`` has discovered with their endpoints.
+
+    A participant is the GUID prefix (the first 12 bytes) of its endpoints' GIDs; one
+    without any publisher or subscription, or whose nodes are not known yet, is not counted
+    (a wait on it then runs on, at most its time); endpoints of the nodes named ``own`` (the
+    caller's) are left out.
+    """
+    prefixes = set()
+    for topic, _ in node.get_topic_names_and_types():
+        for info in (node.get_publishers_info_by_topic(topic)
+                     + node.get_subscriptions_info_by_topic(topic)):
+            # an endpoint whose node is not known yet (its participant's node list, on
+            # ros_discovery_info, still on its way) does not count: the nodes must be known
+            if info.node_name not in own + ('_NODE_NAME_UNKNOWN_',):
+                prefixes.add(bytes(info.endpoint_gid[:12]))
+    return len(prefixes)
 
 
 class _Graph:
@@ -529,22 +557,8 @@ class _Graph:
         return found
 
     def participants_seen(self) -> int:
-        """
-        Return how many other participants this node has discovered with their endpoints.
-
-        A participant is the GUID prefix (the first 12 bytes) of its endpoints' GIDs; one
-        without any publisher or subscription, or whose nodes are not known yet, is not counted
-        (the wait then runs on, at most its time).
-        """
-        prefixes = set()
-        for topic, _ in self.node.get_topic_names_and_types():
-            for info in (self.node.get_publishers_info_by_topic(topic)
-                         + self.node.get_subscriptions_info_by_topic(topic)):
-                # an endpoint whose node is not known yet (its participant's node list, on
-                # ros_discovery_info, still on its way) does not count: the nodes must be known
-                if info.node_name not in ('sdbm_launch', '_NODE_NAME_UNKNOWN_'):
-                    prefixes.add(bytes(info.endpoint_gid[:12]))
-        return len(prefixes)
+        """Return how many other participants this node has discovered with their endpoints."""
+        return participants_seen(self.node, ('sdbm_launch',))
 
     def close(self) -> None:
         try:
@@ -557,17 +571,23 @@ class _Graph:
 LIVENESS_TIMEOUT = 6.0
 #: every node must have reported on /diagnostics this long after the start [s]
 STARTUP_TIMEOUT = 25.0
+#: at the end, how long the launcher waits for the nodes' final reports [s] (they come as
+#: the nodes stop, before the recorder is stopped)
+FINAL_REPORT_WAIT = 1.0
+
 #: simulated time: a running scenario whose clock has not moved this long (wall s, at least 20
 #: ticks at the real-time factor) while every node reports has stalled: a lost sample the
 #: lockstep waits for (each node re-sends its last samples after 0.3 s; this is the last resort)
 STALL_TIMEOUT = 15.0
 
 
-def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
+def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph, ending: dict) -> int:
     """
     Watch the drivers' status, the nodes' /diagnostics and the processes.
 
-    Return 1 if one died or hung.
+    Return 1 if one died or hung.  ``ending`` gets what the launcher calls after it: the
+    DDS thread's stop (``spin_stop``: it goes on through the shutdown, for the nodes' final
+    reports), a wait for those reports (``nodes_stopped``) and the summary (``summary``).
     """
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import String
@@ -605,7 +625,13 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
                 info[who]['_faults'] = faults
                 info[who]['_rx'] = now  # when the report came: the real-time factor's wall clock
 
-    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAG_QOS)
+    # every node's final report comes at once at the end (22 of a vehicle's process): a history
+    # deep enough for the burst (DIAG_QOS keeps 10)
+    from rclpy.qos import QoSProfile
+
+    deep = QoSProfile(history=DIAG_QOS.history, depth=256, reliability=DIAG_QOS.reliability,
+                      durability=DIAG_QOS.durability)
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, deep)
     # DDS is served from a thread of its own: the supervision below must go on even if a DDS call
     # blocks
     # (a child stopped while it holds a shared-memory lock of the transport can stall its peers)
@@ -623,22 +649,34 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph) -> int:
     th = threading.Thread(target=spin, daemon=True)
     th.start()
     board = _Board(args.sdbms, quiet=args.quiet)
-    try:
-        try:
-            return _watch(args, procs, stop, say, status, seen, info, board)
-        except Exception as exc:  # noqa: BLE001 - say it, then the graph is stopped in order
-            say(
-                f'sdbm launch: the supervision failed ({type(exc).__name__}: {exc}); stopping the '
-                'graph'
-            )
-            return 1
-    finally:
+
+    def spin_stop():
         spinning['on'] = False
         th.join(timeout=1.0)
+
+    def nodes_stopped():
+        # the final reports of every node that reported before (they come as the nodes stop;
+        # the recorder is stopped after this, so the bag has them too)
+        deadline = time.monotonic() + FINAL_REPORT_WAIT
+        while time.monotonic() < deadline and any(
+            'final' not in info.get(who, {}) for who in list(seen)
+        ):
+            time.sleep(0.02)
+
+    ending.update(
+        spin_stop=spin_stop, nodes_stopped=nodes_stopped,
+        summary=lambda: _summary(args, status, info, board, stop.get('why')),
+    )
+    try:
+        return _watch(args, procs, stop, say, status, seen, info, board)
+    except Exception as exc:  # noqa: BLE001 - say it, then the graph is stopped in order
+        say(
+            f'sdbm launch: the supervision failed ({type(exc).__name__}: {exc}); stopping the '
+            'graph'
+        )
+        return 1
+    finally:
         board.close()
-        if not args.quiet:
-            for line in _summary(args, status, info, board):
-                print(line, flush=True)
 
 
 def _num(d: dict, key: str) -> float | None:
@@ -717,9 +755,9 @@ class _Board:
         self.drawn = 0
 
 
-def _summary(args, status: dict, info: dict, board: _Board) -> list[str]:
+def _summary(args, status: dict, info: dict, board: _Board, why: str | None) -> list[str]:
     """
-    One screen at the end.
+    One screen at the end, from the nodes' final reports (the counts the bag holds).
 
     Per SDBM where its scenario got to, its timing and the faults seen.
     """
@@ -731,11 +769,20 @@ def _summary(args, status: dict, info: dict, board: _Board) -> list[str]:
         t_sc = _num(d, 'scenario_t')
         ticks = _num(pl, 'ticks')
         p99 = _num(pl, 'latency_p99_us')
+        st = status.get(i, 'never started')
+        t_txt = '-' if t_sc is None else f'{t_sc:.2f}'
+        if st in ('running', 'waiting', 'interrupted'):
+            # stopped before its end: by the user, --duration, or a failure
+            how = {'duration': 'stopped by --duration', 'interrupted': 'interrupted',
+                   'terminated': 'terminated'}.get(why, 'stopped')
+            st = f'{how} at scenario t = {t_txt} s'
+        else:
+            st = f'{st}, scenario t = {t_txt} s'
+        stale = [n for n in (pl, c, d) if n and 'final' not in n]
         out.append(
-            f'  /sdbm{i}: {status.get(i, "never started")}, scenario t = '
-            f'{"-" if t_sc is None else f"{t_sc:.2f}"} s, v = {pl.get("v", "-")} m/s, '
-            'mode changes '
+            f'  /sdbm{i}: {st}, v = {pl.get("v", "-")} m/s, mode changes '
             f'{c.get("mode_changes", "-")}'
+            + (' (a node sent no final report: its last periodic one)' if stale else '')
         )
         out.append(
             f'    plant ticks {"-" if ticks is None else int(ticks)}, late '
@@ -850,14 +897,20 @@ def _stalled_clock(args, status, info, clocks, now, stall_after) -> str | None:
     return None
 
 
-def _shutdown(procs: list[Proc], say, timeout: float = 4.0) -> int:
-    """SIGINT everything (recorder last, so it sees the final samples), wait, escalate."""
+def _shutdown(procs: list[Proc], say, timeout: float = 4.0, before_recorder=None) -> int:
+    """
+    SIGINT everything (recorder last, so it sees the final samples and reports), wait, escalate.
+
+    ``before_recorder`` is called between the nodes and the recorder.
+    """
     rc = 0
     groups = (
         [p for p in procs if p.name != 'recorder'],
         [p for p in procs if p.name == 'recorder'],
     )
-    for group in groups:
+    for gi, group in enumerate(groups):
+        if gi == 1 and before_recorder is not None:
+            before_recorder()
         for p in group:
             if p.popen.poll() is None:
                 p.popen.send_signal(signal.SIGINT)

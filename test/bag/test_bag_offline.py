@@ -242,15 +242,17 @@ def test_missing_topic_and_wrong_type_are_named(tmp_path):
     assert r.returncode == 2 and '/sdbm1/wheel/creep has type std_msgs/msg/String' in r.stderr
     tr = simulate_scenario(SETUP, load_scenario('fig6'))
     bag = trace_to_bag(tr, tmp_path / 'partial')
-    # drop a topic by rewriting the bag without it
+    # drop the mode (the String and its stamped twin on controller/reference) by rewriting the
+    # bag without them
     from rosbags.highlevel import AnyReader
 
+    gone = ('controller/mode', 'controller/reference')
     with AnyReader([bag]) as rd, BagWriter(tmp_path / 'nomode') as w:
         for c in rd.connections:
-            if not c.topic.endswith('controller/mode'):
+            if not c.topic.endswith(gone):
                 w.add_topic(c.topic, c.msgtype)
         for c, t, d in rd.messages():
-            if not c.topic.endswith('controller/mode'):
+            if not c.topic.endswith(gone):
                 w.write(c.topic, d, t)
     r = sdbm('bag', 'check', str(tmp_path / 'nomode'))
     assert r.returncode == 2 and '/sdbm1/controller/mode' in r.stderr

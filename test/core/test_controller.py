@@ -252,3 +252,44 @@ def test_near_standstill_the_wsp_takes_over_only_from_a_creep_velocity():
     s = 0.04  # past s_R = 0.03
     assert not _engages(0.9 * ENGAGE_V_S_MIN / s, s)
     assert _engages(1.1 * ENGAGE_V_S_MIN / s, s)  # the premise: a real creep velocity does
+
+
+def _check_starts(stray):
+    """
+    Return when the checks' releases begin in 40 s of slide protection [s].
+
+    The train slows at 0.5 m/s^2 from 45 m/s; the reference speed the controller reads runs
+    ahead of it at ``stray`` [m/s^2] (0: it is right), and each check's release brings it back
+    to the train's within the check time.
+    """
+    from dataclasses import replace as _replace
+
+    p = _replace(CP, check_period=6.0, check_time=0.45)
+    st = ControllerState()
+    modes, starts, err = [], [], 0.0
+    for k in range(int(40.0 * p.rate_hz)):
+        t = k * p.Ts
+        in_release = modes[-1:] == ['speed_check']
+        if in_release and modes[-2:-1] != ['speed_check']:
+            starts.append(round(t - p.Ts, 3))
+        err = max(err - 4.0 * p.Ts, 0.0) if in_release else err + stray * p.Ts
+        v = 45.0 - 0.5 * t + err
+        s = 0.0 if in_release else 0.35
+        out, st = controller_step(st, -4000.0, v, s, s * v, p)
+        modes.append(out.mode)
+    return starts
+
+
+def test_checks_that_find_the_reference_speed_right_come_less_often():
+    from sdbm_ros.core.controller import CHECK_BACKOFF
+
+    starts = _check_starts(0.0)
+    assert starts[0] == pytest.approx(6.0 - 0.45, abs=0.02)  # the first after one period
+    assert len(starts) >= 3
+    assert np.allclose(np.diff(starts), 6.0 * CHECK_BACKOFF, atol=0.02)
+
+
+def test_checks_that_correct_it_keep_the_configured_period():
+    starts = _check_starts(0.1)
+    assert len(starts) >= 6
+    assert np.allclose(np.diff(starts), 6.0, atol=0.02)

@@ -238,3 +238,67 @@ def test_without_it_the_estimate_stays_behind_the_train_for_good():
     a, est = _start(replace(P, v_resolved=0.001))
     vt = a * 159 * DT
     assert vt - est[-1].v_ref > 0.2  # the 0 of the unresolved wheels held it back
+
+
+def _lagging_start(p):
+    """
+    Start from standstill; past their first teeth the encoders read late.
+
+    A period measurement is the speed of half a tooth's travel ago (100 teeth: 29 mm of
+    rail), a sample's delay on top: 53 ms at 0.3 m/s, 19 ms at 1 m/s.
+    """
+    a = 4 * 4000.0 / (VP.R * VP.k * VP.M) / (1.0 + (VP.lam - 1.0) / VP.k)  # eqs. (1), (2), (9)
+    tooth = 2.0 * math.pi / 100 * VP.R
+
+    def wheels(k, vt):
+        lag = tooth / (2.0 * max(vt, 1e-3)) + DT
+        return [0.002 if k * DT < 0.25 else max(vt - a * lag, 0.0)] * 4
+
+    return a, _run(0.0, 240, wheels, lambda k: [(4000.0, 0.0)] * 4, p=p, demand=4000.0,
+                   v_true=lambda k: a * k * DT)
+
+
+def test_encoders_that_lag_at_low_speed_do_not_hold_the_estimate_back():
+    a, est = _lagging_start(P)
+    vt = a * 239 * DT
+    assert vt > P.v_resolved + 0.1  # premise: the run ends past the resolution
+    assert vt - est[-1].v_ref < 0.025  # a tooth's lag at 1 m/s
+
+
+def test_resolved_at_the_first_teeth_the_estimate_follows_the_lag_for_good():
+    a, est = _lagging_start(replace(P, v_resolved=0.3))
+    vt = a * 239 * DT
+    assert vt - est[-1].v_ref > 0.05  # the lagging readings pulled it down; nothing lifts it
+
+
+def _drive_then_brake(p):
+    """Wheels that spin 0.4 m/s ahead while driven; braking begins, the drive decays."""
+    v0 = 8.0
+
+    def torques(k):
+        td = 4000.0 * math.exp(-k * DT / 0.1)
+        return [(td, 2000.0)] * 4
+
+    def wheels(k, vt):
+        # the wheels stay ahead while their drive still beats the brake
+        return [vt + (0.4 if torques(k)[0][0] > 2000.0 else 0.0)] * 4
+
+    first = estimator_step(None, [v0] * 4, 4000.0, None, p, DT)
+    out, prev_ws = [first], [v0] * 4
+    for k in range(40):
+        ws = wheels(k, v0)
+        out.append(estimator_step(None, ws, -4000.0, None, p, DT, torques=torques(k),
+                                  wheel_prev=prev_ws, vehicle=VP, prev=out[-1]))
+        prev_ws = ws
+    return out
+
+
+def test_wheels_still_driven_when_braking_begins_do_not_lift_the_estimate():
+    est = _drive_then_brake(P)
+    assert max(e.v_ref for e in est) < 8.0 + 0.03
+
+
+def test_bounded_by_every_wheel_the_estimate_would_have_risen_to_the_driven_ones():
+    # a drive 2000 N m above the brake still counts as agreeing with it: the driven wheels bound
+    est = _drive_then_brake(replace(P, free_torque=2500.0))
+    assert max(e.v_ref for e in est) > 8.0 + 0.08  # at the estimate's rise bound

@@ -151,22 +151,71 @@ def test_composed_in_simulated_time_the_plant_is_the_clock_and_the_others_follow
             n.destroy_node()
 
 
-@pytest.mark.parametrize('ctx', [['-p', 'use_sim_time:=true']], indirect=True)
-@pytest.mark.parametrize('which', ['plant', 'controller'])
-def test_use_sim_time_outside_the_lockstep_is_refused_with_the_reason(ctx, which):
+@pytest.mark.parametrize(
+    'ctx', [['-p', 'use_sim_time:=true', '-r', '__ns:=/sdbm1']], indirect=True
+)
+def test_with_an_external_clock_the_nodes_tick_on_it(ctx):
     """
-    A plant that is not the clock would never tick under use_sim_time, silently.
+    use_sim_time without the lockstep: the nodes follow a /clock from outside (issue #20).
 
-    Refused at start.
+    A clock publisher in the test plays ``ros2 bag play --clock`` from t = 1000 s, at about
+    twice real time; the plant ticks on it, the controller and the actuators answer on its
+    stamps, and the driver's fig6 traction drives the wheel.
     """
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from sdbm_ros.nodes.actuator import BrakeNode, DriveNode
     from sdbm_ros.nodes.controller import ControllerNode
+    from sdbm_ros.nodes.driver import DriverNode
     from sdbm_ros.nodes.plant import PlantNode
 
-    cls = {'plant': PlantNode, 'controller': ControllerNode}[which]
-    with pytest.raises(
-        ConfigError, match=rf'/{which}: use_sim_time is true but the node is not in the lockstep'
-    ):
-        cls(context=ctx)
+    clock = rclpy.create_node('clock_source', context=ctx, namespace='/')
+    pub = clock.create_publisher(Clock, '/clock', 10)
+    nodes = [PlantNode(context=ctx), BrakeNode(context=ctx), DriveNode(context=ctx),
+             ControllerNode(context=ctx), DriverNode(context=ctx)]
+    assert all(n.external_clock for n in nodes)
+    got = {'wheel/creep': [], 'drive/torque_ref': [], 'drive/torque': []}
+    from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+    from sdbm_ros.nodes.base import GRAPH_QOS
+
+    for topic in got:
+        cls = Vector3Stamped if topic == 'wheel/creep' else WrenchStamped
+        clock.create_subscription(
+            cls, f'/sdbm1/{topic}',
+            lambda m, topic=topic: got[topic].append(
+                (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
+                 getattr(getattr(m, 'wrench', None), 'torque', None))
+            ), GRAPH_QOS,
+        )
+    ex = SingleThreadedExecutor(context=ctx)
+    for n in [clock, *nodes]:
+        ex.add_node(n)
+    try:
+        t_sim, t_end = 1000.0, time.monotonic() + 20.0
+        while t_sim < 1003.0 and time.monotonic() < t_end:
+            t_sim += 0.001
+            m = Clock()
+            m.clock.sec, m.clock.nanosec = int(t_sim), int(round((t_sim % 1) * 1e9)) % 10**9
+            pub.publish(m)
+            for _ in range(3):
+                ex.spin_once(timeout_sec=0.0)
+            time.sleep(0.0005)  # about twice real time on this machine
+        for topic, rows in got.items():
+            stamps = [t for t, _ in rows]
+            assert len(stamps) > 100, (topic, len(stamps))
+            # on the external clock (the wall clock reads 1.8e9 s)
+            assert 1000.0 <= min(stamps) and max(stamps) <= t_sim + 0.01, topic
+        # the controller answers the plant's samples on their stamps, the drive follows it
+        creep = {round(t, 3) for t, _ in got['wheel/creep']}
+        refs = [t for t, _ in got['drive/torque_ref']]
+        assert sum(round(t, 3) in creep for t in refs) > 0.9 * len(refs)
+        assert max(tq.y for _, tq in got['drive/torque']) > 1000.0  # fig6 starts in traction
+    finally:
+        ex.shutdown()
+        for n in [clock, *nodes]:
+            n.destroy_node()
 
 
 def test_every_node_publishes_its_parameters_at_start_and_after_a_change(ctx):
@@ -306,3 +355,61 @@ def test_lockstep_resends_the_samples_a_late_reader_still_waits_for(ctx):
         ex.shutdown()
         aux.destroy_node()
         brake.destroy_node()
+
+
+@pytest.mark.parametrize('ctx', [['-r', '__ns:=/sdbm1']], indirect=True)
+def test_a_rejected_demand_before_any_good_one_does_not_stop_the_controller(ctx):
+    """
+    Measurements, then a rejected demand, then silence: the watchdog runs the loop in fault.
+
+    0.9.0: with no good demand yet the demand's age was None, and the watchdog's tick raised
+    (seen under load, when a driver's first sample came late and out of order).
+    """
+    import time
+
+    from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from sdbm_ros.nodes import base
+    from sdbm_ros.nodes.base import GRAPH_QOS
+    from sdbm_ros.nodes.controller import ControllerNode
+
+    c = ControllerNode(context=ctx)
+    aux = rclpy.create_node('sender', context=ctx, namespace='/sdbm1')
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(c)
+    ex.add_node(aux)
+    failed = len(base.FAILED)
+    try:
+        pv = aux.create_publisher(TwistStamped, 'vehicle/velocity', GRAPH_QOS)
+        pc = aux.create_publisher(Vector3Stamped, 'wheel/creep', GRAPH_QOS)
+        pd = aux.create_publisher(WrenchStamped, 'driver/torque_demand', GRAPH_QOS)
+        deadline = time.monotonic() + 10.0
+        while min(p.get_subscription_count() for p in (pv, pc, pd)) < 1 and (
+            time.monotonic() < deadline
+        ):
+            ex.spin_once(timeout_sec=0.05)
+        while not c.measured and time.monotonic() < deadline:
+            now = c.get_clock().now().to_msg()
+            v, cr = TwistStamped(), Vector3Stamped()
+            v.header.stamp = cr.header.stamp = now
+            v.twist.linear.x = 10.0
+            pv.publish(v)
+            pc.publish(cr)
+            ex.spin_once(timeout_sec=0.005)
+        assert c.measured
+        d = WrenchStamped()
+        d.header.stamp = c.get_clock().now().to_msg()
+        d.wrench.torque.y = float('nan')  # rejected
+        pd.publish(d)
+        while not c.demand_bad and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.01)
+        assert c.demand_bad and c.slots['demand'].latest is None  # the premise
+        t_end = time.monotonic() + 0.5  # silence: the watchdog's ticks
+        while time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.01)
+        assert 'measurements' in c.faults
+        assert len(base.FAILED) == failed and ctx.ok(), base.FAILED[failed:]
+    finally:
+        ex.shutdown()
+        aux.destroy_node()
+        c.destroy_node()

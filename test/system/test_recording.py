@@ -91,6 +91,10 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
         assert abs(s['duration_s'] - rep['sdbms'][0]['duration_s']) < 0.05
         # the plant's last health report is its final count: every recorded sample a tick
         assert s['timing']['ticks'] == s['samples'], (s['timing'], s['samples'])
+    # two identical SDBMs in simulated time: identical reports, the mode's changes and the
+    # scenario's end included (both stamped on the plant's timeline, issue #20)
+    one, two = (json.dumps(s, sort_keys=True).replace(s['namespace'], 'NS') for s in rep['sdbms'])
+    assert one == two
     r = sdbm(env, 'bag', 'plot', str(bag), '-o', str(tmp_path / 'fig.png'))
     assert r.returncode == 0, r.stderr
     assert (tmp_path / 'fig_sdbm1.png').stat().st_size > 20000 and (
@@ -174,6 +178,16 @@ def test_clean_stop_on_sigint_loses_nothing_that_arrived(tmp_path, domain_id):
     received = int(re.search(r'bag closed: (\d+) messages', log).group(1))
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert info['message_count'] == received > 1000
+    # the summary says where it was interrupted, and its figures are the bag's (the nodes'
+    # final reports, issue #20)
+    summary = out[out.index('sdbm launch: summary'):]
+    m = re.search(r'/sdbm1: interrupted at scenario t = (\d+\.\d\d) s', summary)
+    assert m, summary
+    ticks = int(re.search(r'plant ticks (\d+)', summary).group(1))
+    r = sdbm(env_for(domain_id, tmp_path), 'bag', 'check', str(bag), '--json')
+    rep = json.loads(r.stdout)['sdbms'][0]
+    assert rep['scenario_status'] == f'interrupted at scenario t = {m.group(1)} s'
+    assert rep['timing']['ticks'] == ticks
 
 
 def test_sigkill_of_the_recorder_then_repair(tmp_path, domain_id):

@@ -1,0 +1,224 @@
+"""
+``sdbm topic list|echo|hz``: the usual look at a running graph, over rclpy.
+
+The PyPI install of ROS 2 has no ``ros2`` CLI; these three do what ``ros2 topic list``,
+``ros2 topic echo`` and ``ros2 topic hz`` do, on any ROS 2 graph of the domain
+(``ROS_DOMAIN_ID``).  A full ROS 2 install adds the rest of ``ros2`` (``ros2 topic pub``,
+``ros2 node info``, ``ros2 bag``, ``ros2 launch``...), which work on this package's graph too.
+
+The subscription takes its QoS from the topic's publishers, as ``ros2 topic echo`` does:
+reliable and transient-local only when every publisher offers it (so a latched state such as
+``controller/mode`` is heard at once), best-effort and volatile otherwise.
+
+Exit codes: 0 done; 2 bad input, or the topic has no publisher within ``--timeout``;
+130 interrupted (Ctrl-C, which is also how ``echo`` and ``hz`` without a limit end).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import os
+import sys
+import time
+
+from .argtypes import count, number
+from ..core.errors import SdbmError
+from ..core.param_specs import did_you_mean
+
+#: this tool's node name (left out of what it discovers)
+NODE_NAME = 'sdbm_topic_cli'
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        'topic',
+        help='list the topics of a running graph, print or time one (like `ros2 topic`)',
+        description=__doc__.split('\n\n')[1].replace('\n', ' '),
+    )
+    s = p.add_subparsers(dest='verb', metavar='VERB', required=True)
+    timeout = {
+        'type': number(0.0, 3600.0, lo_open=True, unit='s'), 'default': 5.0,
+        'help': 'seconds to wait for the graph or the topic (default 5)',
+    }
+    q = s.add_parser('list', help='the topics on the graph', description='The topics on the '
+                     'graph, once discovery has found every participant on this machine.')
+    q.add_argument('-t', '--show-types', action='store_true', help='with their message types')
+    q.add_argument('--timeout', **timeout)
+    q.set_defaults(func=cmd_topic)
+    q = s.add_parser('echo', help="print a topic's messages (YAML, --- between them)",
+                     description="Print a topic's messages as YAML, --- between them, until "
+                     'Ctrl-C, --once or -n.')
+    q.add_argument('topic', metavar='TOPIC', help='topic name, e.g. /sdbm1/controller/mode')
+    q.add_argument('--once', action='store_true', help='the first message only')
+    q.add_argument('-n', type=count(1, 10**9), default=None,
+                   help='stop after this many messages')
+    q.add_argument('--timeout', **timeout)
+    q.set_defaults(func=cmd_topic)
+    q = s.add_parser('hz', help="a topic's rate, once a second",
+                     description="A topic's average rate over the last --window messages and "
+                     'the min/max/std dev of their periods, once a second, until Ctrl-C or '
+                     "--duration (receive times; with a header, the stamps' period too).")
+    q.add_argument('topic', metavar='TOPIC', help='topic name, e.g. /sdbm1/wheel/creep')
+    q.add_argument('--window', type=count(2, 10**6), default=1000,
+                   help='messages the figures cover (default 1000)')
+    q.add_argument('--duration', type=number(0.0, 10**6, lo_open=True, unit='s'),
+                   default=None, help='stop after this many seconds')
+    q.add_argument('--timeout', **timeout)
+    q.set_defaults(func=cmd_topic)
+
+
+def message_class(type_name: str):
+    """Return the message class of ``pkg/msg/Type`` (an installed interface package)."""
+    try:
+        pkg, kind, name = type_name.split('/')
+        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+    except (ValueError, ImportError, AttributeError):
+        raise SdbmError(f'message type {type_name} is not installed here') from None
+
+
+def plain(msg):
+    """Return a message as plain data (dicts, lists, numbers, strings) for YAML."""
+    if hasattr(msg, 'get_fields_and_field_types'):
+        return {f: plain(getattr(msg, f)) for f in msg.get_fields_and_field_types()}
+    if isinstance(msg, (bytes, bytearray)):
+        return list(msg)
+    if hasattr(msg, 'tolist'):  # numpy arrays of the array fields
+        return msg.tolist()
+    if isinstance(msg, (list, tuple)):
+        return [plain(x) for x in msg]
+    if isinstance(msg, float) and not math.isfinite(msg):
+        return str(msg)
+    return msg
+
+
+def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | None = None):
+    """
+    Spin until discovery is complete or ``topic`` has a publisher; at most ``timeout``.
+
+    Complete: every other participant on this machine (counted from its bound port before
+    this node took one, :func:`sdbm_ros.tools.launch.participants_here`) has been seen with
+    its named endpoints.  Without that count, the graph must show nothing new for 1 s.
+    """
+    from .launch import participants_seen
+
+    t0 = time.monotonic()
+    last, changed = None, t0
+    while time.monotonic() - t0 < timeout:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if topic is not None and node.get_publishers_info_by_topic(topic):
+            return
+        if topic is None:
+            now = sorted(node.get_topic_names_and_types())
+            if now != last:
+                last, changed = now, time.monotonic()
+            if expected is not None and participants_seen(node, (NODE_NAME,)) >= expected:
+                return
+            if expected is None and time.monotonic() - changed > 1.0:
+                return
+
+
+def _qos(infos):
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    rel = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+    tl = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=10,
+        reliability=ReliabilityPolicy.RELIABLE if rel else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if tl else DurabilityPolicy.VOLATILE,
+    )
+
+
+def cmd_topic(args) -> int:
+    import rclpy
+    from rclpy.node import Node
+
+    from .launch import participants_here
+
+    topic = getattr(args, 'topic', None)
+    if topic is not None and not topic.startswith('/'):
+        raise SdbmError(f'TOPIC must be a full name like /sdbm1/wheel/creep, got {topic!r}')
+    expected = participants_here(int(os.environ.get('ROS_DOMAIN_ID', '0') or 0))
+    rclpy.init(args=['--ros-args', '--disable-rosout-logs'])
+    node = Node(NODE_NAME, enable_rosout=False, start_parameter_services=False)
+    rc = 1
+    try:
+        rc = _topic(args, node, rclpy, expected)
+    except SdbmError as exc:
+        print(f'sdbm topic: error: {exc}', file=sys.stderr)
+        rc = 2
+    except KeyboardInterrupt:
+        rc = 130
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)  # as sdbm param: a one-shot command skips the DDS threads' finalization
+
+
+def _topic(args, node, rclpy, expected) -> int:
+    import yaml
+
+    if args.verb == 'list':
+        _discover(node, rclpy, args.timeout, expected)
+        for name, types in sorted(node.get_topic_names_and_types()):
+            print(f'{name} [{", ".join(types)}]' if args.show_types else name, flush=True)
+        return 0
+    _discover(node, rclpy, args.timeout, expected, args.topic)
+    infos = node.get_publishers_info_by_topic(args.topic)
+    if not infos:
+        known = [n for n, _ in node.get_topic_names_and_types()]
+        raise SdbmError(
+            f'topic {args.topic} has no publisher on ROS_DOMAIN_ID='
+            f'{os.environ.get("ROS_DOMAIN_ID", "0")} within {args.timeout:g} s'
+            + did_you_mean(args.topic, known)
+        )
+    cls = message_class(infos[0].topic_type)
+    got: list = []
+    node.create_subscription(cls, args.topic, got.append, _qos(infos))
+    if args.verb == 'echo':
+        limit = 1 if args.once else args.n
+        done = 0
+        while limit is None or done < limit:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            while got and (limit is None or done < limit):
+                print(yaml.safe_dump(plain(got.pop(0)), sort_keys=False, width=100).rstrip())
+                print('---', flush=True)
+                done += 1
+        return 0
+    return _hz(args, node, rclpy, got)
+
+
+def _hz(args, node, rclpy, got) -> int:
+    import numpy as np
+
+    rx: list[float] = []
+    stamps: list[float] = []
+    t0 = time.monotonic()
+    t_print = t0 + 1.0
+    while args.duration is None or time.monotonic() - t0 < args.duration:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        now = time.monotonic()
+        for m in got:
+            rx.append(now)
+            h = getattr(m, 'header', None)
+            if h is not None:
+                stamps.append(h.stamp.sec + h.stamp.nanosec * 1e-9)
+        got.clear()
+        del rx[:-args.window]
+        del stamps[:-args.window]
+        if now >= t_print:
+            t_print += 1.0
+            if len(rx) < 2:
+                print('no new messages', flush=True)
+                continue
+            d = np.diff(rx)
+            line = (f'average rate: {1.0 / d.mean():.3f} Hz\n\tmin: {d.min():.4f}s max: '
+                    f'{d.max():.4f}s std dev: {d.std():.5f}s window: {len(rx)}')
+            if len(stamps) >= 2:
+                ds = np.diff(stamps)
+                line += f'\n\tstamps: mean period {ds.mean():.5f}s, max {ds.max():.5f}s'
+            print(line, flush=True)
+    return 0
