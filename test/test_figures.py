@@ -165,7 +165,14 @@ def test_run_plot_has_the_mode_band_the_cut_off_and_the_run_references(tmp_path)
     )
     run = read_bag(bag).runs['/sdbm1']
     fig = plot_run('/sdbm1', run, 0.0, (0.0, 25.0), True)
-    v_ax, c_ax, tq_ax, band = fig.axes[:4]
+    # one quantity per panel (issue #20): speed [km/h], creep velocity (fig6 drives), creepage
+    # (it brakes), torque, deceleration, the mode band; the distance run on the top axis
+    by = {a.get_ylabel().split('\n')[0].split(' [')[0]: a for a in fig.axes}
+    v_ax, tq_ax, band = by['speed'], by['torque'], by['mode']
+    assert v_ax.get_ylabel() == 'speed [km/h]' and 'creep velocity' in by
+    assert 'creepage s' in by and 'deceleration' in by
+    assert [c.get_xlabel() for c in v_ax.child_axes] == ['distance run [m]']
+    assert 'rail mu0' in v_ax.get_title()  # the rail it ran on, from the bag
     assert any('cut-off 3 km/h' in lb for lb in _labels(v_ax))
     modes = _labels(band)
     assert {'skid protection', 'slide protection', 'low speed'} <= set(modes)

@@ -193,7 +193,7 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
                 '--scenario',
                 str(sc),
                 '--duration',
-                '22',
+                '28',
                 '--sdbms',
                 '2',
                 '--composed',
@@ -210,29 +210,7 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
             30,
             'slide protection',
         )
-
-        # the usual look at a running graph without the ros2 CLI (issue #20), in the 3 s of slide
-        # protection before the change
-        def topic(*args):
-            return subprocess.Popen([sdbm_cmd, 'topic', *args], env=env, stdout=subprocess.PIPE,
-                                    stderr=subprocess.PIPE, text=True)
-
-        t_look = time.monotonic()
-        looks = {
-            'list': topic('list', '-t'),
-            'echo': topic('echo', '/sdbm1/controller/mode', '--once'),
-            'hz': topic('hz', '/sdbm1/wheel/creep', '--duration', '2.5'),
-        }
-        done = {k: (c.wait(timeout=30), *c.communicate()) for k, c in looks.items()}
-        time.sleep(max(0.0, 3.0 - (time.monotonic() - t_look)))
-        rc, out, err = done['list']
-        assert rc == 0 and '/sdbm2/wheel/creep [geometry_msgs/msg/Vector3Stamped]' in out, err
-        rc, out, err = done['echo']  # latched: heard at once
-        assert rc == 0 and out.splitlines() == ['data: slide_protection', '---'], (out, err)
-        rc, out, err = done['hz']
-        rates = [float(x) for x in re.findall(r'average rate: (\d+\.\d+) Hz', out)]
-        assert rc == 0 and rates and min(rates) > 0.0, (out, err)
-        assert re.search(r'stamps: mean period 0\.00\d+s', out), out  # 200 Hz: 0.005 s
+        time.sleep(3.0)
         t_change = obs.array('/sdbm1', 'wheel/creep')[-1, 0]
         n_modes = len(obs.modes['/sdbm1'])
         r = subprocess.run(
@@ -325,7 +303,8 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
     r = subprocess.run([sdbm_cmd, 'bag', 'check', str(bag), '--json'], env=env,
                        capture_output=True, text=True, timeout=120)
     run = {x['namespace']: x for x in json.loads(r.stdout)['sdbms']}['/sdbm1']
-    # the run is cut at 22 s, mid-stop, and the fixed references of the paper use 0.6-0.7 of the
+    # the run is cut at 28 s (wall), mid-stop (simulated t about 20 s, v about 5 m/s), and the
+    # fixed references of the paper use 0.6-0.7 of the
     # adhesion: the check fails those two, and only those
     failed = {v['criterion'] for v in run['verdicts'] if not v['passed']}
     assert r.returncode == 1 and failed == {

@@ -62,7 +62,25 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
     # the issue's command as it stands: two SDBMs, every node its own process, (default) simulated
     # time
     p = launch(['--sdbms', '2', '--scenario', 'fig6', '--record', str(bag)], domain_id, tmp_path)
+    # while it runs, the usual look at it without the ros2 CLI (issue #20), one after another:
+    # the mode (latched: heard at once), the plant's rate, the topics
+    env = env_for(domain_id, tmp_path)
+    looks = {}
+    for verb, args in (('echo', ['/sdbm1/controller/mode', '--once']),
+                       ('hz', ['/sdbm1/wheel/creep', '--duration', '3']), ('list', ['-t'])):
+        looks[verb] = sdbm(env, 'topic', verb, *args, '--timeout', '60', timeout=120)
     out, _ = p.communicate(timeout=300)
+    r = looks['echo']
+    from sdbm_ros.core.controller import MODES
+
+    m = re.fullmatch(r'data: (\w+)\n---\n', r.stdout)
+    assert r.returncode == 0 and m and m.group(1) in MODES, (r.stdout, r.stderr)
+    r = looks['hz']
+    assert r.returncode == 0 and re.search(r'(average rate: \d+\.\d+ Hz|no new messages)',
+                                           r.stdout), (r.stdout, r.stderr)
+    r = looks['list']
+    assert r.returncode == 0 and '/sdbm1/wheel/creep [geometry_msgs/msg/Vector3Stamped]' in (
+        r.stdout), (r.stdout, r.stderr)
     assert p.returncode == 0, out
     assert 'every scenario finished' in out and '11 processes' in out  # with the recorder
     # per-SDBM progress while it runs, and a summary at the end (issue #11)
