@@ -47,7 +47,7 @@ class Observer:
     (stamp, values) and modes.
     """
 
-    def __init__(self, namespaces, domain_id: int):
+    def __init__(self, namespaces, domain_id: int, topics=None):
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
         import rclpy
@@ -84,6 +84,8 @@ class Observer:
         self.lock = threading.Lock()
         for ns in namespaces:
             for topic, (tname, conv) in TOPICS.items():
+                if topics is not None and topic not in topics:
+                    continue  # not asked for (a test that floods an input keeps off it)
 
                 def cb(m, key=(ns, topic), conv=conv):
                     st = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9

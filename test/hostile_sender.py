@@ -66,8 +66,13 @@ def main() -> None:
     t_start = time.time()
     t_h0, t_h1 = t_start + pre, t_start + pre + hostile
     nxt, k, last, gap = time.monotonic(), 0, None, 0.0
+    # stamped on the period's grid, as the plant stamps its ticks (PeriodicSchedule.slot_ns):
+    # the controller computes at most one sample pair per period, so stamps of the send time,
+    # whose jitter on a busy 2-core machine puts two samples less than 0.9 periods apart, would
+    # drop one tick in five (measured) and make the loop's rate the sender's jitter
+    grid0 = time.time_ns()
     while time.time() < t_h1 + post:
-        st = time.time_ns()
+        st = grid0 + k * 5_000_000
         for topic, f in good.items():
             pubs[topic].publish(f(st))
         now = time.monotonic()

@@ -156,8 +156,11 @@ class ControllerNode(SdbmNode):
         if v.at(stamp) is None or c.at(stamp) is None or (
             # in order, and at most one tick per period (the plant stamps on its timer's grid, so
             # its samples are a period apart): a sender at 10x the rate (valid samples between
-            # the plant's) cannot make the loop, whose filters assume the period, run faster
-            self.last_t is not None and stamp < self.last_t + self.period_ns * 9 // 10
+            # the plant's) cannot make the loop, whose filters assume the period, run faster.
+            # The allowance for a sender that stamps off the grid is 5 % of the period (with 10 %
+            # a flood of valid samples half a millisecond apart set the ticks 4.5 ms apart:
+            # 222 Hz, measured); the number is this package's
+            self.last_t is not None and stamp < self.last_t + self.period_ns * 19 // 20
         ):
             return
         if self.last_t is not None and stamp > self.last_t + self.period_ns:

@@ -640,11 +640,22 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph, ending: 
     spinning = {'on': True}
 
     def spin():
+        said = False
         while spinning['on']:
             try:
                 graph.spin(0.05)
-            except Exception:  # noqa: BLE001 - the context is shutting down
-                return
+            except Exception as exc:  # noqa: BLE001 - one bad callback must not deafen it
+                if not graph.ctx.ok():
+                    return  # the context is shutting down
+                # it goes on (it used to end here, silently: a summary of a run that ran then
+                # said "never started", seen once in CI); said once, the rest are counted
+                stop['graph_errors'] = stop.get('graph_errors', 0) + 1
+                if not said:
+                    said = True
+                    say("sdbm launch: the launcher's graph thread: "
+                        f'{type(exc).__name__}: '
+                        f'{exc} (it goes on)')
+                time.sleep(0.05)
 
     th = threading.Thread(target=spin, daemon=True)
     th.start()
@@ -665,7 +676,10 @@ def _supervise(args, procs: list[Proc], stop: dict, say, graph: _Graph, ending: 
 
     ending.update(
         spin_stop=spin_stop, nodes_stopped=nodes_stopped,
-        summary=lambda: _summary(args, status, info, board, stop.get('why')),
+        summary=lambda: _summary(args, status, info, board, stop.get('why')) + (
+            [f'  the launcher may have missed reports: {stop["graph_errors"]} errors in its '
+             'graph thread (the bag has what the nodes sent)'] if stop.get('graph_errors')
+            else []),
     )
     try:
         return _watch(args, procs, stop, say, status, seen, info, board)

@@ -523,7 +523,11 @@ def _hostile_run(tmp_path, domain_id, mode):
     import json
     import sys
 
-    obs = Observer(['/sdbm1'], domain_id)
+    # the observer hears outputs that are not attacked only: subscribed to the attacked
+    # inputs, it took the flood's 4400 samples/s in Python beside the controller on this
+    # 2-core machine
+    heard = ('brake/torque',) if mode == 'junk' else ('brake/torque', 'brake/torque_ref')
+    obs = Observer(['/sdbm1'], domain_id, topics=heard)
     # watchdogs of HOSTILE_WATCHDOG_S (50 ms by default): the junk that switched the protection
     # off did so for its whole second, which 0.3 s still catches, while the 50 ms default also
     # caught stalls of this 2-core machine running three nodes, the sender and the observer (seen

@@ -62,13 +62,19 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
     # the issue's command as it stands: two SDBMs, every node its own process, (default) simulated
     # time
     p = launch(['--sdbms', '2', '--scenario', 'fig6', '--record', str(bag)], domain_id, tmp_path)
-    # while it runs, the usual look at it without the ros2 CLI (issue #20), one after another:
-    # the mode (latched: heard at once), the plant's rate, the topics
+    # while it runs, the usual look at it without the ros2 CLI (issue #20): the mode (latched:
+    # heard as soon as the graph is up), then the topics and the plant's rate at once (one
+    # after another, the list came after the run had ended: seen in CI)
+    from concurrent.futures import ThreadPoolExecutor
+
     env = env_for(domain_id, tmp_path)
-    looks = {}
-    for verb, args in (('echo', ['/sdbm1/controller/mode', '--once']),
-                       ('hz', ['/sdbm1/wheel/creep', '--duration', '3']), ('list', ['-t'])):
-        looks[verb] = sdbm(env, 'topic', verb, *args, '--timeout', '60', timeout=120)
+    looks = {'echo': sdbm(env, 'topic', 'echo', '/sdbm1/controller/mode', '--once',
+                          '--timeout', '60', timeout=120)}
+    asks = {'hz': ['/sdbm1/wheel/creep', '--duration', '3'], 'list': ['-t']}
+    with ThreadPoolExecutor(len(asks)) as pool:
+        futures = {verb: pool.submit(sdbm, env, 'topic', verb, *args, '--timeout', '60',
+                                     timeout=120) for verb, args in asks.items()}
+        looks.update({verb: f.result() for verb, f in futures.items()})
     out, _ = p.communicate(timeout=300)
     r = looks['echo']
     from sdbm_ros.core.controller import MODES
