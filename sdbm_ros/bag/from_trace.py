@@ -17,17 +17,20 @@ from ..core.controller import MODES
 from ..core.interface import PARAMETER_EVENT, PARAMETERS, TOPICS
 
 
-def setup_parameters(setup, creep, track=None, position_offset: float = 0.0) -> dict[str, dict]:
+def setup_parameters(
+    setup, creep, track=None, position_offset: float = 0.0, scenario: str | None = None
+) -> dict[str, dict]:
     """
     Return the node parameters of an offline run that the checks read, flat.
 
-    The references and the rail condition (with a track: its file and the wheel's offset).
+    The references and the rail condition (with a track: its file and the wheel's offset), and
+    the scenario's name as the driver's ``scenario`` (the plots' titles read it).
     """
     c = setup.controller
     plant: dict = {f'creep.{k}': float(v) for k, v in creep.as_dict().items()}
     if track is not None:
         plant.update(track=track.source, position_offset=float(position_offset))
-    return {
+    out = {
         'plant': plant,
         'controller': {
             's_ref': float(c.s_ref),
@@ -35,6 +38,9 @@ def setup_parameters(setup, creep, track=None, position_offset: float = 0.0) -> 
             'v_cutoff': float(c.v_cutoff),
         },
     }
+    if scenario:
+        out['driver'] = {'scenario': str(scenario)}
+    return out
 
 
 def trace_to_bag(
@@ -42,7 +48,7 @@ def trace_to_bag(
     directory,
     *,
     ns: str = '/sdbm1',
-    t0_ns: int = 1_000_000_000_000,
+    t0_ns: int = 0,
     R: float = 0.46,
     params: dict[str, dict] | None = None,
 ) -> Path:

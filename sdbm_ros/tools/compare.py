@@ -65,7 +65,7 @@ def run_one(setup, sc, root: Path) -> dict:
         tr,
         root,
         R=setup.vehicle.R,
-        params=setup_parameters(setup, sc.creep, sc.track, sc.wheel_position(1)),
+        params=setup_parameters(setup, sc.creep, sc.track, sc.wheel_position(1), scenario=sc.name),
     )
     rep = check_bag(read_bag(bag), Criteria())['sdbms'][0]
     sp, kp, st = rep['slide_protection'], rep['skid_protection'], rep['stopping'] or {}

@@ -105,7 +105,8 @@ def cmd_sweep(args) -> int:
         prog.step(name)
         tr = simulate_scenario(setup, replace(sc, creep=cp))
         safe = ''.join(c if c.isalnum() or c in '=.,_-' else '_' for c in name)
-        bag = trace_to_bag(tr, root / safe, R=setup.vehicle.R, params=setup_parameters(setup, cp))
+        bag = trace_to_bag(tr, root / safe, R=setup.vehicle.R,
+                           params=setup_parameters(setup, cp, scenario=sc.name))
         rep = check_bag(read_bag(bag), crit)['sdbms'][
             0
         ]  # rail condition and references: as recorded

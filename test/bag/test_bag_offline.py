@@ -383,7 +383,7 @@ def test_adhesion_utilisation_is_never_nan_and_references_come_from_the_recorded
     r = check_bag(read_bag(rec), Criteria())['sdbms'][0]
     assert r['references']['s_ref'] == {
         'values': [0.22],
-        'from_s': [1000.0],
+        'from_s': [0.0],
         'source': 'recorded parameters of /sdbm1/controller',
     }
     # a fixed s_R = 0.22 holds the wheel past the peak: every criterion passes but the adhesion

@@ -270,10 +270,13 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         assert t_gone < 25.0, t_gone  # not the whole --timeout (30 s)
         out, _ = p.communicate(timeout=60)
         assert p.returncode == 0, out[-3000:]
-        # the progress board's real-time factor: 1 in wall time (it read 0.0 when the plant's
-        # clock, seconds since the epoch, went out in six digits)
+        # the progress board's real-time factor: about 1, paced (it read 0.0 when the plant's
+        # clock, seconds since the epoch, went out in six digits); never faster than the pacing,
+        # and slower while the five `sdbm param` processes above start at once on 2 cores
+        # (measured in CI on a clean clone: 0.6-0.8 then; the claim is the display, not the
+        # machine's speed)
         rtf = [float(x) for x in re.findall(r'/sdbm1 running .* x(\d+\.\d) real time', out)]
-        assert rtf and all(0.7 <= x <= 1.3 for x in rtf), (rtf, out[-3000:])
+        assert rtf and all(0.4 <= x <= 1.3 for x in rtf), (rtf, out[-3000:])
         assert (
             len(obs.array('/sdbm1', 'brake/torque_ref')) > n_refs + 100
         )  # the controller kept running after the refusal
