@@ -279,7 +279,7 @@ def test_every_help_page_names_its_exit_codes():
     walk(build_parser(), 'sdbm')
     assert len(pages) > 15
     missing = [
-        path for path, text in pages[1:] if 'exit code' not in ' '.join(text.lower().split())
+        path for path, text in pages if 'exit code' not in ' '.join(text.lower().split())
     ]
     assert not missing, missing
     bag_check = dict(pages)['sdbm bag check']

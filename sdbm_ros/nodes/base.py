@@ -79,7 +79,11 @@ PERIODIC_PUB_QOS = QoSProfile(
 # reliable.
 #: Keep last 100, not 10: a reader's history is shared by every writer of the topic, and junk
 #: from a second writer beside the plant displaced valid samples before the node took them
-#: (measured: 6 % of the brake's references lost with 10, none with 100)
+#: (measured: 6 % of the brake's references lost with 10, 6 % with 25, none with 100; a 10x
+#: flood of valid samples: 171 Hz with 25, 200 with 100). The cost: on a lossy link a reliable
+#: reader can hold up to 100 later samples back while it waits for a lost one's repair (10
+#: bounded that at 50 ms); the cross-host test passes with it, but this kernel has no netem to
+#: measure a lossy link
 PERIODIC_SUB_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
@@ -216,6 +220,8 @@ class SdbmNode(Node):
 
     SPEC_KEY = ''  # key into NODE_PARAMS
     WATCHDOG_PERIOD = 0.025  # s, steady clock: the watchdogs look at the inputs this often
+    #: a watchdog look this long after the last one follows a stall of the process [ns]
+    STALL_NS = 100_000_000
 
     def __init__(self, name: str, **kw):
         super().__init__(name, **kw)
@@ -255,6 +261,7 @@ class SdbmNode(Node):
         self._warned: dict[str, int] = {}
         self._diag = None
         self._final = False  # the report at shutdown says so ('final': 1)
+        self.watchdog_stalls = 0  # watchdog looks skipped after a stall of this process
         self._diag_t = time.monotonic_ns()
         self._diag_ticks = 0
         self.k_next = 0  # lockstep: the next tick to compute
@@ -349,10 +356,25 @@ class SdbmNode(Node):
         self._diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
         self.create_timer(1.0, self._publish_diagnostics, clock=STEADY)
 
+        last = {'ns': None, 'skipped': False}
+
         def supervise(self_):
             if self.lockstep:
                 self._lockstep_resend()
             elif watchdog is not None:
+                # a look that comes far too late comes after a stall of this process (a busy
+                # or stolen CPU): the samples that arrived meanwhile still wait in the readers,
+                # so an input looks silent that is not (seen in CI: a 6 ms measurement fault
+                # while the plant's samples never paused). That look is skipped, once: the next,
+                # a period later, judges after they are taken; a process that is always late
+                # still looks every other time
+                now = time.monotonic_ns()
+                prev, last['ns'] = last['ns'], now
+                if prev is not None and now - prev > self.STALL_NS and not last['skipped']:
+                    last['skipped'] = True
+                    self.watchdog_stalls += 1
+                    return
+                last['skipped'] = False
                 watchdog()
 
         self.create_timer(self.WATCHDOG_PERIOD, guarded(supervise).__get__(self), clock=STEADY)
@@ -530,6 +552,8 @@ class SdbmNode(Node):
             vals[f'{name}.age_ms'] = float('nan') if age is None else age / 1e6
             vals[f'{name}.rejected'] = slot.n_rejected
         vals.update(self.diagnostic_values())
+        if self.watchdog_stalls:
+            vals['watchdog_stalls'] = self.watchdog_stalls
         if self._final:
             vals['final'] = 1
         msg = DiagnosticArray()

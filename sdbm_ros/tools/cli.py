@@ -76,7 +76,14 @@ def _exit_codes(parser: argparse.ArgumentParser, path: str) -> None:
         if isinstance(action, argparse._SubParsersAction):
             for name, sp in action.choices.items():
                 _exit_codes(sp, f'{path} {name}')
-    if path == 'sdbm' or 'exit code' in (parser.description or '').lower():
+    if path == 'sdbm':
+        parser.epilog = (
+            'Exit codes of every command: 0 done; 1 what the command checks failed (its --help '
+            'says what); 2 bad input (one line on stderr naming the file, field or option); 130 '
+            'interrupted.'
+        )
+        return
+    if 'exit code' in (parser.description or '').lower():
         return
     one = EXIT_1.get(path)
     parser.epilog = (

@@ -535,7 +535,7 @@ def _hostile_run(tmp_path, domain_id, mode):
     wd = tmp_path / 'watchdogs.yaml'
     w = HOSTILE_WATCHDOG_S
     wd.write_text(
-        f'/**/controller:\n  ros__parameters:\n    stale_timeout: {w}\n'
+        f'/**/controller:\n  ros__parameters:\n    stale_timeout: {w}\n    demand_timeout: {w}\n'
         f'/**/brake:\n  ros__parameters:\n    ref_timeout: {w}\n'
         f'/**/drive:\n  ros__parameters:\n    ref_timeout: {w}\n'
     )
@@ -611,7 +611,12 @@ def test_valid_samples_at_ten_times_the_rate_duplicated_or_out_of_order_keep_the
         ref = obs.array('/sdbm1', 'brake/torque_ref')
         during = ref[(ref[:, 0] > t0) & (ref[:, 0] < t1)]
         rate = len(during) / (t1 - t0)
-        assert 190 <= rate <= 210, rate  # one tick per period, not ten
+        # one tick per period, not ten. Below: the flood is 2200 samples/s more through a
+        # Python node, and a reader keeps the last 100 samples, 45 ms of the flood, so a stall
+        # of the controller's process longer than that loses plant samples to it (measured:
+        # idle 200 Hz; in CI on a clean clone with 6-10 % of the CPU stolen by the host 187;
+        # beside a busy loop on one core 176): the loop must keep running, protected
+        assert 160 <= rate <= 210, rate
         log = (tmp_path / 'nodes' / 'controller.log').read_text()
         # the flood's window and the 1.4 s after it: a stall at the sender's start, before the
         # flood, is not this test's claim (seen in CI: no sample for 200 ms 0.27 s into the

@@ -115,9 +115,23 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
         assert abs(s['duration_s'] - rep['sdbms'][0]['duration_s']) < 0.05
         # the plant's last health report is its final count: every recorded sample a tick
         assert s['timing']['ticks'] == s['samples'], (s['timing'], s['samples'])
-    # two identical SDBMs in simulated time: identical reports, the mode's changes and the
-    # scenario's end included (both stamped on the plant's timeline, issue #20)
-    one, two = (json.dumps(s, sort_keys=True).replace(s['namespace'], 'NS') for s in rep['sdbms'])
+    # two identical SDBMs in simulated time: identical judgements, the mode's changes and the
+    # scenario's end included (both stamped on the plant's timeline, issue #20). What depends
+    # on how long the recorder ran past each scenario's end (each plant's clock stops with its
+    # scenario, the launcher then stops them one after another: a few samples apart, seen in
+    # CI: 4409 against more) is the record's length, not a judgement: left out, and bounded
+    # above
+
+    def judged(s):
+        ns = s['namespace']
+        s = {k: v for k, v in s.items()
+             if k not in ('samples', 'duration_s', 'completeness', 'timing', 'namespace')}
+        s['scenario_end'] = {k: v for k, v in s['scenario_end'].items()
+                             if k != 'recorded_after_s'}
+        s['verdicts'] = [(v['criterion'].split(' (')[0], v['passed']) for v in s['verdicts']]
+        return json.dumps(s, sort_keys=True).replace(ns, 'NS')
+
+    one, two = (judged(s) for s in rep['sdbms'])
     assert one == two
     r = sdbm(env, 'bag', 'plot', str(bag), '-o', str(tmp_path / 'fig.png'))
     assert r.returncode == 0, r.stderr
