@@ -4,7 +4,8 @@ A grid of rails that are not shipped: whole-vehicle stops with the estimator, wo
 mu0 0.03/0.05/0.08/0.12 x (A, B) at the box's four corners and its centre x 40/100/160 km/h x
 gradients -20/0/+20 per mille, 6 kN m per SDBM, 4 SDBMs (the acceptance programme's vehicle,
 :mod:`sdbm_ros.tools.acceptance`), the shipped sensors (``--noise`` overrides the encoder's).
-180 runs, about 10 minutes on this 2-core machine (two processes).  The grid is this package's.
+180 runs in two processes: about 10 minutes on an idle 2-core machine, more on a loaded
+one.  The grid is this package's.
 
     python bench/rail_grid.py [--noise RAD_S] [--out out/bench/rail_grid.json]
 """

@@ -91,11 +91,6 @@ def _unnamed_endpoints(node) -> int:
     return n
 
 
-#: how long past a quiet graph a lookup waits for the names of endpoints it cannot name [s]
-#: (this package's number: names follow their endpoints within a second here)
-UNNAMED_GRACE_S = 3.0
-
-
 def _find_node(node, fqn: str, timeout: float) -> str | None:
     """
     Return None when ``fqn`` is on the graph, else why not (with a did-you-mean).
@@ -126,14 +121,9 @@ def _find_node(node, fqn: str, timeout: float) -> str | None:
         # Fast DDS announces a participant every 3 s (measured): once the graph has shown
         # nothing new for longer than that and knows the node of every endpoint, it is
         # complete, and the node is not on it
-        quiet = None if changed is None else time.monotonic() - changed
-        if quiet is not None and quiet > 4.5:
-            # endpoints whose node is not named yet may be the one asked for: wait for their
-            # names, but not for ever: a participant that vanished before its names came (a
-            # one-shot `sdbm param` beside this one, which skips the DDS clean-up) leaves
-            # unnamed endpoints until its lease runs out, and this call then waited its whole
-            # --timeout (seen in CI: 30 s, five calls at once on a loaded machine)
-            if _unnamed_endpoints(node) and quiet < 4.5 + UNNAMED_GRACE_S:
+        if changed is not None and time.monotonic() - changed > 4.5:
+            if _unnamed_endpoints(node):
+                changed = time.monotonic() - 4.0  # look again in half a second
                 continue
             return f'node {fqn} is not on the graph' + did_you_mean(fqn, seen)
     if seen:
