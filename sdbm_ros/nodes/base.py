@@ -77,16 +77,14 @@ PERIODIC_PUB_QOS = QoSProfile(
 # plant's
 # : samples at the controller even on localhost, idle (reliable: none), so the graph stays
 # reliable.
-#: Keep last 100, not 10: a reader's history is shared by every writer of the topic, and junk
-#: from a second writer beside the plant displaced valid samples before the node took them
-#: (measured: 6 % of the brake's references lost with 10, 6 % with 25, none with 100; a 10x
-#: flood of valid samples: 171 Hz with 25, 200 with 100). The cost: on a lossy link a reliable
-#: reader can hold up to 100 later samples back while it waits for a lost one's repair (10
-#: bounded that at 50 ms); the cross-host test passes with it, but this kernel has no netem to
-#: measure a lossy link
+#: Keep last 10: on a lossy link it bounds what a reliable reader holds back while it waits for
+#: a lost sample's repair.  100 was tried (session 13): no valid sample lost beside junk from a
+#: second writer (10 and 25 lost 6 % then, before the hostile sender stamped on the grid), but
+#: the cross-host test then let the wheel slide (s 0.09-0.45 against s_R 0.03) in 2 of 4
+#: clean-clone runs on a host that stole 6-27 % of the CPU: protection first, 10 stays
 PERIODIC_SUB_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=100,
+    depth=10,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
