@@ -104,6 +104,11 @@ def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | No
 
     t0 = time.monotonic()
     last, changed = None, t0
+    if not expected:
+        # no other participant bound here when this one started: the graph may be starting
+        # beside it (seen in a test: `topic list` printed only /parameter_events of a running
+        # graph); look until it has shown nothing new for 1 s
+        expected = None
     while time.monotonic() - t0 < timeout:
         rclpy.spin_once(node, timeout_sec=0.05)
         if topic is not None and node.get_publishers_info_by_topic(topic):
