@@ -46,6 +46,8 @@ setup(
         ],
         'test': [
             'pytest',
+            # make test runs the tests that need no quiet machine on both cores
+            'pytest-xdist>=3.5,<4',
             'colcon-core',
             'colcon-python-setup-py',
             'colcon-ros',
@@ -62,7 +64,9 @@ setup(
             'flake8-docstrings',
             'flake8-import-order',
             'flake8-quotes',
-            'mypy',
+            # pinned to a minor release: mypy 2.5.0 (2026-12) found errors 1.x let pass, and a
+            # clean clone's CI took it the day it came out
+            'mypy~=2.5.0',
         ],
         # make bench: the profiler of bench/cpu_profile.py
         'bench': ['py-spy'],

@@ -40,11 +40,30 @@ def sdbm_cmd():
     return str(exe)
 
 
-_next_domain = [int(os.environ['ROS_DOMAIN_ID'])]
+#: the domains the tests use, 100-229; pytest-xdist's workers (`make test` runs the tests that
+#: need no quiet machine on two) each take a part of their own, so two tests at once never share
+#: a domain
+_WORKER = os.environ.get('PYTEST_XDIST_WORKER', '')
+_WORKERS = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1') or 1)
+_SPAN = 130 // max(1, _WORKERS)
+_FIRST = 100 + (int(_WORKER[2:]) if _WORKER.startswith('gw') else 0) * _SPAN
+_next_domain = [int(os.environ['ROS_DOMAIN_ID']) % _SPAN]
 
 
 @pytest.fixture
 def domain_id():
     """Give a ROS domain of this test's own (graphs of different tests never see each other)."""
-    _next_domain[0] = 100 + (_next_domain[0] - 100 + 7) % 130
-    return _next_domain[0]
+    _next_domain[0] = (_next_domain[0] + 7) % _SPAN  # 7 is prime to 130 and to 65
+    return _FIRST + _next_domain[0]
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark every test of the wall-time modules; `make test` runs those alone, one at a time."""
+    for item in items:
+        if item.module.__name__.rsplit('.', 1)[-1] in WALL_TIME_MODULES:
+            item.add_marker(pytest.mark.walltime)
+
+
+#: modules whose every test runs the graph in wall time (or judges a rate, a stall, a hang):
+#: their figures need the machine to themselves
+WALL_TIME_MODULES = ('test_failsafe', 'test_across_hosts')

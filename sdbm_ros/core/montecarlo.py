@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import math
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -295,7 +295,7 @@ def summarise(rows: list[dict], targets: Mapping[str, float] | None = None) -> d
                 'parameters': {k: r[k] for k in PARAM_COLUMNS}}
 
     util = col('utilisation')
-    out = {
+    out: dict[str, Any] = {
         'cases': len(rows),
         'braking': sum(r['kind'] == 'braking' for r in rows),
         'driving': sum(r['kind'] == 'driving' for r in rows),
@@ -314,7 +314,7 @@ def summarise(rows: list[dict], targets: Mapping[str, float] | None = None) -> d
         },
         'targets': dict(t),
     }
-    w = out['worst']
+    w: dict[str, Any] = out['worst']
     verdicts = [
         ('no lock-up', out['lockups'], out['lockups'] <= t['max_lockups']),
         ('no runaway skid', out['runaway_skids'], out['runaway_skids'] <= t['max_runaway_skids']),

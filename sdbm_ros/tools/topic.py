@@ -98,7 +98,8 @@ def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | No
 
     Complete: every other participant on this machine (counted from its bound port before
     this node took one, :func:`sdbm_ros.tools.launch.participants_here`) has been seen with
-    its named endpoints.  Without that count, the graph must show nothing new for 1 s.
+    its named endpoints, and the graph has shown nothing new for 1 s (without that count, only
+    the latter).
     """
     from .launch import participants_seen
 
@@ -117,9 +118,12 @@ def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | No
             now = sorted(node.get_topic_names_and_types())
             if now != last:
                 last, changed = now, time.monotonic()
-            if expected is not None and participants_seen(node, (NODE_NAME,)) >= expected:
-                return
-            if expected is None and time.monotonic() - changed > 1.0:
+            # every participant seen is not every endpoint seen: each node's /parameter_events
+            # can come first (seen in CI: the list held only /parameter_events while the 11
+            # processes of a graph were seen), so the list must also have stood still for 1 s
+            if time.monotonic() - changed > 1.0 and (
+                expected is None or participants_seen(node, (NODE_NAME,)) >= expected
+            ):
                 return
 
 

@@ -154,6 +154,7 @@ def test_composed_in_simulated_time_the_plant_is_the_clock_and_the_others_follow
 @pytest.mark.parametrize(
     'ctx', [['-p', 'use_sim_time:=true', '-r', '__ns:=/sdbm1']], indirect=True
 )
+@pytest.mark.walltime
 def test_with_an_external_clock_the_nodes_tick_on_it(ctx):
     """
     use_sim_time without the lockstep: the nodes follow a /clock from outside (issue #20).
@@ -413,3 +414,132 @@ def test_a_rejected_demand_before_any_good_one_does_not_stop_the_controller(ctx)
         ex.shutdown()
         aux.destroy_node()
         c.destroy_node()
+
+
+def _stall_once_with_measurements_flowing(ctx, stall_ns, silence=False):
+    """
+    Feed a controller valid measurements at 200 Hz from a thread; stall its process 0.2 s once.
+
+    Returns (measurement faults raised, the watchdog_stalls the controller reported on
+    /diagnostics).  The stall is a callback of this executor that sleeps (a busy or stolen CPU
+    does the same to a node's process); the measurements keep coming meanwhile, so they wait in
+    the controller's reader and the watchdog's first look after the stall comes before they are
+    taken.  ``silence``: the measurements stop for good when the stall begins.
+    """
+    import threading
+    import time
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import TwistStamped, Vector3Stamped
+    from rclpy.executors import SingleThreadedExecutor
+    from sdbm_ros.nodes.base import DIAG_QOS, GRAPH_QOS
+    from sdbm_ros.nodes.controller import ControllerNode
+
+    c = ControllerNode(context=ctx)
+    c.STALL_NS = stall_ns
+    aux = rclpy.create_node('staller', context=ctx, namespace='/sdbm1')
+    sender = rclpy.create_node('sender', context=ctx, namespace='/sdbm1')
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(c)
+    ex.add_node(aux)
+    stop = threading.Event()
+    reported = []
+    aux.create_subscription(
+        DiagnosticArray, '/diagnostics',
+        lambda m: reported.extend(
+            int(kv.value) for st in m.status if st.name.startswith('/sdbm1/controller')
+            for kv in st.values if kv.key == 'watchdog_stalls'
+        ), DIAG_QOS,
+    )
+    pv = sender.create_publisher(TwistStamped, 'vehicle/velocity', GRAPH_QOS)
+    pc = sender.create_publisher(Vector3Stamped, 'wheel/creep', GRAPH_QOS)
+
+    def send():
+        k0 = time.time_ns() // c.period_ns
+        t_next = time.monotonic()
+        k = 0
+        while not stop.is_set():
+            v, cr = TwistStamped(), Vector3Stamped()
+            t = (k0 + k) * c.period_ns
+            v.header.stamp.sec, v.header.stamp.nanosec = divmod(t, 10**9)
+            cr.header.stamp = v.header.stamp
+            v.twist.linear.x = 10.0
+            pv.publish(v)
+            pc.publish(cr)
+            k += 1
+            t_next += c.dt
+            time.sleep(max(0.0, t_next - time.monotonic()))
+
+    faults = 0
+    th = threading.Thread(target=send, daemon=True)
+    try:
+        deadline = time.monotonic() + 10.0
+        while min(p.get_subscription_count() for p in (pv, pc)) < 1 and (
+            time.monotonic() < deadline
+        ):
+            ex.spin_once(timeout_sec=0.05)
+        th.start()
+        while not c.measured and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.01)
+        assert c.measured
+        t_end = time.monotonic() + 0.5  # the loop runs: no fault
+        while time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.01)
+        assert not c.faults and c.watchdog_stalls == 0
+        stalled = []
+
+        def stall_once():
+            if not stalled:
+                stalled.append(1)
+                if silence:
+                    stop.set()
+                time.sleep(0.2)
+
+        aux.create_timer(0.001, stall_once)
+        t_end = time.monotonic() + 2.5  # the stall, then the diagnostics' next report
+        while time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.01)
+            if 'measurements' in c.faults:
+                faults += 1
+                c.faults.pop('measurements')
+        assert stalled
+        return faults, max(reported, default=0)
+    finally:
+        stop.set()
+        if th.is_alive():
+            th.join(2.0)
+        ex.shutdown()
+        for n in (sender, aux, c):
+            n.destroy_node()
+
+
+@pytest.mark.walltime
+@pytest.mark.parametrize('ctx', [['-r', '__ns:=/sdbm1']], indirect=True)
+def test_a_stall_of_the_process_does_not_raise_a_measurement_fault(ctx):
+    """
+    The watchdog's first look after a 0.2 s stall is skipped, once, and counted on /diagnostics.
+
+    0.10.0: seen in CI on a host that stole CPU: a 6 ms measurement fault (full, unprotected
+    demand) while the plant's samples never paused.
+    """
+    faults, stalls = _stall_once_with_measurements_flowing(ctx, 100_000_000)
+    assert faults == 0
+    assert stalls == 1
+
+
+@pytest.mark.walltime
+@pytest.mark.parametrize('ctx', [['-r', '__ns:=/sdbm1']], indirect=True)
+def test_without_the_skip_the_same_stall_raises_a_false_measurement_fault(ctx):
+    """The twin: with the skip disabled (a stall limit of 1000 s) the first look errs."""
+    faults, stalls = _stall_once_with_measurements_flowing(ctx, 10**12)
+    assert faults >= 1
+    assert stalls == 0
+
+
+@pytest.mark.walltime
+@pytest.mark.parametrize('ctx', [['-r', '__ns:=/sdbm1']], indirect=True)
+def test_a_plant_that_falls_silent_during_a_stall_is_still_caught(ctx):
+    """The skip is once: measurements that stop with the stall raise the fault at the next look."""
+    faults, stalls = _stall_once_with_measurements_flowing(ctx, 100_000_000, silence=True)
+    assert faults >= 1
+    assert stalls == 1

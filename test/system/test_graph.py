@@ -86,6 +86,7 @@ end: {standstill_hold: 0.5, max_duration: 20.0}
 """
 
 
+@pytest.mark.walltime
 def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
     sc = tmp_path / 'short_good.yaml'
     sc.write_text(SHORT_GOOD)
@@ -119,6 +120,7 @@ def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
         obs.close()
 
 
+@pytest.mark.walltime
 @pytest.mark.parametrize('intra', [True, False], ids=['in-process', 'dds-only'])
 def test_a_composed_wall_time_run_with_nobody_listening_starts_and_finishes(
     tmp_path, domain_id, intra
@@ -169,6 +171,7 @@ end: {standstill_hold: 1.0, max_duration: 60.0}
 """
 
 
+@pytest.mark.walltime
 def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm_cmd):
     sc = tmp_path / 'slide.yaml'
     sc.write_text(SLIDE)
@@ -291,9 +294,11 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         assert abs(after[:, 1].mean() - 0.2) < 0.03
         # bumpless (issue #17): the reference moves at its rate limit, the brake reference never
         # kicks to the full demand nor to zero, the mode stays slide protection
-        assert [m for _, m in obs.modes['/sdbm1'][n_modes:]] in ([], ['slide_protection']), (
-            obs.modes['/sdbm1'][n_modes:]
-        )
+        # (up to the stop's own end: on a machine that keeps real time the 28 s run reaches low
+        # speed, where the WSP hands the wheel back, seen on an idle machine)
+        seq = [m for _, m in obs.modes['/sdbm1'][n_modes:]]
+        seq = seq[:seq.index('low_speed')] if 'low_speed' in seq else seq
+        assert seq in ([], ['slide_protection']), obs.modes['/sdbm1'][n_modes:]
         rb = obs.array('/sdbm1', 'brake/torque_ref')
         around = rb[(rb[:, 0] > t_change) & (rb[:, 0] < t_change + 3.0)]
         assert len(around) > 300 and around[:, 1].max() < 3500.0 and around[:, 1].min() > 0.0

@@ -306,6 +306,7 @@ print(sent[0], len(pubs), flush=True)
 """
 
 
+@pytest.mark.walltime
 @pytest.mark.parametrize('n_sdbm', [3])
 def test_recorder_keeps_up_with_the_full_rate_of_several_sdbms(tmp_path, domain_id, n_sdbm):
     env = env_for(domain_id, tmp_path)
@@ -352,6 +353,7 @@ def test_recorder_keeps_up_with_the_full_rate_of_several_sdbms(tmp_path, domain_
     }
 
 
+@pytest.mark.walltime
 def test_sigint_stops_a_loaded_multi_sdbm_launch_quickly_with_the_bag_complete(
     tmp_path, domain_id
 ):

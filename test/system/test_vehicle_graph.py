@@ -11,6 +11,7 @@ import subprocess
 
 from graph_helpers import BIN, env_for, launch
 import numpy as np
+import pytest
 from sdbm_ros.bag.reader import read_bag
 from sdbm_ros.core.closed_loop import SdbmSetup, Sensors, simulate_vehicle
 from sdbm_ros.core.config import config_path
@@ -233,6 +234,7 @@ def test_vehicle_launch_refuses_a_mismatch_of_sdbms_and_vehicle_n(tmp_path, doma
     assert r.returncode == 2 and 'go with --vehicle' in r.stderr, r.stderr
 
 
+@pytest.mark.walltime
 def test_a_hung_estimator_leaves_every_controller_braking_with_the_full_demand(
     tmp_path, domain_id
 ):
