@@ -23,10 +23,11 @@ $(STAMP): setup.py setup.cfg package.xml
 demo: $(STAMP)
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 10 ))} $(VENV)/bin/sdbm demo --out $(OUT)
 
-# two parts: the tests that need no quiet machine on both cores (pytest-xdist), then the
+# two parts: the tests that need no quiet machine on both cores (pytest-xdist, a file to a
+# worker so a module's fixtures are built once), then the
 # wall-time ones (marked walltime: rates, stalls, hangs) alone, one at a time; both always run
 test: $(STAMP)
-	@$(VENV)/bin/python -m pytest -q -n 2 --durations=10 -m 'not walltime' test; a=$$?; \
+	@$(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --durations=10 -m 'not walltime' test; a=$$?; \
 	$(VENV)/bin/python -m pytest -q --durations=10 -m walltime test; b=$$?; \
 	echo "make test: the parallel part exited $$a, the wall-time part $$b"; \
 	[ $$a -eq 0 ] && [ $$b -eq 0 ]

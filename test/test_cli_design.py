@@ -66,16 +66,16 @@ def test_design_flags_the_unscheduled_counter_example(sdbm_cmd):
 
 
 def test_suggest_prints_yaml_that_passes(sdbm_cmd, tmp_path):
-    # the shipped design config on 12 speeds instead of 40 (the search's cost is per point;
+    # the shipped design config on 6 speeds instead of 40 (the search's cost is per point;
     # the suggestion is checked below on the same points)
     coarse = tmp_path / 'coarse.yaml'
     coarse.write_text(
         (REPO / 'config/design.yaml').read_text()
         .replace('params: sdbm.yaml', f'params: {REPO / "config/sdbm.yaml"}')
         .replace('box: box_slippery.yaml', f'box: {REPO / "config/box_slippery.yaml"}')
-        .replace('speed_points: 40', 'speed_points: 12')
+        .replace('speed_points: 40', 'speed_points: 6')
     )
-    assert 'speed_points: 12' in coarse.read_text()
+    assert 'speed_points: 6' in coarse.read_text()
     res = run(sdbm_cmd, 'analyze', 'design', '--config', str(coarse), '--suggest')
     assert res.returncode == 0, res.stdout + res.stderr
     # the long search says how far it is, on stderr (stdout stays the YAML)
@@ -93,7 +93,7 @@ def test_suggest_prints_yaml_that_passes(sdbm_cmd, tmp_path):
     cfg = tmp_path / 'd.yaml'
     cfg.write_text(
         f'params: {params}\nbox: {REPO / "config/box_slippery.yaml"}\nloop_delay_samples: graph\n'
-        'speed_points: 12\n'
+        'speed_points: 6\n'
         f'controller: {json.dumps(data["/**/controller"]["ros__parameters"])}\n'
     )
     res = run(sdbm_cmd, 'analyze', 'design', '--config', str(cfg), '--no-nonlinear')

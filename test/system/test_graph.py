@@ -287,15 +287,20 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         assert (
             len(obs.array('/sdbm1', 'brake/torque_ref')) > n_refs + 100
         )  # the controller kept running after the refusal
+        # up to the stop's own end: on a machine that keeps real time the 28 s run reaches low
+        # speed, where the WSP hands the wheel back and the wheel may lock below the cut-off
+        # (seen on an idle machine)
+        # (the first stamp below 1.5 m/s, on the samples' timeline; the cut-off is 0.83 m/s)
+        v = obs.array('/sdbm1', 'vehicle/velocity')
+        t_low = v[v[:, 1] < 1.5, 0].min() if (v[:, 1] < 1.5).any() else np.inf
         c = obs.array('/sdbm1', 'wheel/creep')
         before = c[(c[:, 0] > t_change - 2.0) & (c[:, 0] < t_change)]
-        after = c[c[:, 0] > t_change + 2.0]
+        after = c[(c[:, 0] > t_change + 2.0) & (c[:, 0] < t_low)]
         assert abs(before[:, 1].mean() - 0.3) < 0.03 and len(after) > 200
         assert abs(after[:, 1].mean() - 0.2) < 0.03
         # bumpless (issue #17): the reference moves at its rate limit, the brake reference never
         # kicks to the full demand nor to zero, the mode stays slide protection
-        # (up to the stop's own end: on a machine that keeps real time the 28 s run reaches low
-        # speed, where the WSP hands the wheel back, seen on an idle machine)
+        # (up to the stop's own end, as above)
         seq = [m for _, m in obs.modes['/sdbm1'][n_modes:]]
         seq = seq[:seq.index('low_speed')] if 'low_speed' in seq else seq
         assert seq in ([], ['slide_protection']), obs.modes['/sdbm1'][n_modes:]
