@@ -302,57 +302,6 @@ def test_the_graph_dies_with_its_launcher_on_sigkill_and_sighup(tmp_path, domain
             obs.close()
 
 
-def test_a_run_cut_off_before_its_scenario_ended_fails_the_check(tmp_path, domain_id, sdbm_cmd):
-    """Finding 10: a fig6 run cut off at 4.5 s, before its braking phase, used to pass."""
-    bag = tmp_path / 'cut'
-    p = launch(
-        ['--scenario', 'fig6', '--record', str(bag), '--duration', '4.5', '--composed'],
-        domain_id,
-        tmp_path,
-        start_delay=0.0,
-    )
-    out, _ = p.communicate(timeout=120)
-    assert p.returncode == 0, out
-    r = subprocess.run(
-        [sdbm_cmd, 'bag', 'check', str(bag)],
-        env=env_for(domain_id, tmp_path),
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert r.returncode == 1 and "[FAIL] the run reached its scenario's end" in r.stdout, r.stdout
-
-
-def test_the_shipped_low_adhesion_stop_passes_the_shipped_check(tmp_path, domain_id, sdbm_cmd):
-    """Finding 11: 98 s of adhesion-limited braking is not a brake release."""
-    bag = tmp_path / 'low'
-    p = launch(
-        [
-            '--scenario',
-            'low_adhesion_stop',
-            '--record',
-            str(bag),
-            '--composed',
-            '--real-time-factor',
-            '5',
-        ],
-        domain_id,
-        tmp_path,
-        start_delay=0.0,
-    )
-    out, _ = p.communicate(timeout=300)
-    assert p.returncode == 0, out
-    r = subprocess.run(
-        [sdbm_cmd, 'bag', 'check', str(bag)],
-        env=env_for(domain_id, tmp_path),
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert '[PASS] longest brake release' in r.stdout
-
-
 def test_a_hung_node_is_noticed_by_the_launcher(tmp_path, domain_id):
     """
     Finding 5: a node that stops ticking (here.

@@ -398,3 +398,30 @@ def _ppid(d: Path):
         return None if st[2] == 'Z' else int(st[3])
     except (OSError, IndexError):
         return None
+
+
+# (from test_failsafe.py: these run in simulated time, so they need no quiet machine)
+def _launched_and_checked(args, tmp_path, domain_id, sdbm_cmd, bag):
+    """Launch a recorded run that must end well, then `sdbm bag check` its bag."""
+    p = launch([*args, '--record', str(bag), '--composed'], domain_id, tmp_path,
+               start_delay=0.0)
+    out, _ = p.communicate(timeout=300)
+    assert p.returncode == 0, out
+    return subprocess.run([sdbm_cmd, 'bag', 'check', str(bag)],
+                          env=env_for(domain_id, tmp_path), capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_a_run_cut_off_before_its_scenario_ended_fails_the_check(tmp_path, domain_id, sdbm_cmd):
+    """Finding 10: a fig6 run cut off at 4.5 s, before its braking phase, used to pass."""
+    r = _launched_and_checked(['--scenario', 'fig6', '--duration', '4.5'], tmp_path, domain_id,
+                              sdbm_cmd, tmp_path / 'cut')
+    assert r.returncode == 1 and "[FAIL] the run reached its scenario's end" in r.stdout, r.stdout
+
+
+def test_the_shipped_low_adhesion_stop_passes_the_shipped_check(tmp_path, domain_id, sdbm_cmd):
+    """Finding 11: 98 s of adhesion-limited braking is not a brake release."""
+    r = _launched_and_checked(['--scenario', 'low_adhesion_stop', '--real-time-factor', '5'],
+                              tmp_path, domain_id, sdbm_cmd, tmp_path / 'low')
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert '[PASS] longest brake release' in r.stdout
