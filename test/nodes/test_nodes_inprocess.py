@@ -520,20 +520,13 @@ def test_a_stall_of_the_process_does_not_raise_a_measurement_fault(ctx):
     The watchdog's first look after a 0.2 s stall is skipped, once, and counted on /diagnostics.
 
     0.10.0: seen in CI on a host that stole CPU: a 6 ms measurement fault (full, unprotected
-    demand) while the plant's samples never paused.
+    demand) while the plant's samples never paused.  (Without the skip the same stall raises
+    that false fault only when the executor happens to run the watchdog's timer before it takes
+    the waiting samples: a twin that asserted it failed in CI, so there is none.)
     """
     faults, stalls = _stall_once_with_measurements_flowing(ctx, 100_000_000)
     assert faults == 0
     assert stalls == 1
-
-
-@pytest.mark.walltime
-@pytest.mark.parametrize('ctx', [['-r', '__ns:=/sdbm1']], indirect=True)
-def test_without_the_skip_the_same_stall_raises_a_false_measurement_fault(ctx):
-    """The twin: with the skip disabled (a stall limit of 1000 s) the first look errs."""
-    faults, stalls = _stall_once_with_measurements_flowing(ctx, 10**12)
-    assert faults >= 1
-    assert stalls == 0
 
 
 @pytest.mark.walltime
