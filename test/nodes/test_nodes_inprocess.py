@@ -416,7 +416,7 @@ def test_a_rejected_demand_before_any_good_one_does_not_stop_the_controller(ctx)
         c.destroy_node()
 
 
-def _stall_once_with_measurements_flowing(ctx, stall_ns, silence=False):
+def _stall_once_with_measurements_flowing(ctx, silence=False):
     """
     Feed a controller valid measurements at 200 Hz from a thread; stall its process 0.2 s once.
 
@@ -436,7 +436,7 @@ def _stall_once_with_measurements_flowing(ctx, stall_ns, silence=False):
     from sdbm_ros.nodes.controller import ControllerNode
 
     c = ControllerNode(context=ctx)
-    c.STALL_NS = stall_ns
+    assert c.STALL_NS < 200_000_000  # the stall below is one
     aux = rclpy.create_node('staller', context=ctx, namespace='/sdbm1')
     sender = rclpy.create_node('sender', context=ctx, namespace='/sdbm1')
     ex = SingleThreadedExecutor(context=ctx)
@@ -524,7 +524,7 @@ def test_a_stall_of_the_process_does_not_raise_a_measurement_fault(ctx):
     that false fault only when the executor happens to run the watchdog's timer before it takes
     the waiting samples: a twin that asserted it failed in CI, so there is none.)
     """
-    faults, stalls = _stall_once_with_measurements_flowing(ctx, 100_000_000)
+    faults, stalls = _stall_once_with_measurements_flowing(ctx)
     assert faults == 0
     assert stalls == 1
 
@@ -533,6 +533,6 @@ def test_a_stall_of_the_process_does_not_raise_a_measurement_fault(ctx):
 @pytest.mark.parametrize('ctx', [['-r', '__ns:=/sdbm1']], indirect=True)
 def test_a_plant_that_falls_silent_during_a_stall_is_still_caught(ctx):
     """The skip is once: measurements that stop with the stall raise the fault at the next look."""
-    faults, stalls = _stall_once_with_measurements_flowing(ctx, 100_000_000, silence=True)
+    faults, stalls = _stall_once_with_measurements_flowing(ctx, silence=True)
     assert faults >= 1
     assert stalls == 1
