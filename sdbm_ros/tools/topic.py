@@ -92,14 +92,19 @@ def plain(msg):
     return msg
 
 
+#: `sdbm topic list` returns once the graph has shown nothing new for this long [s]: Fast DDS's
+#: periodic announcement (3 s), after which a participant has said all it will
+QUIET_S = 3.0
+
+
 def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | None = None):
     """
     Spin until discovery is complete or ``topic`` has a publisher; at most ``timeout``.
 
     Complete: every other participant on this machine (counted from its bound port before
     this node took one, :func:`sdbm_ros.tools.launch.participants_here`) has been seen with
-    its named endpoints, and the graph has shown nothing new for 1 s (without that count, only
-    the latter).
+    its named endpoints, and the graph has shown nothing new for ``QUIET_S`` (without that
+    count, only the latter).
     """
     from .launch import participants_seen
 
@@ -108,7 +113,7 @@ def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | No
     if not expected:
         # no other participant bound here when this one started: the graph may be starting
         # beside it (seen in a test: `topic list` printed only /parameter_events of a running
-        # graph); look until it has shown nothing new for 1 s
+        # graph); look until it has shown nothing new for QUIET_S
         expected = None
     while time.monotonic() - t0 < timeout:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -120,8 +125,9 @@ def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | No
                 last, changed = now, time.monotonic()
             # every participant seen is not every endpoint seen: each node's /parameter_events
             # can come first (seen in CI: the list held only /parameter_events while the 11
-            # processes of a graph were seen), so the list must also have stood still for 1 s
-            if time.monotonic() - changed > 1.0 and (
+            # processes of a graph were seen), so the list must also have stood still for
+            # QUIET_S (1 s was too short on a loaded machine: seen in CI)
+            if time.monotonic() - changed > QUIET_S and (
                 expected is None or participants_seen(node, (NODE_NAME,)) >= expected
             ):
                 return
