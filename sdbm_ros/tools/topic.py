@@ -95,6 +95,10 @@ def plain(msg):
 #: `sdbm topic list` returns once the graph has shown nothing new for this long [s]: Fast DDS's
 #: periodic announcement (3 s), after which a participant has said all it will
 QUIET_S = 3.0
+#: ... and at the latest after this long without news, even if not every participant bound on
+#: this machine has been seen with endpoints (one between its rclpy.init and its first node, or
+#: a DDS participant that is no ROS node, never shows any) [s]
+STILL_S = 2 * QUIET_S
 
 
 def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | None = None):
@@ -103,8 +107,8 @@ def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | No
 
     Complete: every other participant on this machine (counted from its bound port before
     this node took one, :func:`sdbm_ros.tools.launch.participants_here`) has been seen with
-    its named endpoints, and the graph has shown nothing new for ``QUIET_S`` (without that
-    count, only the latter).
+    its named endpoints, and the graph has shown nothing new for ``QUIET_S``; or the graph has
+    shown nothing new for ``STILL_S``.
     """
     from .launch import participants_seen
 
@@ -113,7 +117,7 @@ def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | No
     if not expected:
         # no other participant bound here when this one started: the graph may be starting
         # beside it (seen in a test: `topic list` printed only /parameter_events of a running
-        # graph); look until it has shown nothing new for QUIET_S
+        # graph); look until it has shown nothing new for STILL_S
         expected = None
     while time.monotonic() - t0 < timeout:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -126,9 +130,14 @@ def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | No
             # every participant seen is not every endpoint seen: each node's /parameter_events
             # can come first (seen in CI: the list held only /parameter_events while the 11
             # processes of a graph were seen), so the list must also have stood still for
-            # QUIET_S (1 s was too short on a loaded machine: seen in CI)
-            if time.monotonic() - changed > QUIET_S and (
-                expected is None or participants_seen(node, (NODE_NAME,)) >= expected
+            # QUIET_S (1 s was too short on a loaded machine: seen in CI).  The count takes in
+            # this participant (its own node is in the graph at once) and every other `sdbm
+            # topic` alongside, whose nodes share this one's name: leaving them out by name
+            # made a list beside a `topic hz` wait for its whole --timeout, and a 60 s wait
+            # outlived the graph it was to list (seen in CI)
+            quiet = time.monotonic() - changed
+            if quiet > STILL_S or quiet > QUIET_S and (
+                expected is None or participants_seen(node, ()) >= expected + 1
             ):
                 return
 
