@@ -134,11 +134,21 @@ class ControllerNode(SdbmNode):
         return (w[0] if w else nan, d[0] if d else nan, b[0] if b else nan)
 
     def _wheel_now(self, stamp: int | None):
-        """Wall time: the wheel speed of this sample (else the newest) and the newest torques."""
+        """
+        Wall time: the wheel speed of this sample and the torques of two periods before.
+
+        As in the lockstep (:meth:`_wheel_at`); the newest of each when that stamp has not come.
+        The newest torques instead of the stamp's made the creep-force estimate 20-50x noisier
+        where samples come in bursts (measured on the two-host test's bags: rms error 0.011-0.014
+        against 0.0002-0.0006 of a force coefficient of 0.075), and the seeking reference wandered
+        to s = 0.02-0.17 on a rail whose peak is at 0.03 (seen in CI).
+        """
         sl = self.slots
         nan = float('nan')
         w = (sl['omega'].at(stamp) if stamp is not None else None) or sl['omega'].latest
-        d, b = sl['T_D'].latest, sl['T_B'].latest
+        prev = None if stamp is None else stamp - 2 * self.period_ns
+        d = (sl['T_D'].at(prev) if prev is not None else None) or sl['T_D'].latest
+        b = (sl['T_B'].at(prev) if prev is not None else None) or sl['T_B'].latest
         return (w[0] if w else nan, d[0] if d else 0.0, b[0] if b else 0.0)
 
     def _on_sample(self, stamp: int) -> None:
