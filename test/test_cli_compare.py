@@ -40,9 +40,11 @@ def test_compare_measures_both_controllers_on_a_scenario(sdbm_cmd):
     assert abs(paper['runs']['fig6']['slide_mean_error']) > 5 * abs(
         shipped['runs']['fig6']['slide_mean_error']
     )
-    md = subprocess.run(
-        [sdbm_cmd, 'compare', '--scenario', 'fig6'], capture_output=True, text=True, timeout=300
-    ).stdout
+    # the table without --json is the renderer's on the same result (a second run of the whole
+    # comparison only to read its table cost 25 s of the suite)
+    from sdbm_ros.tools.compare import markdown
+
+    md = markdown(res)
     lines = md.strip().splitlines()
     assert lines[0].startswith('| figure | design | design_paper |')
     assert all(

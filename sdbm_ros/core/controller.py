@@ -262,10 +262,10 @@ def controller_tf_z(loop: LoopParams, v: float, Ts: float) -> tuple[np.ndarray, 
     if loop.T_F > 0:  # two equal first-order sections
         fb, fa = filter_tustin(loop.T_F, Ts)
         for _ in range(2):
-            num, den = np.polymul(num, [fb, fb]), np.polymul(den, [1.0, fa])
+            num, den = np.convolve(num, [fb, fb]), np.convolve(den, [1.0, fa])
     if loop.T_I > 0:
         r = Ts / loop.T_I
-        num, den = np.polymul(num, [1.0 + r, -1.0]), np.polymul(den, [1.0, -1.0])
+        num, den = np.convolve(num, [1.0 + r, -1.0]), np.convolve(den, [1.0, -1.0])
     return num, den
 
 

@@ -70,8 +70,8 @@ def plant_z(kind: str, v: float, p: float, spec: DesignSpec) -> tuple[np.ndarray
     tau = (spec.brake if kind == 'wsp' else spec.drive).tau
     a = math.exp(-Ts / tau) if tau > 0 else 0.0
     num = np.array([(1.0 - a) * gam, 0.0])  # (1-a) z * gam
-    den = np.polymul([1.0, -a], [1.0, -phi])
-    den = np.polymul(den, np.r_[1.0, np.zeros(spec.loop_delay)])
+    den = np.convolve([1.0, -a], [1.0, -phi])
+    den = np.convolve(den, np.r_[1.0, np.zeros(spec.loop_delay)])
     return num, den
 
 
@@ -85,7 +85,7 @@ def open_loop(kind: str, v: float, p: float, spec: DesignSpec, loop: LoopParams 
     loop = loop or loop_params(kind, spec)
     cn, cd = controller_tf_z(loop, v, spec.Ts)
     pn, pd = plant_z(kind, v, p, spec)
-    return np.polymul(cn, pn), np.polymul(cd, pd)
+    return np.convolve(cn, pn), np.convolve(cd, pd)
 
 
 def nyquist_count(num, den, r: float = 1.0 - 1e-7) -> dict:

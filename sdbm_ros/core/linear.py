@@ -82,7 +82,7 @@ def tf_mul(*tfs: TF, gain: float = 1.0) -> TF:
     """Multiply two transfer functions given as (num, den) polynomial pairs."""
     num, den = np.array([gain]), np.array([1.0])
     for n, d in tfs:
-        num, den = np.polymul(num, n), np.polymul(den, d)
+        num, den = np.convolve(num, n), np.convolve(den, d)
     return num, den
 
 

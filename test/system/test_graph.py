@@ -131,8 +131,11 @@ def test_a_composed_wall_time_run_with_nobody_listening_starts_and_finishes(
     Inside a composed process the nodes take their inputs without a DDS reader, which no graph
     query counts; a driver that asked the graph alone waited for good.
     """
-    sc = tmp_path / 'short_good.yaml'
-    sc.write_text(SHORT_GOOD)
+    sc = tmp_path / 'tiny.yaml'
+    # a stop of about 2 s: the test is about the start and the end (SHORT_GOOD's 10 s of
+    # braking from 3 m/s cost the wall-time part 15 s)
+    sc.write_text(SHORT_GOOD.replace('v: 3.0', 'v: 1.0').replace('torque: 800.0', 'torque: 0.0')
+                  .replace('t: 1.5, torque: -1500.0', 't: 0.2, torque: -3000.0'))
     p = launch(
         ['--composed', '--wall-time', '--scenario', str(sc), '--duration', '45']
         + ([] if intra else ['--no-intra-process']),
