@@ -89,7 +89,7 @@ end: {standstill_hold: 0.5, max_duration: 20.0}
 @pytest.mark.walltime
 def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
     sc = tmp_path / 'short_good.yaml'
-    sc.write_text(SHORT_GOOD)
+    sc.write_text(SHORT_GOOD.replace('v: 3.0', 'v: 1.5'))  # about 4 s of braking, not 8
     pf = tmp_path / 'relaxed.yaml'
     pf.write_text(RELAXED_WATCHDOGS)
     obs = Observer(['/sdbm1'], domain_id)
