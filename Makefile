@@ -23,11 +23,12 @@ $(STAMP): setup.py setup.cfg package.xml
 demo: $(STAMP)
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 10 ))} $(VENV)/bin/sdbm demo --out $(OUT)
 
-# two parts: the tests that need no quiet machine on both cores (pytest-xdist, a file to a
-# worker so a module's fixtures are built once), then the
+# two parts: the tests that need no quiet machine on both cores (pytest-xdist; worksteal: a
+# worker that runs dry takes tests from the other, 386 s against 407-425 s with a file to a
+# worker, measured; a module's fixture may then be built on both), then the
 # wall-time ones (marked walltime: rates, stalls, hangs) alone, one at a time; both always run
 test: $(STAMP)
-	@$(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --durations=10 -m 'not walltime' test; a=$$?; \
+	@$(VENV)/bin/python -m pytest -q -n 2 --dist worksteal --durations=10 -m 'not walltime' test; a=$$?; \
 	$(VENV)/bin/python -m pytest -q --durations=10 -m walltime test; b=$$?; \
 	echo "make test: the parallel part exited $$a, the wall-time part $$b"; \
 	[ $$a -eq 0 ] && [ $$b -eq 0 ]
