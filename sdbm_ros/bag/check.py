@@ -71,6 +71,7 @@ from ..core.config import load_yaml
 from ..core.creep import named_set, peak, peaks, PolachParams
 from ..core.errors import ConfigError
 from ..core.interface import OPTIONAL_PERIODIC, PERIODIC
+from ..core.montecarlo import brake_command_activity, mode_changes
 
 
 @dataclass(frozen=True)
@@ -113,6 +114,11 @@ class Criteria:
     #: mean f_x / f_x,peak in slide protection: 0.85 is the figure commonly quoted for the UIC
     #: 541-05 low-adhesion test (this package's default; the leaflet is not quoted here)
     min_adhesion_utilisation: float | None = 0.85
+    #: command activity (issue #17): the brake reference's p99 step from one sample to the next
+    #: in slide protection [N m]; reported, judged only when set (``sdbm acceptance`` judges
+    #: 200 N m, this package's target, which measured speeds miss near the cut-off on fig6 and
+    #: in the first catch on track_low_adhesion_recovery: docs/vehicle.md)
+    max_brake_ref_step_p99: float | None = None
     # a track's sudden drops: back in band |s - s_R| <= recovery_band for recovery_hold s
     recovery_band: float = 0.05
     recovery_hold: float = 0.5  # s
@@ -598,6 +604,11 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
     res['adhesion_utilisation'] = _adhesion_utilisation(
         run, crit, t, v, f_x, (mode == 'slide_protection') & above
     )
+    # command activity: what the brake valve is asked to do in slide protection (one definition:
+    # core.montecarlo.brake_command_activity), and how often the mode changed (the reference-speed
+    # checks left out, as the offline figures count them)
+    act = brake_command_activity(d['T_B_ref'], mode, dt) if 'T_B_ref' in d else None
+    res['command_activity'] = dict(act or {}, mode_changes=mode_changes(mode, dt))
     # brake release: the controller's brake reference below release_fraction of the demand
     # (vented), as
     # the controller's own release supervision (max_vent_time, vent_fraction) defines it
@@ -820,6 +831,17 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
                 rec is not None and rec <= c.max_recovery_s,
                 's',
             )
+    step = r['command_activity'].get('step_p99_Nm')
+    if c.max_brake_ref_step_p99 is not None and (
+        step is not None or 'max_brake_ref_step_p99' in c.given
+    ):
+        add(
+            'brake reference p99 step in slide protection',
+            step if step is not None else 'not measurable: no slide protection',
+            f'<= {c.max_brake_ref_step_p99}',
+            step is not None and step <= c.max_brake_ref_step_p99,
+            'N m',
+        )
     u = r['adhesion_utilisation']['mean']
     if c.min_adhesion_utilisation is not None and (
         u is not None or 'min_adhesion_utilisation' in c.given

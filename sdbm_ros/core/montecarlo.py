@@ -271,6 +271,48 @@ def _settled(active: np.ndarray, settle: int) -> np.ndarray:
     return keep
 
 
+def _outside_checks(mode: np.ndarray, Ts: float) -> np.ndarray:
+    """Return the samples outside the reference-speed checks and the second after each."""
+    win = max(int(round(1.0 / Ts)), 1)
+    chk = np.convolve((np.asarray(mode) == 'speed_check').astype(float), np.ones(win))
+    return chk[: len(mode)] == 0
+
+
+def mode_changes(mode: np.ndarray, Ts: float) -> int:
+    """Return how often the controller's mode changed, the reference-speed checks left out."""
+    m = np.asarray(mode)[_outside_checks(mode, Ts)]
+    return int(np.sum(m[1:] != m[:-1]))
+
+
+def brake_command_activity(T_B_ref: np.ndarray, mode: np.ndarray, Ts: float) -> dict | None:
+    """
+    Return the brake reference's activity in slide protection (issue #17: a valve's wear).
+
+    Over pairs of consecutive samples both in slide protection, outside the reference-speed
+    checks and the second after each (planned releases and the wheel's return): the step from
+    one sample to the next, its 99th percentile and maximum [N m], the total variation per
+    second of slide protection [N m/s], and the share of those samples with the reference at 0
+    (the valve vented).  None without such a pair.  ``sdbm bag check``, ``sdbm analyze vehicle``
+    and ``sdbm acceptance`` all read it from here.
+    """
+    mode = np.asarray(mode)
+    T_B_ref = np.asarray(T_B_ref, dtype=float)
+    slide = (mode == 'slide_protection') & _outside_checks(mode, Ts)
+    both = slide[1:] & slide[:-1]
+    step = np.abs(np.diff(T_B_ref))
+    both &= np.isfinite(step)  # a sample a recording lost is no step
+    if not both.any():
+        return None
+    st = step[both]
+    return {
+        'step_p99_Nm': float(np.percentile(st, 99)),
+        'step_max_Nm': float(st.max()),
+        'total_variation_Nm_per_s': float(st.sum() / (both.sum() * Ts)),
+        'at_zero_share': float(np.mean(T_B_ref[1:][both] <= 0.5)),
+        'samples': int(both.sum()),
+    }
+
+
 def _peaks(v: np.ndarray, cp: PolachParams, sign: float) -> np.ndarray:
     """Return the creep-force peak (braking, sign +1) or trough (driving) at each speed."""
     grid = np.round(np.maximum(v, 0.05), 1)

@@ -652,6 +652,15 @@ def cmd_check(args) -> int:
                 )
             else:
                 print(f'  adhesion utilisation: not measurable ({au["not_measurable"]})')
+            ca = r.get('command_activity') or {}
+            if ca.get('step_p99_Nm') is not None:
+                print(
+                    f'  brake reference in slide protection: step p99 {ca["step_p99_Nm"]:.0f} '
+                    f'N m, max {ca["step_max_Nm"]:.0f} N m, total variation '
+                    f'{ca["total_variation_Nm_per_s"]:.0f} N m/s, at 0 '
+                    f'{100 * ca["at_zero_share"]:.1f} % of the time; mode changes (checks left '
+                    f'out) {ca["mode_changes"]}'
+                )
             tk = r.get('track') or {}
             if tk.get('note'):
                 print(f'  track: {tk["note"]}')

@@ -111,7 +111,7 @@ def measures(sc, trs, setup) -> dict:
     (as the Monte Carlo does).
     """
     from ..bag.check import _drop_recovery, Criteria
-    from ..core.montecarlo import _peaks, _settled
+    from ..core.montecarlo import _peaks, _settled, brake_command_activity, mode_changes
     from ..core.track import stop_and_ideal, Track
 
     p = setup.controller
@@ -141,17 +141,10 @@ def measures(sc, trs, setup) -> dict:
         above = (tr.demand < 0) & (tr.v > p.v_cutoff)
         out['lockups'] += int(bool(np.any(above & ((tr.omega < 0.5) | (tr.s > 0.9)))))
         out['release_lockouts'] += int(bool(np.any(tr.mode == 'release_lockout')))
-        # the reference-speed checks' releases and the second after each (the wheel's return)
-        # are planned, not changes of the protection
-        chk = np.convolve((tr.mode == 'speed_check').astype(float), np.ones(200))[: tr.t.size]
-        slide = tr.mode == 'slide_protection'
-        # a step from one slide-protection sample to the next, outside the checks (above)
-        slide &= chk == 0
-        both = slide[1:] & slide[:-1]
-        if both.any():
-            step = np.abs(np.diff(tr.T_B_ref))[both]
+        act = brake_command_activity(tr.T_B_ref, tr.mode, p.Ts)
+        if act is not None:
             out['brake_ref_step_p99_Nm'] = max(
-                out['brake_ref_step_p99_Nm'] or 0.0, float(np.percentile(step, 99))
+                out['brake_ref_step_p99_Nm'] or 0.0, act['step_p99_Nm']
             )
         if isinstance(sc.track, Track):
             for d in _drop_recovery(sc.track, tr.x, tr.t, tr.s, tr.v, tr.demand < 0, tr.s_ref,
@@ -166,8 +159,7 @@ def measures(sc, trs, setup) -> dict:
             out['traction_share'] = min(out['traction_share'] or 1e9, share)
         sl = (tr.mode == 'slide_protection') & (tr.v > 2.0)
         out['slide_mean_s'].append(float(tr.s[sl].mean()) if sl.any() else None)
-        m = tr.mode[chk == 0]
-        out['mode_changes_max'] = max(out['mode_changes_max'], int(np.sum(m[1:] != m[:-1])))
+        out['mode_changes_max'] = max(out['mode_changes_max'], mode_changes(tr.mode, p.Ts))
         if patch is not None:
             on = (tr.x >= patch[0]) & (tr.x < patch[1]) & (tr.demand < 0) & (tr.v > p.v_cutoff)
             out['brake_on_patch_Nm'].append(float(tr.T_B[on].mean()) if on.any() else None)

@@ -399,3 +399,32 @@ def test_adhesion_utilisation_is_never_nan_and_references_come_from_the_recorded
     c.write_text('min_adhesion_utilisation: 0.5\n')
     res = sdbm('bag', 'check', str(bare), '--criteria', str(c))
     assert res.returncode == 1 and 'FAIL] adhesion utilisation: not measurable' in res.stdout
+
+
+def test_command_activity_is_reported_and_judged_when_set(fig6_bag, tmp_path):
+    """
+    Issue #17, point 6: the brake reference's activity in `bag check`.
+
+    The same figures as the offline loop's (one definition); a criteria file's limit judges it.
+    """
+    from sdbm_ros.core.montecarlo import brake_command_activity
+
+    bag, tr = fig6_bag
+    r = sdbm('bag', 'check', str(bag), '--json')
+    assert r.returncode == 0, r.stdout[-2000:]
+    ca = json.loads(r.stdout)['sdbms'][0]['command_activity']
+    want = brake_command_activity(tr.T_B_ref, tr.mode, 0.005)
+    assert want is not None and want['samples'] > 1000
+    for k in ('step_p99_Nm', 'step_max_Nm', 'total_variation_Nm_per_s', 'at_zero_share'):
+        assert abs(ca[k] - want[k]) <= 1e-6 * max(1.0, abs(want[k])), (k, ca[k], want[k])
+    assert ca['mode_changes'] == int(np.sum(tr.mode[1:] != tr.mode[:-1]))  # fig6: no checks
+    # reported, not judged by default
+    assert 'p99 step' not in r.stdout.split('"verdicts"')[1]
+    text = sdbm('bag', 'check', str(bag)).stdout
+    assert f'step p99 {ca["step_p99_Nm"]:.0f} N m' in text, text
+    c = tmp_path / 'c.yaml'
+    for limit, rc, word in ((200.0, 0, 'PASS'), (0.5 * ca['step_p99_Nm'], 1, 'FAIL')):
+        c.write_text(f'max_brake_ref_step_p99: {limit}\n')
+        res = sdbm('bag', 'check', str(bag), '--criteria', str(c))
+        assert res.returncode == rc, res.stdout[-2000:]
+        assert f'[{word}] brake reference p99 step in slide protection' in res.stdout

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 from sdbm_ros.bag.check import Criteria
 from sdbm_ros.core.closed_loop import simulate_scenario
@@ -62,3 +63,23 @@ def test_ideal_stop_of_a_rolling_wheel_is_the_demand_over_the_rotating_mass():
     # dv/dt = -T n / (R M (k + lambda - 1)) for a rolling wheel (eqs. 1, 2, 9)
     a = T * vp.n / (vp.R * vp.M * (vp.k + vp.lam - 1.0))
     assert math.isclose(x, 10.0 ** 2 / (2 * a), rel_tol=2e-3)
+
+
+def test_command_activity_on_a_known_sequence():
+    """Tier (a): steps counted only between slide-protection samples, the checks left out."""
+    from sdbm_ros.core.montecarlo import brake_command_activity
+
+    Ts = 0.005
+    mode = np.array(['braking'] * 10 + ['slide_protection'] * 400 + ['speed_check'] * 20
+                    + ['slide_protection'] * 400)
+    T = np.zeros(mode.size)
+    T[10:410] = 1000.0 + 10.0 * (np.arange(400) % 2)  # a 10 N m flutter
+    T[410:430] = 0.0  # the check's release
+    T[430:] = 1000.0  # after it: steady, but the first second is the wheel's return
+    T[430 + 100] = 1500.0  # a kick inside the second after the check: not counted
+    a = brake_command_activity(T, mode, Ts)
+    assert a['samples'] == 399 + 200  # the window: the check's last sample and 199 after it
+    assert a['step_max_Nm'] == 10.0 and a['step_p99_Nm'] == 10.0
+    assert abs(a['total_variation_Nm_per_s'] - 399 * 10.0 / (a['samples'] * Ts)) < 1e-9
+    assert a['at_zero_share'] == 0.0
+    assert brake_command_activity(T, np.array(['braking'] * mode.size), Ts) is None
