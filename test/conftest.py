@@ -67,3 +67,45 @@ def pytest_collection_modifyitems(config, items):
 #: modules whose every test runs the graph in wall time (or judges a rate, a stall, a hang):
 #: their figures need the machine to themselves
 WALL_TIME_MODULES = ('test_failsafe', 'test_across_hosts')
+
+
+def _cpu_ticks() -> tuple[int, int] | None:
+    """Return (stolen, all) CPU ticks since boot from /proc/stat (None where there is none)."""
+    try:
+        with open('/proc/stat') as fh:
+            vals = [int(x) for x in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (vals[7] if len(vals) > 7 else 0), sum(vals)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    """Measure the CPU time a virtual machine's host stole while a wall-time test ran."""
+    before = _cpu_ticks() if item.get_closest_marker('walltime') else None
+    yield
+    after = _cpu_ticks() if before else None
+    if before and after and after[1] > before[1]:
+        item.stash[_STEAL] = (after[0] - before[0]) / (after[1] - before[1])
+
+
+_STEAL = pytest.StashKey[float]()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """
+    Say in a wall-time test's report how much CPU the host stole meanwhile.
+
+    Its figures assume the machine's cores; on 2026-12-20 the host took 13-34 % of them while
+    both were busy (``st`` in ``top``), and two wall-time tests failed in a clean-clone run.
+    The share is reported with the failure, so that a reader can tell; it changes no verdict.
+    """
+    outcome = yield
+    rep = outcome.get_result()
+    share = item.stash.get(_STEAL, None)
+    if call.when == 'call' and share is not None:
+        rep.sections.append(
+            ('host CPU steal', f'the host stole {100 * share:.1f} % of the CPU time while this '
+             'test ran (`st` in top)')
+        )

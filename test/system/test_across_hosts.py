@@ -106,10 +106,30 @@ def test_lossy_link_and_a_cut_between_plant_and_controller(two_hosts, tmp_path, 
 
     sc = tmp_path / 'sc.yaml'
     sc.write_text(SCENARIO)
+    # the watchdogs at 150 ms instead of 50: on a host that steals CPU (13-34 % with both cores
+    # busy, measured 2026-12-20) the UDP path between the namespaces stalled for more than 50 ms
+    # twelve times in one run (1-3 on an idle host), each a measurement fault that hands the
+    # wheel the whole demand, and the creepage then averaged 0.14 against s_R = 0.06 (seen in
+    # CI). The link's loss and its 2 s cut are what this test is about; the 50 ms watchdogs
+    # are test_failsafe's
+    # And a fixed creepage reference of 0.06, near the rail's peak (0.03 at 16 m/s): with the
+    # wheel on one host and its brake on the other, the brake torque acts on the wheel only when
+    # it has crossed the link (a real wheel and its brake share no network), so the seeking
+    # law's creep-force estimate, which takes the brake's own torque, is off by the link's
+    # delay, and its reference wandered between 0.015 and 0.17 in runs of this test (on one
+    # host it holds 0.034-0.045, as the offline loop does): docs/interface.md
+    pf = tmp_path / 'watchdogs.yaml'
+    pf.write_text(
+        '/**/controller:\n  ros__parameters:\n    stale_timeout: 0.15\n    demand_timeout: 0.15\n'
+        '    s_ref: 0.06\n    s_seek: {enabled: false}\n'
+        '/**/brake:\n  ros__parameters:\n    ref_timeout: 0.15\n'
+        '/**/drive:\n  ros__parameters:\n    ref_timeout: 0.15\n'
+        '/**/plant:\n  ros__parameters:\n    torque_timeout: 0.15\n'
+    )
     args = argparse.Namespace(
         sdbms=1,
         scenario=str(sc),
-        params=None,
+        params=str(pf),
         sim_time=False,
         real_time_factor=1.0,
         record=None,
@@ -187,8 +207,8 @@ def test_lossy_link_and_a_cut_between_plant_and_controller(two_hosts, tmp_path, 
         omega[lossy].min() > 0.5 and s[lossy].max() < 0.9
     )  # 10 % loss (if netem exists): the wheel never locks
     held = lossy & (t > t_loss + 1.0)
-    # and slide protection still holds s near the reference it used (adhesion-seeking: near the
-    # creep-force peak, s < 0.1), when the plant's host recorded it
+    # and slide protection still holds s near the reference it used (0.06, above), when the
+    # plant's host recorded it
     if 's_R' in d:
         assert abs(s[held].mean() - d['s_R'][held].mean()) < 0.05
     assert 0.005 < s[held].mean() < 0.1
