@@ -16,7 +16,9 @@ import itertools
 import json
 from multiprocessing import Pool
 from pathlib import Path
+import sys
 import tempfile
+import time
 
 MU0 = (0.03, 0.05, 0.08, 0.12)
 AB = ((0.1, 0.15), (0.1, 1.2), (0.7, 0.15), (0.7, 1.2), (0.3, 0.8))
@@ -58,8 +60,15 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         grid = [(m, ab, v, g, args.noise, tmp)
                 for m, ab, v, g in itertools.product(MU0, AB, V_KMH, GRADIENTS)]
-        with Pool(2) as pool:
-            rows = pool.map(one, grid, chunksize=1)
+        rows = []
+        t0 = time.monotonic()
+        with Pool(2) as pool:  # in order, with progress and an ETA on stderr
+            for k, row in enumerate(pool.imap(one, grid, chunksize=1), 1):
+                rows.append(row)
+                el = time.monotonic() - t0
+                print(f'rail grid: {k}/{len(grid)} runs, {el / 60:.1f} min, about '
+                      f'{el / k * (len(grid) - k) / 60:.0f} min to go', file=sys.stderr,
+                      flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(rows, indent=1))
