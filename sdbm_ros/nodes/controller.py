@@ -140,8 +140,8 @@ class ControllerNode(SdbmNode):
         As in the lockstep (:meth:`_wheel_at`); the newest of each when that stamp has not come.
         The newest torques instead of the stamp's made the creep-force estimate 20-50x noisier
         where samples come in bursts (measured on the two-host test's bags: rms error 0.011-0.014
-        against 0.0002-0.0006 of a force coefficient of 0.075), and the seeking reference wandered
-        to s = 0.02-0.17 on a rail whose peak is at 0.03 (seen in CI).
+        against 0.0002-0.0006 of a force coefficient of 0.075).  With the wheel and its brake on
+        two hosts the seeking still cannot work (the README's "Across hosts").
         """
         sl = self.slots
         nan = float('nan')

@@ -117,7 +117,7 @@ def _discover(node, rclpy, timeout: float, expected: int | None, topic: str | No
     if not expected:
         # no other participant bound here when this one started: the graph may be starting
         # beside it (seen in a test: `topic list` printed only /parameter_events of a running
-        # graph); look until it has shown nothing new for STILL_S
+        # graph); look until it has shown nothing new for QUIET_S
         expected = None
     while time.monotonic() - t0 < timeout:
         rclpy.spin_once(node, timeout_sec=0.05)

@@ -117,7 +117,7 @@ def test_lossy_link_and_a_cut_between_plant_and_controller(two_hosts, tmp_path, 
     # it has crossed the link (a real wheel and its brake share no network), so the seeking
     # law's creep-force estimate, which takes the brake's own torque, is off by the link's
     # delay, and its reference wandered between 0.015 and 0.17 in runs of this test (on one
-    # host it holds 0.034-0.045, as the offline loop does): docs/interface.md
+    # host it holds 0.034-0.045, as the offline loop does): the README's "Across hosts"
     pf = tmp_path / 'watchdogs.yaml'
     pf.write_text(
         '/**/controller:\n  ros__parameters:\n    stale_timeout: 0.15\n    demand_timeout: 0.15\n'
