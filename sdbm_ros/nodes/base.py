@@ -716,6 +716,14 @@ def run(
             deadline = time.monotonic() + FINAL_ACK_S
             for n in finals:
                 n.final_acked(deadline - time.monotonic())
+            # what arrived and was not taken yet (the signal ended the loop between two takes):
+            # a node that keeps everything (the recorder) takes it now
+            keep = [n for n in nodes if getattr(n, 'DRAIN_AT_SHUTDOWN', False)]
+            if keep:
+                try:
+                    ex.drain(keep)
+                except Exception:  # noqa: BLE001 - the context may be going: the bag closes
+                    pass
         for n in nodes:
             try:
                 # the recorder closes its bag here: nothing below may cut that short

@@ -234,6 +234,41 @@ class LeanExecutor:
                 except StopIteration:
                     pass
 
+    def drain(self, nodes: Iterable, quiet: float = 0.1, limit: float = 1.0) -> int:
+        """
+        Take every sample still queued for ``nodes``' subscriptions (or arriving meanwhile).
+
+        For a node that must not lose what arrived when it is told to stop (the recorder: a
+        signal ends the loop between two takes, and the nodes' final reports come just before
+        it). Returns when no sample came for ``quiet`` seconds, or after ``limit``; the number
+        of samples taken.
+        """
+        want = {id(n) for n in nodes}
+        subs = [
+            (s.handle, s.msg_type, s.raw, s.callback)
+            for n in self.nodes if id(n) in want
+            for s in n.subscriptions
+        ]
+        if not subs or not self.context.ok():
+            return 0
+        ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.context.handle)
+        taken = 0
+        deadline = time.monotonic() + limit
+        while time.monotonic() < deadline and self.context.ok():
+            ws.clear_entities()
+            for h, *_ in subs:
+                ws.add_subscription(h)
+            ws.wait(int(quiet * 1e9))
+            ready = ws.get_ready_entities('subscription')
+            if not ready:
+                break
+            for h, typ, raw, cb in subs:
+                if h.pointer in ready:
+                    while (got := h.take_message(typ, raw)) is not None:
+                        cb(got[0])
+                        taken += 1
+        return taken
+
     def spin_until(self, stop: Callable[[], bool]) -> None:
         while not stop() and self.context.ok():
             self.spin_once()

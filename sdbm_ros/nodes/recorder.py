@@ -61,6 +61,9 @@ class RecorderNode(Node):
     #: the executor waits at most this often and takes every sample that came meanwhile [s]
     #: (the bag needs no low latency; the subscriptions keep 1000 samples)
     BATCH_PERIOD = 0.01
+    #: at SIGINT/SIGTERM, what is queued or still arriving is taken before the bag closes
+    #: (nodes/executor.LeanExecutor.drain; the nodes' final reports come just before)
+    DRAIN_AT_SHUTDOWN = True
 
     def __init__(self, **kw):
         super().__init__('recorder', **kw)

@@ -1,5 +1,7 @@
 """Tier (b): nodes in this process, with parameter overrides and the shipped YAML."""
 
+import time
+
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
@@ -536,3 +538,37 @@ def test_a_plant_that_falls_silent_during_a_stall_is_still_caught(ctx):
     faults, stalls = _stall_once_with_measurements_flowing(ctx, silence=True)
     assert faults >= 1
     assert stalls == 1
+
+
+def test_the_shutdown_drain_takes_every_sample_still_queued(ctx):
+    """
+    What arrived but was not taken when a signal ended the loop is taken (the recorder's bag).
+
+    0.10.2: seen in CI, a bag without the nodes' final reports, which the launcher had received
+    before it stopped the recorder: they sat in the recorder's queue when its loop ended.
+    """
+    from rclpy.qos import QoSProfile
+    from sdbm_ros.nodes.executor import LeanExecutor
+    from std_msgs.msg import String
+
+    got = []
+    qos = QoSProfile(depth=1000)
+    rx = rclpy.create_node('keeper', context=ctx)
+    rx.create_subscription(String, '/drain_probe', lambda m: got.append(m.data), qos)
+    tx = rclpy.create_node('sender', context=ctx)
+    pub = tx.create_publisher(String, '/drain_probe', qos)
+    ex = LeanExecutor([rx])
+    try:
+        deadline = time.monotonic() + 10
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert pub.get_subscription_count() == 1
+        for i in range(300):
+            pub.publish(String(data=str(i)))
+        # no spin before: everything is in the subscription's queue or on its way
+        assert ex.drain([rx]) == 300
+        assert got == [str(i) for i in range(300)]
+        assert ex.drain([rx], quiet=0.02) == 0  # nothing left: it returns after `quiet`
+    finally:
+        tx.destroy_node()
+        rx.destroy_node()
