@@ -175,6 +175,14 @@ def guarded(fn):
     return wrapper
 
 
+#: composed processes: period [s] -> the watchdog looks of every node, run by one timer
+_SHARED_WATCHDOGS: dict[float, list] = {}
+#: composed processes: [next report (monotonic s), the node's report], one timer for all
+_SHARED_DIAG: list[list] = []
+#: composed processes: one node's report per slot [s]
+DIAG_SLOT_S = 0.05
+
+
 def refuse_unknown_overrides(nodes: list[Node]) -> None:
     """
     Refuse a parameter given to a process that none of its nodes has: a typo (exit 2).
@@ -310,10 +318,20 @@ class SdbmNode(Node):
         return n
 
     def emit(self, pub, data: bytes) -> None:
-        """Publish raw CDR; the lockstep keeps the last sample of each publisher to re-send it."""
-        pub.publish(data)
+        """
+        Publish raw CDR; the lockstep keeps the last sample of each publisher to re-send it.
+
+        In a composed process the nodes beside get it from the bus, and DDS only when a DDS
+        reader is matched (looked at every ``intra.READERS_CHECK_NS``): with the recorder in
+        the process too, most periodic topics have none (a reader that joins late, asking for
+        transient local, then gets the samples from the last time one listened, or none).
+        """
         if BUS.enabled:
+            if BUS.dds_readers(pub):
+                pub.publish(data)
             BUS.deliver(pub, data)
+        else:
+            pub.publish(data)
         if self.lockstep:
             last = self._last_out.get(pub)
             if last is None:
@@ -352,7 +370,24 @@ class SdbmNode(Node):
         from diagnostic_msgs.msg import DiagnosticArray
 
         self._diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
-        self.create_timer(1.0, self._publish_diagnostics, clock=STEADY)
+        if BUS.enabled:
+            # a composed process: the nodes' reports spread over the second, one every
+            # DIAG_SLOT_S (18 reports at once, each with its graph look, made a tick 3-5 ms
+            # late every second: measured on a wall-time vehicle, the late ticks at x.525 s)
+            if not _SHARED_DIAG:
+                def report_due():
+                    now = time.monotonic()
+                    for entry in _SHARED_DIAG:
+                        if now >= entry[0]:
+                            entry[0] += 1.0 if now - entry[0] < 1.0 else 1.0 + (now - entry[0])
+                            entry[1]()
+                            return  # one report per slot
+
+                self.create_timer(DIAG_SLOT_S, report_due, clock=STEADY)
+            first = time.monotonic() + 1.0 + (len(_SHARED_DIAG) * DIAG_SLOT_S) % 1.0
+            _SHARED_DIAG.append([first, self._publish_diagnostics])
+        else:
+            self.create_timer(1.0, self._publish_diagnostics, clock=STEADY)
 
         last = {'ns': None, 'skipped': False}
 
@@ -375,7 +410,22 @@ class SdbmNode(Node):
                 last['skipped'] = False
                 watchdog()
 
-        self.create_timer(self.WATCHDOG_PERIOD, guarded(supervise).__get__(self), clock=STEADY)
+        look = guarded(supervise).__get__(self)
+        if BUS.enabled:
+            # a composed process: one timer for every node's watchdog (a vehicle has 18 nodes:
+            # 18 timers of 25 ms out of phase were 720 wake-ups a second of the one loop)
+            shared = _SHARED_WATCHDOGS.get(self.WATCHDOG_PERIOD)
+            if shared is None:
+                shared = _SHARED_WATCHDOGS[self.WATCHDOG_PERIOD] = []
+
+                def look_all():
+                    for fn in shared:
+                        fn()
+
+                self.create_timer(self.WATCHDOG_PERIOD, look_all, clock=STEADY)
+            shared.append(look)
+        else:
+            self.create_timer(self.WATCHDOG_PERIOD, look, clock=STEADY)
 
     # ------------------------------------------------------------ parameters
     def build(self, vals: dict[str, Any]) -> Any:
@@ -530,7 +580,10 @@ class SdbmNode(Node):
         """Create a publisher (registered for in-process delivery in a composed process)."""
         pub = super().create_publisher(*args, **kwargs)
         if BUS.enabled:
-            BUS.add_publisher(pub)
+            # the periodic topics go out through emit as CDR: an in-process recorder can take
+            # them from the bus (intra.IntraBus.tap)
+            qos = kwargs.get('qos_profile', args[2] if len(args) > 2 else None)
+            BUS.add_publisher(pub, emitted=qos is PERIODIC_PUB_QOS)
         return pub
 
     @guarded
@@ -581,7 +634,8 @@ def node_help(prog: str) -> str:
     }.get(name, (name,))
     opts = {
         'sdbm_graph': '[--no-intra-process] ',
-        'vehicle_graph': '[--sdbms N] [--estimator] [--no-intra-process] ',
+        'vehicle_graph': '[--sdbms N] [--estimator] [--record DIR [--log-time receive|stamp]] '
+        '[--no-intra-process] ',
     }.get(name, '')
     lines = [
         f'usage: {name} {opts}[--ros-args -r __ns:=/sdbm1 --params-file FILE -p NAME:=VALUE ...]',

@@ -59,7 +59,7 @@ class LeanExecutor:
         *,
         context=None,
         max_wait: float = 0.05,
-        slow_period: float = 0.02,
+        slow_period: float = 0.05,
         batch_period: float = 0.0,
     ):
         self.nodes = list(nodes)
@@ -71,6 +71,7 @@ class LeanExecutor:
         self.batch_ns = int(batch_period * 1e9)
         self._last_wait = 0
         self._next_slow = 0
+        self._slow_n = -1  # the first slow pass looks at everything
         self._sig = None
 
     def _signature(self):
@@ -83,7 +84,9 @@ class LeanExecutor:
                 len(n._services),
                 len(n._clients),
                 len(n._guards),
-                sum(1 for _ in n.waitables),
+                # rclpy keeps them in a private list (the property is a generator, 10x slower)
+                len(n._Node__waitables) if hasattr(n, '_Node__waitables')
+                else sum(1 for _ in n.waitables),
             )
             for n in self.nodes
         )
@@ -132,8 +135,8 @@ class LeanExecutor:
         self._sig = self._signature()
 
     def spin_once(self, timeout_ns: int | None = None) -> None:
-        if self._sig != self._signature():
-            self._build()
+        if self._sig is None:
+            self._build()  # later changes are looked for in the slow pass (every slow_period)
         ws = self._fast
         if self.batch_ns:
             rest = self._last_wait + self.batch_ns - time.monotonic_ns()
@@ -191,19 +194,27 @@ class LeanExecutor:
             BUS.drain()
         if time.monotonic_ns() >= self._next_slow:
             self._next_slow = time.monotonic_ns() + self.slow_period_ns
+            self._slow_n += 1
+            events = self._slow_n % self.EVENTS_EVERY == 0
             if self._sig != self._signature():
                 self._build()  # a callback created or destroyed an entity
-            self._spin_slow()
+            self._spin_slow(events)
 
-    def _spin_slow(self) -> None:
+    #: the QoS event handlers are looked at every this many slow passes
+    #: (0.5 s): a whole vehicle's 18 nodes have about 200 of them, and adding them to every
+    #: slow pass took 1-2 ms of the one loop 20 times a second
+    EVENTS_EVERY = 10
+
+    def _spin_slow(self, events: bool = True) -> None:
         ws = self._slow
         ws.clear_entities()
         for s in self._services.values():
             ws.add_service(s.handle)
         for c in self._clients.values():
             ws.add_client(c.handle)
-        for w in self._waitables:
-            w.add_to_wait_set(ws)
+        if events:
+            for w in self._waitables:
+                w.add_to_wait_set(ws)
         ws.wait(0)
         if not self.context.ok():
             return
@@ -226,7 +237,7 @@ class LeanExecutor:
                     pass
                 else:
                     fut.set_result(response)
-        for w in self._waitables:
+        for w in self._waitables if events else ():
             if w.is_ready(ws):
                 coro = w.execute(w.take_data())
                 try:

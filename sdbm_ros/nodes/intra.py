@@ -28,6 +28,12 @@ import time
 from typing import Callable
 
 
+#: how often a publisher's count of DDS readers is looked at [ns]: a reader that appears gets
+#: the samples of the periodic topics within this time (measured here: 1.7 us a look, 3.7 us a
+#: publish without a reader, more with the DDS threads busy)
+READERS_CHECK_NS = 200_000_000
+
+
 class _Entry:
     __slots__ = ('node', 'topic', 'cb', 'make_dds', 'dds')
 
@@ -44,12 +50,45 @@ class IntraBus:
         self._subs: dict[str, list[_Entry]] = defaultdict(list)
         self._pub_topic: dict[int, str] = {}
         self._local_pubs: Counter = Counter()
+        #: topics whose local publishers send every sample through ``deliver`` (``emit``)
+        self.emitted: set[str] = set()
+        #: topic -> the callbacks that see every sample sent on it here (an in-process recorder)
+        self._taps: dict[str, list[Callable[[bytes], None]]] = {}
+        self._readers: dict[int, tuple[int, bool]] = {}  # id(pub) -> (next look [ns], any)
 
-    def add_publisher(self, pub) -> None:
-        """Register a publisher of a node in this process."""
+    def add_publisher(self, pub, emitted: bool = False) -> None:
+        """Register a publisher of a node in this process (``emitted``: it sends via deliver)."""
         t = pub.topic_name
         self._pub_topic[id(pub)] = t
         self._local_pubs[t] += 1
+        if emitted:
+            self.emitted.add(t)
+
+    def dds_readers(self, pub) -> bool:
+        """Whether ``pub`` has a DDS reader (the count is looked at every READERS_CHECK_NS)."""
+        now = time.monotonic_ns()
+        k = id(pub)
+        due, has = self._readers.get(k, (0, True))
+        if now >= due:
+            has = pub.get_subscription_count() > 0
+            self._readers[k] = (now + READERS_CHECK_NS, has)
+        return has
+
+    def local_publishers(self, topic: str) -> int:
+        """Count the publishers of ``topic`` (resolved) of this process's nodes."""
+        return self._local_pubs[topic]
+
+    def tap(self, topic: str, cb: Callable[[bytes], None] | None) -> None:
+        """
+        Hand every sample a local publisher sends on ``topic`` to ``cb`` too, as it is sent.
+
+        The recorder of a composed process takes its samples so, not through DDS (no
+        DDS reader in another process, no wake-up and take per sample); ``None`` removes it.
+        """
+        if cb is None:
+            self._taps.pop(topic, None)
+        else:
+            self._taps.setdefault(topic, []).append(cb)
 
     def subscribe(self, node, topic: str, cb: Callable[[bytes], None], make_dds: Callable) -> None:
         """Register a subscriber; ``make_dds()`` creates its DDS subscription when needed."""
@@ -67,6 +106,10 @@ class IntraBus:
         for e in self._subs.get(t, ()):
             if not e.dds:
                 self.queue.append((e.cb, data))
+        taps = self._taps.get(t)
+        if taps:
+            for cb in taps:
+                cb(data)
 
     def drain(self, budget_ns: int = 2_000_000) -> None:
         """

@@ -28,6 +28,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .base import descriptor, floats_from_integers, refuse_unknown_overrides, run, STATE_QOS
+from .intra import BUS
 from ..bag.errors import BagError
 from ..bag.writer import BagWriter
 from ..core.param_specs import NODE_PARAMS
@@ -98,6 +99,9 @@ class RecorderNode(Node):
         self._latest: dict[str, int] = {}  # namespace -> latest stamp seen (log_time: stamp)
         self.skipped = set()
         self.received = 0
+        self.lost = 0  # samples from the bus that could not be written (_tap)
+        self.tapped = 0  # topics taken from the nodes beside it (a composed process, intra.py)
+        self._was_tapped: set[str] = set()
         self.resent = 0  # lockstep re-sends not recorded twice
         # what it records, announced (transient local): a simulated-time plant starts its clock
         # once every topic of its SDBM is in here, whatever its own view of the graph shows
@@ -127,6 +131,15 @@ class RecorderNode(Node):
             self.pub_subscribed.publish(self._String(data='\n'.join(sorted(self.subs))))
 
     def _discover_topics(self) -> None:
+        if BUS.enabled:
+            # a topic taken from the bus that got a publisher outside this process: from DDS
+            # now (it hears every publisher; the tap stops, so nothing is recorded twice)
+            for topic in [t for t, sub in self.subs.items() if sub is None]:
+                if self.count_publishers(topic) > BUS.local_publishers(topic):
+                    BUS.tap(topic, None)
+                    del self.subs[topic]
+                    self._was_tapped.add(topic)
+                    self.tapped -= 1  # its channel stays (add_topic is idempotent)
         for topic, types in self.get_topic_names_and_types():
             if (
                 topic in self.subs
@@ -152,8 +165,18 @@ class RecorderNode(Node):
                 self.get_logger().warning(f'not recording {topic} ({msgtype}): {exc}')
                 self.skipped.add(topic)
                 continue
+            local = BUS.local_publishers(topic) if BUS.enabled and topic in BUS.emitted else 0
+            if local and len(infos) < local:
+                continue  # the graph does not show them all yet: come back
+            if local and len(infos) == local:
+                # every publisher is a node beside it: each sample as it is sent, no DDS
+                BUS.tap(topic, self._tap(topic))
+                self.subs[topic] = None
+                self.tapped += 1
+                continue
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-            latched = all(
+            # (a topic that was taken from the bus until now: not the publishers' history again)
+            latched = topic not in self._was_tapped and all(
                 i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
             )
             qos = QoSProfile(
@@ -169,6 +192,28 @@ class RecorderNode(Node):
             self.subs[topic] = self.create_subscription(
                 cls, topic, self._callback(topic), qos, raw=True
             )
+
+    def _tap(self, topic: str):
+        """
+        Return the callback of a topic taken from the bus: it runs inside the publisher's emit.
+
+        A write that fails (a full disk) must not stop the node that published: the recorder
+        says it once, counts what it could not write, and the protection runs on.
+        """
+        cb = self._callback(topic)
+
+        def tap(data):
+            try:
+                cb(data)
+            except Exception as exc:  # noqa: BLE001 - the publishing node must go on
+                self.lost += 1
+                if self.lost == 1:
+                    self.get_logger().error(
+                        f'cannot write {topic} to the bag ({type(exc).__name__}: {exc}); '
+                        'the graph runs on, what follows is not recorded'
+                    )
+
+        return tap
 
     def _callback(self, topic: str):
         writer = self.writer
@@ -228,7 +273,11 @@ class RecorderNode(Node):
 
     def on_shutdown(self) -> None:
         self.writer.close()
-        self.get_logger().info(f'bag closed: {self.received} messages on {len(self.subs)} topics')
+        self.get_logger().info(
+            f'bag closed: {self.received} messages on {len(self.subs)} topics'
+            + (f' ({self.tapped} from the nodes of this process)' if self.tapped else '')
+            + (f'; {self.lost} could not be written' if self.lost else '')
+        )
 
 
 def _hash_str(info) -> str | None:

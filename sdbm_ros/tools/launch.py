@@ -252,6 +252,19 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
     return cmds
 
 
+def in_process_recording(args) -> bool:
+    """
+    Whether the recorder runs inside the graph's process: a composed whole vehicle (one process).
+
+    ``--no-intra-process`` keeps it a process of its own, as every other run has.
+    """
+    return bool(
+        getattr(args, 'vehicle', False)
+        and args.composed
+        and not getattr(args, 'no_intra_process', False)
+    )
+
+
 def sdbm_nodes(vehicle: bool) -> tuple[str, ...]:
     """Return the node names of a run: the SDBMs' own, and the vehicle's."""
     return SDBM_NODES + ('vehicle', 'estimator') if vehicle else NODES
@@ -338,7 +351,18 @@ def cmd_launch(args) -> int:
             f'ROS_DOMAIN_ID was not set: this run uses {env["ROS_DOMAIN_ID"]} '
             f'(export ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]} to reach it with ros2 or sdbm param)'
         )
-    if args.record:
+    if args.record and in_process_recording(args):
+        # the whole vehicle in one process: its recorder is a node of it and takes the samples
+        # as they are sent (nodes/composed.in_process_recorder), not over DDS (issue #19)
+        bag = Path(args.record)
+        log_time = getattr(args, 'bag_time', None) or ('stamp' if args.sim_time else 'receive')
+        label, argv = cmds[0]
+        at = argv.index('--ros-args')
+        cmds[0] = (
+            label,
+            argv[:at] + ['--record', str(bag.resolve()), '--log-time', log_time] + argv[at:],
+        )
+    elif args.record:
         bag = Path(args.record)
         # started first, so it subscribes while the nodes come up; stopped last
         # simulated time: the bag's timeline is the simulated clock (--bag-time receive: the wall

@@ -7,6 +7,7 @@ and driver per SDBM: in simulated time the run equals the offline vehicle loop
 """
 
 import json
+import re
 import subprocess
 
 from graph_helpers import BIN, env_for, launch
@@ -102,6 +103,15 @@ def test_a_vehicle_with_measured_speeds_composed(tmp_path, domain_id):
     out, _ = p.communicate(timeout=400)
     assert p.returncode == 0, out
     assert '/sdbm4' in out and 'summary' in out
+    # the recorder is a node of the vehicle's process and takes the periodic topics from the
+    # nodes beside it, not over DDS (issue #19): 12 per SDBM
+    assert '1 process for 4 SDBMs' in out, out
+    logs = list((tmp_path / 'launch').glob('*vehicle_graph*.log'))
+    assert len(logs) == 1, sorted(p.name for p in (tmp_path / 'launch').iterdir())
+    log = logs[0].read_text()
+    assert re.search(
+        r'bag closed: \d+ messages on \d+ topics \(48 from the nodes of this', log
+    ), log[-2000:]
     env = env_for(domain_id, tmp_path)
     r = subprocess.run(
         [str(BIN / 'sdbm'), 'bag', 'check', str(bag), '--json'],
