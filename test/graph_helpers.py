@@ -318,6 +318,7 @@ class DemandLoop:
         self.inj, self.topic, self.period = inj, topic, 1.0 / rate
         self.value = 0.0
         self.stamp_offset_ns = 0
+        self.sent: list[float] = []  # when each demand went out (monotonic s): the test's pauses
         self._run = True
         inj.torque(topic, 0.0)
         self.thread = threading.Thread(target=self._loop, daemon=True)
@@ -328,10 +329,16 @@ class DemandLoop:
         while self._run and self.inj.obs.ctx.ok():
             try:
                 self.inj.torque(self.topic, self.value, self.inj.now_ns() + self.stamp_offset_ns)
+                self.sent.append(time.monotonic())
             except Exception:  # noqa: BLE001 - the observer is closing
                 return
             nxt += self.period
             time.sleep(max(0.0, nxt - time.monotonic()))
+
+    def longest_pause(self, t0: float, t1: float) -> float:
+        """Return the longest time [s] between two demands sent within [t0, t1] (monotonic)."""
+        t = np.asarray([x for x in self.sent if t0 <= x <= t1])
+        return float(np.diff(t).max()) if t.size > 1 else t1 - t0
 
     def stop(self):
         self._run = False

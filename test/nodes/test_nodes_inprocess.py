@@ -572,3 +572,87 @@ def test_the_shutdown_drain_takes_every_sample_still_queued(ctx):
     finally:
         tx.destroy_node()
         rx.destroy_node()
+
+
+def test_an_in_process_recorder_taps_the_bus_then_takes_dds_when_a_publisher_appears(
+    ctx, tmp_path, domain_id
+):
+    """
+    A composed process's recorder: every sample from the bus, once; DDS when one comes from outside.
+
+    The bus is this process's (enabled here as a composed process enables it, and restored).
+    """
+    from rclpy.parameter import Parameter as P
+    from rclpy.serialization import serialize_message
+    from sdbm_ros.nodes.base import PERIODIC_PUB_QOS
+    from sdbm_ros.nodes.executor import LeanExecutor
+    from sdbm_ros.nodes.intra import BUS
+    from sdbm_ros.nodes.recorder import RecorderNode
+    from std_msgs.msg import Header
+
+    topic = '/sdbm1/probe'
+
+    def sample(k):
+        return serialize_message(Header(frame_id=str(k)))
+
+    BUS.__init__()
+    BUS.enabled = True
+    other = rclpy.Context()
+    rclpy.init(context=other, domain_id=domain_id)
+    try:
+        tx = rclpy.create_node('tx', context=ctx)
+        pub = tx.create_publisher(Header, topic, PERIODIC_PUB_QOS)
+        BUS.add_publisher(pub, emitted=True)  # as SdbmNode.create_publisher does
+
+        def emit(k):  # as SdbmNode.emit does
+            if BUS.dds_readers(pub):
+                pub.publish(sample(k))
+            BUS.deliver(pub, sample(k))
+
+        rec = RecorderNode(context=ctx, parameter_overrides=[
+            P('output', value=str(tmp_path / 'bag')), P('discovery_period', value=0.1),
+            P('regex', value='^/sdbm1/probe$')])
+        ex = LeanExecutor([rec, tx])
+        deadline = time.monotonic() + 10
+        while topic not in rec.subs and time.monotonic() < deadline:
+            ex.spin_once(10_000_000)
+        assert rec.subs.get(topic, 'absent') is None and rec.tapped == 1  # from the bus
+        for k in range(50):
+            emit(k)
+        assert not pub.get_subscription_count()  # nobody on DDS: nothing went out there
+        # a publisher in another participant (another process, to the graph)
+        outside = rclpy.create_node('outside', context=other)
+        opub = outside.create_publisher(Header, topic, PERIODIC_PUB_QOS)
+        deadline = time.monotonic() + 15
+        while (rec.subs.get(topic) is None or pub.get_subscription_count() == 0
+               or opub.get_subscription_count() == 0) and time.monotonic() < deadline:
+            ex.spin_once(10_000_000)
+        assert rec.subs.get(topic) is not None and rec.tapped == 0  # from DDS now
+        BUS._readers.clear()  # the next emit looks at the readers at once
+        for k in range(50, 80):
+            emit(k)
+            opub.publish(Header(frame_id=f'o{k}'))
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            ex.spin_once(10_000_000)
+        ex.drain([rec])
+        rec.on_shutdown()
+        outside.destroy_node()
+        rec.destroy_node()
+        tx.destroy_node()
+    finally:
+        BUS.__init__()
+        other.try_shutdown()
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+
+    got = []
+    for f in sorted((tmp_path / 'bag').glob('*.mcap')):
+        with open(f, 'rb') as fh:
+            for _, ch, m in make_reader(fh).iter_messages():
+                got.append(deserialize_message(m.data, Header).frame_id)
+    # every sample once: the bus's 50, then what both publishers sent over DDS (no history of
+    # the local one read again when the recorder went to DDS)
+    assert got[:50] == [str(k) for k in range(50)]
+    assert sorted(got[50:]) == sorted([str(k) for k in range(50, 80)]
+                                      + [f'o{k}' for k in range(50, 80)])

@@ -69,10 +69,12 @@ def test_future_stamps_and_a_clock_stepping_back_never_disable_braking(tmp_path,
         )
         future = inj.now_ns() + int(1e6 * 1e9)
         t_inj = inj.now_ns() * 1e-9
+        m_inj = time.monotonic()
         for _ in range(6):  # 30 ms at 200 Hz
             inj.torque('/sdbm1/driver/torque_demand', 0.0, future)
             inj.torque('/sdbm1/brake/torque_ref', 0.0, future)
             time.sleep(0.005)
+        m_end = time.monotonic()
         drv.stamp_offset_ns = -int(0.2e9)  # the driver's clock steps back 0.2 s: still heard
         time.sleep(1.5)
         ref = _after(obs.array('/sdbm1', 'brake/torque_ref'), t_inj + 0.05)
@@ -80,9 +82,16 @@ def test_future_stamps_and_a_clock_stepping_back_never_disable_braking(tmp_path,
             ref[:, 0] < t_inj + 100.0
         ]  # the observer also hears the injected samples themselves
         tb = _after(obs.array('/sdbm1', 'brake/torque'), t_inj + 0.3)
-        assert len(ref) > 100 and np.all(
-            ref[:, 1] == 3000.0
-        )  # the controller kept the real demand
+        # the controller kept the real demand. One exception, by design: a rejected demand while
+        # no good one came for two periods (10 ms) is a fault, answered with the fail-safe brake
+        # (4000 N m, more than asked), so that a broken driver is caught at once. When this test's
+        # own 200 Hz thread (the driver here) paused that long while the junk arrived (seen in CI
+        # with the host stealing 33.6 % of the CPU: one sample of 4000 N m), that answer is right;
+        # else every sample is the demand
+        paused = drv.longest_pause(m_inj - 0.01, m_end + 0.02)
+        allowed = {3000.0, 4000.0} if paused > 0.010 else {3000.0}
+        assert len(ref) > 100 and set(ref[:, 1]) <= allowed, (paused, ref[ref[:, 1] != 3000.0])
+        assert (ref[:, 1] == 3000.0).mean() > 0.95, paused
         assert len(tb) > 100 and tb[:, 1].min() > 2950.0  # the brake never released
         drv.value = -2000.0  # a later good sample is always taken
         time.sleep(0.5)
