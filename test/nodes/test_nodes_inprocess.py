@@ -578,7 +578,7 @@ def test_an_in_process_recorder_taps_the_bus_then_takes_dds_when_a_publisher_app
     ctx, tmp_path, domain_id
 ):
     """
-    A composed process's recorder: every sample from the bus, once; DDS when one comes from outside.
+    An in-process recorder: every sample from the bus, once; DDS once one comes from outside.
 
     The bus is this process's (enabled here as a composed process enables it, and restored).
     """
