@@ -340,7 +340,8 @@ def plot_vehicle(runs, origin: float, span: tuple[float, float], simulated: bool
     ax[4].set_xlim(*span)
     for a in ax:
         a.grid(alpha=0.3)
-        a.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
+        if a.get_legend_handles_labels()[0]:  # (a panel without a track has no curve)
+            a.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
     title = _run_title('the whole vehicle', runs[0][1]).split(': ', 1)[1]
     fig.suptitle(
         f'the whole vehicle: {len(runs)} SDBMs, {title}'
@@ -363,7 +364,7 @@ MODE_COLOURS = {
     'low_speed': '#bdbdbd',
     'fault': '#de2d26',
     'release_lockout': '#756bb1',
-    'speed_check': '#fdae6b',
+    'speed_check': '#fee391',  # not braking's orange: the WSP releases the wheel on purpose
 }
 
 
