@@ -179,7 +179,7 @@ def guarded(fn):
 _SHARED_WATCHDOGS: dict[float, list] = {}
 #: composed processes: [next report (monotonic s), the node's report], one timer for all
 _SHARED_DIAG: list[list] = []
-#: composed processes: one node's report per slot [s]
+#: composed processes: the reports' slot [s] (the k-th node reports in slot k mod 1/DIAG_SLOT_S)
 DIAG_SLOT_S = 0.05
 
 
@@ -371,17 +371,20 @@ class SdbmNode(Node):
 
         self._diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
         if BUS.enabled:
-            # a composed process: the nodes' reports spread over the second, one every
-            # DIAG_SLOT_S (18 reports at once, each with its graph look, made a tick 3-5 ms
-            # late every second: measured on a wall-time vehicle, the late ticks at x.525 s)
+            # a composed process: the nodes' reports spread over the second, the k-th node's
+            # in the slot k (mod 20) of DIAG_SLOT_S (18 reports at once, each with its graph
+            # look, made a tick 3-5 ms late every second: measured on a wall-time vehicle, the
+            # late ticks at x.525 s). Every node reports once a second, however many there are
+            # (a vehicle of 8 SDBMs has 34 nodes: two in a slot)
             if not _SHARED_DIAG:
                 def report_due():
                     now = time.monotonic()
                     for entry in _SHARED_DIAG:
                         if now >= entry[0]:
-                            entry[0] += 1.0 if now - entry[0] < 1.0 else 1.0 + (now - entry[0])
+                            entry[0] += 1.0
+                            if entry[0] <= now:  # the process stalled: from now on
+                                entry[0] = now + 1.0
                             entry[1]()
-                            return  # one report per slot
 
                 self.create_timer(DIAG_SLOT_S, report_due, clock=STEADY)
             first = time.monotonic() + 1.0 + (len(_SHARED_DIAG) * DIAG_SLOT_S) % 1.0

@@ -244,6 +244,34 @@ def test_vehicle_launch_refuses_a_mismatch_of_sdbms_and_vehicle_n(tmp_path, doma
     assert r.returncode == 2 and 'go with --vehicle' in r.stderr, r.stderr
 
 
+def test_two_cars_of_eight_sdbms_composed_every_node_reports(tmp_path, domain_id):
+    """
+    Eight SDBMs on one body (two cars), composed and recorded: 34 nodes in one process.
+
+    0.11.0 spread the reports of a process's nodes over slots of 50 ms; the first version gave
+    one report a slot, so beyond 20 nodes the last ones never reported, and the launcher
+    stopped a healthy two-car run as hung ("no /diagnostics for 6 s").
+    """
+    pf = tmp_path / 'two_cars.yaml'
+    pf.write_text('/**/plant:\n  ros__parameters:\n    vehicle: {M: 60000.0, n: 8}\n'
+                  '/**/driver:\n  ros__parameters:\n    start_delay: 2.0\n')
+    bag = tmp_path / 'bag'
+    p = launch(['--vehicle', '--composed', '--sdbms', '8', '--scenario', 'fig6',
+                '--real-time-factor', '1', '--duration', '12', '--params', str(pf),
+                '--record', str(bag)], domain_id, tmp_path, start_delay=0)
+    out, _ = p.communicate(timeout=120)
+    # stopped by --duration (exit 0), not as hung (exit 1): every one of the 34 nodes reported
+    assert p.returncode == 0 and 'stopped reporting' not in out, out[-3000:]
+    assert '1 process for 8 SDBMs' in out and 'sent no final report' not in out, out[-3000:]
+    r = subprocess.run([str(BIN / 'sdbm'), 'bag', 'check', str(bag), '--json'],
+                       capture_output=True, text=True, timeout=300,
+                       env=env_for(domain_id, tmp_path))
+    rep = json.loads(r.stdout)
+    assert [s['namespace'] for s in rep['sdbms']] == [f'/sdbm{i}' for i in range(1, 9)]
+    for s in rep['sdbms']:  # each SDBM's nodes reported into the bag (the recorder in-process)
+        assert s['timing']['ticks'] > 1000 and not s['lockups'], s['namespace']
+
+
 @pytest.mark.walltime
 def test_a_hung_estimator_leaves_every_controller_braking_with_the_full_demand(
     tmp_path, domain_id
