@@ -268,8 +268,12 @@ def test_two_cars_of_eight_sdbms_composed_every_node_reports(tmp_path, domain_id
                        env=env_for(domain_id, tmp_path))
     rep = json.loads(r.stdout)
     assert [s['namespace'] for s in rep['sdbms']] == [f'/sdbm{i}' for i in range(1, 9)]
-    for s in rep['sdbms']:  # each SDBM's nodes reported into the bag (the recorder in-process)
-        assert s['timing']['ticks'] > 1000 and not s['lockups'], s['namespace']
+    # each SDBM ran and its final counts reached the bag (the recorder in-process); how far
+    # the 12 s got depends on the machine (simulated time: 604 ticks under the loaded suite in
+    # CI, more than 1000 alone), so no count is asserted beyond that; one body, one count
+    ticks = {s['timing']['ticks'] for s in rep['sdbms']}
+    assert len(ticks) == 1 and min(ticks) > 0, ticks
+    assert not any(s['lockups'] for s in rep['sdbms'])
 
 
 @pytest.mark.walltime
