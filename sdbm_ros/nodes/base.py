@@ -321,10 +321,10 @@ class SdbmNode(Node):
         """
         Publish raw CDR; the lockstep keeps the last sample of each publisher to re-send it.
 
-        In a composed process the nodes beside get it from the bus, and DDS only when a DDS
-        reader is matched (looked at every ``intra.READERS_CHECK_NS``): with the recorder in
-        the process too, most periodic topics have none (a reader that joins late, asking for
-        transient local, then gets the samples from the last time one listened, or none).
+        In a composed process the nodes beside get it from the bus; a topic the process's own
+        recorder takes from the bus goes out on DDS only while a DDS reader is matched (looked
+        at every ``intra.READERS_CHECK_NS``; a reader that joins late, asking for transient
+        local, then gets the samples from the last time one listened, or none).
         """
         if BUS.enabled:
             if BUS.dds_readers(pub):

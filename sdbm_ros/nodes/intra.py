@@ -7,9 +7,10 @@ wake-up, a wait and a take), which is most of a composed graph's CPU
 (``bench/cpu_profile.py``).  In a composed process (``sdbm_graph``,
 ``vehicle_graph``) the periodic inputs of the nodes are therefore served here:
 
-* a node's ``emit`` still publishes on DDS (the recorder, ``ros2 topic echo`` and
-  any other process see every sample, unchanged), and also queues the same raw CDR
-  bytes for every subscriber of that topic in the process;
+* a node's ``emit`` publishes on DDS (the recorder, ``ros2 topic echo`` and any other
+  process see every sample, unchanged; a topic an in-process recorder takes from here goes
+  out only while a DDS reader is matched), and also queues the same raw CDR bytes for
+  every subscriber of that topic in the process;
 * the executor hands the queued samples to the subscribers' callbacks between its
   waits (never from inside a publish: the chain plant -> controller -> actuators
   -> plant would otherwise recurse), in the order they were sent;
@@ -65,7 +66,17 @@ class IntraBus:
             self.emitted.add(t)
 
     def dds_readers(self, pub) -> bool:
-        """Whether ``pub`` has a DDS reader (the count is looked at every READERS_CHECK_NS)."""
+        """
+        Return whether ``pub`` must publish on DDS.
+
+        Yes when its topic is not taken by an in-process recorder, or when it has a DDS reader
+        (the count is looked at every READERS_CHECK_NS). Only a topic the process records
+        itself may skip DDS: elsewhere a reader that matches between two looks (a recorder
+        process at the start) would miss samples it used to get from the publisher's
+        transient-local history.
+        """
+        if self._pub_topic.get(id(pub)) not in self._taps:
+            return True
         now = time.monotonic_ns()
         k = id(pub)
         due, has = self._readers.get(k, (0, True))
