@@ -71,3 +71,41 @@ def test_the_live_check_stops_waiting_once_it_has_seen_every_participant_here(
             g.close()
     finally:
         obs.close()
+
+
+def test_topic_echo_ends_at_its_timeout_when_no_message_comes(tmp_path, domain_id):
+    """A publisher that sends nothing: one line naming the topic and what matched, exit 2."""
+    import subprocess
+    import threading
+    import time
+
+    from graph_helpers import BIN, env_for
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id, args=['--ros-args', '--disable-rosout-logs'])
+    node = Node('silent', context=ctx, enable_rosout=False, start_parameter_services=False)
+    node.create_publisher(String, '/silent/state', 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    spinner = threading.Thread(target=ex.spin, daemon=True)
+    spinner.start()
+    try:
+        t0 = time.monotonic()
+        r = subprocess.run([str(BIN / 'sdbm'), 'topic', 'echo', '/silent/state', '--once',
+                            '--timeout', '4'], capture_output=True, text=True, timeout=60,
+                           env=env_for(domain_id, tmp_path))
+        took = time.monotonic() - t0
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    assert r.returncode == 2 and r.stdout == '', (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        'sdbm topic: error: no message on /silent/state within 4 s (1 publisher(s) on the graph'
+    ), r.stderr
+    assert 4.0 <= took < 4.0 + 8.0, took  # its own timeout, not the caller's (start-up aside)

@@ -10,8 +10,13 @@ The subscription takes its QoS from the topic's publishers, as ``ros2 topic echo
 reliable and transient-local only when every publisher offers it (so a latched state such as
 ``controller/mode`` is heard at once), best-effort and volatile otherwise.
 
-Exit codes: 0 done; 2 bad input, or the topic has no publisher within ``--timeout``;
-130 interrupted (Ctrl-C, which is also how ``echo`` and ``hz`` without a limit end).
+``--timeout`` bounds the wait for the graph, the topic and (``echo``) its first message, counted
+from the start of the command; a DDS that does not answer at all cannot hold the command
+beyond it either (a watchdog ends it ``WATCHDOG_GRACE_S`` later).
+
+Exit codes: 0 done; 2 bad input, or the topic has no publisher (``echo``: no message) within
+``--timeout``; 130 interrupted (Ctrl-C, which is also how ``echo`` and ``hz`` without a limit
+end).
 """
 
 from __future__ import annotations
@@ -39,7 +44,8 @@ def add_parser(sub) -> None:
     s = p.add_subparsers(dest='verb', metavar='VERB', required=True)
     timeout = {
         'type': number(0.0, 3600.0, lo_open=True, unit='s'), 'default': 5.0,
-        'help': 'seconds to wait for the graph or the topic (default 5)',
+        'help': 'seconds to wait for the graph, the topic and (echo) its first message '
+                '(default 5)',
     }
     q = s.add_parser('list', help='the topics on the graph', description='The topics on the '
                      'graph, once discovery has found every participant on this machine.')
@@ -91,6 +97,11 @@ def plain(msg):
         return str(msg)
     return msg
 
+
+#: the watchdog ends a command that is still waiting this long after its --timeout [s] (a DDS
+#: that never returns from a call; seen once in CI: an echo of a latched topic gave no output
+#: and no exit for 120 s under a --timeout of 60 s)
+WATCHDOG_GRACE_S = 10.0
 
 #: `sdbm topic list` returns once the graph has shown nothing new for this long [s]: Fast DDS's
 #: periodic announcement (3 s), after which a participant has said all it will
@@ -163,6 +174,8 @@ def cmd_topic(args) -> int:
     topic = getattr(args, 'topic', None)
     if topic is not None and not topic.startswith('/'):
         raise SdbmError(f'TOPIC must be a full name like /sdbm1/wheel/creep, got {topic!r}')
+    args.t_start = time.monotonic()
+    args.waiting = _watchdog(args)
     expected = participants_here(int(os.environ.get('ROS_DOMAIN_ID', '0') or 0))
     rclpy.init(args=['--ros-args', '--disable-rosout-logs'])
     node = Node(NODE_NAME, enable_rosout=False, start_parameter_services=False)
@@ -182,15 +195,40 @@ def cmd_topic(args) -> int:
         os._exit(rc)  # as sdbm param: a one-shot command skips the DDS threads' finalization
 
 
+def _watchdog(args):
+    """
+    Start the watchdog of the wait; return the event that tells it the wait is over.
+
+    Still waiting ``WATCHDOG_GRACE_S`` after ``--timeout``: one line on stderr, exit 2.
+    """
+    import threading
+
+    over = threading.Event()
+
+    def watch():
+        if not over.wait(args.timeout + WATCHDOG_GRACE_S):
+            what = 'a message on ' + args.topic if args.verb == 'echo' else (
+                args.topic if args.verb == 'hz' else 'the graph')
+            print(f'sdbm topic: error: still waiting for {what} {WATCHDOG_GRACE_S:g} s after '
+                  f'--timeout {args.timeout:g} s: the DDS layer does not answer', file=sys.stderr,
+                  flush=True)
+            os._exit(2)
+
+    threading.Thread(target=watch, name='sdbm-topic-watchdog', daemon=True).start()
+    return over
+
+
 def _topic(args, node, rclpy, expected) -> int:
     import yaml
 
     if args.verb == 'list':
-        _discover(node, rclpy, args.timeout, expected)
+        _discover(node, rclpy, args.timeout - (time.monotonic() - args.t_start), expected)
+        args.waiting.set()
         for name, types in sorted(node.get_topic_names_and_types()):
             print(f'{name} [{", ".join(types)}]' if args.show_types else name, flush=True)
         return 0
-    _discover(node, rclpy, args.timeout, expected, args.topic)
+    _discover(node, rclpy, args.timeout - (time.monotonic() - args.t_start), expected,
+              args.topic)
     infos = node.get_publishers_info_by_topic(args.topic)
     if not infos:
         known = [n for n, _ in node.get_topic_names_and_types()]
@@ -201,17 +239,26 @@ def _topic(args, node, rclpy, expected) -> int:
         )
     cls = message_class(infos[0].topic_type)
     got: list = []
-    node.create_subscription(cls, args.topic, got.append, _qos(infos))
+    sub = node.create_subscription(cls, args.topic, got.append, _qos(infos))
     if args.verb == 'echo':
         limit = 1 if args.once else args.n
         done = 0
         while limit is None or done < limit:
             rclpy.spin_once(node, timeout_sec=0.1)
+            if not done and not got and time.monotonic() - args.t_start > args.timeout:
+                raise SdbmError(
+                    f'no message on {args.topic} within {args.timeout:g} s '
+                    f'({len(node.get_publishers_info_by_topic(args.topic))} publisher(s) on the '
+                    f'graph, {sub.get_publisher_count()} matched to this subscription)'
+                )
+            if got:
+                args.waiting.set()
             while got and (limit is None or done < limit):
                 print(yaml.safe_dump(plain(got.pop(0)), sort_keys=False, width=100).rstrip())
                 print('---', flush=True)
                 done += 1
         return 0
+    args.waiting.set()
     return _hz(args, node, rclpy, got)
 
 

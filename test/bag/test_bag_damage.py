@@ -155,6 +155,12 @@ PLACES = {
 }
 
 
+#: the places where the slow readers (plot, export: each a second's rendering or writing) are
+#: tried too, one damage in a chunk and one outside: check and info run at every place, and
+#: every reader goes through the same salvaging read (sdbm_ros.bag.reader)
+EVERY_VERB_AT = ('middle chunk', 'summary')
+
+
 @pytest.mark.parametrize('place', list(PLACES))
 def test_seeded_damage_keeps_every_intact_message(fig6, tmp_path, place):
     src, _, lay = fig6
@@ -172,7 +178,8 @@ def test_seeded_damage_keeps_every_intact_message(fig6, tmp_path, place):
     else:
         assert len(kept) == len(lay.messages)
     n_samples = sum(1 for (cid, _) in lay.messages if cid == 1)  # the first topic's samples
-    for verb in ('check', 'info', 'plot', 'export'):
+    verbs = ('check', 'info', 'plot', 'export') if place in EVERY_VERB_AT else ('check', 'info')
+    for verb in verbs:
         extra = {'export': ['--csv', str(tmp_path / 'o')], 'plot': ['-o', str(tmp_path / 'p.png')]}
         r = sdbm('bag', verb, str(bag), *extra.get(verb, []))
         assert 'Traceback' not in r.stderr

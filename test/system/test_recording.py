@@ -62,20 +62,37 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
     # the issue's command as it stands: two SDBMs, every node its own process, (default) simulated
     # time
     p = launch(['--sdbms', '2', '--scenario', 'fig6', '--record', str(bag)], domain_id, tmp_path)
-    # while it runs, the usual look at it without the ros2 CLI (issue #20): the mode (latched:
-    # heard as soon as the graph is up), then the topics and the plant's rate at once (one
-    # after another, the list came after the run had ended: seen in CI)
+    # while it runs, the usual look at it without the ros2 CLI (issue #20), as a user looks at a
+    # running graph: once the launcher says it is connected (an echo started in the burst of
+    # eleven participants starting gave no output and no exit for 120 s once, in CI), the mode
+    # (latched: heard at once), the topics and the plant's rate, all at once (one after
+    # another, the list came after the run had ended: seen in CI)
+    import threading
     from concurrent.futures import ThreadPoolExecutor
 
+    lines: list[str] = []
+    connected = threading.Event()
+
+    def read_launch():
+        for line in p.stdout:
+            lines.append(line)
+            if '/sdbm1 connected, scenario running' in line:
+                connected.set()
+        connected.set()
+
+    reader = threading.Thread(target=read_launch, daemon=True)
+    reader.start()
+    assert connected.wait(180) and any('connected' in x for x in lines), ''.join(lines)
     env = env_for(domain_id, tmp_path)
-    looks = {'echo': sdbm(env, 'topic', 'echo', '/sdbm1/controller/mode', '--once',
-                          '--timeout', '60', timeout=120)}
-    asks = {'hz': ['/sdbm1/wheel/creep', '--duration', '3'], 'list': ['-t']}
+    asks = {'echo': ['/sdbm1/controller/mode', '--once'],
+            'hz': ['/sdbm1/wheel/creep', '--duration', '3'], 'list': ['-t']}
     with ThreadPoolExecutor(len(asks)) as pool:
         futures = {verb: pool.submit(sdbm, env, 'topic', verb, *args, '--timeout', '60',
                                      timeout=120) for verb, args in asks.items()}
-        looks.update({verb: f.result() for verb, f in futures.items()})
-    out, _ = p.communicate(timeout=300)
+        looks = {verb: f.result() for verb, f in futures.items()}
+    p.wait(timeout=300)
+    reader.join(10)
+    out = ''.join(lines)
     r = looks['echo']
     from sdbm_ros.core.controller import MODES
 
