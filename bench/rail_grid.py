@@ -7,7 +7,11 @@ gradients -20/0/+20 per mille, 6 kN m per SDBM, 4 SDBMs (the acceptance programm
 180 runs in two processes: about 10 minutes on an idle 2-core machine, more on a loaded
 one.  The grid is this package's.
 
-    python bench/rail_grid.py [--noise RAD_S] [--out out/bench/rail_grid.json]
+    python bench/rail_grid.py [--noise RAD_S] [--mu0 0.03 0.05] [--v-kmh 160]
+                              [--out out/bench/rail_grid.json]
+
+``--mu0`` and ``--v-kmh`` run a part of the grid.  The table is written after every run (an
+interrupted grid keeps what it ran, and says so).
 """
 
 import argparse
@@ -55,23 +59,27 @@ def one(args):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--noise', type=float, default=None, help='encoder noise [rad/s]')
+    ap.add_argument('--mu0', type=float, nargs='+', default=MU0, help='only these mu0')
+    ap.add_argument('--v-kmh', type=float, nargs='+', default=V_KMH,
+                    help='only these initial speeds [km/h]')
     ap.add_argument('--out', default='out/bench/rail_grid.json')
     args = ap.parse_args()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         grid = [(m, ab, v, g, args.noise, tmp)
-                for m, ab, v, g in itertools.product(MU0, AB, V_KMH, GRADIENTS)]
+                for m, ab, v, g in itertools.product(args.mu0, AB, args.v_kmh, GRADIENTS)]
         rows = []
         t0 = time.monotonic()
         with Pool(2) as pool:  # in order, with progress and an ETA on stderr
             for k, row in enumerate(pool.imap(one, grid, chunksize=1), 1):
                 rows.append(row)
+                out.write_text(json.dumps({'complete': k == len(grid), 'of': len(grid),
+                                           'rows': rows}, indent=1))
                 el = time.monotonic() - t0
                 print(f'rail grid: {k}/{len(grid)} runs, {el / 60:.1f} min, about '
                       f'{el / k * (len(grid) - k) / 60:.0f} min to go', file=sys.stderr,
                       flush=True)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rows, indent=1))
     locked = [r for r in rows if r['lockups']]
     done = sorted((r for r in rows if r['utilisation'] is not None),
                   key=lambda r: r['utilisation'])

@@ -28,6 +28,8 @@ way.  Definitions (all on the plant's sample times, other topics held):
   rail condition at that speed: the criteria's ``creep`` when given, else the
   plant's recorded parameters; without either it is "not measurable" (with
   the reason), never NaN.  ``sdbm sweep`` reports the same figure.
+* traction share: the same for driving, over the settled skid-protection samples: f_x over
+  the rail's traction peak (the curve's minimum) at that speed.
 * references: s_R, v_s,R and the cut-off speed are what the run used: the
   references the controller published at every sample (``controller/reference``:
   fixed or adhesion-seeking, after the rate limit), else its recorded
@@ -119,6 +121,10 @@ class Criteria:
     #: 200 N m, this package's target, which measured speeds miss near the cut-off on fig6 and
     #: in the first catch on track_low_adhesion_recovery: docs/vehicle.md)
     max_brake_ref_step_p99: float | None = None
+    #: traction force over the rail's traction peak in settled skid protection (issue #17's
+    #: target on fig7's rails: 0.9); reported, judged only when set (a rail the skid
+    #: protection never met is no failure)
+    min_traction_share: float | None = None
     # a track's sudden drops: back in band |s - s_R| <= recovery_band for recovery_hold s
     recovery_band: float = 0.05
     recovery_hold: float = 0.5  # s
@@ -285,18 +291,22 @@ def run_track(run: SdbmRun, t: np.ndarray, v: np.ndarray):
     return track, x, None
 
 
-def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
+def _adhesion_utilisation(run, crit, t, v, f_x, slide_all, sign=1.0,
+                          what='slide protection') -> dict:
     """
-    Mean of f_x / f_x,peak(v) over the slide-protection samples.
+    Mean of f_x / f_x,peak(v) over the slide-protection samples ``slide_all``.
 
-    f_x,peak from the run's rail condition (Polach peak at the sample's speed).
+    f_x,peak from the run's rail condition (Polach peak at the sample's speed).  With
+    ``sign=-1`` the same for driving: f_x over the rail's traction peak (the curve's minimum)
+    over the skid-protection samples (``what`` names them in the result).
 
     One definition everywhere (``sdbm sweep`` reports the same).
     """
     if not slide_all.any():
         return {
             'mean': None,
-            'not_measurable': 'slide protection was never active above the cut-off speed',
+            'not_measurable': f'{what} was never active'
+            + (' above the cut-off speed' if sign > 0 else ''),
         }
     track, x, _ = run_track(run, t, v) if crit.creep is None else (None, None, None)
     if track is not None:  # the rail condition at the wheel's position, sample by sample
@@ -309,9 +319,9 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
                 round(float(v[i]), 1),
             )
             if key not in cache:
-                cache[key] = peak(key[1], cp)[1]
+                cache[key] = peak(key[1], cp, sign=sign)[1]
             f_pk[i] = cache[key]
-        ok = slide_all & np.isfinite(f_pk) & (f_pk > 0) & np.isfinite(f_x)
+        ok = slide_all & np.isfinite(f_pk) & (sign * f_pk > 0) & np.isfinite(f_x)
         # where sliding wheels condition the rail, the rail under this wheel is not the track
         # file's (the bag does not hold what the wheels ahead cleaned): those samples are left out
         cond = np.array(
@@ -322,7 +332,7 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
             if not ok.any():
                 return {
                     'mean': None,
-                    'not_measurable': 'slide protection acted only where the wheels ahead '
+                    'not_measurable': f'{what} acted only where the wheels ahead '
                     'condition the rail (the bag holds the track as written, not the cleaned '
                     'rail)',
                 }
@@ -330,8 +340,7 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
             return {
                 'mean': float(np.mean(f_x[ok] / f_pk[ok])),
                 'samples': int(ok.sum()),
-                'definition': 'mean f_x / f_x,peak(v) over slide protection above the cut-off; '
-                "f_x,peak: the Polach peak of the rail condition at the sample's speed",
+                'definition': _definition(sign, what),
                 'rail_condition_from': f"track {track.name} at the wheel's position",
             }
     rails, source = rail_conditions(run, crit, t)
@@ -348,21 +357,27 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all) -> dict:
             continue
         vs = v[sel]
         grid = np.linspace(vs.min(), vs.max(), 40) if vs.max() > vs.min() else np.array([vs.min()])
-        f_pk[sel] = np.interp(vs, grid, peaks(grid, cp)[1])
-    ok = slide_all & np.isfinite(f_pk) & (f_pk > 0) & np.isfinite(f_x)
+        f_pk[sel] = np.interp(vs, grid, peaks(grid, cp, sign=sign)[1])
+    ok = slide_all & np.isfinite(f_pk) & (sign * f_pk > 0) & np.isfinite(f_x)
     if not ok.any():
         return {
             'mean': None,
-            'not_measurable': 'no slide-protection sample with a positive creep-force peak',
+            'not_measurable': f'no {what} sample with a creep-force peak of its sign',
         }
     return {
         'mean': float(np.mean(f_x[ok] / f_pk[ok])),
         'samples': int(ok.sum()),
-        'definition': 'mean f_x / f_x,peak(v) over slide protection above the cut-off; '
-        'f_x,peak: the Polach '
-        "peak of the rail condition at the sample's speed",
+        'definition': _definition(sign, what),
         'rail_condition_from': source,
     }
+
+
+def _definition(sign: float, what: str) -> str:
+    if sign > 0:
+        return (f'mean f_x / f_x,peak(v) over {what} above the cut-off; f_x,peak: the Polach '
+                "peak of the rail condition at the sample's speed")
+    return (f'mean f_x / f_x,peak(v) over settled {what}; f_x,peak: the Polach traction peak '
+            "(the curve's minimum) of the rail condition at the sample's speed")
 
 
 def _ideal(run, crit, t, v, dem, x, track, st) -> dict:
@@ -548,6 +563,11 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
         }
     else:
         res['skid_protection'] = None
+    # the traction the rail gave while skid protection held the wheel (issue #17: >= 0.9 of
+    # the rail's peak on fig7's rails), as the adhesion utilisation in braking
+    res['traction_share'] = _adhesion_utilisation(
+        run, crit, t, v, f_x, skid, sign=-1.0, what='skid protection'
+    )
     # stopping from brake onset
     if braking.any():
         i0 = int(np.argmax(braking))
@@ -854,6 +874,14 @@ def _verdicts(r: dict, c: Criteria) -> list[dict]:
             f'>= {c.min_adhesion_utilisation}',
             u is not None and u >= c.min_adhesion_utilisation,
         )
+    ts = r['traction_share']['mean']
+    if c.min_traction_share is not None:
+        add(
+            'traction share in skid protection',
+            ts if ts is not None else 'not measurable: ' + r['traction_share']['not_measurable'],
+            f'>= {c.min_traction_share}',
+            ts is not None and ts >= c.min_traction_share,
+        )
     return out
 
 
@@ -906,6 +934,7 @@ def vehicle_summary(bag: BagData, runs: list[dict]) -> dict | None:
         return (min if key == 'min' else max)(vals) if vals else (None, None)
 
     u, u_ns = worst('min', lambda r: r['adhesion_utilisation']['mean'])
+    ts, ts_ns = worst('min', lambda r: r['traction_share']['mean'])
     e, e_ns = worst('max', lambda r: (r.get('estimator') or {}).get('max_abs_error_mps'))
     return {
         'sdbms': len(runs),
@@ -914,6 +943,8 @@ def vehicle_summary(bag: BagData, runs: list[dict]) -> dict | None:
         'wheels_locked': [r['namespace'] for r in runs if r['lockups']],
         'adhesion_utilisation_worst': u,
         'adhesion_utilisation_worst_at': u_ns,
+        'traction_share_worst': ts,
+        'traction_share_worst_at': ts_ns,
         'estimator_max_abs_error_mps': e,
         'estimator_max_abs_error_at': e_ns,
         'sdbms_passed': sum(all(v['passed'] for v in r['verdicts']) for r in runs),

@@ -653,6 +653,11 @@ def cmd_check(args) -> int:
                 )
             else:
                 print(f'  adhesion utilisation: not measurable ({au["not_measurable"]})')
+            ts = r['traction_share']
+            if ts['mean'] is not None:
+                print(f'  traction share in skid protection {ts["mean"]:.3f} (f_x / Polach '
+                      'traction peak of the rail condition, from the '
+                      f'{ts["rail_condition_from"]})')
             ca = r.get('command_activity') or {}
             if ca.get('step_p99_Nm') is not None:
                 print(
@@ -772,6 +777,11 @@ def _print_vehicle(veh: dict) -> None:
         print(
             f'  adhesion utilisation, worst wheel: {veh["adhesion_utilisation_worst"]:.3f} '
             f'({veh["adhesion_utilisation_worst_at"]})'
+        )
+    if veh['traction_share_worst'] is not None:
+        print(
+            f'  traction share in skid protection, worst wheel: '
+            f'{veh["traction_share_worst"]:.3f} ({veh["traction_share_worst_at"]})'
         )
     if veh['estimator_max_abs_error_mps'] is not None:
         print(

@@ -388,45 +388,36 @@ def cmd_launch(args) -> int:
     # the participants already here (counted before our own takes a port): none needs no
     # discovery wait, some one until each is discovered with its nodes
     others = participants_here(int(os.environ.get('ROS_DOMAIN_ID', '0')))
-    graph = _Graph(args)
+    first_line = (
+        f'sdbm launch: {len(cmds)} process{"" if len(cmds) == 1 else "es"} for '
+        f'{args.sdbms} SDBM{"" if args.sdbms == 1 else "s"}, scenario '
+        f'{args.scenario}, '
+        f'{"sim time" if args.sim_time else "wall time"}; logs in {run_dir}'
+    )
+    graph = None
     try:
-        live = graph.live_namespaces(
-            [f'/sdbm{i}' for i in range(1, args.sdbms + 1)] + ['/', '/vehicle'],
-            wait=0.0 if others == 0 else 3.5, participants=others,
-        )
-        if live:
-            raise ConfigError(
-                f'namespace(s) {", ".join(sorted(live))} already live on ROS_DOMAIN_ID='
-                f'{os.environ.get("ROS_DOMAIN_ID", "0")} (nodes: '
-                f'{", ".join(sorted(live.values()))}); '
-                'stop that run or use another ROS_DOMAIN_ID'
+        if others == 0:
+            # nobody on this domain here: no namespace can be live, so the nodes start at once
+            # and the launcher's own node (rclpy's start-up, 0.3-0.4 s) comes up while they
+            # import (issue #19: the first tick within a second)
+            say(first_line)
+            _start(cmds, procs, run_dir, env)
+            graph = _Graph(args)
+        else:
+            graph = _Graph(args)
+            live = graph.live_namespaces(
+                [f'/sdbm{i}' for i in range(1, args.sdbms + 1)] + ['/', '/vehicle'],
+                wait=3.5, participants=others,
             )
-        for label, argv in cmds:
-            log = run_dir / (label.strip('/').replace('/', '_') + '.log')
-            fh = open(log, 'w')
-            # own process group: Ctrl-C in the terminal reaches the launcher only, which stops the
-            # rest in order
-            # and a parent-death signal: the children die with the launcher, even on SIGKILL
-            procs.append(
-                Proc(
-                    label,
-                    subprocess.Popen(
-                        argv,
-                        stdout=fh,
-                        stderr=subprocess.STDOUT,
-                        env=env,
-                        start_new_session=True,
-                        preexec_fn=_die_with_parent,
-                    ),
-                    log,
+            if live:
+                raise ConfigError(
+                    f'namespace(s) {", ".join(sorted(live))} already live on ROS_DOMAIN_ID='
+                    f'{os.environ.get("ROS_DOMAIN_ID", "0")} (nodes: '
+                    f'{", ".join(sorted(live.values()))}); '
+                    'stop that run or use another ROS_DOMAIN_ID'
                 )
-            )
-        say(
-            f'sdbm launch: {len(procs)} process{"" if len(procs) == 1 else "es"} for '
-            f'{args.sdbms} SDBM{"" if args.sdbms == 1 else "s"}, scenario '
-            f'{args.scenario}, '
-            f'{"sim time" if args.sim_time else "wall time"}; logs in {run_dir}'
-        )
+            say(first_line)
+            _start(cmds, procs, run_dir, env)
         rc = _supervise(args, procs, stop, say, graph, ending)
     finally:
         # the nodes' final reports (nodes/base.final_report) reach the summary while the DDS
@@ -434,7 +425,8 @@ def cmd_launch(args) -> int:
         rc = max(rc, _shutdown(procs, say, before_recorder=ending.get('nodes_stopped')))
         if ending.get('spin_stop'):
             ending['spin_stop']()
-        graph.close()
+        if graph is not None:
+            graph.close()
         for s, h in old.items():
             signal.signal(s, h)
     if ending.get('summary') and not args.quiet:
@@ -452,6 +444,30 @@ def cmd_launch(args) -> int:
                     file=sys.stderr,
                 )
     return rc
+
+
+def _start(cmds, procs: list, run_dir: Path, env: dict) -> None:
+    """Start the graph's processes (appended to ``procs`` as they start)."""
+    for label, argv in cmds:
+        log = run_dir / (label.strip('/').replace('/', '_') + '.log')
+        fh = open(log, 'w')
+        # own process group: Ctrl-C in the terminal reaches the launcher only, which stops the
+        # rest in order; and a parent-death signal: the children die with the launcher, even on
+        # SIGKILL
+        procs.append(
+            Proc(
+                label,
+                subprocess.Popen(
+                    argv,
+                    stdout=fh,
+                    stderr=subprocess.STDOUT,
+                    env=env,
+                    start_new_session=True,
+                    preexec_fn=_die_with_parent,
+                ),
+                log,
+            )
+        )
 
 
 #: RTPS well-known ports (DDSI-RTPS 2.x, 9.6.1.1): PB + DG domain + d1 + PG participant

@@ -428,3 +428,36 @@ def test_command_activity_is_reported_and_judged_when_set(fig6_bag, tmp_path):
         res = sdbm('bag', 'check', str(bag), '--criteria', str(c))
         assert res.returncode == rc, res.stdout[-2000:]
         assert f'[{word}] brake reference p99 step in slide protection' in res.stdout
+
+
+def test_the_traction_share_in_skid_protection_is_reported_and_judged_when_set(tmp_path):
+    """fig7's drive, adaptive (issue #17: >= 0.9 of the rail's peak) against the paper's -3 m/s."""
+    from sdbm_ros.bag.check import Criteria, check_bag
+    from sdbm_ros.bag.from_trace import setup_parameters
+    from sdbm_ros.bag.reader import read_bag
+    from sdbm_ros.core.montecarlo import figures
+
+    sc = load_scenario('fig7')
+    shares = {}
+    # the paper's fixed creep-velocity reference, past the traction peak of fig7's rail
+    paper = replace(SETUP, controller=replace(
+        SETUP.controller, v_s_ref=-3.0, seek_d=replace(SETUP.controller.seek_d, enabled=False)))
+    for name, setup in (('adaptive', SETUP), ('paper', paper)):
+        tr = simulate_scenario(setup, sc)
+        bag = trace_to_bag(tr, tmp_path / name, params=setup_parameters(setup, sc.creep))
+        r = check_bag(read_bag(bag), Criteria())['sdbms'][0]
+        ts = r['traction_share']
+        assert ts['rail_condition_from'] == 'recorded parameters of /sdbm1/plant', ts
+        # one definition: the Monte Carlo's figure of the same run
+        assert abs(ts['mean'] - figures([tr], sc, setup, Criteria())['traction_share']) < 0.01
+        assert not any(v['criterion'].startswith('traction') for v in r['verdicts'])
+        shares[name] = ts['mean']
+    assert 0.9 <= shares['adaptive'] <= 1.0 and shares['paper'] < 0.85, shares
+    c = tmp_path / 'c.yaml'
+    c.write_text('min_traction_share: 0.9\n')
+    res = sdbm('bag', 'check', str(tmp_path / 'paper'), '--criteria', str(c))
+    assert res.returncode == 1 and '[FAIL] traction share in skid protection' in res.stdout, (
+        res.stdout)
+    res = sdbm('bag', 'check', str(tmp_path / 'adaptive'), '--criteria', str(c))
+    assert '[PASS] traction share in skid protection' in res.stdout, res.stdout
+    assert f'traction share in skid protection {shares["adaptive"]:.3f}' in res.stdout
