@@ -69,24 +69,17 @@ def pytest_collection_modifyitems(config, items):
 WALL_TIME_MODULES = ('test_failsafe', 'test_across_hosts')
 
 
-def _cpu_ticks() -> tuple[int, int] | None:
-    """Return (stolen, all) CPU ticks since boot from /proc/stat (None where there is none)."""
-    try:
-        with open('/proc/stat') as fh:
-            vals = [int(x) for x in fh.readline().split()[1:]]
-    except (OSError, ValueError):
-        return None
-    return (vals[7] if len(vals) > 7 else 0), sum(vals)
-
-
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_call(item):
     """Measure the CPU time a virtual machine's host stole while a wall-time test ran."""
-    before = _cpu_ticks() if item.get_closest_marker('walltime') else None
+    from graph_helpers import cpu_ticks, steal_share
+
+    before = cpu_ticks() if item.get_closest_marker('walltime') else None
     yield
-    after = _cpu_ticks() if before else None
-    if before and after and after[1] > before[1]:
-        item.stash[_STEAL] = (after[0] - before[0]) / (after[1] - before[1])
+    after = cpu_ticks() if before else None
+    share = steal_share(before, after)
+    if share is not None:
+        item.stash[_STEAL] = share
 
 
 _STEAL = pytest.StashKey[float]()
@@ -99,7 +92,8 @@ def pytest_runtest_makereport(item, call):
 
     Its figures assume the machine's cores; on 2026-12-20 the host took 13-34 % of them while
     both were busy (``st`` in ``top``), and two wall-time tests failed in a clean-clone run.
-    The share is reported with the failure, so that a reader can tell; it changes no verdict.
+    The share is reported with the failure, so that a reader can tell; it changes no verdict
+    here (one test reads it for one bound of its own: the flood test's rate floor).
     """
     outcome = yield
     rep = outcome.get_result()

@@ -357,3 +357,20 @@ RELAXED_WATCHDOGS = (
     '/**/drive:\n  ros__parameters:\n    ref_timeout: 0.5\n'
     '/**/plant:\n  ros__parameters:\n    torque_timeout: 0.5\n'
 )
+
+
+def cpu_ticks() -> tuple[int, int] | None:
+    """Return (stolen, all) CPU ticks since boot from /proc/stat (None where there is none)."""
+    try:
+        with open('/proc/stat') as fh:
+            vals = [int(x) for x in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (vals[7] if len(vals) > 7 else 0), sum(vals)
+
+
+def steal_share(before, after) -> float | None:
+    """Return the share of the CPU time the host stole between two :func:`cpu_ticks`."""
+    if before is None or after is None or after[1] <= before[1]:
+        return None
+    return (after[0] - before[0]) / (after[1] - before[1])

@@ -571,7 +571,11 @@ def test_valid_samples_at_ten_times_the_rate_duplicated_or_out_of_order_keep_the
     tmp_path, domain_id
 ):
     """Issue #21: a second sender of valid samples: the loop keeps its 200 Hz and protection."""
+    from graph_helpers import cpu_ticks, steal_share
+
+    before = cpu_ticks()
     obs, run = _hostile_run(tmp_path, domain_id, 'flood')
+    steal = steal_share(before, cpu_ticks())
     try:
         # the premise: the sender kept its rate (no gap a watchdog may catch)
         assert run['max_gap_s'] < SENDER_GAP_MAX_S, run
@@ -579,12 +583,16 @@ def test_valid_samples_at_ten_times_the_rate_duplicated_or_out_of_order_keep_the
         ref = obs.array('/sdbm1', 'brake/torque_ref')
         during = ref[(ref[:, 0] > t0) & (ref[:, 0] < t1)]
         rate = len(during) / (t1 - t0)
-        # one tick per period, not ten. Below: the flood is 2200 samples/s more through a
-        # Python node, and a reader keeps the last 100 samples, 45 ms of the flood, so a stall
-        # of the controller's process longer than that loses plant samples to it (measured:
-        # idle 200 Hz; in CI on a clean clone with 6-10 % of the CPU stolen by the host 187;
-        # beside a busy loop on one core 176): the loop must keep running, protected
-        assert 160 <= rate <= 210, rate
+        # one tick per period, not ten: the claim is the ceiling. Below: the flood is 2200
+        # samples/s more through a Python node, and a node's reader keeps the last 10 samples
+        # (PERIODIC_SUB_QOS), 4.5 ms of the flood, so every longer stall of the controller's
+        # process loses plant samples to it. Measured: idle 200 Hz; in CI on a clean clone with
+        # 6-10 % of the CPU stolen by the host 187; beside a busy loop on one core 176; with
+        # 24-26 % stolen (2026-12-21, two clean-clone runs) 142 and 150. The floor says the
+        # loop keeps running: 160 on a host that steals at most 10 %, 120 beyond (the share is
+        # measured over this test's run); protection is judged below on every host
+        floor = 160.0 if steal is None or steal <= 0.10 else 120.0
+        assert floor <= rate <= 210, (rate, steal)
         log = (tmp_path / 'nodes' / 'controller.log').read_text()
         # the flood's window and the 1.4 s after it: a stall at the sender's start, before the
         # flood, is not this test's claim (seen in CI: no sample for 200 ms 0.27 s into the
