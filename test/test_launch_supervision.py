@@ -30,3 +30,32 @@ def test_a_moving_clock_or_a_finished_run_is_no_stall():
         assert _stalled_clock(
             args, {1: 'finished'}, {'/sdbm1/plant': {'t': '3.0'}}, clocks, float(k), 15.0
         ) is None
+
+
+def test_the_wall_time_load_warning_follows_what_was_measured(tmp_path):
+    """A composed vehicle with its recorder inside fits; 8 SDBMs overload its one thread."""
+    from sdbm_ros.tools.cli import build_parser
+    from sdbm_ros.tools.launch import _check_args, build_commands, wall_time_load_warning
+
+    def warn(*argv, cores=2, time=('--wall-time',)):
+        args = build_parser().parse_args(['launch', *time, '--scenario', 'fig6', *argv])
+        _check_args(args)
+        build_commands(args, tmp_path)  # as the launcher: a vehicle's SDBMs come from its n
+        return wall_time_load_warning(args, cores)
+
+    # measured 2026-12-21: 0.68 cores for the 4-SDBM vehicle with its in-process recorder
+    assert warn('--vehicle', '--composed', '--record', 'bag') is None
+    assert warn('--vehicle', '--composed') is None
+    # two cars: 8 x 0.17 on the one Python thread of the vehicle's process
+    two = tmp_path / 'two_cars.yaml'
+    two.write_text('/**/plant:\n  ros__parameters:\n    vehicle.n: 8\n    vehicle.M: 60000.0\n')
+    w = warn('--vehicle', '--composed', '--sdbms', '8', '--params', str(two), '--record', 'bag')
+    assert w and 'the one process of this vehicle needs about 1.4 cores' in w, w
+    # a recorder process costs what it did (0.27 per SDBM): 4 x 0.52 over 0.75 x 2 cores
+    w = warn('--sdbms', '4', '--composed', '--record', 'bag')
+    assert w and 'needs about 2.1 of 2 cores' in w and 'Use --composed' not in w
+    w = warn('--sdbms', '2', '--record', 'bag')
+    assert w and 'Use --composed, or --sim-time' in w
+    assert warn('--sdbms', '4', '--composed', '--record', 'bag', cores=4) is None
+    # simulated time computes every tick: never a warning
+    assert warn('--sdbms', '8', time=()) is None

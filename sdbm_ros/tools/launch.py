@@ -252,6 +252,42 @@ def build_commands(args, run_dir: Path) -> list[tuple[str, list[str]]]:
     return cmds
 
 
+def wall_time_load_warning(args, cores: int) -> str | None:
+    """
+    Return the warning for a wall-time run this machine cannot keep at its rate (None: it can).
+
+    Measured here at 200 Hz (make bench, bench/cpu_profile.py): 0.75 cores per SDBM as five
+    processes, 0.25 composed, about 0.27 per SDBM for a recorder process; the composed whole
+    vehicle (2026-12-21, fig6, 4 SDBMs, CPU time of the launch over its wall time): 0.62 cores,
+    0.68 with its in-process recorder, so 0.15 and 0.02 per SDBM; linear in the rate (the
+    shipped 200 Hz: a --params file may change it, the nodes' own figures say).  A vehicle in one
+    process runs every node on one Python thread: more than 0.75 of a core there misses ticks
+    (measured: 8 SDBMs, 47 % of the ticks on time).
+    """
+    if args.sim_time:
+        return None
+    rate = 200.0
+    vehicle = bool(getattr(args, 'vehicle', False) and args.composed)
+    per_sdbm = 0.15 if vehicle else 0.25 if args.composed else 0.75
+    if args.record:
+        per_sdbm += 0.02 if in_process_recording(args) else 0.27
+    need = args.sdbms * per_sdbm * rate / 200.0
+    if vehicle and (not args.record or in_process_recording(args)) and need > 0.75:
+        return (
+            f'sdbm launch: warning: the one process of this vehicle needs about {need:.1f} '
+            'cores in wall time on its one Python thread; nodes will miss ticks (`sdbm bag '
+            'check` reports them). --sim-time, which computes every tick.'
+        )
+    if need > 0.75 * cores:
+        return (
+            f'sdbm launch: warning: this run needs about {need:.1f} of {cores} cores in wall '
+            'time; nodes will miss ticks (`sdbm bag check` reports them). '
+            + ('Use --composed, or ' if not args.composed else '')
+            + '--sim-time, which computes every tick.'
+        )
+    return None
+
+
 def in_process_recording(args) -> bool:
     """
     Whether the recorder runs inside the graph's process: a composed whole vehicle (one process).
@@ -319,28 +355,9 @@ def cmd_launch(args) -> int:
     run_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix='sdbm_launch_'))
     run_dir.mkdir(parents=True, exist_ok=True)
     cmds = build_commands(args, run_dir)
-    if not args.sim_time:
-        # measured here at 200 Hz (make bench, bench/cpu_profile.py): 0.75 cores per SDBM as five
-        # processes, 0.25 composed, about 0.27 per SDBM for the recorder; linear in the rate
-        rate = (
-            200.0  # the shipped rate; a --params file may change it (the nodes' own figures say)
-        )
-        need = (
-            args.sdbms
-            * ((0.25 if args.composed else 0.75) + (0.27 if args.record else 0.0))
-            * rate
-            / 200.0
-        )
-        cores = os.cpu_count() or 1
-        if need > 0.75 * cores:
-            print(
-                f'sdbm launch: warning: this run needs about {need:.1f} of {cores} cores in wall '
-                'time; nodes will '
-                f'miss ticks (`sdbm bag check` reports them). '
-                + ('Use --composed, or ' if not args.composed else '')
-                + '--sim-time, which computes every tick.',
-                file=sys.stderr,
-            )
+    warning = wall_time_load_warning(args, os.cpu_count() or 1)
+    if warning:
+        print(warning, file=sys.stderr)
     env = _env()
     env.setdefault('ROS_LOG_DIR', str(run_dir / 'ros_log'))
     keys = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR', 'ROS_DOMAIN_ID')
