@@ -5,20 +5,46 @@ import socket
 from sdbm_ros.tools.launch import domain_is_empty_here
 
 
+#: domains of this module's own, each test one: the tests' graphs use domains 100-229, and
+#: these lie outside the kernel's ephemeral ports (32768-60999), which any program's socket
+#: may hold by chance
+PORTS_IN_USE_DOMAIN, COUNT_DOMAIN, LIVE_CHECK_DOMAIN = 230, 231, 99
+
+
+def _bind(domain, index, user=True):
+    """Hold the ports of participant ``index``: metatraffic and (if ``user``) user unicast."""
+    socks = []
+    for port in (0, 1) if user else (0,):
+        sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sk.bind(('127.0.0.1', 7400 + 250 * domain + 10 + 2 * index + port))
+        socks.append(sk)
+    return socks
+
+
 def test_a_participant_port_in_use_makes_the_domain_not_empty(monkeypatch):
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    domain = 231  # ports 65160-65399: the tests' graphs use domains 100-229
+    domain = PORTS_IN_USE_DOMAIN
     assert domain_is_empty_here(domain)
-    # a participant of index 5: the metatraffic unicast port 7400 + 250 d + 10 + 2 * 5
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sk:
-        sk.bind(('127.0.0.1', 7400 + 250 * domain + 10 + 2 * 5))
+    # a participant of index 5: the unicast ports 7400 + 250 d + 10 + 2 * 5 and one above
+    socks = _bind(domain, 5)
+    try:
         assert not domain_is_empty_here(domain)
+    finally:
+        for sk in socks:
+            sk.close()
     assert domain_is_empty_here(domain)
+    # one port alone is another program's socket (an ephemeral port), not a participant
+    socks = _bind(domain, 5, user=False)
+    try:
+        assert domain_is_empty_here(domain)
+    finally:
+        for sk in socks:
+            sk.close()
 
 
 def test_beyond_this_machine_the_launcher_always_waits(monkeypatch):
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')
-    assert not domain_is_empty_here(231)
+    assert not domain_is_empty_here(COUNT_DOMAIN)
 
 
 def test_a_domain_without_well_known_ports_waits(monkeypatch):
@@ -30,14 +56,13 @@ def test_participants_here_counts_every_bound_participant_port(monkeypatch):
     from sdbm_ros.tools.launch import participants_here
 
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    domain = 231
+    domain = COUNT_DOMAIN
     assert participants_here(domain) == 0
     socks = []
     try:
         for i in (0, 7, 33):  # participant indices 0, 7 and 33
-            sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            sk.bind(('127.0.0.1', 7400 + 250 * domain + 10 + 2 * i))
-            socks.append(sk)
+            socks += _bind(domain, i)
+        socks += _bind(domain, 50, user=False)  # a lone port: not a participant
         assert participants_here(domain) == 3
     finally:
         for sk in socks:
@@ -46,16 +71,14 @@ def test_participants_here_counts_every_bound_participant_port(monkeypatch):
     assert participants_here(domain) is None
 
 
-def test_the_live_check_stops_waiting_once_it_has_seen_every_participant_here(
-    monkeypatch, domain_id
-):
+def test_the_live_check_stops_waiting_once_it_has_seen_every_participant_here(monkeypatch):
     """A node of another namespace on the domain: no 3.5 s wait, and no refusal."""
     import types
 
     from graph_helpers import Observer
     from sdbm_ros.tools.launch import _Graph, participants_here
 
-    domain = domain_id
+    domain = LIVE_CHECK_DOMAIN
     monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     obs = Observer(['/other'], domain)

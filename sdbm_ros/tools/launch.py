@@ -502,15 +502,17 @@ def participants_here(domain: int) -> int | None:
     """
     Return how many DDS participants of ``domain`` run on this machine (None: cannot tell).
 
-    Every RTPS participant binds the metatraffic unicast port of its participant index,
-    PB + DG domain + d1 + PG index (7410 + 250 domain + 2 index), taking the lowest free index;
-    a port that does not bind here is a participant.  With none the launcher need not wait for
-    discovery at all; with some it waits until it has discovered each (its endpoints) instead
-    of a whole periodic announcement (Fast DDS finds a participant beyond the first few
-    only then, every 3 s).  What it cannot see: participants on other hosts (only with
-    ROS_AUTOMATIC_DISCOVERY_RANGE other than LOCALHOST: then this returns None and the launcher
-    waits the whole time), a DDS configured with other port parameters, and a second launch
-    started in the same instant.
+    Every RTPS participant binds the metatraffic and the user unicast port of its participant
+    index, PB + DG domain + d1 + PG index (7410 + 250 domain + 2 index) and the one above,
+    taking the lowest free index; an index whose two ports do not bind here is a participant.
+    With none the launcher need not wait for discovery at all; with some it waits until it
+    has discovered each (its endpoints) instead of a whole periodic announcement (Fast DDS
+    finds a participant beyond the first few only then, every 3 s).
+
+    What it cannot see: participants on other hosts (only with
+    ROS_AUTOMATIC_DISCOVERY_RANGE other than LOCALHOST: then this returns None and the
+    launcher waits the whole time), a DDS configured with other port parameters, and a second
+    launch started in the same instant.
     """
     import socket
 
@@ -519,14 +521,21 @@ def participants_here(domain: int) -> int | None:
     base = _PB + _DG * domain + _D1
     if domain < 0 or base + _PG * _MAX_PARTICIPANTS > 65535:
         return None  # no well-known ports for this domain: wait as before
-    n = 0
-    for i in range(_MAX_PARTICIPANTS):
+
+    def taken(port):
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sk:
             try:
-                sk.bind(('0.0.0.0', base + _PG * i))
+                sk.bind(('0.0.0.0', port))
             except OSError:
-                n += 1
-    return n
+                return True
+        return False
+
+    # both of the index's ports, metatraffic and user unicast (PB + DG domain + d3 + PG
+    # index, one above): a socket of any program may hold one of them by chance where the
+    # domain's ports lie in the kernel's ephemeral range (domains 101-214 on Linux; every
+    # Fast DDS participant holds such a port), two adjacent ones hardly
+    return sum(1 for i in range(_MAX_PARTICIPANTS)
+               if taken(base + _PG * i) and taken(base + _PG * i + 1))
 
 
 def participants_seen(node, own: tuple[str, ...]) -> int:
