@@ -257,7 +257,7 @@ def simulate_vehicle(
         # the controllers see measured speeds: the reference-speed check is on (as the graph's
         # controllers get it with speed_source = estimate, core.scenario.node_overrides)
         p = replace(p, check_period=ESTIMATE_CHECK_PERIOD_S)
-    csts = [ControllerState(check_clock=check_offset(i + 1, p)) for i in range(n)]
+    csts = [ControllerState(check_clock=check_offset(k, p), sdbm_index=k) for k in range(1, n + 1)]
     fifos = [deque([(0.0, 0.0)] * setup.loop_delay) for _ in range(n)]
     T_D = [0.0] * n
     T_B = [0.0] * n

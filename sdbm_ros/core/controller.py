@@ -531,6 +531,8 @@ class ControllerState(NamedTuple):
     #: the reference speed of the last sample [m/s] and its rate low-passed (RATE_TAU) [m/s^2]
     v_last: float = math.nan
     v_rate: float = 0.0
+    #: the SDBM's index in its vehicle (/sdbmK, 1-based): staggers its checks (check_offset)
+    sdbm_index: int = 1
 
     @property
     def mode(self) -> str:
@@ -588,6 +590,21 @@ RATE_TAU = 0.5
 #: corrected for the last metres, and the cut-off came early); this package's number
 SOFT_RETURN_V = 2.5
 
+#: the last reference-speed check of a stop comes as the reference speed falls through this
+#: many times the cut-off speed (6 km/h for the default 3 km/h), and not within this long [s]
+#: of the wheel's previous check.  The estimate's error, a few tenths of a m/s that grow
+#: between checks when the learned offset has not yet caught the gradient, is little against
+#: 100 km/h and a large share of the speed near the cut-off: 0.2 m/s behind the train there
+#: moved the hand-over to the full demand to 3.7 km/h, and every wheel locked at 3.0-3.3 km/h
+#: (measured on two rails of ``bench/rail_grid.py``: mu0 = 0.05, A = 0.7, B = 0.15 from
+#: 160 km/h, 20 per mille; mu0 = 0.12, A = 0.3, B = 0.8 from 40 km/h, -20 per mille); this
+#: package's numbers
+FINAL_CHECK_SHARE = 2.0
+FINAL_CHECK_GAP = 1.0
+
+#: the SDBMs of a vehicle release for their checks this many check times apart
+CHECK_STAGGER = 1.5
+
 #: below the cut-off the brake reaches the full demand in this long from what it had [s]
 LOW_SPEED_RAMP_S = 0.5
 
@@ -606,7 +623,7 @@ def check_offset(index: int, p: ControllerParams) -> float:
     """
     if p.check_period <= 0:
         return 0.0
-    return ((index - 1) * 1.5 * p.check_time) % p.check_period
+    return ((index - 1) * CHECK_STAGGER * p.check_time) % p.check_period
 
 
 def measurements_plausible(v: float, s: float, v_s: float, p: ControllerParams) -> bool:
@@ -696,6 +713,19 @@ def controller_step(
     )
     every = st.check_every if st.check_every > 0.0 else p.check_period
     clock = st.check_clock + Ts if checking else st.check_clock
+    # the check before the cut-off (FINAL_CHECK_SHARE): as the reference speed falls through
+    # that speed, a wheel in slide protection checks unless its last check ended less than
+    # FINAL_CHECK_GAP ago: SDBM K releases (K - 1) CHECK_STAGGER check times later, as
+    # check_offset staggers their clocks (one after the other, never together; the first
+    # check corrects the vehicle's one estimate)
+    slot = ((st.sdbm_index - 1) * CHECK_STAGGER * p.check_time) % every if every > 0.0 else 0.0
+    final_at = every - p.check_time - slot
+    if (
+        checking and math.isfinite(st.v_last) and st.v_last >= FINAL_CHECK_SHARE * p.v_cutoff
+        and v < FINAL_CHECK_SHARE * p.v_cutoff and clock >= FINAL_CHECK_GAP
+        and clock < final_at
+    ):
+        clock = final_at
     # the reference speed's rate, low-passed, outside the releases (what it would have done
     # without a check's correction)
     v_rate = st.v_rate
@@ -850,5 +880,6 @@ def controller_step(
             check_t0=check_t0,
             v_last=v_last,
             v_rate=v_rate,
+            sdbm_index=st.sdbm_index,
         ),
     )

@@ -92,8 +92,9 @@ class ControllerNode(SdbmNode):
         self._codec = StampedCodec(WRENCH)
         # the reference-speed check's clock starts staggered by the SDBM's index (/sdbmK)
         m = re.search(r'(\d+)$', self.get_namespace())
+        index = max(1, int(m.group(1))) if m else 1
         self.state = ControllerState(
-            check_clock=check_offset(int(m.group(1)) if m else 1, self.cfg[0])
+            check_clock=check_offset(index, self.cfg[0]), sdbm_index=index
         )
         self._last_mode = None
         self._mode_log: list[int] = []

@@ -293,3 +293,54 @@ def test_checks_that_correct_it_keep_the_configured_period():
     starts = _check_starts(0.1)
     assert len(starts) >= 6
     assert np.allclose(np.diff(starts), 6.0, atol=0.02)
+
+
+def _release_starts(index, v0, decel=0.5, seconds=6.0):
+    """
+    Return when the checks' releases of SDBM ``index`` begin [s] as the train slows.
+
+    In slide protection from ``v0`` [m/s] at ``decel`` [m/s^2]; each release lets the wheel roll.
+    """
+    from dataclasses import replace as _replace
+    from sdbm_ros.core.controller import check_offset
+
+    p = _replace(CP, check_period=6.0, check_time=0.45)
+    st = ControllerState(check_clock=check_offset(index, p), sdbm_index=index)
+    modes, starts = [], []
+    for k in range(int(seconds * p.rate_hz)):
+        t = k * p.Ts
+        in_release = modes[-1:] == ['speed_check']
+        if in_release and modes[-2:-1] != ['speed_check']:
+            starts.append(t - p.Ts)
+        v = v0 - decel * t
+        s = 0.0 if in_release else 0.35
+        out, st = controller_step(st, -4000.0, v, s, s * v, p)
+        modes.append(out.mode)
+    return starts
+
+
+def test_a_last_check_comes_as_the_speed_falls_towards_the_cut_off():
+    """
+    0.11.1: the estimate 0.2 m/s behind the train handed over at 3.7 km/h; every wheel locked.
+
+    As the reference speed falls through FINAL_CHECK_SHARE times the cut-off a wheel checks,
+    staggered by its index as the clocks are, unless it checked within FINAL_CHECK_GAP.
+    """
+    from sdbm_ros.core.controller import CHECK_STAGGER, FINAL_CHECK_GAP, FINAL_CHECK_SHARE
+
+    v_final = FINAL_CHECK_SHARE * CP.v_cutoff
+    t_cross = (4.0 - v_final) / 0.5  # 4.67 s: before the first check's turn (5.55 s)
+    starts = _release_starts(1, 4.0)
+    assert starts and abs(starts[0] - t_cross) <= 2 * CP.Ts, starts
+    # SDBM 2: its turn, a stagger later (its clock's own turn would have come at 4.875 s)
+    t2 = (3.0 - v_final) / 0.5
+    starts = _release_starts(2, 3.0)
+    assert starts and abs(starts[0] - (t2 + CHECK_STAGGER * 0.45)) <= 2 * CP.Ts, starts
+    # SDBM 3 checked at 4.2 s on its clock: none again at the crossing, 0.47 s later
+    starts = _release_starts(3, 4.0)
+    assert starts[0] == pytest.approx(6.0 - 0.45 - 2 * CHECK_STAGGER * 0.45, abs=2 * CP.Ts)
+    assert t_cross - (starts[0] + 0.45) < FINAL_CHECK_GAP  # the premise
+    assert len(starts) == 1, starts
+    # without the estimator's checks (check_period 0) nothing changes
+    out, _ = controller_step(ControllerState(), -4000.0, v_final - 0.01, 0.35, 0.35, CP)
+    assert out.mode != 'speed_check'

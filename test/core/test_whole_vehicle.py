@@ -137,3 +137,45 @@ def test_with_sensors_and_the_estimator_the_stop_is_stable_and_at_most_8_percent
     m = m[chk == 0]
     changes = np.sum(m[1:] != m[:-1])
     assert changes < 20, changes
+
+
+@pytest.mark.parametrize('mu0,A,B,v_kmh,gradient', [
+    (0.05, 0.7, 0.15, 160.0, 20.0),
+    (0.12, 0.3, 0.8, 40.0, -20.0),
+])
+def test_no_wheel_locks_where_the_estimate_fell_behind_the_train_before_the_cut_off(
+    tmp_path, mu0, A, B, v_kmh, gradient
+):
+    """
+    Two rails of bench/rail_grid.py that locked every wheel on 0.11.1.
+
+    The estimate ran 0.2 m/s behind the train at the end of the stop, so the hand-over to the
+    full demand came at 3.7 km/h and the wheels locked above the cut-off (3 km/h); the last
+    reference-speed check before the cut-off (controller.FINAL_CHECK_SHARE) corrects it.
+    """
+    import yaml
+    from sdbm_ros.tools.vehicle_study import _setup, measures, param_files
+
+    setup, sensors, estimator = _setup(param_files(None))  # the shipped sensors and estimator
+    track = tmp_path / 'rail.yaml'
+    track.write_text(yaml.safe_dump({'name': 'rail', 'segments': [
+        {'from': 0.0, 'condition': {'mu0': mu0, 'A': A, 'B': B}, 'gradient': gradient}]}))
+    sc_file = tmp_path / 'stop.yaml'
+    sc_file.write_text(yaml.safe_dump({
+        'name': 'stop', 'track': str(track), 'wheel_positions': [0.0, 2.5, 15.0, 17.5],
+        'initial': {'v': round(v_kmh / 3.6, 4)},
+        'demand': [{'t': 0.0, 'torque': -6000.0, 'ramp': 0.5}],
+        'end': {'standstill_hold': 1.0, 'max_duration': 400.0},
+    }))
+    sc = load_scenario(str(sc_file))
+    trs = simulate_vehicle(setup, sc, 4, sensors=sensors, estimator=estimator)
+    m = measures(sc, trs, setup)
+    assert m['lockups'] == 0, m
+    v_cut = setup.controller.v_cutoff
+    for tr in trs:
+        above = (tr.demand < 0) & (tr.v > v_cut)
+        assert not np.any(above & ((tr.omega < 0.5) | (tr.s > 0.9)))  # bag check's definition
+        i = int(np.argmax(tr.mode == 'low_speed'))  # the hand-over
+        assert tr.v[i] - tr.v_est[i] < 0.1, (tr.t[i], tr.v[i], tr.v_est[i])
+        assert tr.v[-1] < 0.05  # stopped
+    assert m['utilisation'] > 0.8, m
