@@ -63,6 +63,7 @@ way.  Definitions (all on the plant's sample times, other topics held):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
+import math
 from typing import Mapping
 
 import numpy as np
@@ -418,6 +419,10 @@ def _ideal(run, crit, t, v, dem, x, track, st) -> dict:
     ti, xi = ideal_stop(
         creep_at, grade_at, float(v[i0]), demand, vp, v_stop=crit.v_stop, offsets=offsets
     )
+    if not math.isfinite(xi):
+        return {'ideal_time_s': None, 'ideal_distance_m': None, 'distance_extension': None,
+                'ideal_note': 'none: at the creep-force peak the rail cannot stop the train '
+                '(a gradient steeper than its adhesion)'}
     return {
         'ideal_time_s': ti,
         'ideal_distance_m': xi,

@@ -250,7 +250,7 @@ def figures(trs, sc, setup, crit) -> dict:
     out['duration_s'] = float(lead.t[-1])
     stop, ideal = stop_and_ideal(trs, sc, setup.vehicle, v_stop=crit.v_stop)
     out['stop_m'], out['ideal_m'] = stop, ideal
-    out['utilisation'] = ideal / stop if stop else None
+    out['utilisation'] = ideal / stop if stop and ideal else None
     # a braking case that never reached standstill within its longest duration
     out['finished'] = stop is not None or ideal is None
     return out

@@ -297,6 +297,11 @@ class RailState:
             self.left[cell] = self.left.get(cell, 1.0) * (1.0 - cond.per_pass)
 
 
+#: an ideal stop that has not ended after this long [s] is none: the rail cannot stop the
+#: train (a gradient steeper than its adhesion; the train then gains speed)
+IDEAL_LIMIT_S = 3600.0
+
+
 def ideal_stop(
     creep_at,
     grade_at,
@@ -309,7 +314,7 @@ def ideal_stop(
     offsets=(0.0,),
 ) -> tuple[float, float]:
     """
-    Return (time [s], distance [m]) of the ideal stop from ``v0`` [m/s].
+    Return (time [s], distance [m]) of the ideal stop from ``v0`` [m/s] (inf, inf: none).
 
     The ideal a WSP is measured against: the wheel brakes at what the driver demands, but never
     beyond the creep-force peak of the rail under it, everywhere (the n-th part model, eq. 1:
@@ -334,7 +339,7 @@ def ideal_stop(
     m = len(offsets)
     last = [None] * m  # each wheel's last rail and its peaks (a rail is hashed once, not per step)
     last_pk: list = [None] * m
-    while v > v_stop and t < 3600.0:
+    while v > v_stop and t < IDEAL_LIMIT_S:
         f_dem = max(-float(demand(t)), 0.0) / c
         f = 0.0
         grade = 0.0
@@ -347,7 +352,12 @@ def ideal_stop(
                     f_pk = cache[cp] = peaks(speeds, cp)[1].tolist()
                 last[i], last_pk[i] = cp, f_pk
             f_pk = last_pk[i]
-            pk = f_pk[j] if j < len(f_pk) else peaks([max(round(v, 1), 0.05)], cp)[1][0]
+            if j < len(f_pk):
+                pk = f_pk[j]
+            else:  # faster than the start (a gradient the rail cannot hold): cached as well
+                pk = cache.get((cp, j))
+                if pk is None:
+                    pk = cache[(cp, j)] = float(peaks([max(round(v, 1), 0.05)], cp)[1][0])
             f += min(pk, f_dem) / m
             grade += grade_at(x - o)
         a = vp.g * (f + grade / m)
@@ -355,12 +365,16 @@ def ideal_stop(
         x += 0.5 * (v + v_new) * dt
         v = v_new
         t += dt
+    if v > v_stop:
+        return math.inf, math.inf  # the rail cannot stop the train (within IDEAL_LIMIT_S)
     return t, x
 
 
 def stop_and_ideal(trs, sc, vp, *, v_stop: float = 0.05):
     """
     Return (stop [m], ideal stop [m]) of a run from its brake onset (one trace per SDBM).
+
+    The ideal is None where the rail cannot stop the train (:data:`IDEAL_LIMIT_S`).
 
     The stop is the lead trace's distance from its first braking sample to the first with
     v < ``v_stop`` (None if it never stops); the ideal is :func:`ideal_stop` from the same onset,
@@ -389,4 +403,4 @@ def stop_and_ideal(trs, sc, vp, *, v_stop: float = 0.05):
     _, ideal = ideal_stop(creep_at, grade_at, float(lead.v[i0]),
                           lambda tt: sc.demand_at(t0 + tt), vp, v_stop=v_stop,
                           offsets=[o - offsets[0] for o in offsets])
-    return dist, float(ideal)
+    return dist, float(ideal) if math.isfinite(ideal) else None

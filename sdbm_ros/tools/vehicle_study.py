@@ -121,8 +121,8 @@ def measures(sc, trs, setup) -> dict:
     out = {
         'stop_m': dist,
         'ideal_m': ideal,
-        'extension': dist / ideal - 1.0 if dist else None,
-        'utilisation': ideal / dist if dist else None,
+        'extension': dist / ideal - 1.0 if dist and ideal else None,
+        'utilisation': ideal / dist if dist and ideal else None,
         'slide_mean_s': [],
         'mode_changes_max': 0,
         'brake_on_patch_Nm': [],
@@ -232,7 +232,7 @@ def cmd_vehicle(args) -> int:
     for r in rows:
         print(
             f'| {r["scenario"]} | {r["speed"]} | {f(r["stop_m"], ".1f")} | '
-            f'{r["ideal_m"]:.1f} | {f(r["extension"] and 100 * r["extension"], "+.1f")} % | '
+            f'{f(r["ideal_m"], ".1f")} | {f(r["extension"] and 100 * r["extension"], "+.1f")} % | '
             f'{r["lockups"]} | {f(r["brake_ref_step_p99_Nm"], ".0f")} | '
             f'{f(r["estimator_max_error_mps"], ".3f")} | '
             f'{" / ".join(f(x, ".3f") for x in r["slide_mean_s"])} | {r["mode_changes_max"]} | '

@@ -83,3 +83,22 @@ def test_command_activity_on_a_known_sequence():
     assert abs(a['total_variation_Nm_per_s'] - 399 * 10.0 / (a['samples'] * Ts)) < 1e-9
     assert a['at_zero_share'] == 0.0
     assert brake_command_activity(T, np.array(['braking'] * mode.size), Ts) is None
+
+
+def test_a_rail_that_cannot_stop_the_train_has_no_ideal_stop_and_says_so_quickly():
+    """0.11.1: 20 per mille downhill on mu0 0.03, B 1.2 took 9 minutes to compute, and an hour."""
+    import math
+    import time
+
+    from sdbm_ros.core.creep import PolachParams
+    from sdbm_ros.core.track import ideal_stop
+    from sdbm_ros.core.vehicle import VehicleParams
+
+    vp = VehicleParams()
+    cp = PolachParams(mu0=0.03, A=0.1, B=1.2)
+    t0 = time.process_time()
+    t, x = ideal_stop(lambda d: cp, lambda d: -0.02, 11.1, lambda tt: -6000.0, vp)
+    assert (t, x) == (math.inf, math.inf)
+    assert time.process_time() - t0 < 60.0  # was 9 minutes: the peak above the start speed
+    t, x = ideal_stop(lambda d: cp, lambda d: 0.0, 11.1, lambda tt: -6000.0, vp)  # level: stops
+    assert math.isfinite(x) and x > 0
