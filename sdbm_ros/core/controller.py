@@ -437,7 +437,8 @@ class ControllerParams:
     #: gradient the estimate followed the sliding wheels to 0 while the train ran at 80 km/h.
     #: A check that found the reference speed right (corrected by at most CHECK_RIGHT) doubles
     #: the time to the next one, up to CHECK_BACKOFF times this period; one that corrected it
-    #: brings the period back (each check costs its wheel half a second of braking: measured,
+    #: brings the period back, and one that corrected it by more than CHECK_WRONG halves it
+    #: until a check finds less (each check costs its wheel half a second of braking: measured,
     #: 3-4 % of a low-adhesion stop with measured speeds).
     #: 0 = off (the default with the plant's true speed)
     check_period: float = 0.0
@@ -521,7 +522,8 @@ class ControllerState(NamedTuple):
     check_hold: float = 0.0  # N m: the brake reference when the latest check's release began
     #: the check's period now [s] (0: ``check_period``): it doubles after a check that found
     #: the reference speed right (:data:`CHECK_RIGHT`), up to ``CHECK_BACKOFF`` times the
-    #: configured period, and returns to the configured one after a check that corrected it
+    #: configured period, returns to the configured one after a check that corrected it, and
+    #: is half that after one that corrected it by more than :data:`CHECK_WRONG`
     check_every: float = 0.0
     #: the reference speed at the latest release's start [m/s], its rate then [m/s^2], and
     #: the clock then [s]: what the speed would have been without the check's correction
@@ -574,8 +576,13 @@ ENGAGE_V_S_MIN = 0.05
 
 #: a reference-speed check that corrected the reference speed by at most this much [m/s]
 #: found it right, and the next one comes after twice the period, up to CHECK_BACKOFF times
-#: ``check_period``; this package's numbers
+#: ``check_period``; one that corrected it by more than CHECK_WRONG found it far off, and
+#: the next comes after half the period (the learned offset of the estimator is then still
+#: converging: on ``sdbm acceptance``'s 20 per mille downhill the estimate lagged the train by
+#: up to 0.8 m/s between the first checks, and the stop reached 0.898 of the ideal; 0.903 with
+#: it, the other seven runs unchanged); this package's numbers
 CHECK_RIGHT = 0.1
+CHECK_WRONG = 0.3
 CHECK_BACKOFF = 2.0
 
 #: the low-pass of the reference speed's rate the check's correction is measured against [s]
@@ -741,6 +748,8 @@ def controller_step(
             corr = v - (check_v0 + check_a0 * (clock - check_t0))
             if abs(corr) <= CHECK_RIGHT:
                 every = min(2.0 * every, CHECK_BACKOFF * p.check_period)
+            elif abs(corr) > CHECK_WRONG:
+                every = 0.5 * p.check_period
             else:
                 every = p.check_period
         clock -= ended

@@ -290,9 +290,20 @@ def test_checks_that_find_the_reference_speed_right_come_less_often():
 
 
 def test_checks_that_correct_it_keep_the_configured_period():
-    starts = _check_starts(0.1)
+    starts = _check_starts(0.03)  # 0.18 m/s per period: between CHECK_RIGHT and CHECK_WRONG
     assert len(starts) >= 6
     assert np.allclose(np.diff(starts), 6.0, atol=0.02)
+
+
+def test_checks_that_correct_it_by_much_come_twice_as_often():
+    """0.11.1: downhill_100's estimate lagged 0.8 m/s while the learned offset converged."""
+    from sdbm_ros.core.controller import CHECK_WRONG
+
+    starts = _check_starts(0.2)  # 1.1 m/s by the first check, 0.6 m/s per half period
+    assert 0.2 * 3.0 > CHECK_WRONG  # the premise
+    assert starts[0] == pytest.approx(6.0 - 0.45, abs=0.02)
+    assert len(starts) >= 10
+    assert np.allclose(np.diff(starts), 3.0, atol=0.02)
 
 
 def _release_starts(index, v0, decel=0.5, seconds=6.0):
