@@ -612,6 +612,18 @@ FINAL_CHECK_GAP = 1.0
 #: the SDBMs of a vehicle release for their checks this many check times apart
 CHECK_STAGGER = 1.5
 
+#: the cut-off hands a wheel in slide protection the full demand only while the train slows
+#: by at least this much [m/s^2] (its reference speed's rate, low-passed over RATE_TAU), or
+#: once it is below HANDOVER_FLOOR times the cut-off speed: the cut-off is there for the last
+#: metres of a stop, and a train that does not slow at the cut-off is not ending its stop.
+#: Measured on the rail grid (mu0 = 0.03, A = 0.3, B = 0.8 from 40 km/h, 20 per mille
+#: downhill): the train reached the cut-off slowing at 0.05 m/s^2 after 372 s, the full demand
+#: locked every wheel, their sliding friction did not hold it on the gradient and it gathered
+#: speed again to 3.5 km/h with every wheel locked, the estimate at 0; elsewhere on the grid
+#: trains slow at 0.2-1.5 m/s^2 at the cut-off; this package's numbers
+HANDOVER_DECEL = 0.1
+HANDOVER_FLOOR = 0.5
+
 #: below the cut-off the brake reaches the full demand in this long from what it had [s]
 LOW_SPEED_RAMP_S = 0.5
 
@@ -688,8 +700,14 @@ def controller_step(
         d = -max(st.last_brake_demand, p.failsafe_brake)  # driver lost: brake, never release
     drive_dem, brake_dem = max(d, 0.0), max(-d, 0.0)
     low = st.low_speed
-    if ok:
-        low = v < p.v_cutoff if not low else v < p.v_cutoff + p.v_cutoff_hyst
+    if ok and low:
+        low = v < p.v_cutoff + p.v_cutoff_hyst
+    elif ok:
+        # a wheel in slide protection is handed the full demand below the cut-off only if
+        # the train is ending its stop (HANDOVER_DECEL), or below HANDOVER_FLOOR of it
+        protecting_now = st.mode_id == M_SLIDE or st.mode_id == M_SPEED_CHECK
+        crawling = st.v_rate > -HANDOVER_DECEL and v >= HANDOVER_FLOOR * p.v_cutoff
+        low = v < p.v_cutoff and not (protecting_now and crawling)
     lockout = st.lockout and brake_dem > 0.0  # ends when the driver releases the brake
     # the creep-force coefficient from the wheel's balance (eq. 2), for the seeking laws
     # at the previous sample, from the central difference of the wheel speed: its noise is then

@@ -383,7 +383,8 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ParamSpec(
             'v_cutoff',
             3.0 / 3.6,
-            'below this speed braking gets the full demand (UIC 541-05: 3 km/h)',
+            'below this speed braking gets the full demand (UIC 541-05: 3 km/h); a wheel in '
+            'slide protection only while the train slows by 0.1 m/s^2, else below half of it',
             'm/s',
             0.0,
             10.0,

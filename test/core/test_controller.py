@@ -166,7 +166,8 @@ def test_at_the_cut_off_the_brake_ramps_from_what_protection_held_to_the_demand(
     """A stop that reaches the cut-off in slide protection: no step to the demand (0.7.0)."""
     from sdbm_ros.core.controller import LOW_SPEED_RAMP_S
 
-    st = ControllerState(mode_id=MODES.index('slide_protection'), brake_prev=1000.0)
+    # a train that ends its stop: slowing at 0.5 m/s^2 (HANDOVER_DECEL)
+    st = ControllerState(mode_id=MODES.index('slide_protection'), brake_prev=1000.0, v_rate=-0.5)
     refs = []
     for _ in range(int(LOW_SPEED_RAMP_S * CP.rate_hz) + 5):
         out, st = controller_step(st, -4000.0, 0.5, 0.9, 0.45, CP)
@@ -355,3 +356,34 @@ def test_a_last_check_comes_as_the_speed_falls_towards_the_cut_off():
     # without the estimator's checks (check_period 0) nothing changes
     out, _ = controller_step(ControllerState(), -4000.0, v_final - 0.01, 0.35, 0.35, CP)
     assert out.mode != 'speed_check'
+
+
+def _handover_speed(decel, v0=1.2):
+    """Return the speed [m/s] at which a wheel in slide protection is handed the full demand."""
+    st = ControllerState()
+    for k in range(int(60.0 * CP.rate_hz)):
+        v = max(v0 - decel * k * CP.Ts, 0.0)
+        out, st = controller_step(st, -4000.0, v, 0.35, 0.35 * v, CP)
+        if out.mode == 'low_speed':
+            return v
+        assert v == 0.0 or out.mode == 'slide_protection', (v, out.mode)
+    return None
+
+
+def test_the_cut_off_hands_over_only_to_a_train_that_ends_its_stop():
+    """
+    0.11.2: a train at the cut-off slowing at 0.05 m/s^2 (mu0 0.03 on a 20 per mille downhill).
+
+    The full demand locked every wheel, and the locked wheels let the train gather speed again
+    above the cut-off; now the protection holds on to HANDOVER_FLOOR of the cut-off speed.
+    """
+    from sdbm_ros.core.controller import HANDOVER_DECEL, HANDOVER_FLOOR
+
+    assert _handover_speed(0.5) == pytest.approx(CP.v_cutoff, abs=0.5 * CP.Ts + 1e-9)
+    assert _handover_speed(0.25) == pytest.approx(CP.v_cutoff, abs=0.25 * CP.Ts + 1e-9)
+    crawl = 0.2 * HANDOVER_DECEL
+    assert _handover_speed(crawl) == pytest.approx(HANDOVER_FLOOR * CP.v_cutoff,
+                                                   abs=crawl * CP.Ts + 1e-9)
+    # a brake applied below the cut-off (not in protection) gets the demand at once
+    out, _ = controller_step(ControllerState(), -4000.0, 0.6, 0.35, 0.21, CP)
+    assert out.mode == 'low_speed' and out.T_B_ref == 4000.0

@@ -139,19 +139,24 @@ def test_with_sensors_and_the_estimator_the_stop_is_stable_and_at_most_8_percent
     assert changes < 20, changes
 
 
-@pytest.mark.parametrize('mu0,A,B,v_kmh,gradient', [
-    (0.05, 0.7, 0.15, 160.0, 20.0),
-    (0.12, 0.3, 0.8, 40.0, -20.0),
+@pytest.mark.parametrize('mu0,A,B,v_kmh,gradient,least', [
+    (0.05, 0.7, 0.15, 160.0, 20.0, 0.8),
+    (0.12, 0.3, 0.8, 40.0, -20.0, 0.8),
+    (0.03, 0.3, 0.8, 40.0, -20.0, 0.7),
 ])
-def test_no_wheel_locks_where_the_estimate_fell_behind_the_train_before_the_cut_off(
-    tmp_path, mu0, A, B, v_kmh, gradient
+def test_no_wheel_locks_at_the_end_of_a_stop_on_the_grid_rails_that_locked_them(
+    tmp_path, mu0, A, B, v_kmh, gradient, least
 ):
     """
-    Two rails of bench/rail_grid.py that locked every wheel on 0.11.1.
+    Three rails of bench/rail_grid.py that locked every wheel on 0.11.1.
 
-    The estimate ran 0.2 m/s behind the train at the end of the stop, so the hand-over to the
-    full demand came at 3.7 km/h and the wheels locked above the cut-off (3 km/h); the last
-    reference-speed check before the cut-off (controller.FINAL_CHECK_SHARE) corrects it.
+    The first two: the estimate ran 0.2 m/s behind the train at the end of the stop, so the
+    hand-over to the full demand came at 3.7 km/h and the wheels locked above the cut-off
+    (3 km/h); the last reference-speed check before the cut-off (controller.FINAL_CHECK_SHARE)
+    corrects it.  The third: the train reached the cut-off slowing at 0.05 m/s^2 after 372 s,
+    the full demand locked every wheel and their sliding friction let it gather speed again on
+    the 20 per mille downhill; the protection now holds on while the train does not slow
+    (controller.HANDOVER_DECEL) and the train stops.
     """
     import yaml
     from sdbm_ros.tools.vehicle_study import _setup, measures, param_files
@@ -178,4 +183,4 @@ def test_no_wheel_locks_where_the_estimate_fell_behind_the_train_before_the_cut_
         i = int(np.argmax(tr.mode == 'low_speed'))  # the hand-over
         assert tr.v[i] - tr.v_est[i] < 0.1, (tr.t[i], tr.v[i], tr.v_est[i])
         assert tr.v[-1] < 0.05  # stopped
-    assert m['utilisation'] > 0.8, m
+    assert m['utilisation'] > least, m
