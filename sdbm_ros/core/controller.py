@@ -29,7 +29,10 @@ when its output climbs back to the demand.  The output is always clipped to
 integrator is held there (anti-windup by tracking).
 
 Below the cut-off speed (default 3 km/h, UIC 541-05) braking gets the full
-demand.
+demand, on a ramp from what slide protection held (LOW_SPEED_RAMP_S); a wheel
+in slide protection is handed over only while the train slows (HANDOVER_DECEL,
+else below HANDOVER_FLOOR of the cut-off), after a last reference-speed check
+on the way down (FINAL_CHECK_SHARE) when the speed is estimated.
 
 Fail-safe (a WSP must never make braking worse when something fails)
 ---------------------------------------------------------------------
