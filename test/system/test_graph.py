@@ -165,9 +165,12 @@ def test_a_launch_without_a_domain_gets_one_of_its_own_and_says_which(tmp_path):
     assert 10 <= int(m.group(1)) < 100
 
 
+#: a stop of 40 s of simulated time (36 s after the retune below): the test's 28 s of wall time
+#: end it mid-stop however quick the start-up (from 15 m/s it took 27.7 s, and a start-up
+#: 2 s shorter than before let the retuned run reach its end in CI)
 SLIDE = """name: long_slide
 creep: fig6
-initial: {v: 15.0}
+initial: {v: 20.0}
 demand:
   - {t: 0.0, torque: -4000.0, ramp: 0.2}
 end: {standstill_hold: 1.0, max_duration: 60.0}
@@ -322,9 +325,9 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
     r = subprocess.run([sdbm_cmd, 'bag', 'check', str(bag), '--json'], env=env,
                        capture_output=True, text=True, timeout=120)
     run = {x['namespace']: x for x in json.loads(r.stdout)['sdbms']}['/sdbm1']
-    # the run is cut at 28 s (wall), mid-stop (simulated t about 20 s, v about 5 m/s), and the
-    # fixed references of the paper use 0.6-0.7 of the
-    # adhesion: the check fails those two, and only those
+    # the run is cut at 28 s (wall), mid-stop (simulated t at most 27 s, v above 5 m/s), and
+    # the fixed references of the paper use 0.6-0.7 of the adhesion: the check fails those two,
+    # and only those
     failed = {v['criterion'] for v in run['verdicts'] if not v['passed']}
     assert r.returncode == 1 and failed == {
         "the run reached its scenario's end", 'adhesion utilisation'
