@@ -259,19 +259,18 @@ def wall_time_load_warning(args, cores: int) -> str | None:
     Measured here at 200 Hz (make bench, bench/cpu_profile.py): 0.75 cores per SDBM as five
     processes, 0.25 composed, about 0.27 per SDBM for a recorder process; the composed whole
     vehicle (2026-12-21, fig6, 4 SDBMs, CPU time of the launch over its wall time): 0.62 cores,
-    0.68 with its in-process recorder, so 0.15 and 0.02 per SDBM; linear in the rate (the
-    shipped 200 Hz: a --params file may change it, the nodes' own figures say).  A vehicle in one
-    process runs every node on one Python thread: more than 0.75 of a core there misses ticks
-    (measured: 8 SDBMs, 47 % of the ticks on time).
+    0.68 with its in-process recorder, so 0.15 and 0.02 per SDBM; at the shipped 200 Hz (the
+    cost is linear in the rate: a --params file may change it, the nodes' own figures say).
+    A vehicle in one process runs every node on one Python thread: more than 0.75 of a core
+    there misses ticks (measured: 8 SDBMs, 47 % of the ticks on time).
     """
     if args.sim_time:
         return None
-    rate = 200.0
     vehicle = bool(getattr(args, 'vehicle', False) and args.composed)
     per_sdbm = 0.15 if vehicle else 0.25 if args.composed else 0.75
     if args.record:
         per_sdbm += 0.02 if in_process_recording(args) else 0.27
-    need = args.sdbms * per_sdbm * rate / 200.0
+    need = args.sdbms * per_sdbm
     if vehicle and (not args.record or in_process_recording(args)) and need > 0.75:
         return (
             f'sdbm launch: warning: the one process of this vehicle needs about {need:.1f} '
