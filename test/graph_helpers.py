@@ -142,6 +142,23 @@ class Observer:
             time.sleep(0.05)
         raise AssertionError(f'timed out after {timeout} s waiting for {what}')
 
+    def sync(self, ns: str, topic: str = 'vehicle/velocity', timeout: float = 20.0) -> None:
+        """
+        Wait until this observer holds ``topic``'s samples up to now (stamped now or later).
+
+        The observer is one Python thread taking every topic of the SDBM at 200 Hz; on a loaded
+        host it can fall behind the graph, so a test that slept and then reads what it holds
+        first syncs.  The topic's stamps must be the wall clock (a wall-time graph's plant).
+        """
+        t = time.time() - 0.01  # the plant's newest tick is at most a period old
+
+        def seen():
+            with self.lock:
+                rows = self.data[(ns, topic)][-50:]
+            return any(r[0] >= t for r in rows)
+
+        self.wait_for(seen, timeout, f'the observer to hold {ns}/{topic} up to now')
+
     def array(self, ns, topic) -> np.ndarray:
         with self.lock:
             rows = sorted(

@@ -77,6 +77,7 @@ def test_future_stamps_and_a_clock_stepping_back_never_disable_braking(tmp_path,
         m_end = time.monotonic()
         drv.stamp_offset_ns = -int(0.2e9)  # the driver's clock steps back 0.2 s: still heard
         time.sleep(1.5)
+        obs.sync('/sdbm1')
         ref = _after(obs.array('/sdbm1', 'brake/torque_ref'), t_inj + 0.05)
         ref = ref[
             ref[:, 0] < t_inj + 100.0
@@ -95,6 +96,7 @@ def test_future_stamps_and_a_clock_stepping_back_never_disable_braking(tmp_path,
         assert len(tb) > 100 and tb[:, 1].min() > 2950.0  # the brake never released
         drv.value = -2000.0  # a later good sample is always taken
         time.sleep(0.5)
+        obs.sync('/sdbm1')
         ref = obs.array('/sdbm1', 'brake/torque_ref')
         assert ref[ref[:, 0] < t_inj + 100.0][-1, 1] == 2000.0
         time.sleep(1.0)
@@ -146,12 +148,26 @@ def test_controller_killed_mid_braking_leaves_the_brake_to_the_driver(tmp_path, 
         assert tb[-1, 1] < 3000.0  # the WSP holds the brake below the 4000 N m demand
         procs['controller'].send_signal(signal.SIGKILL)
         t_kill = time.time()
-        time.sleep(1.5)
+        # judged on the brake's own stamps, waited for: under load the observer (this process,
+        # every topic of the SDBM at 200 Hz) can fall a second behind the graph, and a fixed sleep
+        # then saw no sample at all (CI, the host stealing 20.8 % of the CPU)
+        obs.wait_for(
+            lambda: (obs.array('/sdbm1', 'brake/torque')[:, 0] > t_kill + 0.5).sum() > 20,
+            20,
+            'the brake torque 0.5 s after the kill',
+        )
         tb = obs.array('/sdbm1', 'brake/torque')
         late = tb[tb[:, 0] > t_kill + 0.5]
         assert len(late) > 20 and late[:, 1].min() > 3900.0  # within 0.5 s: the driver's 4000 N m
-        warn = [(lvl, msg) for _, lvl, msg, _ in obs.diag['/sdbm1/brake'] if lvl > 0]
-        assert warn and 'fail-safe' in warn[-1][1]
+        # and the brake kept publishing meanwhile (its watchdog's samples come at 40 Hz; 12 runs
+        # under two busy loops: no gap over 0.1 s)
+        assert late[0, 0] < t_kill + 1.0, late[0, 0] - t_kill
+        obs.wait_for(
+            lambda: [m for _, lvl, m, _ in obs.diag['/sdbm1/brake'] if lvl > 0][-1:]
+            and 'fail-safe' in [m for _, lvl, m, _ in obs.diag['/sdbm1/brake'] if lvl > 0][-1],
+            10,
+            "the brake's fail-safe on /diagnostics",
+        )
     finally:
         stop_nodes(procs)
         obs.close()
@@ -181,6 +197,7 @@ def test_not_a_number_and_absurd_inputs_brake_fully(tmp_path, domain_id):
             t0 = time.time()
             drv.value = bad
             time.sleep(0.6)
+            obs.sync('/sdbm1')
             ref = _after(obs.array('/sdbm1', 'brake/torque_ref'), t0 + 0.05)
             assert len(ref) > 50, bad
             # fault: the brake gets the last braking demand, at least the fail-safe 4000 N m; never
@@ -194,6 +211,7 @@ def test_not_a_number_and_absurd_inputs_brake_fully(tmp_path, domain_id):
             assert obs.modes['/sdbm1'][-1][1] == 'fault'
             drv.value = -2500.0
             time.sleep(0.5)
+            obs.sync('/sdbm1')
             assert obs.array('/sdbm1', 'brake/torque_ref')[-1, 1] == 2500.0  # leaving the fault
         # an absurd measured speed is a fault (full brake), not "low speed" (protection off)
         n_modes = len(obs.modes['/sdbm1'])
@@ -210,6 +228,7 @@ def test_not_a_number_and_absurd_inputs_brake_fully(tmp_path, domain_id):
             )
             time.sleep(0.01)
         time.sleep(0.3)
+        obs.sync('/sdbm1')
         modes = [m for _, m in obs.modes['/sdbm1'][n_modes:]]
         assert 'fault' in modes and 'low_speed' not in modes
         drv.stop()
@@ -234,6 +253,7 @@ def test_the_plant_rejects_absurd_torques_and_keeps_ticking(tmp_path, domain_id)
                 inj.torque('/sdbm1/drive/torque', bad)
                 time.sleep(0.005)
         time.sleep(1.0)
+        obs.sync('/sdbm1')
         v = _after(obs.array('/sdbm1', 'vehicle/velocity'), t0)
         assert len(v) > 150  # still at its rate
         assert np.all(np.isfinite(v[:, 1])) and v[:, 1].min() >= 0.0
@@ -371,13 +391,17 @@ def test_a_silent_plant_leaves_the_controller_braking_with_the_full_demand(tmp_p
         )
         procs['plant'].send_signal(signal.SIGKILL)
         t_kill = time.time()
-        time.sleep(1.0)
+        # waited for, not slept on: the observer can lag the graph on a loaded host
+        obs.wait_for(
+            lambda: (obs.array('/sdbm1', 'brake/torque_ref')[:, 0] > t_kill + 0.2).sum() > 10,
+            20,
+            'the references 0.2 s after the kill',
+        )
         ref = obs.array('/sdbm1', 'brake/torque_ref')
         late = ref[ref[:, 0] > t_kill + 0.2]
-        assert len(late) > 10 and np.all(
-            late[:, 1] == 4000.0
-        )  # references keep coming: the full demand
-        assert obs.modes['/sdbm1'][-1][1] == 'fault'
+        assert late[0, 0] < t_kill + 0.7, late[0, 0] - t_kill  # they kept coming (40 Hz)
+        assert np.all(late[:, 1] == 4000.0)  # references keep coming: the full demand
+        obs.wait_for(lambda: obs.modes['/sdbm1'][-1][1] == 'fault', 10, 'the mode fault')
     finally:
         stop_nodes(procs)
         obs.close()
