@@ -26,7 +26,9 @@ the creepage (creep velocity) is about to pass its reference; at that moment
 u = T_dem + K l ~ T_dem, so the torque does not jump.  It stops limiting
 when its output climbs back to the demand.  The output is always clipped to
 [0, T_dem] (select-low: never more than the driver asked for) and the
-integrator is held there (anti-windup by tracking).
+integrator is held there (anti-windup by tracking).  With ``brake_apply_rate``
+> 0 (off by default) the brake loop's output rises by at most that rate while it
+limits and falls at once; the integrator takes what the limit held back.
 
 Below the cut-off speed (default 3 km/h, UIC 541-05) braking gets the full
 demand, on a ramp from what slide protection held (LOW_SPEED_RAMP_S); a wheel
@@ -313,6 +315,7 @@ def loop_step(
     ref: float = 0.0,
     may_engage: bool = True,
     hold: bool = False,
+    max_rise: float = 0.0,
 ) -> tuple[float, LoopState]:
     """
     One controller sample.  Returns (torque reference in [0, demand] [N m], new state).
@@ -328,6 +331,8 @@ def loop_step(
     (set-point weighting): the feedback loop, its poles and margins are those of (54), but a
     reference that moves (a runtime change, the seeking law and its dither) is not
     differentiated by the lead (K_R T_V dr/dt kicked the brake to 0 and the full demand).
+    ``max_rise`` > 0 [N m per sample]: while a loop with integral action limits, its output
+    rises by at most this much a sample (it falls at once); 0: no limit.
     """
     b0, b1, a1 = lead_tustin(loop.T_V, loop.T, Ts)
     x = e - ref  # the measured part, raw; e below is it filtered
@@ -392,6 +397,12 @@ def loop_step(
                 # adhesion (creepage below the reference) keeps the output above the demand and
                 # ends the limiting after EXIT_HOLD_S, while a noisy sample does not
                 u = demand
+    if limiting and max_rise > 0.0 and st.started and u > st.u_prev + max_rise:
+        # the apply rate: the output rises by at most max_rise a sample while it limits (the
+        # valve's wear, issue #17); release is never slowed. The integrator takes the rest
+        # (back-calculation), so the loop resumes from the output it really gave
+        u = st.u_prev + max_rise
+        integ = u - y
     if not limiting:
         integ = demand - y  # tracking: output equals the demand, ready to take over
         u = demand
@@ -433,6 +444,10 @@ class ControllerParams:
     #: [m/s^2]: runtime changes and the seeking law reach the loop smoothly
     ref_rate: float = 0.1
     v_s_ref_rate: float = 5.0
+    #: fastest rise of the brake reference [N m/s] while slide protection limits it (with
+    #: integral action); release is never slowed. 0 = none, the default: see the parameter
+    #: table and README for what 30000 N m/s gained and cost, measured
+    brake_apply_rate: float = 0.0
     #: reference-speed check (with measured speeds only): every ``check_period`` s of slide
     #: protection the brake is released for ``check_time`` s, so that the wheel rolls up to the
     #: vehicle's speed and the estimator's reference speed (the fastest wheel) is corrected.
@@ -480,6 +495,10 @@ class ControllerParams:
             raise ConfigError(
                 'check_period must be >= 0 s (0 = off) and 0 < check_time < check_period, got '
                 f'{self.check_period}, {self.check_time}'
+            )
+        if not self.brake_apply_rate >= 0.0:
+            raise ConfigError(
+                f'brake_apply_rate must be >= 0 N m/s (0 = none), got {self.brake_apply_rate}'
             )
         if self.wheel_inertia <= 0 or self.wheel_load <= 0:
             raise ConfigError('wheel_inertia (kg m^2) and wheel_load (N m) must be > 0')
@@ -827,7 +846,7 @@ def controller_step(
     engage_b = ok and s >= p.slide_fraction * s_R and v_s >= ENGAGE_V_S_MIN
     T_B, wsp = loop_step(
         st.wsp, e_b, ceiling, v_use, p.wsp, Ts, allow_limit=allow_b, ref=ref_b,
-        may_engage=engage_b,
+        may_engage=engage_b, max_rise=p.brake_apply_rate * Ts,
     )
     if release:
         T_B = 0.0  # the reference-speed check: the wheel rolls up to the vehicle's speed

@@ -512,6 +512,16 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
             1000.0,
         ),
         ParamSpec(
+            'brake_apply_rate',
+            0.0,
+            'fastest rise of the brake reference while slide protection limits it (the '
+            "valve's wear; release is never slowed); 0 = none (README: 30000 halves the p99 "
+            'step of a catch and costs short uphill stops up to 0.3 of the utilisation)',
+            'N m/s',
+            0.0,
+            1.0e7,
+        ),
+        ParamSpec(
             'wheel.I_C',
             VehicleParams().I_C,
             "the SDBM's moment of inertia I_C, eq. (9), for the creep-force estimate "
@@ -1033,6 +1043,7 @@ def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
                     'check_time',
                     'ref_rate',
                     'v_s_ref_rate',
+                    'brake_apply_rate',
                 )
                 if k in vals
             },

@@ -54,6 +54,32 @@ def test_implemented_loop_equals_its_transfer_function():
     )  # integrator pole at z = 1
 
 
+def test_the_apply_rate_slows_only_the_rise_of_a_limiting_loop():
+    """
+    brake_apply_rate (issue #17, the valve's wear): rise <= max_rise a sample, fall at once.
+
+    At every sample of an error that swings about the reference (4 Hz), the limited loop gives
+    exactly what the free loop would give from the same state, capped at the last output plus
+    the limit: the rise is capped, a fall never (a release as fast as the loop asks).
+    """
+    lp = LoopParams(K_R=20000.0, T_V=0.1, T=0.01, T_I=0.4)
+    Ts, rise = 0.005, 150.0
+    e = 0.1 * np.sin(2 * np.pi * 4.0 * Ts * np.arange(400))
+    st = LoopState(e_prev=0.0, l_prev=0.0, integ=2000.0, limiting=True, started=True,
+                   u_prev=2000.0)
+    capped = falls = 0
+    for ek in e:
+        u_free, _ = loop_step(st, ek, 4000.0, 10.0, lp, Ts)
+        u, nxt = loop_step(st, ek, 4000.0, 10.0, lp, Ts, max_rise=rise)
+        assert u == pytest.approx(min(u_free, st.u_prev + rise), abs=1e-9)
+        capped += u_free > st.u_prev + rise + 1e-9
+        falls += u < st.u_prev - 2 * rise  # a release of more than twice the limit in a sample
+        st = nxt
+    assert capped > 10 and falls > 5  # both cases happened
+    with pytest.raises(ConfigError, match='brake_apply_rate'):
+        ControllerParams(wsp=lp, wkp=lp, brake_apply_rate=-1.0)
+
+
 def test_lead_compensator_rules_are_enforced():
     with pytest.raises(ConfigError, match='T_V > T'):
         LoopParams(K_R=1.0, T_V=0.01, T=0.02)
