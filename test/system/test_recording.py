@@ -219,16 +219,35 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
 
 def test_clean_stop_on_sigint_loses_nothing_that_arrived(tmp_path, domain_id):
     bag = tmp_path / 'sigint'
+    import threading
+
     p = launch(['--scenario', 'fig6', '--composed', '--record', str(bag)], domain_id, tmp_path)
-    obs = Observer(['/sdbm1'], domain_id)
+    # Ctrl-C 2 s after the launcher itself says the scenario runs, as a user presses it: an
+    # observer of the test's own saw it running while the launcher, another participant, had
+    # not yet heard the nodes (CI, loaded: its summary said "never started")
+    lines: list[str] = []
+    running = threading.Event()
+
+    def read_launch():
+        for line in p.stdout:
+            lines.append(line)
+            if '/sdbm1 connected, scenario running' in line:
+                running.set()
+        running.set()
+
+    reader = threading.Thread(target=read_launch, daemon=True)
+    reader.start()
     try:
-        obs.wait_for(lambda: obs.status.get('/sdbm1') == 'running', 40, 'the scenario to run')
+        assert running.wait(60) and p.poll() is None, ''.join(lines)
         time.sleep(2.0)
         p.send_signal(signal.SIGINT)
-        out, _ = p.communicate(timeout=60)
-        assert p.returncode == 130, out
+        p.wait(timeout=60)
     finally:
-        obs.close()
+        if p.poll() is None:
+            p.kill()
+        reader.join(timeout=10)
+    out = ''.join(lines)
+    assert p.returncode == 130, out
     log = (tmp_path / 'launch' / 'recorder.log').read_text()
     received = int(re.search(r'bag closed: (\d+) messages', log).group(1))
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
