@@ -207,6 +207,38 @@ def launch(args, domain_id: int, tmp: Path, *, start_delay: float = 2.0, **kw) -
     )
 
 
+class LaunchOutput:
+    """
+    The lines an ``sdbm launch`` prints, read as they come (a thread), and when it said running.
+
+    ``running`` is set once the launcher itself says ``/sdbm1 connected, scenario running`` (or
+    its output ends): what a user waits for before looking at the graph or pressing Ctrl-C.
+    """
+
+    def __init__(self, p: subprocess.Popen):
+        self.lines: list[str] = []
+        self.running = threading.Event()
+        self._thread = threading.Thread(target=self._read, args=(p,), daemon=True)
+        self._thread.start()
+
+    def _read(self, p):
+        for line in p.stdout:
+            self.lines.append(line)
+            if '/sdbm1 connected, scenario running' in line:
+                self.running.set()
+        self.running.set()
+
+    def said_running(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` [s]; True if the launcher said the scenario runs."""
+        self.running.wait(timeout)
+        return any('/sdbm1 connected, scenario running' in x for x in self.lines)
+
+    def text(self, timeout: float = 10.0) -> str:
+        """Everything it printed (after its end: waits up to ``timeout`` [s] for the rest)."""
+        self._thread.join(timeout)
+        return ''.join(self.lines)
+
+
 def aligned(obs: Observer, ns: str, topics: list[str]) -> dict[str, np.ndarray]:
     """Join topics on their stamps (the samples of one tick carry one stamp per node)."""
     arrs = {t: obs.array(ns, t) for t in topics}

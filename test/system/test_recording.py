@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 
-from graph_helpers import BIN, env_for, launch, Observer
+from graph_helpers import BIN, env_for, launch, LaunchOutput, Observer
 import numpy as np
 import pytest
 from test_graph import _children
@@ -67,22 +67,10 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
     # eleven participants starting gave no output and no exit for 120 s once, in CI), the mode
     # (latched: heard at once), the topics and the plant's rate, all at once (one after
     # another, the list came after the run had ended: seen in CI)
-    import threading
     from concurrent.futures import ThreadPoolExecutor
 
-    lines: list[str] = []
-    connected = threading.Event()
-
-    def read_launch():
-        for line in p.stdout:
-            lines.append(line)
-            if '/sdbm1 connected, scenario running' in line:
-                connected.set()
-        connected.set()
-
-    reader = threading.Thread(target=read_launch, daemon=True)
-    reader.start()
-    assert connected.wait(180) and any('connected' in x for x in lines), ''.join(lines)
+    launched = LaunchOutput(p)
+    assert launched.said_running(180), ''.join(launched.lines)
     env = env_for(domain_id, tmp_path)
     asks = {'echo': ['/sdbm1/controller/mode', '--once'],
             'hz': ['/sdbm1/wheel/creep', '--duration', '3'], 'list': ['-t']}
@@ -91,8 +79,7 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
                                      timeout=120) for verb, args in asks.items()}
         looks = {verb: f.result() for verb, f in futures.items()}
     p.wait(timeout=300)
-    reader.join(10)
-    out = ''.join(lines)
+    out = launched.text()
     r = looks['echo']
     from sdbm_ros.core.controller import MODES
 
@@ -219,34 +206,20 @@ def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_i
 
 def test_clean_stop_on_sigint_loses_nothing_that_arrived(tmp_path, domain_id):
     bag = tmp_path / 'sigint'
-    import threading
-
     p = launch(['--scenario', 'fig6', '--composed', '--record', str(bag)], domain_id, tmp_path)
     # Ctrl-C 2 s after the launcher itself says the scenario runs, as a user presses it: an
     # observer of the test's own saw it running while the launcher, another participant, had
     # not yet heard the nodes (CI, loaded: its summary said "never started")
-    lines: list[str] = []
-    running = threading.Event()
-
-    def read_launch():
-        for line in p.stdout:
-            lines.append(line)
-            if '/sdbm1 connected, scenario running' in line:
-                running.set()
-        running.set()
-
-    reader = threading.Thread(target=read_launch, daemon=True)
-    reader.start()
+    launched = LaunchOutput(p)
     try:
-        assert running.wait(60) and p.poll() is None, ''.join(lines)
+        assert launched.said_running(60) and p.poll() is None, ''.join(launched.lines)
         time.sleep(2.0)
         p.send_signal(signal.SIGINT)
         p.wait(timeout=60)
     finally:
         if p.poll() is None:
             p.kill()
-        reader.join(timeout=10)
-    out = ''.join(lines)
+    out = launched.text()
     assert p.returncode == 130, out
     log = (tmp_path / 'launch' / 'recorder.log').read_text()
     received = int(re.search(r'bag closed: (\d+) messages', log).group(1))
