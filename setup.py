@@ -19,7 +19,10 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
+        (
+            'share/' + package_name + '/config',
+            sorted(glob('config/*.yaml') + glob('config/*.xml')),
+        ),
         ('share/' + package_name + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
         ('share/' + package_name + '/config/tracks', sorted(glob('config/tracks/*.yaml'))),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.py'))),

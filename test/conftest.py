@@ -7,10 +7,15 @@ import tempfile
 
 import pytest
 
+from sdbm_ros.nodes.middleware import use_package_dds_profile
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 # a domain of our own per test session, so parallel runs on one machine do not mix
 os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
 os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='sdbm_ros_log_'))
+# the Fast DDS profile the package's processes start with (no type propagation), for the
+# tests' own participants too
+use_package_dds_profile()
 
 #: a test that has not ended after this long [s] stops the whole run with every thread's
 #: traceback (faulthandler's own thread: it works even when a DDS call holds the GIL), so a hung

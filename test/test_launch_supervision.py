@@ -59,3 +59,20 @@ def test_the_wall_time_load_warning_follows_what_was_measured(tmp_path):
     assert warn('--sdbms', '4', '--composed', '--record', 'bag', cores=4) is None
     # simulated time computes every tick: never a warning
     assert warn('--sdbms', '8', time=()) is None
+
+
+def test_a_summary_without_a_status_says_what_was_heard_not_that_it_never_started():
+    """CI, loaded: the launcher heard nothing from a run that ran, and said 'never started'."""
+    from sdbm_ros.tools.launch import _summary
+
+    args = SimpleNamespace(sdbms=2, record='run_bag')
+    info = {'/sdbm2/plant': {'ticks': '800', 'v': '3.0'}}
+    out = '\n'.join(_summary(args, {}, info, None, 'interrupted'))
+    assert 'never started' not in out
+    assert '/sdbm1: the launcher heard nothing from it (the bag has what was recorded)' in out
+    assert '/sdbm2: reports heard, no status from it (the bag has what was recorded)' in out
+    assert 'plant ticks 800' in out
+    plain = '\n'.join(_summary(SimpleNamespace(sdbms=1, record=None), {}, {}, None, None))
+    assert '/sdbm1: the launcher heard nothing from it, scenario t = - s' in plain
+    done = '\n'.join(_summary(args, {1: 'finished', 2: 'running'}, info, None, 'interrupted'))
+    assert '/sdbm1: finished' in done and '/sdbm2: interrupted at scenario t = - s' in done

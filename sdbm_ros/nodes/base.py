@@ -52,6 +52,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .intra import BUS
+from .middleware import use_package_dds_profile
 from ..core.errors import ConfigError, SdbmError
 from ..core.interface import PARAMETERS, StampedCodec
 from ..core.param_specs import did_you_mean, NODE_PARAMS, ParamSpec, unknown_overrides
@@ -146,8 +147,13 @@ def set_stamp(msg, ns: int) -> None:
 FAILED = []  # (node name, traceback) of callbacks that raised; run() exits 1 then
 
 
-#: how long a stopping process waits for its nodes' final /diagnostics to be acknowledged [s]
-FINAL_ACK_S = 0.3
+#: how long a stopping process waits for its nodes' final /diagnostics to be acknowledged [s]:
+#: a report that a busy reader (the recorder) has not acknowledged when the writer goes is not
+#: sent again; 0.3 s lost a driver's final report to the bag once on a loaded CI host (the
+#: launcher, a lighter reader, had it: its summary said t = 1.95 s, the bag 0.90 s); the
+#: process's shutdown watchdog (SHUTDOWN_GRACE_S, 3 s) leaves room for this and the
+#: recorder's drain (at most 1 s); this package's number
+FINAL_ACK_S = 1.0
 
 
 def guarded(fn):
@@ -567,17 +573,21 @@ class SdbmNode(Node):
             self._final = True
             self._publish_diagnostics()
 
-    def final_acked(self, timeout: float) -> None:
-        """Wait up to ``timeout`` [s] until the final report is acknowledged (best effort)."""
-        if self._diag is None or timeout <= 0:
-            return
+    def final_acked(self, timeout: float) -> bool:
+        """
+        Wait up to ``timeout`` [s] until the final report is acknowledged (best effort).
+
+        Return False if a reliable reader had not acknowledged it by then.
+        """
+        if self._diag is None:
+            return True
         from rclpy.duration import Duration
 
         try:
             # delivered before the node goes (a writer deleted at once can drop what it sent)
-            self._diag.wait_for_all_acked(Duration(seconds=timeout))
+            return bool(self._diag.wait_for_all_acked(Duration(seconds=max(timeout, 0.0))))
         except Exception:  # noqa: BLE001 - the context is going: the report is best effort
-            pass
+            return True
 
     def create_publisher(self, *args, **kwargs):
         """Create a publisher (registered for in-process delivery in a composed process)."""
@@ -705,6 +715,7 @@ def run(
     ):  # before rclpy: a node executable answers --help without starting
         print(node_help(argv[0]))
         return 0
+    use_package_dds_profile()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stopping = []
 
@@ -771,8 +782,14 @@ def run(
             for n in finals:
                 n.final_report()
             deadline = time.monotonic() + FINAL_ACK_S
-            for n in finals:
-                n.final_acked(deadline - time.monotonic())
+            late = [n for n in finals if not n.final_acked(deadline - time.monotonic())]
+            if late:
+                # said, so a bag without the final counts can be told from one that lost them
+                print(
+                    f'warning: {", ".join(n.get_fully_qualified_name() for n in late)}: the final '
+                    f'report was not acknowledged by every reader within {FINAL_ACK_S} s',
+                    file=sys.stderr, flush=True,
+                )
             # what arrived and was not taken yet (the signal ended the loop between two takes):
             # a node that keeps everything (the recorder) takes it now
             keep = [n for n in nodes if getattr(n, 'DRAIN_AT_SHUTDOWN', False)]

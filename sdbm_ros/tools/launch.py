@@ -33,6 +33,7 @@ from ..core.errors import ConfigError
 from ..core.param_specs import check_node_configs, read_params_files
 from ..core.scenario import load_scenario, node_overrides, ros_params_sections
 from ..core.schedule import SHUTDOWN_GRACE_S
+from ..nodes.middleware import use_package_dds_profile
 
 NODES = ('plant', 'brake', 'drive', 'controller', 'driver')
 #: a whole vehicle's SDBMs: the plants' part is the vehicle simulator's
@@ -320,6 +321,7 @@ def _env() -> dict:
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')  # discovery stays on this machine
     env.setdefault('PYTHONUNBUFFERED', '1')
+    use_package_dds_profile(env)  # the nodes' Fast DDS profile (nodes/middleware.py)
     if not env.get('ROS_DOMAIN_ID'):
         # a domain of the run's own, not the shared default 0: two users (or two runs) on one host
         # do not see each other's graphs; the launcher says which, so ros2 tools can join it
@@ -570,6 +572,7 @@ class _Graph:
         from rclpy.signals import SignalHandlerOptions
 
         # keep the launcher's own SIGINT/SIGTERM handling: it must stop the nodes in order
+        use_package_dds_profile()
         self.ctx = rclpy.Context()
         rclpy.init(
             args=['--ros-args', '--disable-rosout-logs'],
@@ -848,7 +851,12 @@ def _summary(args, status: dict, info: dict, board: _Board, why: str | None) -> 
         t_sc = _num(d, 'scenario_t')
         ticks = _num(pl, 'ticks')
         p99 = _num(pl, 'latency_p99_us')
-        st = status.get(i, 'never started')
+        st = status.get(i)
+        if st is None:
+            # no status from its driver: whether it ran is not the launcher's to say (a run the
+            # launcher did not hear can still be in the bag: CI, loaded, 2026-12-21)
+            heard = 'reports heard, no status' if (pl or c or d) else 'the launcher heard nothing'
+            st = f'{heard} from it' + (' (the bag has what was recorded)' if args.record else '')
         t_txt = '-' if t_sc is None else f'{t_sc:.2f}'
         if st in ('running', 'waiting', 'interrupted'):
             # stopped before its end: by the user, --duration, or a failure

@@ -17,6 +17,7 @@ import yaml
 from .argtypes import number
 from ..core.errors import SdbmError
 from ..core.param_specs import did_you_mean
+from ..nodes.middleware import use_package_dds_profile
 
 TYPE_NAMES = {
     1: 'bool',
@@ -147,6 +148,7 @@ def cmd_param(args) -> int:
         raise SdbmError(
             f'NODE must be a fully qualified name like /sdbm1/controller, got {args.node!r}'
         )
+    use_package_dds_profile()
     rclpy.init(args=['--ros-args', '--disable-rosout-logs'])
     node = Node('sdbm_param_cli', enable_rosout=False, start_parameter_services=False)
     rc = 1

@@ -30,6 +30,7 @@ import time
 from .argtypes import count, number
 from ..core.errors import SdbmError
 from ..core.param_specs import did_you_mean
+from ..nodes.middleware import use_package_dds_profile
 
 #: this tool's node name (left out of what it discovers)
 NODE_NAME = 'sdbm_topic_cli'
@@ -177,6 +178,7 @@ def cmd_topic(args) -> int:
     args.t_start = time.monotonic()
     args.waiting = _watchdog(args)
     expected = participants_here(int(os.environ.get('ROS_DOMAIN_ID', '0') or 0))
+    use_package_dds_profile()
     rclpy.init(args=['--ros-args', '--disable-rosout-logs'])
     node = Node(NODE_NAME, enable_rosout=False, start_parameter_services=False)
     rc = 1

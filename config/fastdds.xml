@@ -1,0 +1,27 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  The Fast DDS profile sdbm_ros's processes start with when FASTDDS_DEFAULT_PROFILES_FILE is not
+  set (sdbm_ros/nodes/middleware.py): the default participant, with one change, no type
+  propagation. Every process of the graph registers the types it uses, so matching by type
+  name is all it needs; with type propagation on, each participant asks the others (the
+  TypeLookup service) for every endpoint type it has not registered itself, which at a
+  start-up of 11 participants is hundreds of requests, and Fast DDS 3.2's reply thread
+  (dds.tls.replies) was seen to crash there once (a general protection fault, CI, 2026-12-21).
+  Discovery, transports and QoS stay what rmw_fastrtps_cpp makes of them.
+-->
+<dds xmlns="http://www.eprosima.com">
+  <profiles>
+    <participant profile_name="sdbm_ros_participant" is_default_profile="true">
+      <rtps>
+        <propertiesPolicy>
+          <properties>
+            <property>
+              <name>fastdds.type_propagation</name>
+              <value>disabled</value>
+            </property>
+          </properties>
+        </propertiesPolicy>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
