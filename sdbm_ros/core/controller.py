@@ -552,6 +552,10 @@ class ControllerState(NamedTuple):
     check_v0: float = math.nan
     check_a0: float = 0.0
     check_t0: float = 0.0
+    #: the wheel's speed (v - v_s) low-passed at 10 ms and at 40 ms [m/s]: their difference is
+    #: 30 ms times its rate (a check's release lasts while the wheel rolls up: CHECK_RISE)
+    check_wf: float = math.nan
+    check_ws: float = math.nan
     #: the reference speed of the last sample [m/s] and its rate low-passed (RATE_TAU) [m/s^2]
     v_last: float = math.nan
     v_rate: float = 0.0
@@ -634,6 +638,33 @@ FINAL_CHECK_GAP = 1.0
 #: the SDBMs of a vehicle release for their checks this many check times apart
 CHECK_STAGGER = 1.5
 
+#: SDBM 1's first reference-speed check comes this long [s] into its slide protection (the
+#: others as before: SDBM K's (K - 1) CHECK_STAGGER check times after its clock's start, the
+#: first of them 3.5-5.6 s in): until the first check the prediction carries the estimate
+#: alone, and it does not know the gradient; uphill it is the one that runs ahead of the train,
+#: and no braked wheel corrects that (none is faster than the train).  Measured on the rail
+#: grid's 40 km/h stops on 20 per mille uphill, mu0 0.12, A 0.1, B 1.2: the estimate 0.49 m/s
+#: high at 2.5 s, the wheels held at the measured reference truly rolled at s = 0.001, adhesion
+#: utilisation 0.743; with this 0.858.  All four SDBMs 2 s early instead (0.878 there) cost
+#: the grid's marginal downhills their stop within 400 s; one check is enough, since the
+#: vehicle has one estimate; this package's number
+FIRST_CHECK_S = 2.0
+
+#: a release lasts while its wheel still rolls up, up to CHECK_EXTEND_S [s] past its
+#: check_time: while the brake or the drive is above CHECK_FREE_TORQUE [N m] (the estimator's
+#: free_torque), or the wheel's speed rises faster than CHECK_RISE [m/s^2] above the train's
+#: rate at the release's start (at least 0: a wheel that gains on a braking train is not
+#: rolling with it).  At speed a released wheel rolls up slowly (its creep force falls with
+#: the creepage, the creep velocity over the speed).  Measured at 160 km/h on mu0 = 0.05,
+#: A = 0.3, B = 0.8 (20 per mille downhill): the brake was below 50 N m 0.22 s into the
+#: release and the wheel rose at 0.9-1.9 m/s^2 until 0.42 s, so the release ended (0.45 s)
+#: before the estimator took the wheel as rolling, and for 60 s no check corrected an estimate
+#: that ran 0.1-1.3 m/s above the train.  CHECK_EXTEND_S keeps a release (0.65 s) shorter than
+#: the stagger of the SDBMs' checks (0.675 s): never two at once; this package's numbers
+CHECK_EXTEND_S = 0.2
+CHECK_RISE = 0.3
+CHECK_FREE_TORQUE = 50.0
+
 #: the cut-off hands a wheel in slide protection the full demand only while the train slows
 #: by at least this much [m/s^2] (its reference speed's rate, low-passed over RATE_TAU), or
 #: once it is below HANDOVER_FLOOR times the cut-off speed: the cut-off is there for the last
@@ -660,10 +691,13 @@ def check_offset(index: int, p: ControllerParams) -> float:
     """
     Return the start value of SDBM ``index``'s check clock [s] (1-based).
 
-    The SDBMs of a vehicle release one after the other, 1.5 check times apart, never together.
+    The SDBMs of a vehicle release one after the other, 1.5 check times apart, never together;
+    SDBM 1's first check comes :data:`FIRST_CHECK_S` into its slide protection.
     """
     if p.check_period <= 0:
         return 0.0
+    if index == 1:
+        return max(p.check_period - p.check_time - FIRST_CHECK_S, 0.0)
     return ((index - 1) * CHECK_STAGGER * p.check_time) % p.check_period
 
 
@@ -779,7 +813,26 @@ def controller_step(
     if ok and math.isfinite(st.v_last) and st.mode_id != M_SPEED_CHECK:
         v_rate += min(Ts / RATE_TAU, 1.0) * ((v - st.v_last) / Ts - v_rate)
     check_v0, check_a0, check_t0 = st.check_v0, st.check_a0, st.check_t0
-    if p.check_period > 0 and clock >= every:
+    # the check's wheel speed (v - v_s), low-passed twice: their difference is 30 ms times its
+    # rate; a release whose wheel still rolls up (CHECK_RISE above the train's rate, or the
+    # brake not yet free) lasts up to CHECK_EXTEND_S past its check_time
+    w_now = v - v_s if ok else math.nan
+    if math.isfinite(w_now) and math.isfinite(st.check_wf):
+        wf = st.check_wf + min(Ts / 0.01, 1.0) * (w_now - st.check_wf)
+        wsl = st.check_ws + min(Ts / 0.04, 1.0) * (w_now - st.check_ws)
+    else:
+        wf = w_now
+        wsl = w_now
+    rising = (
+        wheel is not None and math.isfinite(wf)
+        and ((wf - wsl) / 0.03 > max(check_a0, 0.0) + CHECK_RISE
+             or torques[1] >= CHECK_FREE_TORQUE or torques[0] >= CHECK_FREE_TORQUE)
+    )
+    extend = (
+        st.mode_id == M_SPEED_CHECK and clock >= every and clock < every + CHECK_EXTEND_S
+        and rising
+    )
+    if p.check_period > 0 and clock >= every and not extend:
         # a check's release has ended: the correction it brought says when to check next
         # (a reference speed that was right needs checking less often; doubling the period
         # halves the checks' cost to the stop)
@@ -927,6 +980,8 @@ def controller_step(
             check_v0=check_v0,
             check_a0=check_a0,
             check_t0=check_t0,
+            check_wf=wf,
+            check_ws=wsl,
             v_last=v_last,
             v_rate=v_rate,
             sdbm_index=st.sdbm_index,

@@ -204,6 +204,18 @@ def test_at_the_cut_off_the_brake_ramps_from_what_protection_held_to_the_demand(
     assert refs[0] < 1100.0 and refs[-1] == 4000.0
 
 
+def _check_runs(modes):
+    """Return the length of each run of 'speed_check' in ``modes`` [samples]."""
+    runs, n = [], 0
+    for m in modes:
+        if m == 'speed_check':
+            n += 1
+        elif n:
+            runs.append(n)
+            n = 0
+    return runs
+
+
 def test_a_speed_check_release_lasts_its_check_time_while_the_wheel_rolls_up():
     """
     0.7.0: the release lasted only until the loop stopped limiting (about 0.3 s).
@@ -222,15 +234,59 @@ def test_a_speed_check_release_lasts_its_check_time_while_the_wheel_rolls_up():
         s = 0.0 if in_release else 0.35  # sliding past s_R, rolled up once released
         out, st = controller_step(st, -4000.0, 15.0, s, s * 15.0, p)
         modes.append(out.mode)
-    runs, n = [], 0
-    for m in modes:
-        if m == 'speed_check':
-            n += 1
-        elif n:
-            runs.append(n)
-            n = 0
+    runs = _check_runs(modes)
     assert runs, sorted(set(modes))
     assert all(abs(r - 0.45 * p.rate_hz) <= 1 for r in runs), runs
+
+
+def _release_lengths(tau, brake_left=0.0, v=15.0, seconds=14.0):
+    """
+    Return how long each check's release lasts [s] (the train at ``v`` [m/s], steady).
+
+    Released, the wheel rolls up from a slide at s = 0.35 as a wheel does whose creep force
+    is proportional to its creep velocity: towards ``v`` with the time constant ``tau`` [s];
+    the brake it reports is ``brake_left`` [N m] while released.
+    """
+    from dataclasses import replace as _replace
+
+    p = _replace(CP, check_period=6.0, check_time=0.45)
+    st = ControllerState()
+    w_slide = 0.65 * v
+    w, modes = w_slide, []
+    for _ in range(int(seconds * p.rate_hz)):
+        released = modes[-1:] == ['speed_check']
+        w = w + min(p.Ts / tau, 1.0) * (v - w) if released else w_slide
+        T_B = brake_left if released else 4000.0
+        v_s = v - w
+        # (the wheel's omega feeds only the adhesion estimate: a radius of 0.5 m will do)
+        out, st = controller_step(st, -4000.0, v, v_s / v, v_s, p, wheel=(w / 0.5, 0.0, T_B))
+        modes.append(out.mode)
+    return [n * p.Ts for n in _check_runs(modes)]
+
+
+def test_a_check_release_lasts_while_its_wheel_still_rolls_up_within_check_extend_s():
+    """
+    0.12.0: at 160 km/h a released wheel rose at 0.9-1.9 m/s^2 past the release's end.
+
+    The estimator never took it as rolling, and for 60 s no check corrected the estimate.
+    """
+    from sdbm_ros.core.controller import CHECK_EXTEND_S
+
+    quick = _release_lengths(tau=0.05)  # rising below 0.3 m/s^2 after 0.29 s: check_time
+    assert quick and all(abs(r - 0.45) <= 0.006 for r in quick), quick
+    slow = _release_lengths(tau=0.1)  # ... after 0.52 s: past check_time, within the extension
+    assert slow and all(0.5 <= r <= 0.45 + CHECK_EXTEND_S - 0.03 for r in slow), slow
+    crawl = _release_lengths(tau=0.5)  # ... after 1.8 s: the release ends at the extension's end
+    assert crawl and all(abs(r - 0.45 - CHECK_EXTEND_S) <= 0.006 for r in crawl), crawl
+    held = _release_lengths(tau=0.05, brake_left=80.0)  # a brake not yet free: extended
+    assert held and all(abs(r - 0.45 - CHECK_EXTEND_S) <= 0.006 for r in held), held
+    # the extension never makes two SDBMs' releases overlap
+    from sdbm_ros.core.controller import CHECK_FREE_TORQUE, CHECK_STAGGER
+    from sdbm_ros.core.estimator import EstimatorParams
+
+    assert 0.45 + CHECK_EXTEND_S < CHECK_STAGGER * 0.45
+    # "free" means for the release what it means for the estimator
+    assert CHECK_FREE_TORQUE == EstimatorParams().free_torque
 
 
 def _return_from_a_check(v):
@@ -366,10 +422,14 @@ def test_a_last_check_comes_as_the_speed_falls_towards_the_cut_off():
     """
     from sdbm_ros.core.controller import CHECK_STAGGER, FINAL_CHECK_GAP, FINAL_CHECK_SHARE
 
+    from sdbm_ros.core.controller import FIRST_CHECK_S
+
     v_final = FINAL_CHECK_SHARE * CP.v_cutoff
-    t_cross = (4.0 - v_final) / 0.5  # 4.67 s: before the first check's turn (5.55 s)
+    t_cross = (4.0 - v_final) / 0.5  # 4.67 s: SDBM 1's first check (FIRST_CHECK_S) long past
     starts = _release_starts(1, 4.0)
-    assert starts and abs(starts[0] - t_cross) <= 2 * CP.Ts, starts
+    assert len(starts) == 2 and abs(starts[0] - FIRST_CHECK_S) <= 2 * CP.Ts, starts
+    assert t_cross - (starts[0] + 0.45) > FINAL_CHECK_GAP  # the premise
+    assert abs(starts[1] - t_cross) <= 2 * CP.Ts, starts
     # SDBM 2: its turn, a stagger later (its clock's own turn would have come at 4.875 s)
     t2 = (3.0 - v_final) / 0.5
     starts = _release_starts(2, 3.0)
