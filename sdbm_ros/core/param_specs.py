@@ -516,7 +516,7 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
             0.0,
             'fastest rise of the brake reference while slide protection limits it (the '
             "valve's wear; release is never slowed); 0 = none (README: 30000 halves the p99 "
-            'step of a catch and costs short uphill stops up to 0.3 of the utilisation)',
+            'step of a catch and costs short uphill stops up to 0.1 of the utilisation)',
             'N m/s',
             0.0,
             1.0e7,
