@@ -227,6 +227,23 @@ def floats_from_integers(node, specs) -> None:
             ov[sp.name] = Parameter(sp.name, Parameter.Type.DOUBLE, float(p.value))
 
 
+def warm_logging() -> None:
+    """
+    Pay rclpy's first-log cost now, at start-up, not at a node's first warning.
+
+    rclpy's logger finds its caller's source line with ``inspect.getframeinfo``; the first call
+    in a process maps every imported module to its file (a ``realpath`` of each, ``inspect``
+    caches them). Measured (2026-12-21): 30 ms idle, 50-130 ms beside a busy loop, paid by the
+    brake and the drive at their first "rejected a sample" while junk arrived (issue #21): their
+    readers, which keep 10 samples (5 of a valid stream beside a junk sender's), overflowed and
+    the brake skipped 10-26 ticks. Later calls cost 0.3 ms; modules imported later are mapped
+    one by one.
+    """
+    import inspect
+
+    inspect.getframeinfo(sys._getframe())
+
+
 class SdbmNode(Node):
     """Base of the plant, actuator, controller and driver nodes."""
 
@@ -237,6 +254,7 @@ class SdbmNode(Node):
 
     def __init__(self, name: str, **kw):
         super().__init__(name, **kw)
+        warm_logging()
         self._specs = NODE_PARAMS[self.SPEC_KEY]
         floats_from_integers(self, self._specs)
         for sp in self._specs:

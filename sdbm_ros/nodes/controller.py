@@ -101,7 +101,6 @@ class ControllerNode(SdbmNode):
         self.mode_changes = 0
         self.last_t = None  # stamp of the last computed tick
         self.measured = False
-        self.demand_bad = False  # the newest demand sample was rejected (no good one since)
         self.start_supervision(self._watchdog)
 
     def build(self, vals):
@@ -113,7 +112,6 @@ class ControllerNode(SdbmNode):
 
     # ------------------------------------------------------------- triggers
     def _on_demand(self, stamp: int) -> None:
-        self.demand_bad = False
         if self.lockstep:
             self._advance()
 
@@ -204,13 +202,6 @@ class ControllerNode(SdbmNode):
             )
             self.k_next += 1
 
-    def _note_reject(self, slot) -> None:
-        if slot.name == 'demand':
-            self.demand_bad = (
-                True  # until the next good demand: a bad demand is a fault, not a stale value
-            )
-        super()._note_reject(slot)
-
     def _watchdog(self) -> None:
         if self.lockstep or not self.measured:
             return
@@ -249,18 +240,19 @@ class ControllerNode(SdbmNode):
             self.measured = True
         if (
             demand is None
-        ):  # wall time: the newest demand, if it is fresh and the newest sample was good
+        ):  # wall time: the newest accepted demand, if it is fresh
             have = dslot.latest is not None
             value = dslot.latest[0] if have else 0.0
             # before the driver has ever spoken the controller idles (start-up); once heard, losing
-            # it is a fault
-            # a rejected demand is a fault (not a stale value) once no good demand came for two
-            # periods: a broken driver is caught within 10 ms, while junk from another sender
-            # beside a driver that keeps sending good demands every period changes nothing
-            # (a rejected sample before any good one: no age yet; the controller still idles)
-            age = dslot.age_ns(t0)
-            bad = self.demand_bad and (age is None or age > 2 * self.period_ns)
-            ok = not have or (not bad and dslot.fresh(t0, demand_ns))
+            # it is a fault. A rejected demand changes nothing: only the absence of a good one
+            # for demand_timeout is a fault (issue #21). 0.12.0 and earlier also faulted on a
+            # rejected demand with no good one for two periods, to catch a broken driver at
+            # once; after a stall of this process the callbacks of the samples that waited run
+            # in any order across topics, so a tick could run after a junk demand and before the
+            # good one queued beside it (measured: truncated payloads from a second sender, a
+            # busy loop on one core: two faults of one tick each in 1.5 s). A driver that sends
+            # only junk is a silent driver, caught after demand_timeout
+            ok = not have or dslot.fresh(t0, demand_ns)
         else:
             value, ok = demand
         s_R, v_s_R = self.state.s_ref, self.state.v_s_ref

@@ -404,9 +404,10 @@ def test_a_rejected_demand_before_any_good_one_does_not_stop_the_controller(ctx)
         d.header.stamp = c.get_clock().now().to_msg()
         d.wrench.torque.y = float('nan')  # rejected
         pd.publish(d)
-        while not c.demand_bad and time.monotonic() < deadline:
+        dslot = c.slots['demand']
+        while not dslot.n_rejected and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.01)
-        assert c.demand_bad and c.slots['demand'].latest is None  # the premise
+        assert dslot.n_rejected == 1 and dslot.latest is None  # the premise
         t_end = time.monotonic() + 0.5  # silence: the watchdog's ticks
         while time.monotonic() < t_end:
             ex.spin_once(timeout_sec=0.01)
@@ -656,3 +657,36 @@ def test_an_in_process_recorder_taps_the_bus_then_takes_dds_when_a_publisher_app
     assert got[:50] == [str(k) for k in range(50)]
     assert sorted(got[50:]) == sorted([str(k) for k in range(50, 80)]
                                       + [f'o{k}' for k in range(50, 80)])
+
+
+def test_a_node_pays_the_first_log_lines_cost_at_start_not_at_its_first_warning(domain_id):
+    """
+    Issue #21: rclpy's first log call maps every imported module to its file (inspect).
+
+    Paid at a brake's first "rejected a sample", it stalled the brake 50-130 ms while junk
+    arrived (its reader overflowed). A fresh process (pytest itself has warmed this one's
+    caches): once a node is built, inspect knows the node modules' files, so the first warning
+    does not scan.
+    """
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        'import inspect, os, rclpy\n'
+        'from sdbm_ros.nodes import base\n'
+        'from sdbm_ros.nodes.actuator import BrakeNode\n'
+        'f = inspect.getabsfile(base)\n'
+        'before = f in inspect.modulesbyfile\n'
+        'rclpy.init()\n'
+        'n = BrakeNode()\n'
+        'print(before, f in inspect.modulesbyfile)\n'
+        'n.destroy_node()\n'
+        'rclpy.shutdown()\n'
+    )
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    out = subprocess.run(
+        [sys.executable, '-c', code], env=env, capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ['False', 'True'], out.stdout

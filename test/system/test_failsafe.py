@@ -83,16 +83,12 @@ def test_future_stamps_and_a_clock_stepping_back_never_disable_braking(tmp_path,
             ref[:, 0] < t_inj + 100.0
         ]  # the observer also hears the injected samples themselves
         tb = _after(obs.array('/sdbm1', 'brake/torque'), t_inj + 0.3)
-        # the controller kept the real demand. One exception, by design: a rejected demand while
-        # no good one came for two periods (10 ms) is a fault, answered with the fail-safe brake
-        # (4000 N m, more than asked), so that a broken driver is caught at once. When this test's
-        # own 200 Hz thread (the driver here) paused that long while the junk arrived (seen in CI
-        # with the host stealing 33.6 % of the CPU: one sample of 4000 N m), that answer is right;
-        # else every sample is the demand
+        # the controller kept the real demand: every sample (a rejected demand is no fault; only
+        # no good one for demand_timeout, 0.5 s here, is). 0.12.0 made one exception, a rejected
+        # demand while no good one came for 10 ms, seen in CI as one sample of 4000 N m when
+        # this test's own 200 Hz thread (the driver here) paused (the pause is in the message)
         paused = drv.longest_pause(m_inj - 0.01, m_end + 0.02)
-        allowed = {3000.0, 4000.0} if paused > 0.010 else {3000.0}
-        assert len(ref) > 100 and set(ref[:, 1]) <= allowed, (paused, ref[ref[:, 1] != 3000.0])
-        assert (ref[:, 1] == 3000.0).mean() > 0.95, paused
+        assert len(ref) > 100 and set(ref[:, 1]) == {3000.0}, (paused, ref[ref[:, 1] != 3000.0])
         assert len(tb) > 100 and tb[:, 1].min() > 2950.0  # the brake never released
         drv.value = -2000.0  # a later good sample is always taken
         time.sleep(0.5)
@@ -196,7 +192,10 @@ def test_not_a_number_and_absurd_inputs_brake_fully(tmp_path, domain_id):
         for bad in (float('nan'), -math.inf, -1e9):
             t0 = time.time()
             drv.value = bad
-            time.sleep(0.6)
+            # a rejected demand holds the last good one until demand_timeout (0.5 s here), then
+            # the fault (issue #21: a rejected sample is no fault by itself)
+            obs.wait_for(lambda: obs.modes['/sdbm1'][-1][1] == 'fault', 10, f'the fault ({bad})')
+            time.sleep(0.1)
             obs.sync('/sdbm1')
             ref = _after(obs.array('/sdbm1', 'brake/torque_ref'), t0 + 0.05)
             assert len(ref) > 50, bad
@@ -581,15 +580,15 @@ def test_junk_beside_a_valid_stream_never_switches_slide_protection_off(tmp_path
         tb = obs.array('/sdbm1', 'brake/torque')
         during = tb[(tb[:, 0] > t0) & (tb[:, 0] < t1)]
         # the brake's samples while the junk flows against the same run's valid-only 1.5 s
-        # before it, which ran at the plant's rate (the premise). Measured 2026-12-20: 298-300
-        # before, 275-299 during: the junk still costs up to 8 % of the ticks (by kind: empty
-        # payloads none, truncated, random or wrong-endian ones 2-4 %, well-framed samples of
-        # a random stamp 7 %), an open defect of issue #21 (not found: the slot keeps rejected
-        # samples apart, so it lies before the node's callback). What the protection needs
-        # holds: no fault, the mode, and no gap in the brake's samples near a watchdog's 50 ms
+        # before it, which ran at the plant's rate (the premise). Up to 0.12.0 the junk cost up to
+        # 8 % of the ticks, in one gap of 50-130 ms at its start: the brake's and the drive's
+        # first log line ("rejected a sample") paid rclpy's first-log cost (base.warm_logging)
+        # while their readers, 5 valid samples deep beside the junk, overflowed. Measured
+        # 2026-12-21 with the warm-up, beside a busy loop on one core: 298-300 of 300, the
+        # longest gap 15 ms. What the protection needs: no fault, the mode, every tick
         pre = tb[(tb[:, 0] > t0 - 1.5) & (tb[:, 0] < t0)]
         assert len(pre) >= 0.95 * 200 * 1.5, len(pre)
-        assert len(during) / (t1 - t0) >= 0.88 * len(pre) / 1.5, (len(during), len(pre))
+        assert len(during) / (t1 - t0) >= 0.95 * len(pre) / 1.5, (len(during), len(pre))
         assert np.diff(during[:, 0]).max() < 0.025, np.diff(during[:, 0]).max()
         assert np.isfinite(during[:, 1]).all() and during[:, 1].max() < 3000.0
         for node in ('controller', 'brake', 'drive'):
