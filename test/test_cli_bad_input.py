@@ -284,3 +284,24 @@ def test_every_help_page_names_its_exit_codes():
     assert not missing, missing
     bag_check = dict(pages)['sdbm bag check']
     assert '1 a criterion failed' in ' '.join(bag_check.split())
+
+
+def test_param_on_an_empty_domain_says_no_node_once_it_has_seen_every_participant(
+    tmp_path, domain_id
+):
+    """
+    `sdbm param` on a domain where nothing runs: exit 2 and the node named, without its wait.
+
+    0.12.0 waited for the whole --timeout (30 s here); it now answers once every participant
+    on this machine (only itself here) is known with its nodes.
+    """
+    env = env_for(domain_id, tmp_path)
+    t0 = time.monotonic()
+    r = subprocess.run(
+        [str(BIN / 'sdbm'), 'param', 'get', '/sdbm9/controller', 's_ref', '--timeout', '30'],
+        capture_output=True, text=True, timeout=60, env=env,
+    )
+    took = time.monotonic() - t0
+    assert r.returncode == 2 and r.stderr == (
+        'sdbm param: node /sdbm9/controller is not on the graph\n'), r.stderr
+    assert took < 20.0, took  # not the --timeout

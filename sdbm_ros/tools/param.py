@@ -75,6 +75,10 @@ def _type_names(reason: str) -> str:
     return re.sub(r"'(\d)'", name, reason)
 
 
+#: the graph must have shown no new node for this long before it is taken as complete [s]
+QUIET_S = 0.5
+
+
 def _unnamed_endpoints(node) -> int:
     """
     Count the endpoints on the graph whose node is not known yet.
@@ -92,23 +96,27 @@ def _unnamed_endpoints(node) -> int:
     return n
 
 
-def _find_node(node, fqn: str, timeout: float) -> str | None:
+def _find_node(node, fqn: str, timeout: float, domain: int | None = None) -> str | None:
     """
     Return None when ``fqn`` is on the graph, else why not (with a did-you-mean).
 
     As soon as the graph can tell.
 
-    Discovery of the other participants takes a moment: wait until the node shows up, or until the
-    graph has shown nothing new for 4.5 s, names the node of every endpoint it shows, and not
-    this one (then it is not there), or ``timeout``.
+    Discovery of the other participants takes a moment: wait until the node shows up, or until
+    the graph is complete and names the node of every endpoint it shows, and not this one (then
+    it is not there), or ``timeout``. Complete: every participant on this machine (counted
+    from their bound ports, :func:`sdbm_ros.tools.launch.participants_here`, this one
+    included) has been seen with its named endpoints; where they cannot be counted (``domain``
+    None, or discovery beyond this machine), once the graph has shown nothing new for 4.5 s.
     """
-    import time
-
     import rclpy
+
+    from .launch import participants_here, participants_seen
 
     t0 = time.monotonic()
     seen: set[str] = set()
-    changed = None  # when the graph last showed a node it had not shown before
+    changed = t0  # when the graph last showed a node it had not shown before
+    counted = [-1e9, None]  # when the participants here were counted, and how many
     while time.monotonic() - t0 < timeout:
         rclpy.spin_once(node, timeout_sec=0.05)
         names = {f'{ns.rstrip("/")}/{n}' for n, ns in node.get_node_names_and_namespaces()} - {
@@ -119,13 +127,26 @@ def _find_node(node, fqn: str, timeout: float) -> str | None:
         if names - seen:
             seen |= names
             changed = time.monotonic()
-        # Fast DDS announces a participant every 3 s (measured): once the graph has shown
-        # nothing new for longer than that and knows the node of every endpoint, it is
-        # complete, and the node is not on it
-        if changed is not None and time.monotonic() - changed > 4.5:
+        quiet = time.monotonic() - changed
+        here = None
+        if domain is not None and quiet > QUIET_S:
+            # counted now, not once: a participant that was here and has gone (another `sdbm
+            # param` alongside that has finished) is never seen
+            if time.monotonic() - counted[0] >= QUIET_S:
+                counted[:] = [time.monotonic(), participants_here(domain)]
+            here = counted[1]
+        if here is None:
+            # Fast DDS announces a participant every 3 s (measured): once the graph has shown
+            # nothing new for longer than that, it is complete
+            complete = bool(seen) and quiet > 4.5
+        else:
+            # every participant here, this one too (its /parameter_events publisher), known
+            # with its nodes (0.12.0 waited for 4.5 s of nothing new here too, and for its whole
+            # --timeout on an empty domain)
+            complete = participants_seen(node, ()) >= here
+        if complete:
             if _unnamed_endpoints(node):
-                changed = time.monotonic() - 4.0  # look again in half a second
-                continue
+                continue  # a participant's node list is still on its way
             return f'node {fqn} is not on the graph' + did_you_mean(fqn, seen)
     if seen:
         return f'node {fqn} not found within {timeout:g} s' + did_you_mean(fqn, seen)
@@ -171,7 +192,11 @@ def cmd_param(args) -> int:
 
 
 def _param(args, node, rclpy, Parameter, AsyncParameterClient) -> int:
-    missing = _find_node(node, args.node, args.timeout)
+    # the participants here can be counted when discovery stays on this machine (unset, ROS 2
+    # discovers the subnet, whose participants no port here shows)
+    local = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'LOCALHOST'
+    domain = int(os.environ.get('ROS_DOMAIN_ID', '0') or 0) if local else None
+    missing = _find_node(node, args.node, args.timeout, domain)
     if missing:
         print(f'sdbm param: {missing}', file=sys.stderr)
         return 2

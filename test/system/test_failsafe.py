@@ -353,6 +353,11 @@ def test_a_hung_node_is_noticed_by_the_launcher(tmp_path, domain_id):
     try:
         p = launch(['--scenario', 'fig6', '--wall-time', '--duration', '60'], domain_id, tmp_path)
         obs.wait_for(lambda: obs.status.get('/sdbm1') == 'running', 40, 'the scenario to run')
+        # the plant has reported (the launcher hears what the observer hears): the claim is the
+        # liveness watchdog, 6 s after its last report; a plant stopped before its first report
+        # is the start-up path's, 25 s after the start (seen in CI: this test then took 27 s)
+        obs.wait_for(lambda: obs.diag.get('/sdbm1/plant'), 20, "the plant's first report")
+        time.sleep(0.5)
         plant = [
             k
             for k in _children(p.pid)
@@ -366,10 +371,9 @@ def test_a_hung_node_is_noticed_by_the_launcher(tmp_path, domain_id):
         except subprocess.TimeoutExpired:
             p.kill()
             raise AssertionError('the launcher did not notice: ' + p.communicate()[0]) from None
-        assert p.returncode == 1 and '/sdbm1/plant stopped reporting' in out, out
-        assert (
-            time.monotonic() - t0 < 30
-        )  # 6 s without reports, or 25 s after the start without any
+        assert p.returncode == 1 and '/sdbm1/plant stopped reporting (no /diagnostics for' in (
+            out), out
+        assert time.monotonic() - t0 < 20  # 6 s without reports, then the graph's stop
     finally:
         obs.close()
 

@@ -179,6 +179,9 @@ end: {standstill_hold: 1.0, max_duration: 60.0}
 
 @pytest.mark.walltime
 def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm_cmd):
+    # (in the serial wall-time part although the loop runs in lockstep: the 28 s of wall time
+    # must hold the start-up, slide protection and two `sdbm param set` calls; in the parallel
+    # part beside a busy loop the run had ended before the second call, 2026-12-21)
     sc = tmp_path / 'slide.yaml'
     sc.write_text(SLIDE)
     # the shipped loops with fixed references (the adhesion-seeking reference would stand below
