@@ -11,13 +11,14 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
+import struct
 
 import numpy as np
 import yaml
 
 from .errors import BagError
 from .salvage import salvage
-from ..core.interface import PARAMETER_EVENT, PARAMETERS, TOPICS
+from ..core.interface import DOUBLES, PARAMETER_EVENT, PARAMETERS, StampedCodec, TOPICS
 
 # relative topic -> (type, [(column, attribute path)]), from the one interface table
 INTERFACE = {t.name: (t.type, [(f.column, f.path) for f in t.fields]) for t in TOPICS if t.decoded}
@@ -199,6 +200,16 @@ def _consume(
 
     times = defaultdict(list)
     stamps = defaultdict(list)
+    # the interface's stamped topics (header and float64 fields) unpacked with the nodes' own
+    # codec, not rosbags' generic deserializer: the same values (a test compares the two), a
+    # third of `bag check`'s time on a fig6 bag before (1.1 of 2.7 s for 44 000 messages)
+    fast = {}
+    for cid, (_, msgtype, rel) in meta.items():
+        if decode and rel is not None and msgtype in DOUBLES:
+            codec = StampedCodec(msgtype)
+            paths = [a for _, a in INTERFACE[rel][1]]
+            if all(a in codec.paths for a in paths):
+                fast[cid] = (codec.unpack_header, tuple(codec.index(a) for a in paths))
     stamped = {
         cid: msgtype.endswith('Stamped') or msgtype == DIAG_TYPE
         for cid, (_, msgtype, _) in meta.items()
@@ -236,6 +247,15 @@ def _consume(
             }
             params.setdefault(topic, []).append((msg.stamp.sec + msg.stamp.nanosec * 1e-9, vals))
             continue
+        if cid in fast:
+            unpack, idx = fast[cid]
+            try:
+                sec, nsec, dbl = unpack(data)
+            except (ValueError, struct.error):
+                pass  # not what the codec reads: the generic deserializer below says why
+            else:
+                raw[topic].append((ts * 1e-9, sec + nsec * 1e-9, *(dbl[i] for i in idx)))
+                continue
         if decode and rel is not None:
             msg = deserialize(data, msgtype)
             st = (

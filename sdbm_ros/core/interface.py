@@ -310,6 +310,11 @@ class StampedCodec:
 
     def unpack(self, data: bytes) -> tuple[int, tuple[float, ...]]:
         """(stamp [ns], doubles) of CDR bytes; raises ValueError if they are not this type."""
+        sec, nsec, values = self.unpack_header(data)
+        return sec * 1_000_000_000 + nsec, values
+
+    def unpack_header(self, data: bytes) -> tuple[int, int, tuple[float, ...]]:
+        """(stamp sec, stamp nanosec, doubles) of CDR bytes, as :meth:`unpack`."""
         if len(data) < 16:
             raise ValueError('CDR message too short')
         end = '<' if data[1] == 1 else '>'
@@ -319,7 +324,7 @@ class StampedCodec:
         need = 4 + off + 8 * self.n
         if ln > 4096 or len(data) < need:
             raise ValueError(f'CDR message of {len(data)} bytes is not a {self.msgtype}')
-        return sec * 1_000_000_000 + nsec, struct.unpack_from(f'{end}{self.n}d', data, 4 + off)
+        return sec, nsec, struct.unpack_from(f'{end}{self.n}d', data, 4 + off)
 
 
 def pack_string(text: str) -> bytes:

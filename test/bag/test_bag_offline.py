@@ -79,6 +79,35 @@ def test_rosbags_anyreader_reads_every_message(fig6_bag):
     np.testing.assert_allclose(s, tr.s)
 
 
+def test_the_reader_decodes_every_interface_field_as_rosbags_does(fig6_bag):
+    """read_bag unpacks the stamped topics with the nodes' codec: rosbags' values, bit for bit."""
+    from rosbags.highlevel import AnyReader
+    from sdbm_ros.bag.reader import INTERFACE, read_bag
+
+    bag, tr = fig6_bag
+    run = read_bag(bag).runs['/sdbm1']
+    n = 0
+    with AnyReader([bag]) as r:
+        for c in r.connections:
+            rel = next((k for k in INTERFACE if c.topic.endswith('/' + k)), None)
+            if rel is None or not c.msgtype.endswith('Stamped'):
+                continue
+            msgs = [r.deserialize(d, c.msgtype) for _, _, d in r.messages(connections=[c])]
+            ser = run.series[rel]
+            st = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs])
+            assert np.array_equal(ser.t, st), rel
+            for col, path in INTERFACE[rel][1]:
+                want = []
+                for m in msgs:
+                    x = m
+                    for part in path.split('.'):
+                        x = getattr(x, part)
+                    want.append(x)
+                assert np.array_equal(ser.cols[col], np.array(want)), (rel, col)
+                n += 1
+    assert n >= 8  # every stamped topic of the interface in the bag, each of its columns
+
+
 def test_mcap_reader_with_ros2_decoder_reads_schemas_and_times(fig6_bag):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
