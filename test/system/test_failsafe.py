@@ -17,6 +17,7 @@ from graph_helpers import (
     env_for,
     Injector,
     launch,
+    LaunchOutput,
     Observer,
     RELAXED_WATCHDOGS,
     start_nodes,
@@ -352,12 +353,16 @@ def test_a_hung_node_is_noticed_by_the_launcher(tmp_path, domain_id):
     obs = Observer(['/sdbm1'], domain_id)
     try:
         p = launch(['--scenario', 'fig6', '--wall-time', '--duration', '60'], domain_id, tmp_path)
-        obs.wait_for(lambda: obs.status.get('/sdbm1') == 'running', 40, 'the scenario to run')
-        # the plant has reported (the launcher hears what the observer hears): the claim is the
-        # liveness watchdog, 6 s after its last report; a plant stopped before its first report
-        # is the start-up path's, 25 s after the start (seen in CI: this test then took 27 s)
-        obs.wait_for(lambda: obs.diag.get('/sdbm1/plant'), 20, "the plant's first report")
-        time.sleep(0.5)
+        launched = LaunchOutput(p)
+        assert launched.said_running(40), ''.join(launched.lines)
+        # the plant has reported since the launcher was connected: the claim is the liveness
+        # watchdog, 6 s after a node's last report. A plant stopped before the launcher heard it
+        # is the start-up path's, 25 s after the start (seen in CI: this test then took 27 s;
+        # and once with the observer's first plant report in hand, which the launcher, whose
+        # node starts after the nodes, had not had)
+        m = time.monotonic()
+        obs.wait_for(lambda: any(r[0] > m + 1.5 for r in obs.diag.get('/sdbm1/plant', [])), 20,
+                     "the plant's reports after the launcher's")
         plant = [
             k
             for k in _children(p.pid)
@@ -367,10 +372,11 @@ def test_a_hung_node_is_noticed_by_the_launcher(tmp_path, domain_id):
         os.kill(plant[0], signal.SIGSTOP)
         t0 = time.monotonic()
         try:
-            out, _ = p.communicate(timeout=60)
+            p.wait(timeout=60)
         except subprocess.TimeoutExpired:
             p.kill()
-            raise AssertionError('the launcher did not notice: ' + p.communicate()[0]) from None
+            raise AssertionError('the launcher did not notice: ' + launched.text()) from None
+        out = launched.text()
         assert p.returncode == 1 and '/sdbm1/plant stopped reporting (no /diagnostics for' in (
             out), out
         assert time.monotonic() - t0 < 20  # 6 s without reports, then the graph's stop
