@@ -165,7 +165,7 @@ def test_a_launch_without_a_domain_gets_one_of_its_own_and_says_which(tmp_path):
     assert 10 <= int(m.group(1)) < 100
 
 
-#: a stop of 40 s of simulated time (36 s after the retune below): the test's 28 s of wall time
+#: a stop of 40 s of simulated time (36 s after the retune below): the test's 20 s of wall time
 #: end it mid-stop however quick the start-up (from 15 m/s it took 27.7 s, and a start-up
 #: 2 s shorter than before let the retuned run reach its end in CI)
 SLIDE = """name: long_slide
@@ -179,7 +179,7 @@ end: {standstill_hold: 1.0, max_duration: 60.0}
 
 @pytest.mark.walltime
 def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm_cmd):
-    # (in the serial wall-time part although the loop runs in lockstep: the 28 s of wall time
+    # (in the serial wall-time part although the loop runs in lockstep: the 20 s of wall time
     # must hold the start-up, slide protection and two `sdbm param set` calls; in the parallel
     # part beside a busy loop the run had ended before the second call, 2026-12-21)
     sc = tmp_path / 'slide.yaml'
@@ -205,7 +205,7 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
                 '--scenario',
                 str(sc),
                 '--duration',
-                '28',
+                '20',
                 '--sdbms',
                 '2',
                 '--composed',
@@ -296,8 +296,8 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         assert (
             len(obs.array('/sdbm1', 'brake/torque_ref')) > n_refs + 100
         )  # the controller kept running after the refusal
-        # up to the stop's own end: on a machine that keeps real time the 28 s run reaches low
-        # speed, where the WSP hands the wheel back and the wheel may lock below the cut-off
+        # up to the stop's own end: on a machine that keeps real time the run (28 s up to 0.12.0,
+        # 20 s since) could reach low speed, where the WSP hands the wheel back and the wheel may lock below the cut-off
         # (seen on an idle machine): the first stamp below 1.5 m/s (the cut-off is 0.83 m/s)
         v = obs.array('/sdbm1', 'vehicle/velocity')
         t_low = v[v[:, 1] < 1.5, 0].min() if (v[:, 1] < 1.5).any() else np.inf
@@ -328,7 +328,7 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
     r = subprocess.run([sdbm_cmd, 'bag', 'check', str(bag), '--json'], env=env,
                        capture_output=True, text=True, timeout=120)
     run = {x['namespace']: x for x in json.loads(r.stdout)['sdbms']}['/sdbm1']
-    # the run is cut at 28 s (wall), mid-stop (simulated t at most 27 s, v above 5 m/s), and
+    # the run is cut at 20 s (wall), mid-stop (simulated t at most 19 s, v above 5 m/s), and
     # the fixed references of the paper use 0.6-0.7 of the adhesion: the check fails those two,
     # and only those
     failed = {v['criterion'] for v in run['verdicts'] if not v['passed']}
