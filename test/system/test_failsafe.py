@@ -48,8 +48,127 @@ def _scenario(tmp, text):
     return str(f)
 
 
-def test_future_stamps_and_a_clock_stepping_back_never_disable_braking(tmp_path, domain_id):
-    """Finding 1: 30 ms of zeros stamped 1e6 s ahead, on the demand and on the brake reference."""
+def _future_stamps_and_a_clock_stepping_back(obs, inj, drv):
+    """Check finding 1: 30 ms of zeros stamped 1e6 s ahead on the demand and brake reference."""
+    obs.wait_for(
+        lambda: len(obs.array('/sdbm1', 'brake/torque')) > 50, 30, 'the brake to answer'
+    )
+    drv.value = -3000.0
+    obs.wait_for(
+        lambda: obs.array('/sdbm1', 'brake/torque')[-1, 1] > 2900.0, 10, 'the brake to apply'
+    )
+    future = inj.now_ns() + int(1e6 * 1e9)
+    t_inj = inj.now_ns() * 1e-9
+    m_inj = time.monotonic()
+    for _ in range(6):  # 30 ms at 200 Hz
+        inj.torque('/sdbm1/driver/torque_demand', 0.0, future)
+        inj.torque('/sdbm1/brake/torque_ref', 0.0, future)
+        time.sleep(0.005)
+    m_end = time.monotonic()
+    drv.stamp_offset_ns = -int(0.2e9)  # the driver's clock steps back 0.2 s: still heard
+    time.sleep(1.5)
+    obs.sync('/sdbm1')
+    ref = _after(obs.array('/sdbm1', 'brake/torque_ref'), t_inj + 0.05)
+    ref = ref[
+        ref[:, 0] < t_inj + 100.0
+    ]  # the observer also hears the injected samples themselves
+    tb = _after(obs.array('/sdbm1', 'brake/torque'), t_inj + 0.3)
+    # the controller kept the real demand: every sample (a rejected demand is no fault; only
+    # no good one for demand_timeout, 0.5 s here, is). 0.12.0 made one exception, a rejected
+    # demand while no good one came for 10 ms, seen in CI as one sample of 4000 N m when
+    # this test's own 200 Hz thread (the driver here) paused (the pause is in the message)
+    paused = drv.longest_pause(m_inj - 0.01, m_end + 0.02)
+    assert len(ref) > 100 and set(ref[:, 1]) == {3000.0}, (paused, ref[ref[:, 1] != 3000.0])
+    assert len(tb) > 100 and tb[:, 1].min() > 2950.0  # the brake never released
+    drv.value = -2000.0  # a later good sample is always taken
+    time.sleep(0.5)
+    obs.sync('/sdbm1')
+    ref = obs.array('/sdbm1', 'brake/torque_ref')
+    assert ref[ref[:, 0] < t_inj + 100.0][-1, 1] == 2000.0
+    time.sleep(1.0)
+    rejected = [
+        float(v.get('demand.rejected', 0)) for _, _, _, v in obs.diag['/sdbm1/controller']
+    ]
+    # counted and reported on /diagnostics: all six, unless the controller fell 10 demand
+    # samples behind (its subscription keeps the last 10, as docs/interface.md says, so DDS
+    # drops the oldest unread one without telling anyone). Such a stall also delays the
+    # controller's answers to the plant: the plant's loop latency (p99 of the diagnostics
+    # window that holds the injection) is the evidence. Seen in CI with the host stealing
+    # 24.7 % of the CPU: 5 counted
+    lat = [
+        float(v.get('latency_p99_us', 'nan'))
+        for t, _, _, v in obs.diag['/sdbm1/plant']
+        if m_inj < t < m_end + 2.2
+    ]
+    stalled = not lat or max(lat) > 10e3 or not all(np.isfinite(lat))
+    assert rejected and max(rejected) >= (1 if stalled else 6), (rejected, lat)
+    assert max(rejected) <= 6, rejected  # the good samples were never counted as bad
+
+
+def _non_finite_and_absurd_inputs(obs, inj, drv):
+    """Check findings 3 and 4: NaN, -inf, -1e9 demands and v = -1e9 never reduce braking."""
+    obs.wait_for(
+        lambda: len(obs.array('/sdbm1', 'brake/torque_ref')) > 50,
+        30,
+        'the controller to answer',
+    )
+    drv.value = -2500.0
+    time.sleep(1.0)
+    for bad in (float('nan'), -math.inf, -1e9):
+        t0 = time.time()
+        n0 = len(obs.modes['/sdbm1'])
+        drv.value = bad
+        # a rejected demand holds the last good one until demand_timeout (0.5 s here), then
+        # the fault (issue #21: a rejected sample is no fault by itself)
+        obs.wait_for(lambda: 'fault' in [m for _, m in obs.modes['/sdbm1'][n0:]], 10,
+                     f'the fault ({bad})')
+        time.sleep(0.1)
+        obs.sync('/sdbm1')
+        ref = _after(obs.array('/sdbm1', 'brake/torque_ref'), t0 + 0.05)
+        ref = ref[ref[:, 0] < t0 + 100.0]  # not the first phase's samples stamped 1e6 s ahead
+        assert len(ref) > 50, bad
+        # fault: the brake gets the last braking demand, at least the fail-safe 4000 N m; never
+        # 1e9
+        assert ref[:, 1].min() >= 2500.0 and ref[:, 1].max() <= 4000.0, (
+            bad,
+            ref[:, 1].min(),
+            ref[:, 1].max(),
+        )
+        assert ref[-1, 1] == 4000.0
+        assert obs.modes['/sdbm1'][-1][1] == 'fault'
+        drv.value = -2500.0
+        time.sleep(0.5)
+        obs.sync('/sdbm1')
+        ref = obs.array('/sdbm1', 'brake/torque_ref')
+        assert ref[ref[:, 0] < t0 + 100.0][-1, 1] == 2500.0  # leaving the fault
+    # an absurd measured speed is a fault (full brake), not "low speed" (protection off)
+    n_modes = len(obs.modes['/sdbm1'])
+    for _ in range(20):
+        st = inj.now_ns()
+        inj.publish(
+            '/sdbm1/vehicle/velocity',
+            'geometry_msgs/msg/TwistStamped',
+            (-1e9, 0, 0, 0, 0, 0),
+            st,
+        )
+        inj.publish(
+            '/sdbm1/wheel/creep', 'geometry_msgs/msg/Vector3Stamped', (0.0, 0.0, 0.0), st
+        )
+        time.sleep(0.01)
+    time.sleep(0.3)
+    obs.sync('/sdbm1')
+    modes = [m for _, m in obs.modes['/sdbm1'][n_modes:]]
+    assert 'fault' in modes and 'low_speed' not in modes
+
+
+def test_future_stamps_a_clock_stepping_back_and_absurd_inputs_never_reduce_braking(
+    tmp_path, domain_id
+):
+    """
+    Findings 1, 3 and 4, one after the other on one graph (two tests with the same graph before).
+
+    The plant, brake, drive and controller as processes; the test is the driver.
+    """
     obs = Observer(['/sdbm1'], domain_id)
     inj = Injector(obs)
     # the test is the driver: a pause of its thread past a 50 ms demand watchdog would brake with
@@ -61,59 +180,8 @@ def test_future_stamps_and_a_clock_stepping_back_never_disable_braking(tmp_path,
     )
     try:
         drv = DemandLoop(inj)
-        obs.wait_for(
-            lambda: len(obs.array('/sdbm1', 'brake/torque')) > 50, 30, 'the brake to answer'
-        )
-        drv.value = -3000.0
-        obs.wait_for(
-            lambda: obs.array('/sdbm1', 'brake/torque')[-1, 1] > 2900.0, 10, 'the brake to apply'
-        )
-        future = inj.now_ns() + int(1e6 * 1e9)
-        t_inj = inj.now_ns() * 1e-9
-        m_inj = time.monotonic()
-        for _ in range(6):  # 30 ms at 200 Hz
-            inj.torque('/sdbm1/driver/torque_demand', 0.0, future)
-            inj.torque('/sdbm1/brake/torque_ref', 0.0, future)
-            time.sleep(0.005)
-        m_end = time.monotonic()
-        drv.stamp_offset_ns = -int(0.2e9)  # the driver's clock steps back 0.2 s: still heard
-        time.sleep(1.5)
-        obs.sync('/sdbm1')
-        ref = _after(obs.array('/sdbm1', 'brake/torque_ref'), t_inj + 0.05)
-        ref = ref[
-            ref[:, 0] < t_inj + 100.0
-        ]  # the observer also hears the injected samples themselves
-        tb = _after(obs.array('/sdbm1', 'brake/torque'), t_inj + 0.3)
-        # the controller kept the real demand: every sample (a rejected demand is no fault; only
-        # no good one for demand_timeout, 0.5 s here, is). 0.12.0 made one exception, a rejected
-        # demand while no good one came for 10 ms, seen in CI as one sample of 4000 N m when
-        # this test's own 200 Hz thread (the driver here) paused (the pause is in the message)
-        paused = drv.longest_pause(m_inj - 0.01, m_end + 0.02)
-        assert len(ref) > 100 and set(ref[:, 1]) == {3000.0}, (paused, ref[ref[:, 1] != 3000.0])
-        assert len(tb) > 100 and tb[:, 1].min() > 2950.0  # the brake never released
-        drv.value = -2000.0  # a later good sample is always taken
-        time.sleep(0.5)
-        obs.sync('/sdbm1')
-        ref = obs.array('/sdbm1', 'brake/torque_ref')
-        assert ref[ref[:, 0] < t_inj + 100.0][-1, 1] == 2000.0
-        time.sleep(1.0)
-        rejected = [
-            float(v.get('demand.rejected', 0)) for _, _, _, v in obs.diag['/sdbm1/controller']
-        ]
-        # counted and reported on /diagnostics: all six, unless the controller fell 10 demand
-        # samples behind (its subscription keeps the last 10, as docs/interface.md says, so DDS
-        # drops the oldest unread one without telling anyone). Such a stall also delays the
-        # controller's answers to the plant: the plant's loop latency (p99 of the diagnostics
-        # window that holds the injection) is the evidence. Seen in CI with the host stealing
-        # 24.7 % of the CPU: 5 counted
-        lat = [
-            float(v.get('latency_p99_us', 'nan'))
-            for t, _, _, v in obs.diag['/sdbm1/plant']
-            if m_inj < t < m_end + 2.2
-        ]
-        stalled = not lat or max(lat) > 10e3 or not all(np.isfinite(lat))
-        assert rejected and max(rejected) >= (1 if stalled else 6), (rejected, lat)
-        assert max(rejected) <= 6, rejected  # the good samples were never counted as bad
+        _future_stamps_and_a_clock_stepping_back(obs, inj, drv)
+        _non_finite_and_absurd_inputs(obs, inj, drv)
         drv.stop()
     finally:
         stop_nodes(procs)
@@ -165,73 +233,6 @@ def test_controller_killed_mid_braking_leaves_the_brake_to_the_driver(tmp_path, 
             10,
             "the brake's fail-safe on /diagnostics",
         )
-    finally:
-        stop_nodes(procs)
-        obs.close()
-
-
-def test_not_a_number_and_absurd_inputs_brake_fully(tmp_path, domain_id):
-    """Findings 3 and 4: NaN, -inf and -1e9 demands, and v = -1e9, never reduce braking."""
-    obs = Observer(['/sdbm1'], domain_id)
-    inj = Injector(obs)
-    # the test is the driver: a pause of its thread past a 50 ms demand watchdog would brake with
-    # failsafe_brake (right, but not this test's claim), so the watchdogs are relaxed
-    pf = tmp_path / 'relaxed.yaml'
-    pf.write_text(RELAXED_WATCHDOGS)
-    procs = start_nodes(
-        tmp_path, domain_id, _scenario(tmp_path, BRAKE_DRY), nodes=NO_DRIVER, params=str(pf)
-    )
-    try:
-        drv = DemandLoop(inj)
-        obs.wait_for(
-            lambda: len(obs.array('/sdbm1', 'brake/torque_ref')) > 50,
-            30,
-            'the controller to answer',
-        )
-        drv.value = -2500.0
-        time.sleep(1.0)
-        for bad in (float('nan'), -math.inf, -1e9):
-            t0 = time.time()
-            drv.value = bad
-            # a rejected demand holds the last good one until demand_timeout (0.5 s here), then
-            # the fault (issue #21: a rejected sample is no fault by itself)
-            obs.wait_for(lambda: obs.modes['/sdbm1'][-1][1] == 'fault', 10, f'the fault ({bad})')
-            time.sleep(0.1)
-            obs.sync('/sdbm1')
-            ref = _after(obs.array('/sdbm1', 'brake/torque_ref'), t0 + 0.05)
-            assert len(ref) > 50, bad
-            # fault: the brake gets the last braking demand, at least the fail-safe 4000 N m; never
-            # 1e9
-            assert ref[:, 1].min() >= 2500.0 and ref[:, 1].max() <= 4000.0, (
-                bad,
-                ref[:, 1].min(),
-                ref[:, 1].max(),
-            )
-            assert ref[-1, 1] == 4000.0
-            assert obs.modes['/sdbm1'][-1][1] == 'fault'
-            drv.value = -2500.0
-            time.sleep(0.5)
-            obs.sync('/sdbm1')
-            assert obs.array('/sdbm1', 'brake/torque_ref')[-1, 1] == 2500.0  # leaving the fault
-        # an absurd measured speed is a fault (full brake), not "low speed" (protection off)
-        n_modes = len(obs.modes['/sdbm1'])
-        for _ in range(20):
-            st = inj.now_ns()
-            inj.publish(
-                '/sdbm1/vehicle/velocity',
-                'geometry_msgs/msg/TwistStamped',
-                (-1e9, 0, 0, 0, 0, 0),
-                st,
-            )
-            inj.publish(
-                '/sdbm1/wheel/creep', 'geometry_msgs/msg/Vector3Stamped', (0.0, 0.0, 0.0), st
-            )
-            time.sleep(0.01)
-        time.sleep(0.3)
-        obs.sync('/sdbm1')
-        modes = [m for _, m in obs.modes['/sdbm1'][n_modes:]]
-        assert 'fault' in modes and 'low_speed' not in modes
-        drv.stop()
     finally:
         stop_nodes(procs)
         obs.close()

@@ -296,9 +296,10 @@ def test_runtime_parameter_change_from_another_process(tmp_path, domain_id, sdbm
         assert (
             len(obs.array('/sdbm1', 'brake/torque_ref')) > n_refs + 100
         )  # the controller kept running after the refusal
-        # up to the stop's own end: on a machine that keeps real time the run (28 s up to 0.12.0,
-        # 20 s since) could reach low speed, where the WSP hands the wheel back and the wheel may lock below the cut-off
-        # (seen on an idle machine): the first stamp below 1.5 m/s (the cut-off is 0.83 m/s)
+        # up to the stop's own end: on a machine that keeps real time the run (28 s up to
+        # 0.12.0, 20 s since) could reach low speed, where the WSP hands the wheel back and the
+        # wheel may lock below the cut-off (seen on an idle machine): the first stamp below
+        # 1.5 m/s (the cut-off is 0.83 m/s)
         v = obs.array('/sdbm1', 'vehicle/velocity')
         t_low = v[v[:, 1] < 1.5, 0].min() if (v[:, 1] < 1.5).any() else np.inf
         c = obs.array('/sdbm1', 'wheel/creep')
