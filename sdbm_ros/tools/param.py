@@ -104,14 +104,13 @@ def _find_node(node, fqn: str, timeout: float, domain: int | None = None) -> str
 
     Discovery of the other participants takes a moment: wait until the node shows up, or until
     the graph is complete and names the node of every endpoint it shows, and not this one (then
-    it is not there), or ``timeout``. Complete: every participant on this machine (counted
-    from their bound ports, :func:`sdbm_ros.tools.launch.participants_here`, this one
-    included) has been seen with its named endpoints; where they cannot be counted (``domain``
-    None, or discovery beyond this machine), once the graph has shown nothing new for 4.5 s.
+    it is not there), or ``timeout``. Complete: no other participant is bound on this machine
+    (``domain`` given: counted from their ports, :func:`sdbm_ros.tools.launch.participants_here`),
+    or the graph has shown nothing new for 4.5 s.
     """
     import rclpy
 
-    from .launch import participants_here, participants_seen
+    from .launch import participants_here
 
     t0 = time.monotonic()
     seen: set[str] = set()
@@ -128,22 +127,16 @@ def _find_node(node, fqn: str, timeout: float, domain: int | None = None) -> str
             seen |= names
             changed = time.monotonic()
         quiet = time.monotonic() - changed
-        here = None
-        if domain is not None and quiet > QUIET_S:
-            # counted now, not once: a participant that was here and has gone (another `sdbm
-            # param` alongside that has finished) is never seen
-            if time.monotonic() - counted[0] >= QUIET_S:
-                counted[:] = [time.monotonic(), participants_here(domain)]
-            here = counted[1]
-        if here is None:
-            # Fast DDS announces a participant every 3 s (measured): once the graph has shown
-            # nothing new for longer than that, it is complete
-            complete = bool(seen) and quiet > 4.5
-        else:
-            # every participant here, this one too (its /parameter_events publisher), known
-            # with its nodes (0.12.0 waited for 4.5 s of nothing new here too, and for its whole
-            # --timeout on an empty domain)
-            complete = participants_seen(node, ()) >= here
+        if domain is not None and time.monotonic() - counted[0] >= QUIET_S:
+            counted[:] = [time.monotonic(), participants_here(domain)]
+        # no other participant bound on this machine: nothing can be there (0.12.0 waited for
+        # its whole --timeout). Otherwise Fast DDS announces a participant every 3 s
+        # (measured): once the graph has shown nothing new for longer than that, it is
+        # complete. (Counting the participants seen against those here was tried: beside
+        # other `sdbm param` calls that come and go, the endpoints of those gone still count
+        # as seen, and a typo was answered before the graph's own nodes were known: CI)
+        alone = counted[1] is not None and counted[1] <= 1
+        complete = alone or (bool(seen) and quiet > 4.5)
         if complete:
             if _unnamed_endpoints(node):
                 continue  # a participant's node list is still on its way
