@@ -286,14 +286,14 @@ def test_every_help_page_names_its_exit_codes():
     assert '1 a criterion failed' in ' '.join(bag_check.split())
 
 
-def test_param_on_an_empty_domain_says_no_node_once_it_has_seen_every_participant(
+def test_param_on_an_empty_domain_says_at_once_that_the_node_is_not_there(
     tmp_path, domain_id
 ):
     """
     `sdbm param` on a domain where nothing runs: exit 2 and the node named, without its wait.
 
-    0.12.0 waited for the whole --timeout (30 s here); it now answers once every participant
-    on this machine (only itself here) is known with its nodes.
+    0.12.0 waited for the whole --timeout (30 s here); with no other participant bound on this
+    machine it now answers at once.
     """
     env = env_for(domain_id, tmp_path)
     t0 = time.monotonic()
