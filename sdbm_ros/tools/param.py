@@ -75,8 +75,9 @@ def _type_names(reason: str) -> str:
     return re.sub(r"'(\d)'", name, reason)
 
 
-#: the graph must have shown no new node for this long before it is taken as complete [s]
-QUIET_S = 0.5
+#: how often _find_node counts the participants bound on this machine [s] (a count binds
+#: 240 ports)
+COUNT_EVERY_S = 0.5
 
 
 def _unnamed_endpoints(node) -> int:
@@ -127,7 +128,7 @@ def _find_node(node, fqn: str, timeout: float, domain: int | None = None) -> str
             seen |= names
             changed = time.monotonic()
         quiet = time.monotonic() - changed
-        if domain is not None and time.monotonic() - counted[0] >= QUIET_S:
+        if domain is not None and time.monotonic() - counted[0] >= COUNT_EVERY_S:
             counted[:] = [time.monotonic(), participants_here(domain)]
         # no other participant bound on this machine: nothing can be there (0.12.0 waited for
         # its whole --timeout). Otherwise Fast DDS announces a participant every 3 s
