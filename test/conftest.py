@@ -62,6 +62,23 @@ def domain_id():
     return _FIRST + _next_domain[0]
 
 
+def pytest_configure(config):
+    """
+    Compile the batch engine into its disk cache once, before any test or worker starts.
+
+    On a clean machine every process that needs it before the cache is written compiles it
+    for itself, about 12 s of a core each: both workers and a LocalCluster's, measured
+    2026-12-21 (a clean clone's parallel part took 503 s against 313 s with the cache there).
+    """
+    if hasattr(config, 'workerinput'):
+        return  # a pytest-xdist worker: the controller did it
+    from sdbm_ros.core import batch
+    from sdbm_ros.core.config import config_path
+    from sdbm_ros.tools.vehicle_study import _setup
+
+    batch.warm(_setup([config_path('sdbm.yaml')])[0])
+
+
 def pytest_collection_modifyitems(config, items):
     """Mark every test of the wall-time modules; `make test` runs those alone, one at a time."""
     for item in items:

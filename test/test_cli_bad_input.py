@@ -305,3 +305,62 @@ def test_param_on_an_empty_domain_says_at_once_that_the_node_is_not_there(
     assert r.returncode == 2 and r.stderr == (
         'sdbm param: node /sdbm9/controller is not on the graph\n'), r.stderr
     assert took < 20.0, took  # not the --timeout
+
+
+def test_param_keeps_looking_while_a_participant_here_has_not_shown_itself(tmp_path, domain_id):
+    """
+    A participant bound on this machine but not yet discovered keeps `sdbm param` looking.
+
+    Beside a busy loop a graph's participant was discovered only after the graph had been quiet
+    for 4.5 s, and a call on a node that ran was answered "not on the graph" (CI, 2026-12-21).
+    Here a node with endpoints is on the graph (the observer) and, in a second phase, a pair of
+    ports of the domain's next participant index is held the way a participant holds them:
+    while that one has not shown its endpoints, the call runs on to its --timeout.
+    """
+    import socket
+
+    from graph_helpers import Observer
+    from sdbm_ros.tools.launch import _D1, _DG, _PB, _PG
+
+    env = env_for(domain_id, tmp_path)
+
+    def ask():
+        t0 = time.monotonic()
+        r = subprocess.run(
+            [str(BIN / 'sdbm'), 'param', 'get', '/sdbm1/controller', 's_ref', '--timeout', '9'],
+            capture_output=True, text=True, timeout=60, env=env,
+        )
+        return r, time.monotonic() - t0
+
+    obs = Observer(['/sdbm2'], domain_id)
+    held = []
+    try:
+        # every participant here discovered: the graph is complete after its 4.5 s of quiet
+        r, took = ask()
+        assert r.returncode == 2 and r.stderr.startswith(
+            'sdbm param: node /sdbm1/controller is not on the graph'), r.stderr
+        assert took < 8.5, took
+        # one more bound here, never announced: not complete, the whole --timeout
+        base = _PB + _DG * domain_id + _D1
+        for i in range(1, 20):
+            pair = []
+            try:
+                for port in (base + _PG * i, base + _PG * i + 1):
+                    sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                    pair.append(sk)
+                    sk.bind(('0.0.0.0', port))
+            except OSError:
+                for sk in pair:
+                    sk.close()
+                continue
+            held = pair
+            break
+        assert held, 'no free participant index'
+        r, took = ask()
+        assert r.returncode == 2 and r.stderr.startswith(
+            'sdbm param: node /sdbm1/controller not found within 9 s'), r.stderr
+        assert took >= 9.0, took
+    finally:
+        for sk in held:
+            sk.close()
+        obs.close()

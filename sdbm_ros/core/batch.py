@@ -257,4 +257,20 @@ def simulate_lanes(setups, scenarios, *, index: int = 1, compiled: bool | None =
     return [trace_of(rec[rec_off[j]:rec_off[j + 1]], int(out_k[j])) for j in range(len(ns))]
 
 
-__all__ = ['available', 'cache_dir', 'KERNELS', 'simulate_lanes', 'twin']
+def warm(setup: SdbmSetup) -> bool:
+    """
+    Compile the engine into its disk cache now, with one short lane; False without numba.
+
+    The first compile takes about 12 s of one core; processes that start at once before the
+    cache is written each compile for themselves (a clean machine's test suite: both pytest
+    workers and the workers of a LocalCluster, measured 2026-12-21), so whoever starts many
+    calls this first (``make test``).
+    """
+    if not available():
+        return False
+    sc = scenario.load_scenario('fig6')
+    simulate_lanes([setup], [dataclasses.replace(sc, max_duration=0.05)], compiled=True)
+    return True
+
+
+__all__ = ['available', 'cache_dir', 'KERNELS', 'simulate_lanes', 'twin', 'warm']

@@ -97,6 +97,26 @@ def _unnamed_endpoints(node) -> int:
     return n
 
 
+#: how long the graph must show nothing new before it counts as complete although a
+#: participant bound here was not discovered with endpoints [s] (one without any, another
+#: `sdbm param` call, is never discovered so)
+QUIET_CAP_S = 12.0
+
+
+def _all_seen(node, here: int | None) -> bool:
+    """
+    Tell whether every participant bound on this machine (``here``) has been discovered.
+
+    With its endpoints (:func:`sdbm_ros.tools.launch.participants_seen`), this call's own
+    participant counted. A count of None (discovery beyond this machine) cannot tell: True.
+    Beside a busy loop a participant of the graph was found only after the 4.5 s of quiet
+    (CI, 2026-12-21: "/sdbm1/controller is not on the graph; did you mean /sdbm2/controller").
+    """
+    from .launch import participants_seen
+
+    return here is None or participants_seen(node, ('sdbm_param_cli',)) + 1 >= here
+
+
 def _find_node(node, fqn: str, timeout: float, domain: int | None = None) -> str | None:
     """
     Return None when ``fqn`` is on the graph, else why not (with a did-you-mean).
@@ -107,7 +127,8 @@ def _find_node(node, fqn: str, timeout: float, domain: int | None = None) -> str
     the graph is complete and names the node of every endpoint it shows, and not this one (then
     it is not there), or ``timeout``. Complete: no other participant is bound on this machine
     (``domain`` given: counted from their ports, :func:`sdbm_ros.tools.launch.participants_here`),
-    or the graph has shown nothing new for 4.5 s.
+    or the graph has shown nothing new for 4.5 s and every participant here has been
+    discovered (:func:`_all_seen`), or nothing new for ``QUIET_CAP_S``.
     """
     import rclpy
 
@@ -132,12 +153,13 @@ def _find_node(node, fqn: str, timeout: float, domain: int | None = None) -> str
             counted[:] = [time.monotonic(), participants_here(domain)]
         # no other participant bound on this machine: nothing can be there (0.12.0 waited for
         # its whole --timeout). Otherwise Fast DDS announces a participant every 3 s
-        # (measured): once the graph has shown nothing new for longer than that, it is
-        # complete. (Counting the participants seen against those here was tried: beside
-        # other `sdbm param` calls that come and go, the endpoints of those gone still count
-        # as seen, and a typo was answered before the graph's own nodes were known: CI)
+        # (measured): once the graph has shown nothing new for longer than that, and every
+        # participant here has shown its endpoints, it is complete. (The quiet alone was
+        # too short beside a busy loop; the count alone, of the nodes seen since the start,
+        # answered a typo early: the nodes of `sdbm param` calls gone count as seen. CI)
         alone = counted[1] is not None and counted[1] <= 1
-        complete = alone or (bool(seen) and quiet > 4.5)
+        complete = alone or (bool(seen) and (
+            quiet > QUIET_CAP_S or (quiet > 4.5 and _all_seen(node, counted[1]))))
         if complete:
             if _unnamed_endpoints(node):
                 continue  # a participant's node list is still on its way
