@@ -72,6 +72,9 @@ def pytest_configure(config):
     """
     if hasattr(config, 'workerinput'):
         return  # a pytest-xdist worker: the controller did it
+    # matplotlib's font list too: built by the first process that imports it (a few seconds),
+    # by each that starts before it is written
+    import matplotlib.font_manager  # noqa: F401
     from sdbm_ros.core import batch
     from sdbm_ros.core.config import config_path
     from sdbm_ros.tools.vehicle_study import _setup
