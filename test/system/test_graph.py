@@ -26,29 +26,26 @@ def test_sim_time_is_reproducible_and_equals_the_offline_closed_loop(tmp_path, d
     (one sample of loop delay), whether the composed nodes hand their samples over in-process
     or through DDS.
     """
-    obs = Observer(['/sdbm1', '/sdbm2'], domain_id)
-    try:
-        p = launch(
-            # twice real time: lockstep makes the run the same at any pace; the observer (a
-            # Python node beside it) still takes most samples
-            ['--sdbms', '2', '--scenario', 'fig6', '--sim-time', '--composed', *intra,
-             '--real-time-factor', '2'],
-            domain_id,
-            tmp_path,
-        )
-        out, _ = p.communicate(timeout=240)
-        assert p.returncode == 0, out
-        time.sleep(0.3)
-        c1, c2 = obs.array('/sdbm1', 'wheel/creep'), obs.array('/sdbm2', 'wheel/creep')
-        # compare the samples both runs delivered to the observer
-        common, i1, i2 = np.intersect1d(c1[:, 0], c2[:, 0], return_indices=True)
-        assert len(common) > 2000 and common[-1] > 15.0
-        np.testing.assert_array_equal(c1[i1], c2[i2])  # same stamps, same values: reproducible
-        assert np.allclose(
-            np.round(common / 0.005) * 0.005, common, atol=1e-9
-        )  # stamps on the 5 ms grid
-    finally:
-        obs.close()
+    bag = tmp_path / 'run'
+    p = launch(
+        # twice real time: lockstep makes the run the same at any pace. Judged from the bag:
+        # an observer in the test's process (a Python node beside the graph) lost 2900 of 4400
+        # samples with a busy loop beside the suite (CI, 2026-12-21); the recorder must keep
+        # every one
+        ['--sdbms', '2', '--scenario', 'fig6', '--sim-time', '--composed', *intra,
+         '--real-time-factor', '2', '--record', str(bag)],
+        domain_id,
+        tmp_path,
+    )
+    out, _ = p.communicate(timeout=240)
+    assert p.returncode == 0, out
+    runs = read_bag(bag).runs
+    c1, c2 = (np.column_stack([c.t, c.cols['s'], c.cols['v_s']])
+              for c in (runs[ns].series['wheel/creep'] for ns in ('/sdbm1', '/sdbm2')))
+    # every sample of the whole run (fig6 ends at 22.0 s), on the 5 ms grid, both SDBMs alike
+    assert len(c1) == len(c2) and c1[-1, 0] > 21.0, (len(c1), len(c2), c1[-1, 0])
+    np.testing.assert_allclose(c1[:, 0], np.arange(len(c1)) * 0.005, atol=1e-9)
+    np.testing.assert_array_equal(c1, c2)  # same stamps, same values: reproducible
     from sdbm_ros.core.closed_loop import SdbmSetup, simulate
     from sdbm_ros.core.config import config_path
     from sdbm_ros.core.param_specs import (
