@@ -445,9 +445,12 @@ class ControllerParams:
     ref_rate: float = 0.1
     v_s_ref_rate: float = 5.0
     #: fastest rise of the brake reference [N m/s] while slide protection limits it (with
-    #: integral action); release is never slowed. 0 = none, the default: see the parameter
-    #: table and README for what 30000 N m/s gained and cost, measured
+    #: integral action); release is never slowed. 0 = none, the default (README: what
+    #: 30000 N m/s gains and costs, throughout and within brake_apply_window, measured)
     brake_apply_rate: float = 0.0
+    #: ... in the first this many seconds [s] of each episode of slide protection (the catch)
+    #: and below SOFT_RETURN_V (where the encoder's teeth come samples apart); 0 = throughout
+    brake_apply_window: float = 0.0
     #: reference-speed check (with measured speeds only): every ``check_period`` s of slide
     #: protection the brake is released for ``check_time`` s, so that the wheel rolls up to the
     #: vehicle's speed and the estimator's reference speed (the fastest wheel) is corrected.
@@ -500,6 +503,11 @@ class ControllerParams:
             raise ConfigError(
                 f'brake_apply_rate must be >= 0 N m/s (0 = none), got {self.brake_apply_rate}'
             )
+        if not self.brake_apply_window >= 0.0:
+            raise ConfigError(
+                f'brake_apply_window must be >= 0 s (0 = throughout), got '
+                f'{self.brake_apply_window}'
+            )
         if self.wheel_inertia <= 0 or self.wheel_load <= 0:
             raise ConfigError('wheel_inertia (kg m^2) and wheel_load (N m) must be > 0')
         if self.max_vent_time <= 0.0 or not 0.0 < self.vent_fraction < 1.0:
@@ -540,6 +548,8 @@ class ControllerState(NamedTuple):
     v_s_prev: float = math.nan
     torques_prev: tuple = (math.nan, math.nan)
     brake_prev: float = 0.0  # N m: the brake reference of the last sample
+    #: s in this episode of slide protection (its reference-speed checks included; 0 outside)
+    slide_time: float = 0.0
     ramp: bool = False  # the brake ramps to the full demand at the cut-off
     check_hold: float = 0.0  # N m: the brake reference when the latest check's release began
     #: the check's period now [s] (0: ``check_period``): it doubles after a check that found
@@ -622,6 +632,10 @@ RATE_TAU = 0.5
 #: below it instead locked wheels of three other rails of the grid (their estimate was not
 #: corrected for the last metres, and the cut-off came early); this package's number
 SOFT_RETURN_V = 2.5
+
+#: below this speed [m/s] the brake's apply rate (brake_apply_rate) binds whatever
+#: brake_apply_window says: the shipped encoder's 100 teeth come 3-4 samples apart at 1.4-2 m/s
+APPLY_BELOW_V = SOFT_RETURN_V
 
 #: the last reference-speed check of a stop comes as the reference speed falls through this
 #: many times the cut-off speed (6 km/h for the default 3 km/h), and not within this long [s]
@@ -897,9 +911,14 @@ def controller_step(
     allow_b = ok and not low and not lockout
     ref_b = s_R if ok else 0.0
     engage_b = ok and s >= p.slide_fraction * s_R and v_s >= ENGAGE_V_S_MIN
+    # the apply rate in the catch and at low speed only (brake_apply_window)
+    rise = 0.0
+    if (p.brake_apply_window <= 0.0 or st.slide_time < p.brake_apply_window
+            or v_use < APPLY_BELOW_V):
+        rise = p.brake_apply_rate * Ts
     T_B, wsp = loop_step(
         st.wsp, e_b, ceiling, v_use, p.wsp, Ts, allow_limit=allow_b, ref=ref_b,
-        may_engage=engage_b, max_rise=p.brake_apply_rate * Ts,
+        may_engage=engage_b, max_rise=rise,
     )
     if release:
         T_B = 0.0  # the reference-speed check: the wheel rolls up to the vehicle's speed
@@ -949,6 +968,9 @@ def controller_step(
         mode = M_SKID if protecting else M_TRACTION
     else:
         mode = M_IDLE
+    slide_time = 0.0
+    if mode == M_SLIDE or mode == M_SPEED_CHECK:
+        slide_time = st.slide_time + Ts
     omega_keep = omega if math.isfinite(omega) else math.nan
     s_keep = s if ok else math.nan
     v_s_keep = v_s if ok else math.nan
@@ -974,6 +996,7 @@ def controller_step(
             v_s_prev=v_s_keep,
             torques_prev=torques,
             brake_prev=T_B,
+            slide_time=slide_time,
             ramp=ramp,
             check_hold=hold,
             check_every=every,

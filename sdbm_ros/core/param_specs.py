@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 from .actuators import ActuatorParams
 from .adhesion import DRIVE_SEEK, SeekParams
-from .controller import ControllerParams, LoopParams
+from .controller import ControllerParams, LoopParams, SOFT_RETURN_V
 from .creep import PolachParams
 from .errors import ConfigError
 from .vehicle import VehicleParams
@@ -473,7 +473,7 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
             'reference-speed check with measured speeds: every this long in slide protection the '
             'brake is released for check_time so the wheel rolls up to the vehicle speed and the '
             'estimator sees it (0 = off; a vehicle launch with the estimator sets 6 s; below '
-            '2.5 m/s the brake returns on a ramp)',
+            f'{SOFT_RETURN_V:g} m/s the brake returns on a ramp)',
             's',
             0.0,
             600.0,
@@ -514,12 +514,22 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ParamSpec(
             'brake_apply_rate',
             0.0,
-            'fastest rise of the brake reference while slide protection limits it (the '
-            "valve's wear; release is never slowed); 0 = none (README: 30000 halves the p99 "
-            'step of a catch and costs short uphill stops up to 0.1 of the utilisation)',
+            'fastest rise of the brake reference while slide protection limits it, within '
+            "brake_apply_window (the valve's wear; release is never slowed); 0 = none",
             'N m/s',
             0.0,
             1.0e7,
+        ),
+        ParamSpec(
+            'brake_apply_window',
+            1.0,
+            'brake_apply_rate applies in the first this many seconds of each episode of slide '
+            f'protection (the catch) and below {SOFT_RETURN_V:g} m/s (the encoder teeth samples '
+            'apart); '
+            '0 = throughout (README: what 30000 N m/s gains and costs, measured)',
+            's',
+            0.0,
+            3600.0,
         ),
         ParamSpec(
             'wheel.I_C',
@@ -1044,6 +1054,7 @@ def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
                     'ref_rate',
                     'v_s_ref_rate',
                     'brake_apply_rate',
+                    'brake_apply_window',
                 )
                 if k in vals
             },

@@ -78,6 +78,8 @@ def test_the_apply_rate_slows_only_the_rise_of_a_limiting_loop():
     assert capped > 10 and falls > 5  # both cases happened
     with pytest.raises(ConfigError, match='brake_apply_rate'):
         ControllerParams(wsp=lp, wkp=lp, brake_apply_rate=-1.0)
+    with pytest.raises(ConfigError, match='brake_apply_window'):
+        ControllerParams(wsp=lp, wkp=lp, brake_apply_window=-1.0)
 
 
 def test_lead_compensator_rules_are_enforced():

@@ -184,3 +184,47 @@ def test_no_wheel_locks_at_the_end_of_a_stop_on_the_grid_rails_that_locked_them(
         assert tr.v[i] - tr.v_est[i] < 0.1, (tr.t[i], tr.v[i], tr.v_est[i])
         assert tr.v[-1] < 0.05  # stopped
     assert m['utilisation'] > least, m
+
+
+def test_the_apply_rate_binds_in_the_catch_and_at_low_speed_only():
+    """
+    brake_apply_window (issue #17, the valve's wear): the rise limit in the catch, at low speed.
+
+    fig6, the whole vehicle with measured speeds, 30000 N m/s in the shipped window: in the first
+    brake_apply_window of each episode of slide protection, and below APPLY_BELOW_V, the brake
+    reference rises by at most brake_apply_rate a sample; between, the loop rises freely (the
+    chatter of a steady hold is left alone: the limit throughout cost the rail grid's short
+    uphill stops up to 0.095 of the adhesion, README).
+    """
+    from dataclasses import replace
+
+    from sdbm_ros.core.controller import APPLY_BELOW_V
+    from sdbm_ros.tools.vehicle_study import _setup, param_files
+
+    setup, sensors, est = _setup(param_files(None))
+    assert setup.controller.brake_apply_rate == 0.0  # shipped off (README: why)
+    p = replace(setup.controller, brake_apply_rate=30000.0)
+    assert p.brake_apply_window > 0.0
+    setup = replace(setup, controller=p)
+    cap = p.brake_apply_rate * p.Ts
+    trs = simulate_vehicle(setup, load_scenario('fig6'), setup.vehicle.n, sensors=sensors,
+                           estimator=est)
+    free_rises = 0
+    for tr in trs:
+        mode = np.asarray(tr.mode)
+        inside = (mode == 'slide_protection') | (mode == 'speed_check')
+        # samples of the episode before each one (the controller's slide_time at that step)
+        before = np.zeros(len(mode), dtype=int)
+        for k in range(1, len(mode)):
+            before[k] = before[k - 1] + 1 if inside[k - 1] else 0
+        pair = (mode[1:] == 'slide_protection') & (mode[:-1] == 'slide_protection')
+        rise = np.diff(tr.T_B_ref)
+        # the estimate, not the true speed, decides: keep 0.3 m/s off the threshold
+        window = pair & ((before[1:] * p.Ts < p.brake_apply_window - 1e-9)
+                         | (tr.v[1:] < APPLY_BELOW_V - 0.3))
+        assert window.sum() > 100
+        assert rise[window].max() <= cap + 1e-6, rise[window].max()
+        free = (pair & (before[1:] * p.Ts > p.brake_apply_window)
+                & (tr.v[1:] > APPLY_BELOW_V + 0.3))
+        free_rises += int((rise[free] > cap + 1.0).sum())
+    assert free_rises > 0  # outside the window the loop's rise is its own
