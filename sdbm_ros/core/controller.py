@@ -449,7 +449,7 @@ class ControllerParams:
     #: 30000 N m/s gains and costs, throughout and within brake_apply_window, measured)
     brake_apply_rate: float = 0.0
     #: ... in the first this many seconds [s] of each episode of slide protection (the catch)
-    #: and below SOFT_RETURN_V (where the encoder's teeth come samples apart); 0 = throughout
+    #: and below APPLY_BELOW_V (where the encoder's teeth come samples apart); 0 = throughout
     brake_apply_window: float = 0.0
     #: reference-speed check (with measured speeds only): every ``check_period`` s of slide
     #: protection the brake is released for ``check_time`` s, so that the wheel rolls up to the
