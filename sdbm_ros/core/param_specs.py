@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 from .actuators import ActuatorParams
 from .adhesion import DRIVE_SEEK, SeekParams
-from .controller import ControllerParams, LoopParams, SOFT_RETURN_V
+from .controller import APPLY_BELOW_V, ControllerParams, LoopParams, SOFT_RETURN_V
 from .creep import PolachParams
 from .errors import ConfigError
 from .vehicle import VehicleParams
@@ -524,7 +524,7 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
             'brake_apply_window',
             1.0,
             'brake_apply_rate applies in the first this many seconds of each episode of slide '
-            f'protection (the catch) and below {SOFT_RETURN_V:g} m/s (the encoder teeth samples '
+            f'protection (the catch) and below {APPLY_BELOW_V:g} m/s (the encoder teeth samples '
             'apart); '
             '0 = throughout (README: what 30000 N m/s gains and costs, measured)',
             's',
