@@ -8,6 +8,8 @@
   start-up of 11 participants is hundreds of requests, and Fast DDS 3.2's reply thread
   (dds.tls.replies) was seen to crash there once (a general protection fault, CI, 2026-12-21).
   Discovery, transports and QoS stay what rmw_fastrtps_cpp makes of them.
+  With ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (and no ROS_STATIC_PEERS) the processes start
+  with fastdds_localhost.xml instead: this profile and user data over UDP on loopback.
 -->
 <dds xmlns="http://www.eprosima.com">
   <profiles>

@@ -54,3 +54,79 @@ def test_fast_dds_reads_the_profile_and_applies_its_property(tmp_path, domain_id
     profile.write_text(text.replace('<value>disabled</value>', f'<value>{value}</value>'))
     r = _participant(profile, domain_id, tmp_path)
     assert ('participant up' in r.stdout) is starts, r.stdout + r.stderr
+
+
+def test_discovery_on_this_machine_gets_the_loopback_profile_static_peers_the_plain_one():
+    from sdbm_ros.core.config import config_path
+
+    base, local = (str(config_path(n)) for n in ('fastdds.xml', 'fastdds_localhost.xml'))
+    assert use_package_dds_profile({}) == base  # a range of the user's (unset: rmw's default)
+    assert use_package_dds_profile({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}) == base
+    assert use_package_dds_profile({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}) == local
+    peers = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': '10.0.0.2'}
+    assert use_package_dds_profile(dict(peers)) == base
+    # a child inherits its parent's choice of the package's profiles and chooses again
+    assert use_package_dds_profile({**peers, PROFILE_VAR: local}) == base
+    local_env = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', PROFILE_VAR: base}
+    assert use_package_dds_profile(local_env) == local
+
+    def parts(path):
+        root = ET.parse(path).getroot()
+        props = {
+            p.findtext('{*}name'): p.findtext('{*}value')
+            for p in root.iter('{http://www.eprosima.com}property')
+        }
+        locs = [a.text for a in root.iter('{http://www.eprosima.com}address')]
+        return props, locs
+
+    # one fact in one place: the loopback profile is the plain one and the data locator
+    assert parts(local) == (parts(base)[0], ['127.0.0.1'])
+    assert parts(base)[1] == []
+
+
+def _shm_ports(domain_id):
+    # Fast DDS names a participant's shared-memory port after its RTPS unicast port
+    # (7400 + 250 domain + 10 + 2 participant, metatraffic; + 1, user data)
+    lo = 7400 + 250 * domain_id
+    out = set()
+    for f in os.listdir('/dev/shm'):
+        if f.startswith('fastdds_port') and f[12:].isdigit() and lo <= int(f[12:]) < lo + 250:
+            out.add(int(f[12:]))
+    return out
+
+
+@pytest.mark.parametrize(
+    'profile, opens_shm', [('fastdds_localhost.xml', False), ('fastdds.xml', True)]
+)
+def test_with_the_loopback_profile_a_participant_opens_no_shared_memory_port(
+    tmp_path, domain_id, profile, opens_shm
+):
+    """
+    Issue #21: a peer killed holding its port's mutex stalls every writer to it for 1 s.
+
+    With the loopback profile there is no such port; with the plain one there is (so the look
+    can fail).
+    """
+    from sdbm_ros.core.config import config_path
+
+    env = dict(
+        os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_LOG_DIR=str(tmp_path / 'log'),
+        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+    )
+    env[PROFILE_VAR] = str(config_path(profile))
+    env.pop('ROS_STATIC_PEERS', None)
+    code = NODE.replace(
+        'print("participant up", flush=True)\n',
+        'print("participant up", flush=True)\nimport sys; sys.stdin.readline()\n',
+    )
+    before = _shm_ports(domain_id)
+    p = subprocess.Popen(
+        [sys.executable, '-c', code], env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert p.stdout.readline().strip() == 'participant up'
+        opened = _shm_ports(domain_id) - before
+        assert bool(opened) is opens_shm, opened
+    finally:
+        p.communicate('\n', timeout=30)

@@ -37,14 +37,17 @@ BRAKE_SLIDE = BRAKE_DRY.replace('creep: dry', 'creep: fig6').replace(
 )
 NO_DRIVER = ('plant', 'brake', 'drive', 'controller')
 
-#: after a node of the process graph is SIGKILLed, a surviving node can stop for this long
-#: [s] before its fail-safe acts: measured 2026-12-21 in clean-clone CI, the brake 0.45-0.5 s
-#: late twice (one quiet host, one loaded) and, the session before, the controller 2.8 s late
-#: once (a busy loop beside it); never reproduced alone (40 kills, longest gap 77 ms). A
-#: known defect, open in issue #21 (README, fail-safe): the candidate cause is Fast DDS's
-#: shared-memory transport towards the dead peer's port, in the survivor's publishing thread.
-#: These tests allow it and still demand the fail-safe's answer, at its level, to the end
-DEAD_PEER_STALL_S = 3.0
+#: the longest a surviving node may go without publishing after a peer's SIGKILL [s]: its
+#: samples come at 40-200 Hz. Before the loopback profile (config/fastdds_localhost.xml, issue
+#: #21) a peer killed while it held its shared-memory port's mutex stopped every writer towards
+#: it for 1 s (Fast DDS's interprocess lock timeout) and more: the brake 1.0-2.0 s in CI and in
+#: a reproduction; the controller 2.8 s once
+MAX_SURVIVOR_GAP_S = 0.25
+
+
+def _max_gap(stamps: np.ndarray, t0: float, t1: float) -> float:
+    s = stamps[(stamps >= t0) & (stamps <= t1)]
+    return float(np.diff(s).max()) if len(s) > 1 else float('inf')
 
 
 def _after(a: np.ndarray, t0: float) -> np.ndarray:
@@ -235,12 +238,20 @@ def test_controller_killed_mid_braking_leaves_the_brake_to_the_driver(tmp_path, 
             20,
             "the driver's 4000 N m at the brake",
         )
+        obs.wait_for(
+            lambda: (obs.array('/sdbm1', 'brake/torque')[:, 0] > t_kill + 2.0).sum() > 20,
+            20,
+            'the brake torque 2 s after the kill',
+        )
         tb = obs.array('/sdbm1', 'brake/torque')
         after = tb[tb[:, 0] > t_kill]
         full = after[after[:, 1] > 3900.0]
-        # within 0.5 s the driver's 4000 N m (plus a dead peer's stall, above), and it stays
-        assert full[0, 0] < t_kill + 0.5 + DEAD_PEER_STALL_S, full[0, 0] - t_kill
+        # within 0.5 s the driver's 4000 N m, and it stays
+        assert full[0, 0] < t_kill + 0.5, full[0, 0] - t_kill
         assert after[after[:, 0] >= full[0, 0], 1].min() > 3900.0
+        # and the brake never stopped publishing (its watchdog's samples come at 40 Hz)
+        gap = _max_gap(tb[:, 0], t_kill - 0.5, t_kill + 2.0)
+        assert gap < MAX_SURVIVOR_GAP_S, gap
         obs.wait_for(
             lambda: [m for _, lvl, m, _ in obs.diag['/sdbm1/brake'] if lvl > 0][-1:]
             and 'fail-safe' in [m for _, lvl, m, _ in obs.diag['/sdbm1/brake'] if lvl > 0][-1],
@@ -423,8 +434,14 @@ def test_a_silent_plant_leaves_the_controller_braking_with_the_full_demand(tmp_p
         )
         ref = obs.array('/sdbm1', 'brake/torque_ref')
         late = ref[ref[:, 0] > t_kill + 0.2]
-        # they kept coming (40 Hz; plus a dead peer's stall, above)
-        assert late[0, 0] < t_kill + 0.7 + DEAD_PEER_STALL_S, late[0, 0] - t_kill
+        assert late[0, 0] < t_kill + 0.7, late[0, 0] - t_kill  # they kept coming (40 Hz)
+        obs.wait_for(
+            lambda: (obs.array('/sdbm1', 'brake/torque_ref')[:, 0] > t_kill + 2.0).sum() > 10,
+            20,
+            'the references 2 s after the kill',
+        )
+        gap = _max_gap(obs.array('/sdbm1', 'brake/torque_ref')[:, 0], t_kill - 0.5, t_kill + 2.0)
+        assert gap < MAX_SURVIVOR_GAP_S, gap  # and never stopped
         assert np.all(late[:, 1] == 4000.0)  # references keep coming: the full demand
         obs.wait_for(lambda: obs.modes['/sdbm1'][-1][1] == 'fault', 10, 'the mode fault')
     finally:
