@@ -83,10 +83,17 @@ def pytest_configure(config):
 
 
 def pytest_collection_modifyitems(config, items):
-    """Mark every test of the wall-time modules; `make test` runs those alone, one at a time."""
+    """
+    Mark every test of the wall-time modules; `make test` runs those alone, one at a time.
+
+    And put the ``long`` tests first (stable otherwise): the two workers start on them, and the
+    short ones fill in at the end, instead of a 50 s test starting when the rest is done (the
+    same order in every process, as pytest-xdist requires).
+    """
     for item in items:
         if item.module.__name__.rsplit('.', 1)[-1] in WALL_TIME_MODULES:
             item.add_marker(pytest.mark.walltime)
+    items.sort(key=lambda it: it.get_closest_marker('long') is None)
 
 
 #: modules whose every test runs the graph in wall time (or judges a rate, a stall, a hang):

@@ -31,6 +31,7 @@ def _sweep(tmp_path, name, *extra, timeout=300, box_text=BOX):
     return r, out
 
 
+@pytest.mark.long
 def test_a_local_cluster_gives_the_same_table_case_for_case_as_one_process(tmp_path):
     one, out1 = _sweep(tmp_path, 'one', '--n', '6', '--seed', '7', '--format', 'csv')
     assert one.returncode in (0, 1), one.stderr
@@ -75,6 +76,7 @@ def test_bad_monte_carlo_input_is_one_line_and_exit_2(tmp_path, args, words):
     assert 'Traceback' not in r.stderr
 
 
+@pytest.mark.long
 def test_replay_of_a_case_through_the_graph_agrees_with_the_monte_carlo(tmp_path, domain_id):
     # stops on low adhesion: slide protection acts
     r, out = _sweep(tmp_path, 'mc', '--n', '2', '--seed', '3', '--format', 'csv',

@@ -139,6 +139,7 @@ def test_mcap_reader_with_ros2_decoder_reads_schemas_and_times(fig6_bag):
         assert n == tr.t.size
 
 
+@pytest.mark.long
 def test_check_passes_on_the_core_loop_and_plot_export_work(fig6_bag, tmp_path):
     bag, tr = fig6_bag
     r = sdbm('bag', 'check', str(bag), '--json')

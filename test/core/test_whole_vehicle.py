@@ -139,6 +139,7 @@ def test_with_sensors_and_the_estimator_the_stop_is_stable_and_at_most_8_percent
     assert changes < 20, changes
 
 
+@pytest.mark.long
 @pytest.mark.parametrize('mu0,A,B,v_kmh,gradient,least', [
     (0.05, 0.7, 0.15, 160.0, 20.0, 0.8),
     (0.12, 0.3, 0.8, 40.0, -20.0, 0.8),

@@ -18,6 +18,7 @@ import pytest
 from sdbm_ros.bag.reader import read_bag
 
 
+@pytest.mark.long
 @pytest.mark.parametrize('intra', [[], ['--no-intra-process']], ids=['in-process', 'dds-only'])
 def test_sim_time_is_reproducible_and_equals_the_offline_closed_loop(tmp_path, domain_id, intra):
     """

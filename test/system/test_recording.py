@@ -51,6 +51,7 @@ def _check_fig6(d):
     assert {'skid_protection', 'slide_protection', 'low_speed'} <= set(d['mode'])
 
 
+@pytest.mark.long
 def test_two_sdbms_fig6_recorded_checked_plotted_and_readable(tmp_path, domain_id):
     """
     Fig. 6 on two SDBMs, every node its own process: recorded, checked, plotted, read back.
@@ -428,6 +429,7 @@ def test_a_run_cut_off_before_its_scenario_ended_fails_the_check(tmp_path, domai
     assert r.returncode == 1 and "[FAIL] the run reached its scenario's end" in r.stdout, r.stdout
 
 
+@pytest.mark.long
 def test_the_shipped_low_adhesion_stop_passes_the_shipped_check(tmp_path, domain_id, sdbm_cmd):
     """Finding 11: 98 s of adhesion-limited braking is not a brake release."""
     r = _launched_and_checked(['--scenario', 'low_adhesion_stop', '--real-time-factor', '5'],

@@ -83,6 +83,7 @@ def _same_as_offline(bag, trs, n):
     return b
 
 
+@pytest.mark.long
 def test_a_vehicle_with_measured_speeds_composed(tmp_path, domain_id):
     sc_file = _scenario(tmp_path)
     bag = tmp_path / 'bag'
@@ -191,6 +192,7 @@ def test_a_vehicle_with_measured_speeds_composed(tmp_path, domain_id):
     assert r.returncode == 0 and (tmp_path / 'p_vehicle.png').stat().st_size > 30000, r.stderr
 
 
+@pytest.mark.long
 def test_a_two_sdbm_vehicle_as_processes_with_the_true_speed(tmp_path, domain_id):
     """Every node its own process, the paper's true speed: the same as the offline loop."""
     sc_file = _scenario(tmp_path, 8.0)
@@ -244,6 +246,7 @@ def test_vehicle_launch_refuses_a_mismatch_of_sdbms_and_vehicle_n(tmp_path, doma
     assert r.returncode == 2 and 'go with --vehicle' in r.stderr, r.stderr
 
 
+@pytest.mark.long
 def test_two_cars_of_eight_sdbms_composed_every_node_reports(tmp_path, domain_id):
     """
     Eight SDBMs on one body (two cars), composed and recorded: 34 nodes in one process.
