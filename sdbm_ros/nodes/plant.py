@@ -14,7 +14,9 @@ y_(k-1)).
   master.  It publishes ``/clock`` and tick k as soon as the torques stamped
   t_(k-1) are in (``real_time_factor`` paces it; 0 = as fast as the graph
   answers).  The clock stops when the SDBM's driver reports ``finished``,
-  so each SDBM's record ends where its own scenario ends.
+  so each SDBM's record ends where its own scenario ends: at the sample the driver finished
+  at, or one tick after (the status comes on another path than the torques that let the
+  next tick go; what the check judges ends at the driver's sample either way).
 
 Torques that are non-finite, negative beyond rounding or above
 ``torque_max`` are rejected (the last good ones stay); without torques for

@@ -43,8 +43,21 @@ def test_sim_time_is_reproducible_and_equals_the_offline_closed_loop(tmp_path, d
     runs = read_bag(bag).runs
     c1, c2 = (np.column_stack([c.t, c.cols['s'], c.cols['v_s']])
               for c in (runs[ns].series['wheel/creep'] for ns in ('/sdbm1', '/sdbm2')))
-    # every sample of the whole run (fig6 ends at 22.0 s), on the 5 ms grid, both SDBMs alike
-    assert len(c1) == len(c2) and c1[-1, 0] > 21.0, (len(c1), len(c2), c1[-1, 0])
+    # the run ends at the sample its driver finished at (fig6: 22.0 s), the same for both; the
+    # clock stops when the driver's status reaches the plant, which comes on another path than
+    # the torques: at that sample or one tick after (one SDBM 4409 samples, the other 4410, in
+    # a clean-clone CI run, 2026-12-21)
+    fin = []
+    for ns in ('/sdbm1', '/sdbm2'):
+        reports = runs[ns].health['driver'].reports
+        fin.append(next(r[3]['finished_stamp_ns'] for r in reports
+                        if r[3].get('finished_stamp_ns', 0) > 0) / 1e9)
+    assert fin[0] == fin[1] and fin[0] > 21.0, fin
+    for c in (c1, c2):
+        assert fin[0] <= c[-1, 0] <= fin[0] + 0.005 + 1e-9, (c[-1, 0], fin)
+    c1, c2 = (c[c[:, 0] <= fin[0] + 1e-9] for c in (c1, c2))
+    # every sample of the whole run, on the 5 ms grid, both SDBMs alike
+    assert len(c1) == len(c2) == round(fin[0] / 0.005) + 1, (len(c1), len(c2), fin)
     np.testing.assert_allclose(c1[:, 0], np.arange(len(c1)) * 0.005, atol=1e-9)
     np.testing.assert_array_equal(c1, c2)  # same stamps, same values: reproducible
     from sdbm_ros.core.closed_loop import SdbmSetup, simulate
