@@ -39,5 +39,20 @@
         </propertiesPolicy>
       </rtps>
     </participant>
+    <!--
+      /diagnostics: a heartbeat every 50 ms (Fast DDS: 3 s). A node's final report at shutdown
+      waits until every reader has acknowledged it (nodes/base.final_acked, at most 1 s), and a
+      reader acknowledges on the writer's periodic heartbeat only: every shutdown waited the
+      whole second (measured 2026-12-21: acknowledged after 0.4-0.7 s or not within 2 s with the
+      default, after 106 ms with 100 ms). The topic carries one report a second per node.
+    -->
+    <data_writer profile_name="/diagnostics">
+      <times>
+        <heartbeat_period>
+          <sec>0</sec>
+          <nanosec>50000000</nanosec>
+        </heartbeat_period>
+      </times>
+    </data_writer>
   </profiles>
 </dds>

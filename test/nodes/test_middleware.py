@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+import time
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -77,11 +78,17 @@ def test_discovery_on_this_machine_gets_the_loopback_profile_static_peers_the_pl
             for p in root.iter('{http://www.eprosima.com}property')
         }
         locs = [a.text for a in root.iter('{http://www.eprosima.com}address')]
-        return props, locs
+        writers = {
+            w.get('profile_name'): w.findtext('{*}times/{*}heartbeat_period/{*}nanosec')
+            for w in root.iter('{http://www.eprosima.com}data_writer')
+        }
+        return props, locs, writers
 
     # one fact in one place: the loopback profile is the plain one and the data locator
-    assert parts(local) == (parts(base)[0], ['127.0.0.1'])
+    assert parts(local) == (parts(base)[0], ['127.0.0.1'], parts(base)[2])
     assert parts(base)[1] == []
+    # the final report's acknowledgement comes on a heartbeat: 50 ms, not Fast DDS's 3 s
+    assert parts(base)[2] == {'/diagnostics': '50000000'}
 
 
 def _shm_ports(domain_id):
@@ -130,3 +137,56 @@ def test_with_the_loopback_profile_a_participant_opens_no_shared_memory_port(
         assert bool(opened) is opens_shm, opened
     finally:
         p.communicate('\n', timeout=30)
+
+
+def test_a_report_on_diagnostics_is_acknowledged_within_a_fraction_of_a_second(
+    tmp_path, domain_id
+):
+    """
+    A node's final report waits for every reader's acknowledgement (nodes/base.final_acked).
+
+    With Fast DDS's 3 s heartbeat it came after 0.4-0.7 s or not within 2 s, and every
+    shutdown waited its whole second; the package's profile heartbeats /diagnostics every 50 ms.
+    """
+    import rclpy
+    from rclpy.duration import Duration
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sdbm_ros.nodes.base import DIAG_QOS
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_LOG_DIR=str(tmp_path / 'log'))
+    sub = (
+        'import rclpy, sys\n'
+        'from diagnostic_msgs.msg import DiagnosticArray\n'
+        'from sdbm_ros.nodes.base import DIAG_QOS\n'
+        'rclpy.init()\n'
+        'n = rclpy.create_node("diag_reader")\n'
+        'n.create_subscription(DiagnosticArray, "/diagnostics", lambda m: None, DIAG_QOS)\n'
+        'print("up", flush=True)\n'
+        'rclpy.spin(n)\n'
+    )
+    reader = subprocess.Popen(
+        [sys.executable, '-c', sub], env=env, stdout=subprocess.PIPE, text=True
+    )
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    try:
+        assert reader.stdout.readline().strip() == 'up'
+        node = rclpy.create_node('diag_writer', context=ctx)
+        pub = node.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
+        t0 = time.monotonic()
+        while pub.get_subscription_count() < 1:
+            assert time.monotonic() - t0 < 20, 'the reader was not discovered'
+            time.sleep(0.05)
+        waits = []
+        for _ in range(4):
+            pub.publish(DiagnosticArray())
+            t1 = time.monotonic()
+            assert pub.wait_for_all_acked(Duration(seconds=1.0))
+            waits.append(time.monotonic() - t1)
+            time.sleep(0.3)
+        assert max(waits) < 0.3, waits
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        reader.terminate()
+        reader.wait(timeout=10)
