@@ -38,6 +38,7 @@ bench: $(STAMP)
 	$(VENV)/bin/python bench/run_all.py
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 10 ))} $(VENV)/bin/python bench/graph.py --out out/bench
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 11 ))} $(VENV)/bin/python bench/cpu_profile.py --out out/bench
+	SDBM_BENCH_DOMAIN=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 12 ))} $(VENV)/bin/python bench/dead_peer.py --out out/bench
 
 clean:
 	rm -rf $(VENV) out build install log *.egg-info
