@@ -37,7 +37,8 @@ import tempfile
 import threading
 import time
 
-BIN = Path(sys.executable).parent
+from sdbm_ros.nodes.middleware import PROFILES  # any range; discovery on this machine
+
 DOMAIN = int(os.environ.get('SDBM_BENCH_DOMAIN') or 75)
 SCENARIO = """name: long_slide
 creep: fig6
@@ -46,7 +47,6 @@ demand:
   - {t: 0.0, torque: -4000.0}
 end: {standstill_hold: 1.0, max_duration: 90.0}
 """
-PROFILES = ('fastdds.xml', 'fastdds_localhost.xml')
 LABEL = {'fastdds.xml': 'shared memory', 'fastdds_localhost.xml': 'UDP on loopback'}
 
 
