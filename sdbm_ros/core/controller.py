@@ -659,10 +659,12 @@ CHECK_STAGGER = 1.5
 #: and no braked wheel corrects that (none is faster than the train).  Measured on the rail
 #: grid's 40 km/h stops on 20 per mille uphill, mu0 0.12, A 0.1, B 1.2: the estimate 0.49 m/s
 #: high at 2.5 s, the wheels held at the measured reference truly rolled at s = 0.001, adhesion
-#: utilisation 0.743; with this 0.858.  All four SDBMs 2 s early instead (0.878 there) cost
-#: the grid's marginal downhills their stop within 400 s; one check is enough, since the
-#: vehicle has one estimate; this package's number
-FIRST_CHECK_S = 2.0
+#: utilisation 0.743; 2 s in (0.12.0): 0.858.  All four SDBMs 2 s early instead (0.878 there)
+#: cost the grid's marginal downhills their stop within 400 s; one check is enough, since the
+#: vehicle has one estimate.  0.12.4: 1 s in, with the first check teaching the estimator the
+#: whole gradient (:data:`~sdbm_ros.core.estimator.FIRST_STEP_MAX`): that stop 0.858 -> 0.915,
+#: the grid's 60 stops from 40 km/h median 0.917 -> 0.932 (1.5 s: 0.930); this package's number
+FIRST_CHECK_S = 1.0
 
 #: a release lasts while its wheel still rolls up, up to CHECK_EXTEND_S [s] past its
 #: check_time: while the brake or the drive is above CHECK_FREE_TORQUE [N m] (the estimator's

@@ -40,10 +40,12 @@ do:
   not tell, the gradient (g times the gradient, 0.2 m/s^2 on 20 per mille) and the error of the
   model's mass.  When every wheel slides the prediction runs alone; the next correction (a
   wheel that rolls again, a free wheel) measures its error over that time, and the offset
-  moves ``bias_gain`` of the way to the rate that error says, within ``bias_max``: the sum of
-  an episode's corrections (those of the ``bias_gap`` after a quiet spell) counts once, when
-  a wheel was free in it, and it applies while a brake is held below ``PROTECTING_SHARE``
-  (90 %) of its demand.
+  moves ``bias_gain`` of the way to the rate that error says (the first time all the way,
+  up to ``FIRST_STEP_MAX``, if it says a gradient of at least 5 per mille), within
+  ``bias_max``: the sum of an episode's corrections (those of
+  the ``bias_gap`` after a quiet spell) over the time the error gathered (the quiet spell and
+  the episode up to its last correction) counts once, when a wheel was free in it, and it
+  applies while a brake is held below ``PROTECTING_SHARE`` (90 %) of its demand.
   Corrections less than ``bias_gap`` after the previous ones (wheels that roll, and the noise
   of their sensors) teach it nothing.  Measured on leaves with a 20 per mille downhill
   gradient (``sdbm acceptance``, downhill_100): without it the estimate fell 0.2 m/s behind
@@ -80,6 +82,21 @@ PROTECTING_SHARE = 0.9
 #: the offset went from +0.30 to -0.27, the estimate fell behind the train for good and the
 #: wheels locked); this package's number
 BIAS_STEP_MAX = 0.1
+#: the first episode learned from (nothing learned yet) takes the whole rate its error says
+#: (``bias_gain`` applies from the second), up to this [m/s^2] (g times 20 per mille, the
+#: steepest gradient of the rail grid and the acceptance programme).  Uphill, until the first
+#: check the estimate runs ahead of the train and the wheels held at the measured reference
+#: roll at almost no true creepage; after a first episode at bias_gain (0.5), capped at
+#: BIAS_STEP_MAX, half the gradient was left to the next checks (measured on the rail grid,
+#: mu0 = 0.12, A = 0.1, B = 1.2 from 40 km/h on 20 per mille uphill: the estimate 0.1 m/s above
+#: the train for the next 2 s); this package's number
+FIRST_STEP_MAX = 0.2
+#: ... when that rate is at least this [m/s^2] (5 per mille): a smaller one is as much the
+#: sensors' lag and the model's error as a gradient (fig6, level: the first check said
+#: 0.03 m/s^2, learned whole it put the estimate off by a few cm/s until the next check, whose
+#: correction stepped every wheel's brake reference by up to 440 N m at once; p99 step 201 ->
+#: 271 N m, with this 221); this package's number
+FIRST_RATE_MIN = 0.05
 
 
 @dataclass(frozen=True)
@@ -160,6 +177,10 @@ class Estimate:
     #: prediction's rate low-passed at 40 ms [m/s^2]
     settled: tuple[float, ...] = ()
     a_f: float = math.nan
+    #: how many episodes the offset has learned from, and when in the latest episode its last
+    #: correction came [s]
+    learned: int = 0
+    ep_last: float = 0.0
 
 
 def estimator_step(
@@ -197,6 +218,8 @@ def estimator_step(
     ep_corr = prev.ep_corr if prev is not None else 0.0
     ep_free = prev.ep_free if prev is not None else False
     ep_done = prev.ep_done if prev is not None else True
+    learned = prev.learned if prev is not None else 0
+    ep_last = prev.ep_last if prev is not None else 0.0
     free_prev = prev.free if prev is not None and len(prev.free) == len(ws) else (0.0,) * len(ws)
     settled_prev = (
         prev.settled if prev is not None and len(prev.settled) == len(ws) else (0.0,) * len(ws)
@@ -303,6 +326,7 @@ def estimator_step(
             alone, episode, ep_corr, ep_free, ep_done = since, 0.0, 0.0, False, False
         if episode < p.bias_gap:
             ep_corr += corr
+            ep_last = episode
         since = 0.0
     else:
         since += dt
@@ -314,8 +338,16 @@ def estimator_step(
     episode += dt
     if not ep_done and episode >= p.bias_gap:
         if ep_free and alone >= p.bias_gap and p.bias_max > 0:
-            step = p.bias_gain * ep_corr / alone
-            step = min(max(step, -BIAS_STEP_MAX), BIAS_STEP_MAX)
+            # the rate: the episode's corrections over the time the error gathered in, the
+            # quiet spell and the episode up to its last correction (the free wheel also
+            # corrects what the prediction gathers while it pulls: over the quiet spell alone,
+            # 2 s before a check took a 20 per mille gradient for 25 per mille)
+            rate = ep_corr / (alone + ep_last)
+            first = learned == 0 and abs(rate) >= FIRST_RATE_MIN
+            step = (1.0 if first else p.bias_gain) * rate
+            cap = FIRST_STEP_MAX if first else BIAS_STEP_MAX
+            step = min(max(step, -cap), cap)
+            learned += 1
             bias = min(max(bias + step, -p.bias_max), p.bias_max)
         ep_done = True
     if radar is not None and math.isfinite(radar):
@@ -327,5 +359,5 @@ def estimator_step(
         v_ref=v, v_s=v_s, s=tuple(x / nu for x in v_s),  # eq. (4), regularised
         bias=bias, since=since, alone=alone, episode=episode, free=free,
         ep_corr=ep_corr, ep_free=ep_free, ep_done=ep_done, w_fast=w_fast, w_slow=w_slow,
-        settled=settled, a_f=a_f,
+        settled=settled, a_f=a_f, learned=learned, ep_last=ep_last,
     )

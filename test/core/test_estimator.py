@@ -175,12 +175,13 @@ def test_with_a_two_sided_window_the_slowly_spinning_wheel_would_have_pulled():
     assert _slow_spin_up(EstimatorParams(free_rise=0.5)) > 1.0
 
 
-def _episode_after_a_short_quiet_spell():
+def _episode_after_a_short_quiet_spell(learned: int = 0):
     """
     Return the offset learned when the estimate stood 3 m/s ahead after 1 s alone.
 
     Then wheel 1 is released and rolls with the train: its pull corrects the 3 m/s in one
-    episode after 1 s alone, a rate of 3 m/s^2 that no gradient makes.  Returns the offset.
+    episode after 1 s alone, a rate of 3 m/s^2 that no gradient makes.  ``learned``: how many
+    episodes the offset has learned from before.  Returns the offset.
     """
     def wheels(k, vt):
         w1 = vt if k >= 200 else vt - 3.5
@@ -190,7 +191,8 @@ def _episode_after_a_short_quiet_spell():
         return ((0.0, 0.0 if k >= 200 else 2000.0),) + ((0.0, 2000.0),) * 3
 
     ws0 = wheels(0, 20.0)
-    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0 + 3.0)
+    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0 + 3.0,
+                    learned=learned)
     out, prev_ws = [first], ws0
     for k in range(400):
         vt = 20.0 - _decel(8000.0) * k * DT
@@ -202,17 +204,77 @@ def _episode_after_a_short_quiet_spell():
 
 
 def test_one_episode_moves_the_learned_offset_by_at_most_a_step():
-    from sdbm_ros.core.estimator import BIAS_STEP_MAX
+    """The first episode by at most a gradient's worth, every later one by at most a step."""
+    from sdbm_ros.core.estimator import BIAS_STEP_MAX, FIRST_STEP_MAX
 
-    assert _episode_after_a_short_quiet_spell() == -BIAS_STEP_MAX
+    assert _episode_after_a_short_quiet_spell() == -FIRST_STEP_MAX
+    assert _episode_after_a_short_quiet_spell(learned=1) == -BIAS_STEP_MAX
 
 
-def test_without_the_step_bound_that_episode_would_have_taken_the_whole_bound(monkeypatch):
+def test_without_the_step_bounds_that_episode_would_have_taken_the_whole_bound(monkeypatch):
     """The premise: unbounded, the episode's 3 m/s over 1 s takes the offset to -bias_max."""
     import sdbm_ros.core.estimator as est
 
     monkeypatch.setattr(est, 'BIAS_STEP_MAX', 100.0)
+    monkeypatch.setattr(est, 'FIRST_STEP_MAX', 100.0)
     assert _episode_after_a_short_quiet_spell() == -P.bias_max
+    assert _episode_after_a_short_quiet_spell(learned=1) == -P.bias_max
+
+
+def _first_check_on_an_uphill(learned: int, a_grad: float = 0.15):
+    """
+    Every wheel slides on an uphill; 1 s in, wheel 1 is released and rolls.
+
+    The torques say 0.5 m/s^2; the train slows by ``a_grad`` [m/s^2] more (the gradient the
+    prediction does not know), so after 1 s alone the estimate stands a_grad times 1 s ahead.
+    Returns the learned offset after the check's episode.
+    """
+    net = 0.5 * VP.R * VP.k * VP.M / 4
+    n_rel = int(1.0 / DT)
+
+    def wheels(k, vt):
+        return ((vt if k >= n_rel + 10 else vt - 0.3), vt - 0.3, vt - 0.3, vt - 0.3)
+
+    def torques(k):
+        tb1 = net * math.exp(-(k - n_rel) * DT / 0.07) if k >= n_rel else net
+        return ((0.0, tb1), (0.0, net), (0.0, net), (0.0, net))
+
+    ws0 = wheels(0, 20.0)
+    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0,
+                    learned=learned)
+    out, prev_ws, vt = [first], ws0, 20.0
+    for k in range(n_rel + int(0.8 / DT)):
+        # the train as the torques and the gradient slow it (wheel 1's brake decays), the
+        # wheels' rotation taking its share (eq. 9: the prediction's own model)
+        vt -= DT * (_decel(sum(tb for _, tb in torques(k))) + a_grad) / (
+            1.0 + (VP.lam - 1.0) / VP.k)
+        ws = wheels(k, vt)
+        out.append(estimator_step(None, ws, -4000.0, None, P, DT, torques=torques(k),
+                                  wheel_prev=prev_ws, vehicle=VP, prev=out[-1]))
+        prev_ws = ws
+    return out[-1].bias
+
+
+def test_the_first_check_teaches_the_whole_gradient_later_ones_a_share():
+    """
+    Nothing learned yet: the first episode takes the whole rate its error says.
+
+    Uphill, before the first check the estimate runs ahead of the train and the wheels held at
+    the measured reference roll at almost no true creepage (the rail grid's 40 km/h stops
+    uphill); a first episode at ``bias_gain`` (0.5) left half the gradient to the next check.
+    """
+    whole = _first_check_on_an_uphill(0)
+    assert abs(-whole - 0.15) < 0.03, whole  # (the sign: uphill slows the train)
+    assert abs(_first_check_on_an_uphill(1) - P.bias_gain * whole) < 0.02
+
+
+def test_a_first_check_that_says_less_than_a_gradient_teaches_only_a_share():
+    """Below FIRST_RATE_MIN (5 per mille) the first episode is the sensors' and model's error."""
+    from sdbm_ros.core.estimator import FIRST_RATE_MIN
+
+    small = 0.6 * FIRST_RATE_MIN
+    assert abs(-_first_check_on_an_uphill(0, small) - P.bias_gain * small) < 0.005
+    assert abs(-_first_check_on_an_uphill(0, 2 * FIRST_RATE_MIN) - 2 * FIRST_RATE_MIN) < 0.01
 
 
 def _start(p):
