@@ -840,7 +840,8 @@ NODE_PARAMS['estimator'] = [
     ParamSpec(
         'estimator.bias_gain', 0.5,
         "share of the prediction's measured error taken into the learned acceleration offset "
-        '(gradient, mass error) per correction', '', 0.0, 1.0,
+        '(gradient, mass error) per correction (the first one that says at least 5 per mille: '
+        'all of it, up to 20 per mille)', '', 0.0, 1.0,
     ),
     ParamSpec(
         'estimator.bias_gap', 0.5,
