@@ -37,7 +37,7 @@ import tempfile
 import threading
 import time
 
-from sdbm_ros.nodes.middleware import PROFILES  # any range; discovery on this machine
+from sdbm_ros.nodes.middleware import PROFILES  # the package's two: shared memory, UDP on loopback
 
 DOMAIN = int(os.environ.get('SDBM_BENCH_DOMAIN') or 75)
 SCENARIO = """name: long_slide

@@ -36,17 +36,22 @@ def _decel(tb_sum):
     return tb_sum / (VP.R * VP.k * VP.M)
 
 
+def _stepped(first, ws0, wheels, torques, v_of, steps):
+    """Step the estimator on from ``first`` (wheels ``ws0``); v_of(k): the train [m/s]."""
+    out, prev_ws = [first], ws0
+    for k in range(steps):
+        ws = wheels(k, v_of(k))
+        out.append(estimator_step(None, ws, -4000.0, None, P, DT, torques=torques(k),
+                                  wheel_prev=prev_ws, vehicle=VP, prev=out[-1]))
+        prev_ws = ws
+    return out
+
+
 def _ahead_then(wheels, torques, v0, decel, steps):
     """Start the estimate 1 m/s ahead of a train at v0 that slows at ``decel``; step it."""
     ws0 = wheels(0, v0)
     first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=v0 + 1.0)
-    out, prev_ws = [first], ws0
-    for k in range(steps):
-        vt = v0 - decel * k * DT
-        ws = wheels(k, vt)
-        out.append(estimator_step(None, ws, -4000.0, None, P, DT, torques=torques(k),
-                                  wheel_prev=prev_ws, vehicle=VP, prev=out[-1]))
-        prev_ws = ws
+    out = _stepped(first, ws0, wheels, torques, lambda k: v0 - decel * k * DT, steps)
     return out, v0 - decel * (steps - 1) * DT
 
 
@@ -193,14 +198,8 @@ def _episode_after_a_short_quiet_spell(learned: int = 0):
     ws0 = wheels(0, 20.0)
     first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0 + 3.0,
                     learned=learned)
-    out, prev_ws = [first], ws0
-    for k in range(400):
-        vt = 20.0 - _decel(8000.0) * k * DT
-        ws = wheels(k, vt)
-        out.append(estimator_step(None, ws, -4000.0, None, P, DT, torques=torques(k),
-                                  wheel_prev=prev_ws, vehicle=VP, prev=out[-1]))
-        prev_ws = ws
-    return out[-1].bias
+    return _stepped(first, ws0, wheels, torques, lambda k: 20.0 - _decel(8000.0) * k * DT,
+                    400)[-1].bias
 
 
 def test_one_episode_moves_the_learned_offset_by_at_most_a_step():
@@ -242,17 +241,17 @@ def _first_check_on_an_uphill(learned: int, a_grad: float = 0.15):
     ws0 = wheels(0, 20.0)
     first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0,
                     learned=learned)
-    out, prev_ws, vt = [first], ws0, 20.0
-    for k in range(n_rel + int(0.8 / DT)):
+    train = [20.0]
+
+    def v_of(k):
         # the train as the torques and the gradient slow it (wheel 1's brake decays), the
-        # wheels' rotation taking its share (eq. 9: the prediction's own model)
-        vt -= DT * (_decel(sum(tb for _, tb in torques(k))) + a_grad) / (
+        # wheels' rotation taking its share (eq. 9: the prediction's own model); called once
+        # per step, in order
+        train[0] -= DT * (_decel(sum(tb for _, tb in torques(k))) + a_grad) / (
             1.0 + (VP.lam - 1.0) / VP.k)
-        ws = wheels(k, vt)
-        out.append(estimator_step(None, ws, -4000.0, None, P, DT, torques=torques(k),
-                                  wheel_prev=prev_ws, vehicle=VP, prev=out[-1]))
-        prev_ws = ws
-    return out[-1].bias
+        return train[0]
+
+    return _stepped(first, ws0, wheels, torques, v_of, n_rel + int(0.8 / DT))[-1].bias
 
 
 def test_the_first_check_teaches_the_whole_gradient_later_ones_a_share():
