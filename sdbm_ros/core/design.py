@@ -120,26 +120,61 @@ def closed_loop_poles(num, den, k: float = 1.0) -> np.ndarray:
     return np.roots(np.polyadd(den, k * np.asarray(num)))
 
 
-def _stable(num, den, k=1.0) -> bool:
-    return bool(np.max(np.abs(closed_loop_poles(num, den, k))) < 1.0)
+def _stable_gains(num, den, ks: np.ndarray) -> np.ndarray:
+    """
+    Return whether the closed loop of num/den is stable (every pole inside |z| = 1) at each gain.
+
+    The Schur-Cohn recursion on den + k num, all gains at once: with p(z) of degree n, the
+    reflection coefficient r = p(0) / (leading coefficient) must have |r| < 1, and the
+    polynomial (p(z) - r p*(z)) / z of degree n - 1 (p* the reversed coefficients) must be
+    stable in turn.  The same verdict as the roots' largest radius below 1 (:func:`numpy.roots`),
+    without a root.
+    """
+    num, den = np.atleast_1d(np.asarray(num, float)), np.atleast_1d(np.asarray(den, float))
+    ks = np.atleast_1d(np.asarray(ks, float))
+    size = max(num.size, den.size)
+    c = (np.pad(den, (size - den.size, 0))[None, :]
+         + ks[:, None] * np.pad(num, (size - num.size, 0))[None, :])
+    stable = np.ones(ks.size, dtype=bool)
+    lead = c[:, 0] != 0.0
+    if not lead.all():  # a leading coefficient that vanishes: the roots decide
+        for j in np.nonzero(~lead)[0]:
+            stable[j] = np.max(np.abs(np.roots(c[j])), initial=0.0) < 1.0
+    rows = np.nonzero(lead)[0]
+    c = c[rows]
+    ok = np.ones(rows.size, dtype=bool)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        while c.shape[1] > 1:
+            r = c[:, -1] / c[:, 0]
+            ok &= np.abs(r) < 1.0
+            c = (c - r[:, None] * c[:, ::-1])[:, :-1]
+    stable[rows] = ok
+    return stable
 
 
 def _gain_limit(num, den, up: bool) -> float:
-    """Factor by which the loop gain can change (up or down) before instability (bisection)."""
-    lo, hi = 1.0, 1.0
-    for _ in range(40):
-        hi = hi * 2.0 if up else hi / 2.0
-        if not _stable(num, den, hi):
-            break
-    else:
+    """
+    Factor by which the loop gain can change (up or down) before instability.
+
+    The loop gain 1 is stable (the caller checked).  Factors 2, 4, ... 2^40 (or 1/2, 1/4, ...)
+    find the first unstable power of two; five refinements of 64 log-spaced factors each within
+    the bracket then find its first unstable factor to 2^(-30) of a power of two: the smallest
+    change that destabilises, also where stability returns at larger factors.
+    """
+    sign = 1.0 if up else -1.0
+    e = np.arange(1.0, 41.0)
+    unstable = ~_stable_gains(num, den, 2.0 ** (sign * e))
+    if not unstable.any():
         return math.inf if up else 0.0
-    for _ in range(30):
-        mid = math.sqrt(lo * hi)
-        if _stable(num, den, mid):
-            lo = mid
-        else:
-            hi = mid
-    return lo
+    i = int(np.argmax(unstable))
+    lo, hi = (e[i - 1] if i else 0.0), e[i]
+    for _ in range(5):
+        grid = lo + (hi - lo) * np.arange(1, 65) / 64.0
+        grid[-1] = hi  # unstable: the first unstable point exists
+        unstable = ~_stable_gains(num, den, 2.0 ** (sign * grid))
+        j = int(np.argmax(unstable))
+        lo, hi = (grid[j - 1] if j else lo), grid[j]
+    return float(2.0 ** (sign * lo))
 
 
 @dataclass
@@ -455,10 +490,16 @@ def nonlinear_tracking(
     (s - s_R or v_s - v_s,R).
     """
     from .closed_loop import simulate
+    from .scenario import DemandStep, Scenario
 
     p = setup.controller
     if kind == 'wsp':
-        tr = simulate(setup, cp, -demand, v0=20.0, duration=80.0)
+        # to a standstill held 1 s, at most 80 s (a stop of the shipped sets takes 20-26 s;
+        # nothing after it is in slide protection)
+        stop = Scenario(name='design_wsp', creep=cp, v0=20.0,
+                        demand=(DemandStep(t=0.0, torque=-demand),), standstill_hold=1.0,
+                        max_duration=80.0)
+        tr = simulate(setup, cp, -demand, v0=20.0, duration=80.0, scenario=stop)
         active = tr.mode == 'slide_protection'
         err = tr.s - tr.s_ref  # against the reference the loop used (fixed or adaptive)
         bands = {'': tr.v > v_split, 'low_speed': (tr.v > p.v_cutoff) & (tr.v <= v_split)}

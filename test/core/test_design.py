@@ -7,6 +7,8 @@ import pytest
 from sdbm_ros.core.config import config_path
 from sdbm_ros.core.creep import NAMED_SETS
 from sdbm_ros.core.design import (
+    _gain_limit,
+    _stable_gains,
     analyse_point,
     load_design_config,
     nonlinear_tracking,
@@ -48,6 +50,33 @@ def test_closed_loop_poles_agree_with_a_time_domain_simulation_of_the_linear_loo
     y = signal.lfilter([1.0], char, np.r_[1.0, np.zeros(3000)])
     rate = np.exp(np.log(np.abs(y[2000:2800]).max() / np.abs(y[1000:1800]).max()) / 1000)
     assert rate == pytest.approx(pr.max_pole_radius, abs=2e-3)
+
+
+def test_the_schur_cohn_verdict_equals_the_roots_on_random_polynomials():
+    rng = np.random.default_rng(21)
+    checked, verdicts = 0, []
+    for _ in range(400):
+        n = int(rng.integers(1, 9))
+        num, den = rng.normal(size=n), np.r_[1.0, rng.normal(scale=0.6, size=n)]
+        ks = np.exp(rng.uniform(-4.0, 4.0, size=8))
+        radius = np.array([np.max(np.abs(np.roots(np.polyadd(den, k * num)))) for k in ks])
+        clear = np.abs(radius - 1.0) > 1e-9  # not decided by round-off
+        got = _stable_gains(num, den, ks)
+        assert np.array_equal(got[clear], (radius < 1.0)[clear])
+        checked += int(clear.sum())
+        verdicts += list(got[clear])
+    assert checked > 3000 and 0.1 < np.mean(verdicts) < 0.9  # both verdicts, often
+
+
+def test_gain_limits_of_loops_with_known_margins():
+    # L = 0.5 k / (z - 0.5): the pole 0.5 (1 - k) leaves the circle at k = 3; down: none
+    assert _gain_limit([0.5], [1.0, -0.5], True) == pytest.approx(3.0, rel=1e-8)
+    assert _gain_limit([0.5], [1.0, -0.5], False) == 0.0
+    # an unstable plant, L = k / (z - 1.5): stable for 0.5 < k < 2.5
+    assert _gain_limit([1.0], [1.0, -1.5], True) == pytest.approx(2.5, rel=1e-8)
+    assert _gain_limit([1.0], [1.0, -1.5], False) == pytest.approx(0.5, rel=1e-8)
+    # a complex pair, den + k num = z^2 - z + 0.5 k: |poles|^2 = 0.5 k, stable up to k = 2
+    assert _gain_limit([0.5], [1.0, -1.0, 0.0], True) == pytest.approx(2.0, rel=1e-8)
 
 
 def test_design_stable_at_v_min_but_unstable_at_higher_speed_is_flagged():
