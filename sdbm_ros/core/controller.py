@@ -717,12 +717,18 @@ def check_offset(index: int, p: ControllerParams) -> float:
     return ((index - 1) * CHECK_STAGGER * p.check_time) % p.check_period
 
 
-def measurements_plausible(v: float, s: float, v_s: float, p: ControllerParams) -> bool:
+def measurement_bounds(p: ControllerParams) -> tuple[tuple[float, float], ...]:
     """
-    Finite and physically possible.
+    Return the plausible (lo, hi) of v, s and v_s: -0.5 <= v <= v_max, |v_s| <= 2 v_max.
 
-    -0.5 <= v <= v_max, |v_s| <= 2 v_max (s = v_s/v says nothing more).
+    s = v_s/v says nothing more (any finite s).  The controller node rejects samples outside
+    at its inputs (as junk), :func:`measurements_plausible` checks the same.
     """
+    return ((-0.5, p.v_max), (-math.inf, math.inf), (-2.0 * p.v_max, 2.0 * p.v_max))
+
+
+def measurements_plausible(v: float, s: float, v_s: float, p: ControllerParams) -> bool:
+    """Finite and physically possible (:func:`measurement_bounds`)."""
     return (
         math.isfinite(v)
         and math.isfinite(s)

@@ -428,7 +428,8 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ParamSpec(
             'v_max',
             150.0,
-            'measured speeds beyond this are implausible (fault)',
+            'measured speeds beyond this (creep velocities beyond twice it) are implausible: '
+            'rejected; none valid for stale_timeout is a fault',
             'm/s',
             1.0,
             1000.0,
@@ -436,7 +437,8 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
         ParamSpec(
             'demand_max',
             50000.0,
-            'demands beyond +-this are implausible (fault, fail-safe brake)',
+            'demands beyond +-this are implausible: rejected; none valid for demand_timeout '
+            'is a fault (fail-safe brake)',
             'N m',
             1.0,
             1e7,

@@ -27,14 +27,20 @@ import time
 
 from .base import PERIODIC_PUB_QOS, run, SdbmNode, STATE_QOS
 from .msgs import String, TwistStamped, Vector3Stamped, WrenchStamped
-from ..core.controller import check_offset, controller_step, ControllerState, MODES
+from ..core.controller import (
+    check_offset,
+    controller_step,
+    ControllerState,
+    measurement_bounds,
+    MODES,
+)
 from ..core.interface import pack_string, StampedCodec, VECTOR3, WRENCH
 from ..core.param_specs import controller_from
 
 #: the mode's number on ``controller/reference`` (docs/interface.md): its place in MODES from 1
 MODE_NO = {m: float(i + 1) for i, m in enumerate(MODES)}
 
-# slot bounds: only non-finite is rejected there; plausibility is the core's (a fault, not a drop)
+# the bounds of the wheel's inputs (speed, torques): only non-finite is rejected there
 BIG = 1e12
 
 
@@ -96,6 +102,7 @@ class ControllerNode(SdbmNode):
         self.state = ControllerState(
             check_clock=check_offset(index, self.cfg[0]), sdbm_index=index
         )
+        self._bound_inputs()
         self._last_mode = None
         self._mode_log: list[int] = []
         self.mode_changes = 0
@@ -109,6 +116,27 @@ class ControllerNode(SdbmNode):
             int(float(vals['stale_timeout']) * 1e9),
             int(float(vals['demand_timeout']) * 1e9),
         )
+
+    def _bound_inputs(self) -> None:
+        """
+        Reject what the core finds implausible at the inputs (v_max, demand_max), as non-finite.
+
+        A rejected sample never displaces an accepted one (issue #21): an absurd speed from a
+        second sender beside the plant changes nothing, as junk does; a measured speed that is
+        only ever absurd is a silent plant, ``fault`` after ``stale_timeout`` in wall time, and in
+        the lockstep a fault at its tick (its stamp came, without a good sample).  0.12.4 and
+        earlier took the absurd sample and faulted on it, where its stamp let the wall-time loop
+        compute it, which a sender off the plant's timer grid hit by chance.
+        """
+        p = self.cfg[0]
+        v, s, v_s = measurement_bounds(p)
+        self.slots['v'].bounds = (v,)
+        self.slots['creep'].bounds = (s, v_s)
+        self.slots['demand'].bounds = ((-p.demand_max, p.demand_max),)
+
+    def _post_set(self, params) -> None:
+        super()._post_set(params)
+        self._bound_inputs()
 
     # ------------------------------------------------------------- triggers
     def _on_demand(self, stamp: int) -> None:

@@ -117,7 +117,7 @@ def _future_stamps_and_a_clock_stepping_back(obs, inj, drv):
     assert max(rejected) <= 6, rejected  # the good samples were never counted as bad
 
 
-def _non_finite_and_absurd_inputs(obs, inj, drv):
+def _non_finite_and_absurd_inputs(obs, inj, drv, plant):
     """Check findings 3 and 4: NaN, -inf, -1e9 demands and v = -1e9 never reduce braking."""
     obs.wait_for(
         lambda: len(obs.array('/sdbm1', 'brake/torque_ref')) > 50,
@@ -153,24 +153,35 @@ def _non_finite_and_absurd_inputs(obs, inj, drv):
         obs.sync('/sdbm1')
         ref = obs.array('/sdbm1', 'brake/torque_ref')
         assert ref[ref[:, 0] < t0 + 100.0][-1, 1] == 2500.0  # leaving the fault
-    # an absurd measured speed is a fault (full brake), not "low speed" (protection off)
+    # an absurd measured speed beside the plant's valid stream is junk: rejected and counted (the
+    # test reads the log), never a mode change. 0.12.4 and earlier took it and faulted on it
+    # where its stamp let the wall-time loop compute it: by chance (the test failed 1 run in 3)
     n_modes = len(obs.modes['/sdbm1'])
-    for _ in range(20):
-        st = inj.now_ns()
-        inj.publish(
-            '/sdbm1/vehicle/velocity',
-            'geometry_msgs/msg/TwistStamped',
-            (-1e9, 0, 0, 0, 0, 0),
-            st,
-        )
-        inj.publish(
-            '/sdbm1/wheel/creep', 'geometry_msgs/msg/Vector3Stamped', (0.0, 0.0, 0.0), st
-        )
-        time.sleep(0.01)
+    _absurd_speeds(inj, 20)
     time.sleep(0.3)
     obs.sync('/sdbm1')
+    assert obs.modes['/sdbm1'][n_modes:] == [], obs.modes['/sdbm1'][n_modes:]
+    # a plant whose speed is only ever absurd (stopped, the absurd sender alone): a fault (full
+    # brake) after stale_timeout (0.5 s here), never "low speed" (protection off)
+    os.kill(plant.pid, signal.SIGSTOP)
+    try:
+        _absurd_speeds(inj, 100)
+    finally:
+        os.kill(plant.pid, signal.SIGCONT)
+    obs.sync('/sdbm1')  # the plant's samples again, and what the controller said before them
     modes = [m for _, m in obs.modes['/sdbm1'][n_modes:]]
-    assert 'fault' in modes and 'low_speed' not in modes
+    assert 'fault' in modes and 'low_speed' not in modes, modes
+
+
+def _absurd_speeds(inj, n):
+    """Send ``n`` pairs of v = -1e9 m/s and s = 0 on /sdbm1's measurements, 10 ms apart."""
+    for _ in range(n):
+        st = inj.now_ns()
+        inj.publish(
+            '/sdbm1/vehicle/velocity', 'geometry_msgs/msg/TwistStamped', (-1e9, 0, 0, 0, 0, 0), st
+        )
+        inj.publish('/sdbm1/wheel/creep', 'geometry_msgs/msg/Vector3Stamped', (0.0, 0.0, 0.0), st)
+        time.sleep(0.01)
 
 
 def test_future_stamps_a_clock_stepping_back_and_absurd_inputs_never_reduce_braking(
@@ -193,11 +204,13 @@ def test_future_stamps_a_clock_stepping_back_and_absurd_inputs_never_reduce_brak
     try:
         drv = DemandLoop(inj)
         _future_stamps_and_a_clock_stepping_back(obs, inj, drv)
-        _non_finite_and_absurd_inputs(obs, inj, drv)
+        _non_finite_and_absurd_inputs(obs, inj, drv, procs['plant'])
         drv.stop()
     finally:
         stop_nodes(procs)
         obs.close()
+    log = (tmp_path / 'nodes' / 'controller.log').read_text()
+    assert 'v: rejected a sample (implausible)' in log, log[-3000:]
 
 
 def test_controller_killed_mid_braking_leaves_the_brake_to_the_driver(tmp_path, domain_id):
@@ -454,7 +467,9 @@ def test_a_composed_node_still_hears_a_publisher_outside_its_process(tmp_path, d
     In a composed process the nodes feed each other without DDS (nodes/intra.py).
 
     A sender outside the process (a standard tool, or here a hostile one) must still reach them:
-    an absurd measured speed from outside sends the composed controller to fault.
+    the composed controller rejects and counts an absurd measured speed from outside (as junk
+    beside its plant's valid stream: no mode change; until 0.12.4 a fault, where the sample's
+    stamp let the loop compute it, by chance).
     """
     obs = Observer(['/sdbm1'], domain_id)
     inj = Injector(obs)
@@ -469,19 +484,16 @@ def test_a_composed_node_still_hears_a_publisher_outside_its_process(tmp_path, d
             lambda: len(obs.array('/sdbm1', 'brake/torque_ref')) > 50, 30, 'the graph to run'
         )
         n_modes = len(obs.modes['/sdbm1'])
+        log_file = tmp_path / 'launch' / 'sdbm1_sdbm_graph.log'
         end = time.time() + 8.0
-        while time.time() < end and 'fault' not in [m for _, m in obs.modes['/sdbm1'][n_modes:]]:
-            st = inj.now_ns()
-            inj.publish(
-                '/sdbm1/vehicle/velocity', 'geometry_msgs/msg/TwistStamped',
-                (-1e9, 0, 0, 0, 0, 0), st,
-            )
-            inj.publish(
-                '/sdbm1/wheel/creep', 'geometry_msgs/msg/Vector3Stamped', (0.0, 0.0, 0.0), st
-            )
-            time.sleep(0.01)
-        assert 'fault' in [m for _, m in obs.modes['/sdbm1'][n_modes:]]
-        log = (tmp_path / 'launch' / 'sdbm1_sdbm_graph.log').read_text()
+        while time.time() < end and 'v: rejected a sample (implausible)' not in (
+            log_file.read_text()
+        ):
+            _absurd_speeds(inj, 10)
+        obs.sync('/sdbm1')
+        assert obs.modes['/sdbm1'][n_modes:] == [], obs.modes['/sdbm1'][n_modes:]
+        log = log_file.read_text()
+        assert 'v: rejected a sample (implausible)' in log, log[-2000:]
         assert '/sdbm1/vehicle/velocity: a publisher outside this process' in log, log[-2000:]
     finally:
         p.send_signal(signal.SIGINT)
