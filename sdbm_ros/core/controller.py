@@ -644,10 +644,13 @@ APPLY_BELOW_V = SOFT_RETURN_V
 #: 100 km/h and a large share of the speed near the cut-off: 0.2 m/s behind the train there
 #: moved the hand-over to the full demand to 3.7 km/h, and every wheel locked at 3.0-3.3 km/h
 #: (measured on two rails of ``bench/rail_grid.py``: mu0 = 0.05, A = 0.7, B = 0.15 from
-#: 160 km/h, 20 per mille; mu0 = 0.12, A = 0.3, B = 0.8 from 40 km/h, -20 per mille); this
-#: package's numbers
+#: 160 km/h, 20 per mille; mu0 = 0.12, A = 0.3, B = 0.8 from 40 km/h, -20 per mille).
+#: FINAL_CHECK_GAP 4 s (0.13.0, was 1 s): a wheel that checked in the last 4 s has seen an
+#: estimate the last check corrected (each check costs its wheel half a second of braking; on
+#: fig6 with 0.02 rad/s of encoder noise SDBM 2's last check came 3.7 s after its first, and
+#: the mean of 8 noise seeds went 10.2 % -> 9.8 % over the ideal stop); this package's numbers
 FINAL_CHECK_SHARE = 2.0
-FINAL_CHECK_GAP = 1.0
+FINAL_CHECK_GAP = 4.0
 
 #: the SDBMs of a vehicle release for their checks this many check times apart
 CHECK_STAGGER = 1.5

@@ -26,10 +26,11 @@ do:
 * a wheel that has been *free* for ``free_time`` (its brake and drive torque both below
   ``free_torque``: the creep force is then zero, so the wheel rolls at the vehicle's speed)
   and has *settled* for as long (its speed's rate, from the difference of two low-passes of
-  it, 10 ms and 40 ms, lies between the prediction's 40 ms low-passed rate minus
-  ``free_rate`` and plus ``free_rise`` [m/s^2], when braking; mirrored when driving: a wheel
-  that rolls with a decelerating train cannot gain on it, so one the rail still pushes up
-  slides) pulls the estimate towards itself from both sides at
+  it, 10 ms and 40 ms, or of two at twice those (:data:`SETTLE_FILTERS`), lies between the
+  prediction's 40 ms low-passed rate minus ``free_rate`` and plus ``free_rise`` [m/s^2], when
+  braking; mirrored when driving: a wheel that rolls with a decelerating train cannot gain
+  on it, so one the rail still pushes up slides) pulls the estimate towards itself from both
+  sides at
   ``free_gain`` [1/s].  A released wheel on a rail whose friction falls steeply with creep
   velocity (Polach's B = 1.2) takes seconds to roll up from a deep slide: counted free before
   it settles, it pulled the estimate down with it (measured: 17 m/s of error from 160 km/h).
@@ -173,6 +174,8 @@ class Estimate:
     #: times its rate (the free wheel's settling)
     w_fast: tuple[float, ...] = ()
     w_slow: tuple[float, ...] = ()
+    w_fast2: tuple[float, ...] = ()  # the second pair of SETTLE_FILTERS
+    w_slow2: tuple[float, ...] = ()
     #: how long each free wheel's rate has been within the settling window [s], and the
     #: prediction's rate low-passed at 40 ms [m/s^2]
     settled: tuple[float, ...] = ()
@@ -181,6 +184,33 @@ class Estimate:
     #: correction came [s]
     learned: int = 0
     ep_last: float = 0.0
+
+
+#: the settle test's two pairs of low-passes of each wheel's speed [s]: a wheel has settled
+#: while the rate of either pair, (fast - slow) / (slow - fast), lies in the window.  Encoder
+#: noise of 0.02 rad/s (white, at 200 Hz) gives the 10/40 ms pair's rate a standard deviation
+#: of 0.13 m/s^2 against the window's +0.1 m/s^2: a wheel rolling at a constant speed was
+#: settled for 10 samples on end in 13 % of its samples (the 20/80 ms pair: 0.04 m/s^2, 95 %),
+#: so with noise the checks' wheels corrected almost nothing: on fig6 at 0.02 rad/s the
+#: estimate stayed 0.085 m/s above the train from the traction phase to the cut-off, every
+#: check cost its half second for nothing, and the wheels held the measured reference at half
+#: the true creepage below 3 m/s (8 noise seeds: 11.1 % over the ideal stop).  The pair at
+#: twice the time constants has a third of the noise and settles a few samples later; alone
+#: it took the release's pull from the wheels at 160 km/h, which roll up slowly
+#: (track_long_low_adhesion: the estimate 0.5 m/s above the train between checks, 0.22 with
+#: both); this package's numbers
+SETTLE_FILTERS = ((0.01, 0.04), (0.02, 0.08))
+
+#: the slower pair counts only while the prediction says the train slows by at least
+#: SLOW_DECEL_MIN [m/s^2] (5 times that pair's noise) and the wheel slows by at least
+#: SLOW_RATE_SHARE of the prediction's rate (braking; mirrored when driving): a released wheel
+#: that slides is pushed up by the rail (its speed rises, or stays), one that rolls with a
+#: braking train slows with it.  Without them the pair took released wheels sliding deep on
+#: mu0 0.03, A 0.1, B 1.2 (sliding friction 0.003) from 160 km/h for rolling ones, at all three
+#: gradients of the rail grid: the estimate 37-111 m/s off, every wheel locked; with them
+#: those stops are 0.12.4's (0.938, 0.965); this package's numbers
+SLOW_DECEL_MIN = 0.2
+SLOW_RATE_SHARE = 0.5
 
 
 def estimator_step(
@@ -226,12 +256,16 @@ def estimator_step(
     )
     settled = (0.0,) * len(ws)
     a_f = math.nan
-    if prev is not None and len(prev.w_fast) == len(ws):
-        af, asl = min(dt / 0.01, 1.0), min(dt / 0.04, 1.0)
+    (tf, ts), (tf2, ts2) = SETTLE_FILTERS
+    if prev is not None and len(prev.w_fast) == len(ws) and len(prev.w_fast2) == len(ws):
+        af, asl = min(dt / tf, 1.0), min(dt / ts, 1.0)
         w_fast = tuple(f + af * (w - f) for f, w in zip(prev.w_fast, ws))
         w_slow = tuple(f + asl * (w - f) for f, w in zip(prev.w_slow, ws))
+        af, asl = min(dt / tf2, 1.0), min(dt / ts2, 1.0)
+        w_fast2 = tuple(f + af * (w - f) for f, w in zip(prev.w_fast2, ws))
+        w_slow2 = tuple(f + asl * (w - f) for f, w in zip(prev.w_slow2, ws))
     else:
-        w_fast = w_slow = tuple(ws)
+        w_fast = w_slow = w_fast2 = w_slow2 = tuple(ws)
     if torques is not None:
         free = tuple(
             f + dt if (td < p.free_torque and tb < p.free_torque) else 0.0
@@ -300,12 +334,17 @@ def estimator_step(
         # and it pulls only once it has been free and within that window for free_time on end
         # (a wheel's rate passes through the window when its brake comes back on)
         sign = 1.0 if demand <= 0.0 else -1.0
+        g, g2 = ts - tf, ts2 - tf2
         settled = tuple(
             st + dt if (
                 f > 0.0
-                and -0.03 * p.free_rate < sign * ((wf - wsl) - 0.03 * a_f) < 0.03 * p.free_rise
+                and (-g * p.free_rate < sign * ((wf - wsl) - g * a_f) < g * p.free_rise
+                     or (-g2 * p.free_rate < sign * ((wf2 - wsl2) - g2 * a_f) < g2 * p.free_rise
+                         and sign * a_f < -SLOW_DECEL_MIN
+                         and sign * (wf2 - wsl2) < SLOW_RATE_SHARE * sign * a_f * g2))
             ) else 0.0
-            for st, f, wf, wsl in zip(settled_prev, free, w_fast, w_slow)
+            for st, f, wf, wsl, wf2, wsl2 in zip(settled_prev, free, w_fast, w_slow, w_fast2,
+                                                 w_slow2)
         )
         rolling = [
             w for w, f, st in zip(ws, free, settled) if f >= p.free_time and st >= p.free_time
@@ -359,5 +398,6 @@ def estimator_step(
         v_ref=v, v_s=v_s, s=tuple(x / nu for x in v_s),  # eq. (4), regularised
         bias=bias, since=since, alone=alone, episode=episode, free=free,
         ep_corr=ep_corr, ep_free=ep_free, ep_done=ep_done, w_fast=w_fast, w_slow=w_slow,
+        w_fast2=w_fast2, w_slow2=w_slow2,
         settled=settled, a_f=a_f, learned=learned, ep_last=ep_last,
     )

@@ -427,20 +427,24 @@ def test_a_last_check_comes_as_the_speed_falls_towards_the_cut_off():
     from sdbm_ros.core.controller import FIRST_CHECK_S
 
     v_final = FINAL_CHECK_SHARE * CP.v_cutoff
-    t_cross = (4.0 - v_final) / 0.5  # 4.67 s: SDBM 1's first check (FIRST_CHECK_S) long past
-    starts = _release_starts(1, 4.0)
+    t_cross = (5.0 - v_final) / 0.5  # 6.67 s: SDBM 1's first check (FIRST_CHECK_S) long past
+    starts = _release_starts(1, 5.0, seconds=8.0)
     assert len(starts) == 2 and abs(starts[0] - FIRST_CHECK_S) <= 2 * CP.Ts, starts
     assert t_cross - (starts[0] + 0.45) > FINAL_CHECK_GAP  # the premise
     assert abs(starts[1] - t_cross) <= 2 * CP.Ts, starts
-    # SDBM 2: its turn, a stagger later (its clock's own turn would have come at 4.875 s)
-    t2 = (3.0 - v_final) / 0.5
-    starts = _release_starts(2, 3.0)
+    # SDBM 2, its clock 0.675 s + 4 s at the crossing: its turn, a stagger later (its clock's
+    # own turn would have come at 4.875 s)
+    t2 = (3.67 - v_final) / 0.5
+    starts = _release_starts(2, 3.67)
     assert starts and abs(starts[0] - (t2 + CHECK_STAGGER * 0.45)) <= 2 * CP.Ts, starts
-    # SDBM 3 checked at 4.2 s on its clock: none again at the crossing, 0.47 s later
-    starts = _release_starts(3, 4.0)
-    assert starts[0] == pytest.approx(6.0 - 0.45 - 2 * CHECK_STAGGER * 0.45, abs=2 * CP.Ts)
-    assert t_cross - (starts[0] + 0.45) < FINAL_CHECK_GAP  # the premise
-    assert len(starts) == 1, starts
+    # SDBM 3's clock released it at 4.2 s: no check again at the crossing 0.47 s after that
+    # (nor, with the gap of 4 s, 2.47 s after)
+    for v0, gap in ((4.0, 0.47), (5.0, 2.47)):
+        starts = _release_starts(3, v0, seconds=9.0)  # its turn: a stagger past the crossing
+        assert starts[0] == pytest.approx(6.0 - 0.45 - 2 * CHECK_STAGGER * 0.45, abs=2 * CP.Ts)
+        t_c = (v0 - v_final) / 0.5
+        assert t_c - starts[0] == pytest.approx(gap, abs=0.02)  # the premise
+        assert len(starts) == 1, starts
     # without the estimator's checks (check_period 0) nothing changes
     out, _ = controller_step(ControllerState(), -4000.0, v_final - 0.01, 0.35, 0.35, CP)
     assert out.mode != 'speed_check'

@@ -202,6 +202,64 @@ def _episode_after_a_short_quiet_spell(learned: int = 0):
                     400)[-1].bias
 
 
+def _ahead_with_a_noisy_free_wheel(steps=60):
+    """As above for 0.3 s (a check's free part); the free wheel's encoder noisy (0.02 rad/s)."""
+    import numpy as np
+
+    noise = np.random.default_rng(7).normal(scale=0.02 * VP.R, size=steps + 1)
+    return _ahead_then(
+        lambda k, vt: (vt + noise[k], vt - 0.5, vt - 0.5, vt - 0.5),
+        lambda k: ((0.0, 0.0),) + ((0.0, 2000.0),) * 3, 20.0, _decel(6000.0), steps,
+    )
+
+
+def test_a_free_wheel_with_encoder_noise_still_corrects_the_estimate():
+    """0.13.0: the settle test's second, slower pair of low-passes (SETTLE_FILTERS)."""
+    out, v_end = _ahead_with_a_noisy_free_wheel()
+    assert abs(out[-1].v_ref - v_end) < 0.05, (out[-1].v_ref, v_end)
+
+
+def test_with_the_fast_filters_alone_the_noisy_wheel_would_not_have_settled(monkeypatch):
+    """The premise: through the 10/40 ms pair alone the noisy wheel corrects little (0.12.4)."""
+    import sdbm_ros.core.estimator as est
+
+    monkeypatch.setattr(est, 'SETTLE_FILTERS', (est.SETTLE_FILTERS[0],) * 2)
+    out, v_end = _ahead_with_a_noisy_free_wheel()
+    assert out[-1].v_ref - v_end > 0.3, (out[-1].v_ref, v_end)
+
+
+def _right_beside_a_noisy_free_wheel_sliding_deep():
+    """
+    Step an estimate that is right while the train barely slows (0.04 m/s^2 by the torques).
+
+    Wheel 1 is free (released), sliding 3 m/s below the train at a constant speed, its encoder
+    noisy; the others brake with 200 N m.  Returns the estimate's error after 0.3 s [m/s].
+    """
+    import numpy as np
+
+    noise = np.random.default_rng(7).normal(scale=0.02 * VP.R, size=61)
+    a = _decel(600.0)
+    ws0 = (17.0, 19.5, 19.5, 19.5)
+    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0)
+    out = _stepped(first, ws0, lambda k, vt: (17.0 + noise[k], vt - 0.5, vt - 0.5, vt - 0.5),
+                   lambda k: ((0.0, 0.0),) + ((0.0, 200.0),) * 3, lambda k: 20.0 - a * k * DT, 60)
+    return out[-1].v_ref - (20.0 - a * 59 * DT)
+
+
+def test_the_slower_filters_never_take_a_wheel_that_slides_for_a_rolling_one():
+    """0.13.0: SLOW_DECEL_MIN and SLOW_RATE_SHARE (a sliding free wheel does not slow)."""
+    assert abs(_right_beside_a_noisy_free_wheel_sliding_deep()) < 0.05
+
+
+def test_without_their_guard_the_slower_filters_would_have_pulled_it_down(monkeypatch):
+    """The premise: unguarded, the slower pair's test passes the sliding wheel (0.13.0 draft)."""
+    import sdbm_ros.core.estimator as est
+
+    monkeypatch.setattr(est, 'SLOW_DECEL_MIN', -1e9)
+    monkeypatch.setattr(est, 'SLOW_RATE_SHARE', -1e9)
+    assert _right_beside_a_noisy_free_wheel_sliding_deep() < -2.0
+
+
 def test_one_episode_moves_the_learned_offset_by_at_most_a_step():
     """The first episode by at most a gradient's worth, every later one by at most a step."""
     from sdbm_ros.core.estimator import BIAS_STEP_MAX, FIRST_STEP_MAX
