@@ -188,5 +188,9 @@ def test_a_report_on_diagnostics_is_acknowledged_within_a_fraction_of_a_second(
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
-        reader.terminate()
+        # the reader is a bare rclpy script, not a package node with its shutdown watchdog: on
+        # SIGTERM its middleware clean-up hung past 10 s once in CI (2026-12-22, every assertion
+        # above passed), as the package's nodes' clean-up can (test_failsafe's watchdog test);
+        # its shutdown is not this test's claim, so it is killed
+        reader.kill()
         reader.wait(timeout=10)
