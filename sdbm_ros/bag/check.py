@@ -738,6 +738,8 @@ def _timing(run: SdbmRun) -> dict | None:
         'on_time': float(last.get('on_time', 1.0)),
         'loop_latency_p50_us': float(np.median(lat50)) if lat50 else None,
         'loop_latency_p99_us': float(max(lat99)) if lat99 else None,
+        # the plant process's scheduler (nodes/realtime.py); None in a bag older than 0.14.0
+        'scheduling': last.get('scheduling') if isinstance(last.get('scheduling'), str) else None,
         'note': 'plant ticks of the closed loop (late: > half a period past schedule); '
         'latency: plant sample '
         'to both torques answering it, back at the plant (wall time only; windows of 1 s)',

@@ -51,6 +51,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from . import realtime
 from .intra import BUS
 from .middleware import use_package_dds_profile
 from ..core.errors import ConfigError, SdbmError
@@ -634,6 +635,7 @@ class SdbmNode(Node):
             vals[f'{name}.age_ms'] = float('nan') if age is None else age / 1e6
             vals[f'{name}.rejected'] = slot.n_rejected
         vals.update(self.diagnostic_values())
+        vals['scheduling'] = realtime.STATE
         if self.watchdog_stalls:
             vals['watchdog_stalls'] = self.watchdog_stalls
         if self._final:
@@ -679,6 +681,10 @@ def node_help(prog: str) -> str:
             '(docs/interface.md#qos);',
             '--no-intra-process sends them through DDS only, as between processes.',
         ]
+    lines.append(
+        f'Environment: {realtime.ENV}=N (1-99) puts the process on SCHED_FIFO at priority N, '
+        'for wall time (docs/interface.md#timing).'
+    )
     lines.append('Parameters (docs/parameters.md; `sdbm param describe` on a running node):')
     for key in keys:
         for sp in NODE_PARAMS.get(key, []):
@@ -733,6 +739,11 @@ def run(
     ):  # before rclpy: a node executable answers --help without starting
         print(node_help(argv[0]))
         return 0
+    try:
+        rt_priority = realtime.requested()  # wall time's real-time priority (nodes/realtime.py)
+    except ConfigError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
     use_package_dds_profile()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stopping = []
@@ -781,6 +792,8 @@ def run(
     # a node that needs no low latency (the recorder) lets the executor batch its takes
     ex = LeanExecutor(nodes, batch_period=min(getattr(n, 'BATCH_PERIOD', 0.0) for n in nodes))
     rc = 0
+    # every thread of the process, the middleware's too, once they all exist
+    realtime.enter(rt_priority)
     try:
         ex.spin_until(lambda: bool(stopping))
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
@@ -792,6 +805,7 @@ def run(
             traceback.print_exc()
             rc = 1
     finally:
+        realtime.leave()  # the shutdown (a bag to close) runs on the default scheduler
         if stopping:
             # the final counts, while the context is up (a signal only set a flag): every
             # node's report first, then one wait for their delivery, FINAL_ACK_S in all (a

@@ -726,9 +726,10 @@ def cmd_check(args) -> int:
                     else f', loop latency p50 {tm["loop_latency_p50_us"]:.0f} us, p99 '
                     f'{tm["loop_latency_p99_us"]:.0f} us'
                 )
+                sched = f'; scheduler {tm["scheduling"]}' if tm.get('scheduling') else ''
                 print(
                     f'  plant ticks: {tm["ticks"]}, late {tm["late_ticks"]}, missed '
-                    f'{tm["missed_ticks"]}{lat}'
+                    f'{tm["missed_ticks"]}{lat}{sched}'
                 )
             for node, eps in (r.get('faults') or {}).items():
                 for e in eps[:5]:

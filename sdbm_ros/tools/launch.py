@@ -33,6 +33,7 @@ from ..core.errors import ConfigError
 from ..core.param_specs import check_node_configs, read_params_files
 from ..core.scenario import load_scenario, node_overrides, ros_params_sections
 from ..core.schedule import SHUTDOWN_GRACE_S
+from ..nodes import realtime
 from ..nodes.middleware import use_package_dds_profile
 
 NODES = ('plant', 'brake', 'drive', 'controller', 'driver')
@@ -104,6 +105,16 @@ def add_parser(sub) -> None:
         action='store_false',
         help='run against the wall clock (timing studies, hardware in the loop): a loaded '
         'machine makes nodes miss ticks',
+    )
+    p.add_argument(
+        '--rt-priority',
+        type=int,
+        default=None,
+        metavar='N',
+        help='with --wall-time: the SCHED_FIFO priority of every node process (1-99, 0: the '
+        f'default scheduler; default {realtime.DEFAULT_PRIORITY}, or SDBM_RT_PRIORITY if set): '
+        "other programs on the machine then cannot delay the plant's ticks; where the system "
+        'refuses it the run goes on without (nodes/realtime.py)',
     )
     p.add_argument(
         '--bag-time',
@@ -257,20 +268,21 @@ def wall_time_load_warning(args, cores: int) -> str | None:
     """
     Return the warning for a wall-time run this machine cannot keep at its rate (None: it can).
 
-    Measured here at 200 Hz (make bench, bench/cpu_profile.py): 0.75 cores per SDBM as five
-    processes, 0.25 composed, about 0.27 per SDBM for a recorder process; the composed whole
-    vehicle (2026-12-21, fig6, 4 SDBMs, CPU time of the launch over its wall time): 0.62 cores,
-    0.68 with its in-process recorder, so 0.15 and 0.02 per SDBM; at the shipped 200 Hz (the
-    cost is linear in the rate: a --params file may change it, the nodes' own figures say).
+    Measured here at 200 Hz (2026-12-25, fig6, each process's CPU time over 10 s of the run):
+    0.48 cores per SDBM as five processes, 0.21-0.23 composed, 0.10-0.11 per SDBM for a
+    recorder process (0.30 for four); the composed whole vehicle with its in-process recorder
+    0.44 (0.11 per SDBM); at the shipped 200 Hz (the cost is linear in the rate: a --params
+    file may change it, the nodes' own figures say). The figures of 2026-12-17 to 12-21
+    (0.75, 0.25, 0.27, 0.17) were before the lean executor's later savings.
     A vehicle in one process runs every node on one Python thread: more than 0.75 of a core
     there misses ticks (measured: 8 SDBMs, 47 % of the ticks on time).
     """
     if args.sim_time:
         return None
     vehicle = bool(getattr(args, 'vehicle', False) and args.composed)
-    per_sdbm = 0.15 if vehicle else 0.25 if args.composed else 0.75
+    per_sdbm = 0.11 if vehicle else 0.25 if args.composed else 0.5
     if args.record:
-        per_sdbm += 0.02 if in_process_recording(args) else 0.27
+        per_sdbm += 0.01 if in_process_recording(args) else 0.1
     need = args.sdbms * per_sdbm
     if vehicle and (not args.record or in_process_recording(args)) and need > 0.75:
         return (
@@ -351,6 +363,58 @@ def _check_args(args) -> None:
             raise ConfigError(f'--record {bag}: exists and is not empty; give a new bag directory')
 
 
+def _rt_priority(args, env: dict, overloaded: bool = False) -> str | None:
+    """
+    Set the nodes' real-time priority in ``env`` (wall time only); return a note for the user.
+
+    Simulated time drops it: a lockstep run at full speed would take both cores from
+    everything else on the machine (nodes/realtime.py). So does the default for a wall-time run
+    that needs more CPU than this machine has (``overloaded``: :func:`wall_time_load_warning`):
+    its real-time threads would leave the rest of the machine, the launcher too, the kernel's
+    5 % (measured here: two SCHED_FIFO busy loops left a normal task 7 % of a core); an
+    explicit ``--rt-priority`` is the user's, and is warned of.
+    """
+    if args.rt_priority is not None and not 0 <= args.rt_priority <= 99:
+        raise ConfigError(f'--rt-priority must be between 0 and 99, got {args.rt_priority}')
+    if args.sim_time:
+        if args.rt_priority:
+            raise ConfigError(
+                '--rt-priority goes with --wall-time (simulated time computes every tick '
+                'whatever the load)'
+            )
+        env.pop(realtime.ENV, None)
+        return None
+    if args.rt_priority is not None:
+        prio = args.rt_priority
+    else:
+        try:
+            prio = realtime.requested(env) if env.get(realtime.ENV, '').strip() else None
+        except ConfigError as exc:
+            raise ConfigError(f'{exc}; or give --rt-priority') from None
+        if prio is None and overloaded:
+            env.pop(realtime.ENV, None)
+            return (
+                'sdbm launch: the nodes run on the default scheduler (no real-time priority): '
+                'this run needs more CPU than the machine has, and real-time threads would '
+                'starve everything else on it'
+            )
+        prio = realtime.DEFAULT_PRIORITY if prio is None else prio
+    env[realtime.ENV] = str(prio)
+    why = realtime.refusal(prio) if prio else None
+    if why is None:
+        if prio and overloaded:
+            return (
+                f'sdbm launch: warning: real-time priority {prio} on a run that needs more CPU '
+                'than the machine has: other programs (this launcher too) get about 5 % of it'
+            )
+        return None
+    return (
+        f'sdbm launch: real-time priority {prio} refused ({why}): the nodes run on the default '
+        "scheduler, and the plant's ticks can come late while other programs run (allow "
+        'SCHED_FIFO with `ulimit -r` / an rtprio limit, or give --rt-priority 0 to silence this)'
+    )
+
+
 def cmd_launch(args) -> int:
     _check_args(args)
     run_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix='sdbm_launch_'))
@@ -364,6 +428,9 @@ def cmd_launch(args) -> int:
     keys = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR', 'ROS_DOMAIN_ID')
     os.environ.update({k: env[k] for k in keys})
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    rt_note = _rt_priority(args, env, overloaded=bool(warning))
+    if rt_note:
+        print(rt_note, file=sys.stderr)
     if env.pop('SDBM_DOMAIN_CHOSEN', None):
         say(
             f'ROS_DOMAIN_ID was not set: this run uses {env["ROS_DOMAIN_ID"]} '

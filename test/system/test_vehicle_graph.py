@@ -330,6 +330,12 @@ def test_a_hung_estimator_leaves_every_controller_braking_with_the_full_demand(
         )
         est = [k for k, cmd in _children(p.pid) if 'sdbm_ros.nodes estimator' in cmd]
         assert len(est) == 1
+        # wall time: every thread of a node process, the middleware's too, on SCHED_FIFO 20
+        # (nodes/realtime.py; this machine's tests run as root, so it is granted)
+        tids = [int(t) for t in os.listdir(f'/proc/{est[0]}/task')]
+        assert len(tids) > 3  # the Python thread and Fast DDS's
+        assert {(os.sched_getscheduler(t), os.sched_getparam(t).sched_priority)
+                for t in tids} == {(os.SCHED_FIFO, 20)}
         # its parameters are tunable while it runs, and refused out of range
         env = env_for(domain_id, tmp_path)
         sdbm = str(BIN / 'sdbm')
