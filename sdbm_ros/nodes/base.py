@@ -790,10 +790,12 @@ def run(
     if BUS.enabled:
         BUS.connect()  # inputs no node of this process publishes come from DDS
     # a node that needs no low latency (the recorder) lets the executor batch its takes
-    ex = LeanExecutor(nodes, batch_period=min(getattr(n, 'BATCH_PERIOD', 0.0) for n in nodes))
+    batch = min(getattr(n, 'BATCH_PERIOD', 0.0) for n in nodes)
+    ex = LeanExecutor(nodes, batch_period=batch)
     rc = 0
-    # every thread of the process, the middleware's too, once they all exist
-    realtime.enter(rt_priority)
+    # every thread of the process, the middleware's too, once they all exist; a process whose
+    # nodes need no low latency (the recorder) one priority below, so a plant's tick preempts it
+    realtime.enter(max(1, rt_priority - 1) if batch and rt_priority else rt_priority)
     try:
         ex.spin_until(lambda: bool(stopping))
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):

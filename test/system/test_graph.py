@@ -159,6 +159,55 @@ def test_a_composed_wall_time_run_with_nobody_listening_starts_and_finishes(
     assert re.search(r'/sdbm1: finished, scenario t = \d', out), out[-2000:]
 
 
+def _policies(pid: int) -> set:
+    out = set()
+    for t in os.listdir(f'/proc/{pid}/task'):
+        try:
+            out.add((os.sched_getscheduler(int(t)), os.sched_getparam(int(t)).sched_priority))
+        except ProcessLookupError:
+            pass
+    return out
+
+
+@pytest.mark.walltime
+def test_a_wall_time_launch_runs_its_nodes_on_the_real_time_scheduler(tmp_path, domain_id,
+                                                                      sdbm_cmd):
+    """
+    Issue #19 point 3: the graph on SCHED_FIFO 20, the recorder one below; the bag says so.
+
+    A tick whose thread woke while both cores ran other programs waited for a time slice
+    (2.5-4.7 ms): 4 of 5 recorded fig7 runs with `sdbm param` and `bag info` calls alongside
+    failed the check's 99.9 %. This machine's tests run as root, so the priority is granted.
+    """
+    sc = tmp_path / 'short.yaml'
+    sc.write_text(SHORT_GOOD.replace('v: 3.0', 'v: 1.0'))
+    bag = tmp_path / 'bag'
+    p = launch(['--composed', '--wall-time', '--scenario', str(sc), '--record', str(bag),
+                '--duration', '45'], domain_id, tmp_path, start_delay=0.0)
+    try:
+        seen = {}
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and len(seen) < 2 and p.poll() is None:
+            for pid, cmd in _children(p.pid):
+                for name in ('sdbm_graph', 'recorder'):
+                    if f'sdbm_ros.nodes {name}' in cmd and name not in seen:
+                        pol = _policies(pid)  # set once its nodes exist: every thread
+                        if pol and all(x[0] == os.SCHED_FIFO for x in pol):
+                            seen[name] = pol
+            time.sleep(0.2)
+        out, _ = p.communicate(timeout=90)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, out[-2000:]
+    assert seen == {'sdbm_graph': {(os.SCHED_FIFO, 20)}, 'recorder': {(os.SCHED_FIFO, 19)}}, (
+        seen, out[-2000:])
+    assert 'real-time priority' not in out  # granted: nothing to say
+    r = subprocess.run([sdbm_cmd, 'bag', 'check', str(bag)], env=env_for(domain_id, tmp_path),
+                       capture_output=True, text=True, timeout=120)
+    assert 'scheduler SCHED_FIFO 20' in r.stdout, r.stdout
+
+
 def test_a_launch_without_a_domain_gets_one_of_its_own_and_says_which(tmp_path):
     """Two users on one host never share the default domain 0 by accident."""
     sc = tmp_path / 'short_good.yaml'
