@@ -37,6 +37,7 @@ bench: $(STAMP)
 	$(VENV)/bin/pip install --disable-pip-version-check -q -e '.[ros,test,sweep,bench]'
 	$(VENV)/bin/python bench/run_all.py
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 10 ))} $(VENV)/bin/python bench/graph.py --out out/bench
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 13 ))} $(VENV)/bin/python bench/issue19.py --out out/bench
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 11 ))} $(VENV)/bin/python bench/cpu_profile.py --out out/bench
 	SDBM_BENCH_DOMAIN=$${ROS_DOMAIN_ID:-$$(( $$$$ % 90 + 12 ))} $(VENV)/bin/python bench/dead_peer.py --out out/bench
 

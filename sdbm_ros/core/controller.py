@@ -732,12 +732,14 @@ def measurement_bounds(p: ControllerParams) -> tuple[tuple[float, float], ...]:
 
 def measurements_plausible(v: float, s: float, v_s: float, p: ControllerParams) -> bool:
     """Finite and physically possible (:func:`measurement_bounds`)."""
+    (v_lo, v_hi), (s_lo, s_hi), (vs_lo, vs_hi) = measurement_bounds(p)
     return (
         math.isfinite(v)
         and math.isfinite(s)
         and math.isfinite(v_s)
-        and -0.5 <= v <= p.v_max
-        and abs(v_s) <= 2.0 * p.v_max
+        and v_lo <= v <= v_hi
+        and s_lo <= s <= s_hi
+        and vs_lo <= v_s <= vs_hi
     )
 
 

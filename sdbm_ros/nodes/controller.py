@@ -49,13 +49,13 @@ class ControllerNode(SdbmNode):
 
     def __init__(self, **kw):
         super().__init__('controller', **kw)
-        dmax = self.cfg[0].demand_max
+        # every input's bounds: _bound_inputs, from the core's (demand_max, v_max)
         self.add_input(
             'demand',
             WrenchStamped,
             'driver/torque_demand',
             ('wrench.torque.y',),
-            [(-dmax, dmax)],
+            [(-BIG, BIG)],
             self._on_demand,
         )
         # the paper's loop reads the true speed and creep; a WSP on a vehicle, the estimator's
