@@ -746,6 +746,17 @@ def cmd_check(args) -> int:
                     f'  [{"PASS" if v["passed"] else "FAIL"}] {v["criterion"]}: {val} {v["unit"]} '
                     f'(limit {v["limit"]})'
                 )
+                sched = (r.get('timing') or {}).get('scheduling')
+                if (v['criterion'] == 'plant ticks on time' and not v['passed'] and sched
+                        and not sched.startswith('SCHED_FIFO')):
+                    # say why a healthy loop may have missed its ticks (issue #19 point 3)
+                    why = sched[len('default'):].strip()
+                    print(
+                        '         the plant ran on the default scheduler'
+                        + (f' {why}' if why else '')
+                        + ': other programs could delay its ticks (wall time on SCHED_FIFO: '
+                        'sdbm launch --wall-time, docs/interface.md#timing)'
+                    )
         if veh:
             _print_vehicle(veh)
         failed = [

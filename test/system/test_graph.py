@@ -203,9 +203,30 @@ def test_a_wall_time_launch_runs_its_nodes_on_the_real_time_scheduler(tmp_path, 
     assert seen == {'sdbm_graph': {(os.SCHED_FIFO, 20)}, 'recorder': {(os.SCHED_FIFO, 19)}}, (
         seen, out[-2000:])
     assert 'real-time priority' not in out  # granted: nothing to say
-    r = subprocess.run([sdbm_cmd, 'bag', 'check', str(bag)], env=env_for(domain_id, tmp_path),
+    env = env_for(domain_id, tmp_path)
+    crit = tmp_path / 'strict.yaml'
+    crit.write_text('min_on_time: 1.5\n')  # a rate criterion that fails: what does it say
+    r = subprocess.run([sdbm_cmd, 'bag', 'check', str(bag), '--criteria', str(crit)], env=env,
                        capture_output=True, text=True, timeout=120)
     assert 'scheduler SCHED_FIFO 20' in r.stdout, r.stdout
+    assert '[FAIL] plant ticks on time' in r.stdout and 'default scheduler' not in r.stdout
+    # refused (the right to real-time priority taken away): said once, the run goes on, the bag
+    # and the check say so
+    bag2 = tmp_path / 'bag2'
+    p2 = subprocess.run(
+        ['setpriv', '--inh-caps=-sys_nice', '--bounding-set=-sys_nice', str(BIN / 'sdbm'),
+         'launch', '--log-dir', str(tmp_path / 'launch2'), '--composed', '--wall-time',
+         '--scenario', str(sc), '--record', str(bag2), '--duration', '45'],
+        env=env, capture_output=True, text=True, timeout=120,
+    )
+    assert p2.returncode == 0, p2.stdout[-2000:] + p2.stderr[-2000:]
+    assert p2.stderr.count('real-time priority 20 refused (Operation not permitted)') == 1, (
+        p2.stderr)
+    r = subprocess.run([sdbm_cmd, 'bag', 'check', str(bag2), '--criteria', str(crit)], env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert ('scheduler default (SCHED_FIFO 20 refused: Operation not permitted)' in r.stdout
+            and 'the plant ran on the default scheduler (SCHED_FIFO 20 refused' in r.stdout), (
+        r.stdout)
 
 
 def test_a_launch_without_a_domain_gets_one_of_its_own_and_says_which(tmp_path):
