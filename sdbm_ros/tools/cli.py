@@ -33,10 +33,20 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from . import (
-        acceptance, analyze, bag_cli, compare, demo, launch, param, scenarios, sweep, topic,
-    )
+#: the commands' modules, in the order of `sdbm --help`
+COMMANDS = ('analyze', 'launch', 'param', 'topic', 'bag_cli', 'sweep', 'compare', 'acceptance',
+            'scenarios', 'demo')
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """
+    Return the command line's parser; ``only``: with that one command alone.
+
+    ``sdbm launch`` builds only its own (``main``): the other commands' modules (numpy,
+    matplotlib's helpers, dask's) cost the launcher 0.1-0.15 s before its nodes start (issue
+    #19, the first tick).
+    """
+    import importlib
 
     parser = OneLineParser(
         prog='sdbm',
@@ -45,16 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument('--version', action='version', version=f'sdbm_ros {_version()}')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
-    analyze.add_parsers(sub)
-    launch.add_parser(sub)
-    param.add_parser(sub)
-    topic.add_parser(sub)
-    bag_cli.add_parser(sub)
-    sweep.add_parser(sub)
-    compare.add_parser(sub)
-    acceptance.add_parser(sub)
-    scenarios.add_parser(sub)
-    demo.add_parser(sub)
+    for name in COMMANDS if only is None else (only,):
+        mod = importlib.import_module(f'{__package__}.{name}')
+        (mod.add_parsers if hasattr(mod, 'add_parsers') else mod.add_parser)(sub)
     _exit_codes(parser, 'sdbm')
     return parser
 
@@ -93,7 +96,8 @@ def _exit_codes(parser: argparse.ArgumentParser, path: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    first = (sys.argv[1:] if argv is None else argv)[:1]
+    parser = build_parser('launch' if first == ['launch'] else None)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
