@@ -599,13 +599,16 @@ def main() -> int:
             f'      {time.monotonic() - t0:.0f} s: {json.dumps(res[key], default=str)[:300]}',
             flush=True,
         )
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'graph.json').write_text(json.dumps(res, indent=2, default=str))
-    md = report(res)
-    (out / 'graph.md').write_text(md)
-    print(md)
+    write_results(Path(a.out), 'graph', res, report(res))
     return 0
+
+
+def write_results(out: Path, stem: str, res: dict, md: str) -> None:
+    """Write ``stem``.json and ``stem``.md to ``out`` and print the markdown."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f'{stem}.json').write_text(json.dumps(res, indent=2, default=str))
+    (out / f'{stem}.md').write_text(md)
+    print(md)
 
 
 if __name__ == '__main__':

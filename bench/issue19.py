@@ -44,6 +44,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from graph import (  # noqa: E402,I100 - bench/graph.py beside this file
     _check, _env, _f, _launch, _mode_codes, _sim_duration, _summary, machine, SDBM,
+    write_results,
 )
 
 #: what the issue measured on main 0.4.1 (its text), for the "before" column
@@ -295,11 +296,7 @@ def main() -> int:
         t0 = time.monotonic()
         res[key] = fn()
         print(f'      {time.monotonic() - t0:.0f} s', flush=True)
-    out.mkdir(parents=True, exist_ok=True)
-    prev.write_text(json.dumps(res, indent=2, default=str))
-    md = report(res)
-    (out / 'issue19.md').write_text(md)
-    print(md)
+    write_results(out, 'issue19', res, report(res))
     return 0
 
 

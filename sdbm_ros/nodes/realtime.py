@@ -10,13 +10,13 @@ ticks 2.5-4.7 ms late, and 4 of 5 runs failed ``bag check``'s 99.9 % of ticks on
 5 passed (0.9993-1.0). It is what ros2_control's controller manager does for its loop (parameter
 ``thread_priority``, 50, ``SCHED_FIFO``, a warning where the system refuses it).
 
-``SDBM_RT_PRIORITY`` (1-99; unset or 0: the default scheduler) asks for it (a process whose
-nodes need no low latency, the recorder, takes one below: ``nodes.base.run``; four composed SDBMs
-with the recorder at the same priority passed the check in 1 of 3 runs, one below in 5 of 5);
-``sdbm launch
---wall-time`` sets :data:`DEFAULT_PRIORITY` for its processes unless ``--rt-priority`` says
-otherwise. Simulated time never uses it: a lockstep run at full speed keeps both cores busy, and
-at a real-time priority it would take them from everything else on the machine.
+``SDBM_RT_PRIORITY`` (1-99; unset or 0: the default scheduler) asks for it. A process whose
+nodes need no low latency (the recorder) takes one below (``nodes.base.run``): four composed
+SDBMs with the recorder at the same priority passed the check in 1 of 3 runs, one below in 5 of
+5. ``sdbm launch --wall-time`` sets :data:`DEFAULT_PRIORITY` for its processes unless
+``--rt-priority`` says otherwise. Simulated time never uses it: a lockstep run at full speed
+keeps both cores busy, and at a real-time priority it would take them from everything else on
+the machine.
 
 Where the system refuses (no root, no ``CAP_SYS_NICE``, no ``rtprio`` limit: ``ulimit -r``,
 ``/etc/security/limits.conf``) the process runs on as before and says so once on stderr; its

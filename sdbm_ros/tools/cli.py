@@ -42,9 +42,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """
     Return the command line's parser; ``only``: with that one command alone.
 
-    ``sdbm launch`` builds only its own (``main``): the other commands' modules (numpy,
-    matplotlib's helpers, dask's) cost the launcher 0.1-0.15 s before its nodes start (issue
-    #19, the first tick).
+    ``sdbm launch`` builds only its own (``main``): importing the other commands' modules cost
+    the launcher 0.07-0.15 s before its nodes start (measured; issue #19, the first tick).
     """
     import importlib
 
