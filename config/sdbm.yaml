@@ -37,7 +37,7 @@
     vent_fraction: 0.2        # the brake counts as vented below this share of the demand
     # checked over config/box_slippery.yaml at 200 Hz with the graph's one sample of
     # loop delay by `sdbm analyze design --config config/design.yaml`
-    wsp: {K_R: 62000.0, T_V: 0.13, T: 0.0065, T_I: 0.5, T_F: 0.0075, schedule: speed, v_ref: 10.0, v_sched_min: 0.5, v_sched_max: 30.0}
+    wsp: {K_R: 62000.0, T_V: 0.13, T: 0.0065, T_I: 0.5, T_F: 0.0075, schedule: speed, v_ref: 10.0, v_sched_min: 0.5, v_sched_max: 20.0, v_sched_low: 1.0, v_filter_low: 1.1}
     wkp: {K_R: 9100.0, T_V: 0.021, T: 0.005, T_I: 0.5, schedule: none, v_ref: 10.0, v_sched_min: 0.5}
 /**/driver:
   ros__parameters:

@@ -117,6 +117,11 @@ def mode_index(mode: str) -> int:
     return -1
 
 
+#: a loop's numeric parameters, in the order of its state's key (:func:`loop_step`)
+_LOOP_FIELDS = ('K_R', 'T_V', 'T', 'T_I', 'v_ref', 'v_sched_min', 'T_F', 'v_sched_max',
+                'v_sched_low', 'v_filter_low')
+
+
 @dataclass(frozen=True)
 class LoopParams:
     """
@@ -139,6 +144,15 @@ class LoopParams:
         to v (measured: the p99 step at 160 km/h, 216 N m, against 150 N m at 100 km/h); the
         unstable pole of the creepage loop is smallest at high speed, so a lower gain there
         keeps the design's margins (``sdbm analyze design``)
+    v_sched_low : below this speed [m/s] the scheduled gain falls with v^2 instead of v
+        (K_R v^2 / (v_ref v_sched_low)); 0: none.  A wheel-speed encoder's period measurement
+        gives a new reading once a tooth (100 teeth, R = 0.46 m: every 29 ms at 1 m/s, six
+        samples at 200 Hz) and holds it in between: the lead turned each new tooth into brake
+        reference steps of 150-260 N m below 1.5 m/s, where the creepage loop needs the least
+        gain of the whole stop.  The design check covers it down to the cut-off
+        (``sdbm analyze design``: the gain margin below, not above, bounds it there)
+    v_filter_low : below this speed [m/s] the measurement filter's time constant grows with
+        1/v (T_F v_filter_low / v), the teeth's spacing in time; 0: none
     T_F : measurement filter time constant [s] of each of its two first-order sections; 0 =
         none (the paper).  A second-order low-pass on the measured part of the error before the
         lead (two sections: for the phase it costs at the crossover, twice the attenuation at
@@ -159,9 +173,11 @@ class LoopParams:
     v_sched_min: float = 0.5
     T_F: float = 0.0
     v_sched_max: float = 150.0
+    v_sched_low: float = 0.0
+    v_filter_low: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ('K_R', 'T_V', 'T', 'T_I', 'v_ref', 'v_sched_min', 'T_F', 'v_sched_max'):
+        for name in _LOOP_FIELDS:
             val = getattr(self, name)
             if (
                 isinstance(val, bool)
@@ -188,6 +204,8 @@ class LoopParams:
             raise ConfigError(f"schedule must be 'none' or 'speed', got {self.schedule!r}")
         if self.v_ref <= 0 or self.v_sched_min <= 0:
             raise ConfigError('v_ref and v_sched_min must be > 0 m/s')
+        if self.v_sched_low < 0 or self.v_filter_low < 0:
+            raise ConfigError('v_sched_low and v_filter_low must be >= 0 m/s (0 = none)')
         if self.v_sched_max < self.v_sched_min:
             raise ConfigError(
                 f'v_sched_max must be >= v_sched_min, got {self.v_sched_max} < {self.v_sched_min}'
@@ -198,8 +216,7 @@ class LoopParams:
         """Build one loop from a mapping (K_R, T_V, T, T_I, schedule, v_ref, v_sched_min)."""
         check_keys(
             data,
-            known=('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min', 'T_F',
-                   'v_sched_max'),
+            known=('schedule', *_LOOP_FIELDS),
             required=('K_R', 'T_V', 'T'),
             where=where,
             what='controller parameter',
@@ -224,18 +241,26 @@ class LoopParams:
 
     def as_dict(self) -> dict:
         """Return the loop parameters as a plain mapping (the YAML form)."""
-        return {
-            k: getattr(self, k)
-            for k in ('K_R', 'T_V', 'T', 'T_I', 'schedule', 'v_ref', 'v_sched_min', 'T_F',
-                      'v_sched_max')
-        }
+        return {k: getattr(self, k) for k in ('schedule', *_LOOP_FIELDS)}
 
 
 def loop_gain(loop: LoopParams, v: float) -> float:
-    """K_R at vehicle speed v [m/s] (after the schedule)."""
+    """K_R at vehicle speed v [m/s] (after the schedule, ``v_sched_low`` included)."""
     if loop.scheduled:
-        return loop.K_R * min(max(abs(v), loop.v_sched_min), loop.v_sched_max) / loop.v_ref
+        va = min(max(abs(v), loop.v_sched_min), loop.v_sched_max)
+        k = loop.K_R * va / loop.v_ref
+        if va < loop.v_sched_low:
+            k *= va / loop.v_sched_low
+        return k
     return loop.K_R
+
+
+def loop_filter(loop: LoopParams, v: float) -> float:
+    """Return the measurement filter's time constant [s] at speed v [m/s] (v_filter_low)."""
+    va = max(abs(v), loop.v_sched_min)
+    if va < loop.v_filter_low:
+        return loop.T_F * loop.v_filter_low / va
+    return loop.T_F
 
 
 def lead_tustin(T_V: float, T: float, Ts: float) -> tuple[float, float, float]:
@@ -265,7 +290,7 @@ def controller_tf_z(loop: LoopParams, v: float, Ts: float) -> tuple[np.ndarray, 
     num: np.ndarray = np.array([b0, b1]) * loop_gain(loop, v)
     den: np.ndarray = np.array([1.0, a1])
     if loop.T_F > 0:  # two equal first-order sections
-        fb, fa = filter_tustin(loop.T_F, Ts)
+        fb, fa = filter_tustin(loop_filter(loop, v), Ts)
         for _ in range(2):
             num, den = np.convolve(num, [fb, fb]), np.convolve(den, [1.0, fa])
     if loop.T_I > 0:
@@ -276,7 +301,7 @@ def controller_tf_z(loop: LoopParams, v: float, Ts: float) -> tuple[np.ndarray, 
 
 #: a loop's parameters as its state remembers them (a change at runtime is re-initialised);
 #: none yet (K_R, the first, is > 0 once set)
-_NO_KEY = (0.0,) * 9
+_NO_KEY = (0.0,) * 11
 
 
 class LoopState(NamedTuple):
@@ -338,7 +363,7 @@ def loop_step(
     x = e - ref  # the measured part, raw; e below is it filtered
     e = m = x
     if loop.T_F > 0:  # two equal first-order sections: x -> m -> e
-        fb, fa = filter_tustin(loop.T_F, Ts)
+        fb, fa = filter_tustin(loop_filter(loop, v), Ts)
         if st.started:
             m = fb * (x + st.x_prev) - fa * st.m_prev
             e = fb * (m + st.m_prev) - fa * st.e_prev
@@ -350,7 +375,8 @@ def loop_step(
     K = loop_gain(loop, v)
     y = K * lead
     key = (loop.K_R, loop.T_V, loop.T, loop.T_I, 1.0 if loop.scheduled else 0.0,
-           loop.v_ref, loop.v_sched_min, loop.T_F, loop.v_sched_max)
+           loop.v_ref, loop.v_sched_min, loop.T_F, loop.v_sched_max, loop.v_sched_low,
+           loop.v_filter_low)
     if loop.T_I <= 0.0:
         # the paper's structure: select-low of the demand and the lead compensator (54);
         # continuous in time, so it needs no tracking

@@ -37,6 +37,8 @@ do:
   This is the reference-speed check's wheel (:mod:`sdbm_ros.core.controller`): it corrects
   an estimate that ran ahead of the train (uphill), which the braking rule above (no wheel
   faster than the vehicle) never does;
+* the corrections reach the published estimate through a first-order lag of ``corr_tau``
+  (the prediction at once): every SDBM's lead differentiates the estimate;
 * the prediction carries a learned acceleration offset ``bias`` [m/s^2]: what the torques do
   not tell, the gradient (g times the gradient, 0.2 m/s^2 on 20 per mille) and the error of the
   model's mass.  When every wheel slides the prediction runs alone; the next correction (a
@@ -134,6 +136,14 @@ class EstimatorParams:
     #: fig7 for good, the traction at 0.47 of the rail's peak with 0.02 rad/s of encoder
     #: noise; with 1 m/s, 0.96).  Below it the prediction carries the estimate, at most up to it
     v_resolved: float = 1.0
+    #: s: the published reference speed follows the prediction at once and each correction
+    #: (the braking bound of a wheel faster than the estimate, a free wheel's pull, the radar)
+    #: through a first-order lag of this time constant; 0: at once.  A correction moves every
+    #: SDBM's measured creepage at once, and each lead differentiates it: a check's wheel that
+    #: lifted the estimate by 0.02 m/s in two samples stepped every other wheel's brake
+    #: reference by 270-400 N m a sample (fig6, measured speeds: p99 step 253 N m; with 0.15 s,
+    #: 182 N m together with the low-speed schedule, :class:`~sdbm_ros.core.controller.LoopParams`)
+    corr_tau: float = 0.15
 
     def __post_init__(self) -> None:
         for name in ('decel_max', 'accel_max', 'v_reg', 'free_time', 'bias_gap', 'v_resolved'):
@@ -141,7 +151,8 @@ class EstimatorParams:
             if not (math.isfinite(val) and val > 0):
                 raise ConfigError(f'estimator: {name} must be a number > 0, got {val!r}')
         for name in (
-            'radar_gain', 'free_torque', 'free_gain', 'bias_max', 'free_rate', 'free_rise'
+            'radar_gain', 'free_torque', 'free_gain', 'bias_max', 'free_rate', 'free_rise',
+            'corr_tau',
         ):
             val = getattr(self, name)
             if not (math.isfinite(val) and val >= 0):
@@ -184,6 +195,10 @@ class Estimate:
     #: correction came [s]
     learned: int = 0
     ep_last: float = 0.0
+    #: the estimate before ``corr_tau``'s lag (the estimator's own memory) [m/s], and the part
+    #: of the corrections the published one (``v_ref``) has yet to take [m/s]
+    v_raw: float = math.nan
+    lag: float = 0.0
 
 
 #: the settle test's two pairs of low-passes of each wheel's speed [s]: a wheel has settled
@@ -240,7 +255,8 @@ def estimator_step(
     """
     ws = [float(w) for w in wheel_speeds]
     if prev is not None:
-        v_prev = prev.v_ref
+        v_prev = prev.v_raw if math.isfinite(prev.v_raw) else prev.v_ref
+    lag = prev.lag if prev is not None else 0.0
     bias = prev.bias if prev is not None else 0.0
     since = prev.since if prev is not None else 0.0
     alone = prev.alone if prev is not None else 0.0
@@ -392,10 +408,18 @@ def estimator_step(
     if radar is not None and math.isfinite(radar):
         v += min(p.radar_gain * dt, 1.0) * (radar - v)
     v = max(v, 0.0)
+    v_raw = v
+    # what the SDBMs read: the prediction at once, the corrections (v - pred) through the lag
+    if p.corr_tau > 0.0 and v_prev is not None and math.isfinite(v_prev):
+        lag = (lag + (v - pred)) * math.exp(-dt / p.corr_tau)
+        v = max(v - lag, 0.0)
+    else:
+        lag = 0.0
     nu = math.sqrt(v * v + p.v_reg * p.v_reg)
     v_s = tuple(v - w for w in ws)  # eq. (3) with the estimate
     return Estimate(
         v_ref=v, v_s=v_s, s=tuple(x / nu for x in v_s),  # eq. (4), regularised
+        v_raw=v_raw, lag=lag,
         bias=bias, since=since, alone=alone, episode=episode, free=free,
         ep_corr=ep_corr, ep_free=ep_free, ep_done=ep_done, w_fast=w_fast, w_slow=w_slow,
         w_fast2=w_fast2, w_slow2=w_slow2,

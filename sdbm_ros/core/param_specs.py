@@ -271,6 +271,24 @@ def _loop(
             0.01,
             150.0,
         ),
+        ParamSpec(
+            f'{prefix}.v_sched_low',
+            0.0,
+            f'{what}: below this speed the scheduled gain falls with v^2 instead of v (0 = '
+            "none): the wheel-speed encoder's reading comes once a tooth there",
+            'm/s',
+            0.0,
+            100.0,
+        ),
+        ParamSpec(
+            f'{prefix}.v_filter_low',
+            0.0,
+            f"{what}: below this speed the measurement filter's time constant grows with 1/v "
+            "(0 = none), as the encoder's teeth's spacing in time",
+            'm/s',
+            0.0,
+            100.0,
+        ),
     ]
 
 
@@ -861,6 +879,14 @@ NODE_PARAMS['estimator'] = [
         "encoders' teeth are samples apart and their speeds lag the train) the prediction "
         'alone carries the reference speed, up to it',
         'm/s', 0.01, 5.0,
+    ),
+    ParamSpec(
+        'estimator.corr_tau', 0.15,
+        'the published reference speed follows the prediction at once and each correction '
+        '(a wheel faster than the estimate when braking, a free wheel, the radar) through a '
+        'first-order lag of this time constant (0 = at once): the lead turned a correction '
+        'of every wheel at once into brake-reference steps',
+        's', 0.0, 2.0,
     ),
     ParamSpec(
         'radar',

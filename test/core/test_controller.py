@@ -9,6 +9,8 @@ from sdbm_ros.core.controller import (
     ControllerParams,
     ControllerState,
     lead_tustin,
+    loop_filter,
+    loop_gain,
     loop_step,
     LoopParams,
     LoopState,
@@ -52,6 +54,42 @@ def test_implemented_loop_equals_its_transfer_function():
     np.testing.assert_allclose(
         np.roots(den), sorted([1.0, -a1], reverse=True)
     )  # integrator pole at z = 1
+
+
+@pytest.mark.parametrize('v', [0.8, 1.05, 3.0])
+def test_below_its_low_speeds_the_loop_runs_what_the_design_check_analyses(v):
+    """
+    v_sched_low, v_filter_low: the gain falls with v^2, the filter's time constant grows as 1/v.
+
+    At a constant speed the implemented loop (its measurement filter included) is the LTI
+    system controller_tf_z gives the design check at that speed.
+    """
+    lp = LoopParams(K_R=62000.0, T_V=0.13, T=0.0065, T_I=0.5, T_F=0.0075, schedule='speed',
+                    v_ref=10.0, v_sched_low=1.0, v_filter_low=1.1)
+    plain = LoopParams(K_R=62000.0, T_V=0.13, T=0.0065, T_I=0.5, T_F=0.0075, schedule='speed',
+                       v_ref=10.0)
+    assert loop_gain(lp, v) == pytest.approx(62000.0 * v / 10.0 * min(1.0, v / 1.0))
+    assert loop_gain(plain, v) == pytest.approx(62000.0 * v / 10.0)
+    assert loop_filter(lp, v) == pytest.approx(0.0075 * max(1.0, 1.1 / v))
+    assert loop_filter(plain, v) == 0.0075
+    Ts, offset = 0.005, 1e6
+    num, den = controller_tf_z(lp, v, Ts)
+    e = 0.01 * np.random.default_rng(5).standard_normal(400)
+    st = LoopState(integ=offset, limiting=True, started=True, key=_key(lp))
+    u = []
+    for ek in e:
+        out, st = loop_step(st, ek, 1e9, v, lp, Ts)
+        u.append(out)
+    # the filter starts from rest (zero state), as lfilter does
+    np.testing.assert_allclose(
+        np.array(u) - offset, signal.lfilter(num, den, e), rtol=1e-8, atol=1e-6
+    )
+
+
+def _key(lp):
+    """Return the state key of loop ``lp`` (a test's first sample is then no runtime change)."""
+    _, st = loop_step(LoopState(), 0.0, 0.0, 10.0, lp, 0.005)
+    return st.key
 
 
 def test_the_apply_rate_slows_only_the_rise_of_a_limiting_loop():

@@ -13,7 +13,9 @@ from sdbm_ros.core.vehicle import VehicleParams
 
 DT = 0.005
 VP = VehicleParams()
-P = EstimatorParams()
+#: the correction rules, taken at once: ``corr_tau``'s lag of the published estimate is tested
+#: on its own (test_a_correction_reaches_the_published_estimate_through_its_lag)
+P = replace(EstimatorParams(), corr_tau=0.0)
 
 
 def _run(v0, steps, wheel_of, torques_of, vp=VP, p=P, demand=-4000.0, v_true=None):
@@ -50,7 +52,8 @@ def _stepped(first, ws0, wheels, torques, v_of, steps):
 def _ahead_then(wheels, torques, v0, decel, steps):
     """Start the estimate 1 m/s ahead of a train at v0 that slows at ``decel``; step it."""
     ws0 = wheels(0, v0)
-    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=v0 + 1.0)
+    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=v0 + 1.0,
+                    v_raw=v0 + 1.0)
     out = _stepped(first, ws0, wheels, torques, lambda k: v0 - decel * k * DT, steps)
     return out, v0 - decel * (steps - 1) * DT
 
@@ -158,7 +161,8 @@ def _slow_spin_up(p):
         return tuple(w + j for w, j in zip((w1, vt - 3.0, vt - 3.0, vt - 3.0), jitter[k]))
 
     ws0 = wheels(0, v_true(0))
-    est = replace(estimator_step(None, ws0, -4000.0, None, p, DT), v_ref=v_true(0))
+    est = replace(estimator_step(None, ws0, -4000.0, None, p, DT), v_ref=v_true(0),
+                  v_raw=v_true(0))
     prev_ws, worst = ws0, 0.0
     for k in range(1, 600):
         ws = wheels(k, v_true(k))
@@ -196,7 +200,7 @@ def _episode_after_a_short_quiet_spell(learned: int = 0):
         return ((0.0, 0.0 if k >= 200 else 2000.0),) + ((0.0, 2000.0),) * 3
 
     ws0 = wheels(0, 20.0)
-    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0 + 3.0,
+    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=23.0, v_raw=23.0,
                     learned=learned)
     return _stepped(first, ws0, wheels, torques, lambda k: 20.0 - _decel(8000.0) * k * DT,
                     400)[-1].bias
@@ -240,7 +244,7 @@ def _right_beside_a_noisy_free_wheel_sliding_deep():
     noise = np.random.default_rng(7).normal(scale=0.02 * VP.R, size=61)
     a = _decel(600.0)
     ws0 = (17.0, 19.5, 19.5, 19.5)
-    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0)
+    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0, v_raw=20.0)
     out = _stepped(first, ws0, lambda k, vt: (17.0 + noise[k], vt - 0.5, vt - 0.5, vt - 0.5),
                    lambda k: ((0.0, 0.0),) + ((0.0, 200.0),) * 3, lambda k: 20.0 - a * k * DT, 60)
     return out[-1].v_ref - (20.0 - a * 59 * DT)
@@ -297,7 +301,7 @@ def _first_check_on_an_uphill(learned: int, a_grad: float = 0.15):
         return ((0.0, tb1), (0.0, net), (0.0, net), (0.0, net))
 
     ws0 = wheels(0, 20.0)
-    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0,
+    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=20.0, v_raw=20.0,
                     learned=learned)
     train = [20.0]
 
@@ -421,3 +425,42 @@ def test_bounded_by_every_wheel_the_estimate_would_have_risen_to_the_driven_ones
     # a drive 2000 N m above the brake still counts as agreeing with it: the driven wheels bound
     est = _drive_then_brake(replace(P, free_torque=2500.0))
     assert max(e.v_ref for e in est) > 8.0 + 0.08  # at the estimate's rise bound
+
+
+def test_a_correction_reaches_the_published_estimate_through_its_lag():
+    """corr_tau: the published estimate takes the prediction at once and a correction lagged."""
+    p = EstimatorParams()
+    assert p.corr_tau > 0.0  # shipped on
+    decel = _decel(4000.0)
+    torques = ((0.0, 1000.0),) * 4
+
+    def run(params):
+        # the estimate starts 0.03 m/s below the train; wheel 1 rolls with the train (the
+        # braking bound lifts the estimate to it), the others slide 0.1 m/s below it
+        ws0 = (20.0,) + (19.9,) * 3
+        est = [replace(estimator_step(None, ws0, -4000.0, None, params, DT), v_ref=19.97,
+                       v_raw=19.97)]
+        prev_ws = ws0
+        for k in range(1, 201):
+            v = 20.0 - decel * k * DT
+            ws = (v,) + (v - 0.1,) * 3
+            est.append(estimator_step(None, ws, -4000.0, None, params, DT, torques=torques,
+                                      wheel_prev=prev_ws, vehicle=VP, prev=est[-1]))
+            prev_ws = ws
+        return est
+
+    lagged, at_once = run(p), run(replace(p, corr_tau=0.0))
+    # the estimator's own estimate is the same: the lag is in what it publishes only
+    assert all(abs(a.v_raw - b.v_ref) < 1e-12 for a, b in zip(lagged, at_once))
+    # each sample's rise beyond the prediction's fall: at once up to the rise bound (0.0075
+    # m/s a sample), lagged a few per cent of the 0.03 m/s
+
+    def rises(est):
+        return [b.v_ref - a.v_ref + decel * DT for a, b in zip(est, est[1:])]
+    assert max(rises(at_once)) > 0.007
+    assert max(rises(lagged)) < 0.2 * max(rises(at_once)), max(rises(lagged))
+    # it approaches from below, and after five time constants it has all but e^-5 of it
+    assert all(a.v_ref <= b.v_ref + 1e-12 for a, b in zip(lagged, at_once))
+    k5 = int(round(5 * p.corr_tau / DT))
+    assert 0.0 <= at_once[k5].v_ref - lagged[k5].v_ref < 0.03 * math.exp(-4.0)
+    assert abs(lagged[-1].v_ref - at_once[-1].v_ref) < 1e-4

@@ -191,7 +191,7 @@ def test_the_apply_rate_binds_in_the_catch_and_at_low_speed_only():
     """
     brake_apply_window (issue #17, the valve's wear): the rise limit in the catch, at low speed.
 
-    fig6, the whole vehicle with measured speeds, 30000 N m/s in the shipped window: in the first
+    fig6, the whole vehicle with measured speeds, 20000 N m/s in the shipped window: in the first
     brake_apply_window of each episode of slide protection, and below APPLY_BELOW_V, the brake
     reference rises by at most brake_apply_rate a sample; between, the loop rises freely (the
     chatter of a steady hold is left alone: the limit throughout cost the rail grid's short
@@ -204,7 +204,7 @@ def test_the_apply_rate_binds_in_the_catch_and_at_low_speed_only():
 
     setup, sensors, est = _setup(param_files(None))
     assert setup.controller.brake_apply_rate == 0.0  # shipped off (README: why)
-    p = replace(setup.controller, brake_apply_rate=30000.0)
+    p = replace(setup.controller, brake_apply_rate=20000.0)
     assert p.brake_apply_window > 0.0
     setup = replace(setup, controller=p)
     cap = p.brake_apply_rate * p.Ts
