@@ -38,18 +38,8 @@ def test_implemented_loop_equals_its_transfer_function():
     (unclipped) is the LTI system controller_tf_z the design tool analyses.
     """
     lp = LoopParams(K_R=5000.0, T_V=0.1, T=0.01, T_I=0.4, schedule='speed', v_ref=5.0)
-    Ts, v, offset = 0.005, 10.0, 1e6
-    num, den = controller_tf_z(lp, v, Ts)
-    rng = np.random.default_rng(3)
-    e = 0.01 * rng.standard_normal(400)
-    st = LoopState(e_prev=0.0, l_prev=0.0, integ=offset, limiting=True, started=True)
-    u = []
-    for ek in e:
-        out, st = loop_step(st, ek, 1e9, v, lp, Ts)
-        u.append(out)
-    np.testing.assert_allclose(
-        np.array(u) - offset, signal.lfilter(num, den, e), rtol=1e-8, atol=1e-6
-    )
+    Ts = 0.005
+    num, den = _limiting_equals_tf(lp, 10.0, Ts, seed=3)
     b0, b1, a1 = lead_tustin(lp.T_V, lp.T, Ts)
     np.testing.assert_allclose(
         np.roots(den), sorted([1.0, -a1], reverse=True)
@@ -72,24 +62,25 @@ def test_below_its_low_speeds_the_loop_runs_what_the_design_check_analyses(v):
     assert loop_gain(plain, v) == pytest.approx(62000.0 * v / 10.0)
     assert loop_filter(lp, v) == pytest.approx(0.0075 * max(1.0, 1.1 / v))
     assert loop_filter(plain, v) == 0.0075
-    Ts, offset = 0.005, 1e6
+    _limiting_equals_tf(lp, v, 0.005, seed=5)
+
+
+def _limiting_equals_tf(lp, v, Ts, seed):
+    """Run loop ``lp`` limiting at speed v on seeded noise; assert it is controller_tf_z."""
+    offset = 1e6
     num, den = controller_tf_z(lp, v, Ts)
-    e = 0.01 * np.random.default_rng(5).standard_normal(400)
-    st = LoopState(integ=offset, limiting=True, started=True, key=_key(lp))
+    e = 0.01 * np.random.default_rng(seed).standard_normal(400)
+    _, st0 = loop_step(LoopState(), 0.0, 0.0, v, lp, Ts)  # its key: no runtime change
+    # the filters start from rest (zero state), as lfilter does
+    st = LoopState(integ=offset, limiting=True, started=True, key=st0.key)
     u = []
     for ek in e:
         out, st = loop_step(st, ek, 1e9, v, lp, Ts)
         u.append(out)
-    # the filter starts from rest (zero state), as lfilter does
     np.testing.assert_allclose(
         np.array(u) - offset, signal.lfilter(num, den, e), rtol=1e-8, atol=1e-6
     )
-
-
-def _key(lp):
-    """Return the state key of loop ``lp`` (a test's first sample is then no runtime change)."""
-    _, st = loop_step(LoopState(), 0.0, 0.0, 10.0, lp, 0.005)
-    return st.key
+    return num, den
 
 
 def test_the_apply_rate_slows_only_the_rise_of_a_limiting_loop():
