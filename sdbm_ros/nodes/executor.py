@@ -195,26 +195,34 @@ class LeanExecutor:
         if time.monotonic_ns() >= self._next_slow:
             self._next_slow = time.monotonic_ns() + self.slow_period_ns
             self._slow_n += 1
-            events = self._slow_n % self.EVENTS_EVERY == 0
             if self._sig != self._signature():
                 self._build()  # a callback created or destroyed an entity
-            self._spin_slow(events)
+            self._spin_slow(self._slow_n % self.EVENTS_EVERY)
 
-    #: the QoS event handlers are looked at every this many slow passes
-    #: (0.5 s): a whole vehicle's 18 nodes have about 200 of them, and adding them to every
-    #: slow pass took 1-2 ms of the one loop 20 times a second
+    #: each QoS event handler is looked at every this many slow passes (0.5 s), a tenth of
+    #: them in each pass: a whole vehicle's 18 nodes have about 200 of them; adding them all to
+    #: every slow pass took 1-2 ms of the one loop 20 times a second, and all of them every
+    #: tenth pass took 2.5-2.9 ms at once, the last thing the loop did before 5 of the 9 late
+    #: ticks of a traced wall-time vehicle run (issue #19)
     EVENTS_EVERY = 10
 
-    def _spin_slow(self, events: bool = True) -> None:
+    def _spin_slow(self, part: int | None = None) -> None:
+        """
+        Serve services and clients; look at the QoS event handlers of slice ``part``.
+
+        ``part`` k: the handlers k, k + EVENTS_EVERY, ...; None: every handler.
+        """
+        waitables = (
+            self._waitables if part is None else self._waitables[part::self.EVENTS_EVERY]
+        )
         ws = self._slow
         ws.clear_entities()
         for s in self._services.values():
             ws.add_service(s.handle)
         for c in self._clients.values():
             ws.add_client(c.handle)
-        if events:
-            for w in self._waitables:
-                w.add_to_wait_set(ws)
+        for w in waitables:
+            w.add_to_wait_set(ws)
         ws.wait(0)
         if not self.context.ok():
             return
@@ -237,7 +245,7 @@ class LeanExecutor:
                     pass
                 else:
                     fut.set_result(response)
-        for w in self._waitables if events else ():
+        for w in waitables:
             if w.is_ready(ws):
                 coro = w.execute(w.take_data())
                 try:

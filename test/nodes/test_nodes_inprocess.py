@@ -541,6 +541,54 @@ def test_a_plant_that_falls_silent_during_a_stall_is_still_caught(ctx):
     assert stalls == 1
 
 
+def test_every_qos_event_handler_is_served_a_slice_at_a_time(ctx):
+    """
+    The lean executor looks at a tenth of the QoS event handlers in each slow pass (issue #19).
+
+    25 publishers that offer best effort, each with a reliable subscription (incompatible QoS,
+    an event on both sides): every publisher's handler is called, whichever slice it is in,
+    within a few slow passes; and no pass looks at more than its slice.
+    """
+    from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sdbm_ros.nodes.executor import LeanExecutor
+    from std_msgs.msg import String
+
+    n = 25
+    got = {}
+    node = rclpy.create_node('events', context=ctx)
+    best_effort = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+    for i in range(n):
+        node.create_publisher(
+            String, f'/qos_probe_{i}', best_effort,
+            event_callbacks=PublisherEventCallbacks(
+                incompatible_qos=lambda ev, i=i: got.setdefault(i, time.monotonic())),
+        )
+        node.create_subscription(
+            String, f'/qos_probe_{i}', lambda m: None,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE),
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda ev: None),
+        )
+    ex = LeanExecutor([node])
+    looked = []
+    slow = ex._spin_slow
+
+    def counting(part=None):
+        looked.append(part)
+        slow(part)
+
+    ex._spin_slow = counting
+    try:
+        deadline = time.monotonic() + 10
+        while len(got) < n and time.monotonic() < deadline:
+            ex.spin_once(10_000_000)
+        assert sorted(got) == list(range(n))
+        assert looked and all(p is not None for p in looked)  # a slice each pass, never all
+        assert len(set(looked)) == min(len(looked), ex.EVENTS_EVERY)
+    finally:
+        node.destroy_node()
+
+
 def test_the_shutdown_drain_takes_every_sample_still_queued(ctx):
     """
     What arrived but was not taken when a signal ended the loop is taken (the recorder's bag).
