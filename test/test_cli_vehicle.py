@@ -3,6 +3,9 @@
 import json
 import subprocess
 
+import numpy as np
+import pytest
+
 TRACK = """
 name: short_patch
 segments:
@@ -32,7 +35,13 @@ def test_analyze_vehicle_measures_true_and_measured_speed(sdbm_cmd, tmp_path):
     cmd = [sdbm_cmd, 'analyze', 'vehicle', '--scenario', str(sc), '--noise', '0.0', '--json']
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    for row in json.loads(r.stdout)['rows']:
+    rows = json.loads(r.stdout)['rows']
+    # the reference-speed checks run with measured speeds only; what they cost is a share of
+    # what the wheels left on the rail
+    assert rows[0]['checks'] == 0 and rows[0]['checks_loss_share'] == 0.0, rows[0]
+    for row in rows[1:]:
+        assert row['checks'] >= 1 and 0.0 < row['checks_loss_share'] < 1.0, row
+    for row in rows:
         assert row['extension'] < 0.1, row  # within 10 % of the ideal stop
         assert max(x for x in row['slide_mean_s'] if x is not None) < 0.1  # near the peak
         # the drop to leaves at 20 m: the leading wheel back in band as bag check measures it
@@ -93,3 +102,48 @@ def test_analyze_vehicle_refuses_bad_input_in_one_line(sdbm_cmd, tmp_path):
             [sdbm_cmd, 'analyze', 'vehicle', *args], capture_output=True, text=True, timeout=60
         )
         assert r.returncode == 2 and what in r.stderr and r.stderr.count('\n') == 1, r.stderr
+
+
+def test_the_checks_share_of_the_braking_left_on_the_rail_is_what_they_left():
+    """
+    ``sdbm analyze vehicle``'s check column on a wheel whose only loss is one check.
+
+    The wheel brakes at the rail's peak at a constant 10 m/s except in one release of 0.5 s,
+    where it brakes with nothing, and in the 1 s after it (CHECK_RETURN_S), where it brakes
+    with half the peak: what it left on the rail is 0.5 s + 0.5 x 1 s of the peak, every bit
+    of it in the check; a second wheel that also leaves 10 % of the peak for 2 s elsewhere
+    halves the share.
+    """
+    from types import SimpleNamespace
+
+    from sdbm_ros.core.creep import peaks
+    from sdbm_ros.core.scenario import load_scenario
+    from sdbm_ros.tools.vehicle_study import _check_loss, CHECK_RETURN_S
+
+    sc = load_scenario('fig6')
+    p = SimpleNamespace(Ts=0.005, v_cutoff=0.83)
+    t = np.arange(0.0, 10.0, p.Ts)
+    pk = float(peaks([10.0], sc.creep)[1][0])
+    mode = np.array(['slide_protection'] * t.size, dtype=object)
+    rel = (t >= 3.0) & (t < 3.5)
+    ret = (t >= 3.5) & (t < 3.5 + CHECK_RETURN_S)
+    mode[rel] = 'speed_check'
+    f = np.full(t.size, pk)
+    f[rel] = 0.0
+    f[ret] = 0.5 * pk
+
+    def trace(f):
+        return SimpleNamespace(mode=mode, demand=np.full(t.size, -4000.0), v=np.full(t.size, 10.0),
+                               x=10.0 * t, f_x=f)
+
+    n, in_chk, total = _check_loss(trace(f), sc, p)
+    assert n == 1
+    expect = pk * 10.0 * (0.5 + 0.5 * CHECK_RETURN_S)  # peak x distance, 10 m/s
+    assert in_chk == pytest.approx(expect, rel=0.01) and total == pytest.approx(in_chk)
+    g = np.full(t.size, pk)
+    g[(t >= 6.0) & (t < 8.0)] = 0.9 * pk
+    g[rel] = 0.0
+    g[ret] = 0.5 * pk
+    _, in2, tot2 = _check_loss(trace(g), sc, p)
+    assert in2 == pytest.approx(expect, rel=0.01)
+    assert tot2 - in2 == pytest.approx(0.1 * pk * 10.0 * 2.0, rel=0.01)

@@ -305,6 +305,7 @@ def node_overrides(
             from .controller import ESTIMATE_CHECK_PERIOD_S
 
             out['controller']['check_period'] = ESTIMATE_CHECK_PERIOD_S
+            out['controller']['check_sdbms'] = nv
     return out
 
 

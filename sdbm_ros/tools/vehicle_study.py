@@ -133,7 +133,10 @@ def measures(sc, trs, setup) -> dict:
         'recovery_s': None,  # the slowest wheel's time back in band after a sudden drop
         'not_recovered': 0,  # drops a wheel met and did not recover from
         'traction_share': None,  # the lowest wheel's traction / rail peak in skid protection
+        'checks': 0,  # reference-speed checks' releases, every wheel's
+        'checks_loss_share': None,  # their share of the braking the wheels left on the rail
     }
+    lost = [0.0, 0.0]  # braking force left on the rail x distance: in total, in the checks
     crit = Criteria()
     settle = int(round(crit.settle / p.Ts))
     patch = _patch(sc)
@@ -157,16 +160,69 @@ def measures(sc, trs, setup) -> dict:
         if sk.any() and sc.track is None:
             share = float(np.mean(tr.f_x[sk] / _peaks(tr.v[sk], sc.creep, -1.0)))
             out['traction_share'] = min(out['traction_share'] or 1e9, share)
+        n_chk, in_chk, total = _check_loss(tr, sc, p)
+        out['checks'] += n_chk
+        lost[0] += total
+        lost[1] += in_chk
         sl = (tr.mode == 'slide_protection') & (tr.v > 2.0)
         out['slide_mean_s'].append(float(tr.s[sl].mean()) if sl.any() else None)
         out['mode_changes_max'] = max(out['mode_changes_max'], mode_changes(tr.mode, p.Ts))
         if patch is not None:
             on = (tr.x >= patch[0]) & (tr.x < patch[1]) & (tr.demand < 0) & (tr.v > p.v_cutoff)
             out['brake_on_patch_Nm'].append(float(tr.T_B[on].mean()) if on.any() else None)
+    if lost[0] > 0.0:
+        out['checks_loss_share'] = lost[1] / lost[0]
     if lead.v_est is not None:
         sel = braking & (lead.v > p.v_cutoff)
         out['estimator_max_error_mps'] = float(np.max(np.abs(lead.v_est[sel] - lead.v[sel])))
     return out
+
+
+#: a check's cost counts from its release to this long after it [s] (the wheel's return: the
+#: loop hands it the demand until it slides again); this package's number
+CHECK_RETURN_S = 1.0
+
+
+def _check_loss(tr, sc, p) -> tuple[int, float, float]:
+    """
+    Return one wheel's reference-speed checks, and what it left on the rail in them and in all.
+
+    The braking left on the rail is the rail's creep-force peak at the wheel's speed (on a track
+    the rail at the wheel's position, before any conditioning) less the wheel's creep-force
+    coefficient, times the distance, summed over the braking above the cut-off; in the checks:
+    from each release's start to CHECK_RETURN_S after its end.
+    """
+    from ..core.creep import peaks
+    from ..core.track import Track
+
+    chk = tr.mode == 'speed_check'
+    edges = np.flatnonzero(np.diff(chk.astype(np.int8)) == 1) + 1
+    n_chk = int(edges.size + (1 if chk.size and chk[0] else 0))
+    sel = (tr.demand < 0) & (tr.v > p.v_cutoff)
+    if tr.x is None or not sel.any():
+        return n_chk, 0.0, 0.0
+    dx = np.abs(np.diff(tr.x, append=tr.x[-1]))
+    ends = np.flatnonzero(np.diff(chk.astype(np.int8)) == -1) + 1
+    window = chk.copy()
+    k_ret = int(round(CHECK_RETURN_S / p.Ts))
+    for e in ends:
+        window[e:e + k_ret] = True
+    idx = np.flatnonzero(sel)
+    v = np.round(np.maximum(tr.v[idx], 0.05), 1)
+    if isinstance(sc.track, Track):
+        keys = [sc.track.creep_at(float(x)) for x in np.round(tr.x[idx])]
+    else:
+        keys = [sc.creep] * idx.size
+    peak = np.empty(idx.size)
+    groups: dict = {}
+    for j, key in enumerate(keys):
+        groups.setdefault(key, []).append(j)
+    for cp, js in groups.items():
+        js = np.asarray(js)
+        speeds, where = np.unique(v[js], return_inverse=True)
+        peak[js] = peaks(speeds, cp, sign=1.0)[1][where.reshape(-1)]
+    left = np.maximum(peak - tr.f_x[idx], 0.0) * dx[idx]
+    return n_chk, float(left[window[idx]].sum()), float(left.sum())
 
 
 def _recovery(r) -> str:
@@ -226,9 +282,10 @@ def cmd_vehicle(args) -> int:
         'lock-ups | brake ref. p99 step [N m] | '
         'estimator max error [m/s] | s in slide protection, wheel 1..n | mode changes (max) | '
         'back within 0.05 of s_R after a drop [s] | traction / rail peak in skid protection | '
-        'brake torque on the low-adhesion stretch, wheel 1..n [N m] |'
+        'brake torque on the low-adhesion stretch, wheel 1..n [N m] | '
+        'reference-speed checks (releases) / their share of the braking left on the rail |'
     )
-    print('|---|---|---|---|---|---|---|---|---|---|---|---|---|')
+    print('|---|---|---|---|---|---|---|---|---|---|---|---|---|---|')
     for r in rows:
         print(
             f'| {r["scenario"]} | {r["speed"]} | {f(r["stop_m"], ".1f")} | '
@@ -237,6 +294,8 @@ def cmd_vehicle(args) -> int:
             f'{f(r["estimator_max_error_mps"], ".3f")} | '
             f'{" / ".join(f(x, ".3f") for x in r["slide_mean_s"])} | {r["mode_changes_max"]} | '
             f'{_recovery(r)} | {f(r["traction_share"], ".3f")} | '
-            f'{" / ".join(f(x, ".0f") for x in r["brake_on_patch_Nm"])} |'
+            f'{" / ".join(f(x, ".0f") for x in r["brake_on_patch_Nm"])} | '
+            f'{r["checks"]} / '
+            f'{f(r["checks_loss_share"] and 100 * r["checks_loss_share"], ".0f")} % |'
         )
     return 0
