@@ -56,13 +56,10 @@ KERNELS = (
 )
 
 #: properties the compiled code reads as fields
-_PROPERTIES = {
-    'ControllerParams': ('Ts', 'check_cycle'),
-    'VehicleParams': ('I_C', 'creep_torque_gain'),
-    'LoopParams': ('scheduled',),
-}
+_PROPERTIES = {'ControllerParams': ('Ts',), 'VehicleParams': ('I_C', 'creep_torque_gain'),
+               'LoopParams': ('scheduled',)}
 #: fields that stay integers
-_INTEGERS = ('n', 'max_substeps', 'loop_delay', 'check_sdbms')
+_INTEGERS = ('n', 'max_substeps', 'loop_delay')
 
 #: the last batch: lanes, lane-ticks run, seconds in the lanes' loop (bench/run_all.py)
 LAST: dict = {}

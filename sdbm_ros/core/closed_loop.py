@@ -256,9 +256,7 @@ def simulate_vehicle(
     if estimator is not None and p.check_period <= 0:
         # the controllers see measured speeds: the reference-speed check is on (as the graph's
         # controllers get it with speed_source = estimate, core.scenario.node_overrides)
-        # controllers get it with speed_source = estimate, core.scenario.node_overrides), the
-        # n SDBMs in turn
-        p = replace(p, check_period=ESTIMATE_CHECK_PERIOD_S, check_sdbms=n)
+        p = replace(p, check_period=ESTIMATE_CHECK_PERIOD_S)
     csts = [ControllerState(check_clock=check_offset(k, p), sdbm_index=k) for k in range(1, n + 1)]
     fifos = [deque([(0.0, 0.0)] * setup.loop_delay) for _ in range(n)]
     T_D = [0.0] * n

@@ -88,7 +88,7 @@ from .adhesion import (
     DRIVE_SEEK, force_estimate, seek_reference, seek_step, SeekParams, SeekState,
 )
 from .errors import check_keys, ConfigError
-from .vehicle import G, VehicleParams
+from .vehicle import VehicleParams
 
 MODES = (
     'idle',
@@ -490,15 +490,6 @@ class ControllerParams:
     #: 0 = off (the default with the plant's true speed)
     check_period: float = 0.0
     check_time: float = 0.45
-    #: the SDBMs that share one reference speed (a vehicle's estimator): they check in turn,
-    #: one every ``check_period``, so each SDBM every ``check_sdbms`` periods
-    #: (:attr:`check_cycle`), and a check that corrected the estimate by more than
-    #: CHECK_RIGHT is followed by the same SDBM's after check_period / check_sdbms (the
-    #: cadence of every SDBM checking every period) until one finds it right.  One check
-    #: corrects the vehicle's one estimate; four checks in each period were 64-73 % of what
-    #: fig6's wheels left on the rail with measured speeds (0.15.0, ``sdbm analyze vehicle``).
-    #: 1: every SDBM every period (the default; a vehicle launch sets its SDBM count)
-    check_sdbms: int = 1
     seek_b: SeekParams = SeekParams(enabled=False)  # braking: seek the creep-force peak
     seek_d: SeekParams = replace(DRIVE_SEEK, enabled=False)  # driving: seek the traction peak
     #: the SDBM's wheel, for the creep-force estimate (eq. 2): moment of inertia I_C [kg m^2]
@@ -534,14 +525,6 @@ class ControllerParams:
                 'check_period must be >= 0 s (0 = off) and 0 < check_time < check_period, got '
                 f'{self.check_period}, {self.check_time}'
             )
-        if (
-            isinstance(self.check_sdbms, bool) or not isinstance(self.check_sdbms, int)
-            or not 1 <= self.check_sdbms <= CHECK_SDBMS_MAX
-        ):
-            raise ConfigError(
-                f'check_sdbms must be an integer in [1, {CHECK_SDBMS_MAX}], got '
-                f'{self.check_sdbms!r}'
-            )
         if not self.brake_apply_rate >= 0.0:
             raise ConfigError(
                 f'brake_apply_rate must be >= 0 N m/s (0 = none), got {self.brake_apply_rate}'
@@ -564,11 +547,6 @@ class ControllerParams:
     def Ts(self) -> float:
         """Return the sample interval 1 / rate_hz [s]."""
         return 1.0 / self.rate_hz
-
-    @property
-    def check_cycle(self) -> float:
-        """Return one SDBM's reference-speed check period [s]: check_period x check_sdbms."""
-        return self.check_period * self.check_sdbms
 
 
 class ControllerState(NamedTuple):
@@ -610,10 +588,6 @@ class ControllerState(NamedTuple):
     check_v0: float = math.nan
     check_a0: float = 0.0
     check_t0: float = 0.0
-    #: ... and what the release's own braking given up did to the train's speed since [m/s]
-    check_dv: float = 0.0
-    #: SDBMs in turn: the time from this SDBM's last regular turn to its latest check's end [s]
-    check_lag: float = 0.0
     #: the wheel's speed (v - v_s) low-passed at 10 ms and at 40 ms [m/s]: their difference is
     #: 30 ms times its rate (a check's release lasts while the wheel rolls up: CHECK_RISE)
     check_wf: float = math.nan
@@ -706,8 +680,6 @@ FINAL_CHECK_GAP = 4.0
 
 #: the SDBMs of a vehicle release for their checks this many check times apart
 CHECK_STAGGER = 1.5
-#: the most SDBMs that share one reference speed (check_sdbms)
-CHECK_SDBMS_MAX = 64
 
 #: SDBM 1's first reference-speed check comes this long [s] into its slide protection (the
 #: others as before: SDBM K's (K - 1) CHECK_STAGGER check times after its clock's start, the
@@ -764,24 +736,14 @@ def check_offset(index: int, p: ControllerParams) -> float:
     """
     Return the start value of SDBM ``index``'s check clock [s] (1-based).
 
-    SDBM 1's first check comes :data:`FIRST_CHECK_S` into its slide protection.  With
-    ``check_sdbms`` = m > 1 (SDBMs sharing one estimate) the next ones come ``check_period``
-    after each other: SDBM K's first check at FIRST_CHECK_S + ((K - 1) mod m) check_period
-    (plus 1.5 check times for each further m SDBMs), so that the vehicle checks once every
-    period.  With m = 1 the SDBMs of a vehicle release one after the other, 1.5 check times
-    apart, every one of them every period.
+    The SDBMs of a vehicle release one after the other, 1.5 check times apart, never together;
+    SDBM 1's first check comes :data:`FIRST_CHECK_S` into its slide protection.
     """
     if p.check_period <= 0:
         return 0.0
-    cycle = p.check_cycle
     if index == 1:
-        return max(cycle - p.check_time - FIRST_CHECK_S, 0.0)
-    if p.check_sdbms == 1:
-        return ((index - 1) * CHECK_STAGGER * p.check_time) % cycle
-    m = p.check_sdbms
-    first = (FIRST_CHECK_S + ((index - 1) % m) * p.check_period
-             + ((index - 1) // m) * CHECK_STAGGER * p.check_time)
-    return (cycle - p.check_time - first) % cycle
+        return max(p.check_period - p.check_time - FIRST_CHECK_S, 0.0)
+    return ((index - 1) * CHECK_STAGGER * p.check_time) % p.check_period
 
 
 def measurement_bounds(p: ControllerParams) -> tuple[tuple[float, float], ...]:
@@ -883,16 +845,13 @@ def controller_step(
     checking = p.check_period > 0 and seek_on and brake_dem > 0.0 and (
         st.wsp.limiting or st.mode_id == M_SPEED_CHECK
     )
-    every = st.check_every if st.check_every > 0.0 else p.check_cycle
+    every = st.check_every if st.check_every > 0.0 else p.check_period
     clock = st.check_clock + Ts if checking else st.check_clock
     # the check before the cut-off (FINAL_CHECK_SHARE): as the reference speed falls through
     # that speed, a wheel in slide protection checks unless its last check ended less than
     # FINAL_CHECK_GAP ago: SDBM K releases (K - 1) CHECK_STAGGER check times later, as
     # check_offset staggers their clocks (one after the other, never together; the first
     # check corrects the vehicle's one estimate)
-    # (also with the SDBMs in turn, check_sdbms > 1: only the next in turn checking, when the
-    # previous turn was FINAL_CHECK_GAP ago, locked every wheel at 3.1 km/h on mu0 = 0.03,
-    # A = 0.7, B = 1.2 from 160 km/h uphill, the estimate 0.15 m/s behind the train)
     slot = ((st.sdbm_index - 1) * CHECK_STAGGER * p.check_time) % every if every > 0.0 else 0.0
     final_at = every - p.check_time - slot
     if (
@@ -907,13 +866,6 @@ def controller_step(
     if ok and math.isfinite(st.v_last) and st.mode_id != M_SPEED_CHECK:
         v_rate += min(Ts / RATE_TAU, 1.0) * ((v - st.v_last) / Ts - v_rate)
     check_v0, check_a0, check_t0 = st.check_v0, st.check_a0, st.check_t0
-    # SDBMs in turn (check_sdbms = n, the vehicle's): the release's own share of the train's
-    # rate, the braking the wheel gave up, (T_hold - T_B) / (R k M) = (T_hold - T_B) g /
-    # (wheel_load n), eqs. (1)-(2): what the reference speed does without a correction
-    check_dv = st.check_dv
-    lag = st.check_lag
-    if p.check_sdbms > 1 and st.mode_id == M_SPEED_CHECK and math.isfinite(torques[1]):
-        check_dv += (st.check_hold - torques[1]) * G / (p.wheel_load * p.check_sdbms) * Ts
     # the check's wheel speed (v - v_s), low-passed twice: their difference is 30 ms times its
     # rate; a release whose wheel still rolls up (CHECK_RISE above the train's rate, or the
     # brake not yet free) lasts up to CHECK_EXTEND_S past its check_time
@@ -938,34 +890,19 @@ def controller_step(
         # (a reference speed that was right needs checking less often; doubling the period
         # halves the checks' cost to the stop)
         ended = every
-        # SDBMs in turn: the time since this SDBM's last regular turn, so that follow-ups
-        # (below) leave its turns where they were (the others' turns lie between them)
-        lag = (st.check_lag + ended) % p.check_cycle if p.check_sdbms > 1 else 0.0
-        follow = p.check_period / p.check_sdbms + p.check_time
-        if p.check_sdbms > 1:
-            # a check that found the estimate right leaves it to the others' turns until its
-            # own; one that corrected it is followed by this SDBM's next after the cadence of
-            # every SDBM checking every period (check_period / check_sdbms)
-            every = p.check_cycle - lag
-            if every < follow:
-                every += p.check_cycle
         if math.isfinite(check_v0) and ok:
-            corr = v - (check_v0 + check_a0 * (clock - check_t0) + check_dv)
-            if p.check_sdbms > 1:
-                if abs(corr) > CHECK_RIGHT:
-                    every = follow
-            elif abs(corr) <= CHECK_RIGHT:
-                every = min(2.0 * every, CHECK_BACKOFF * p.check_cycle)
+            corr = v - (check_v0 + check_a0 * (clock - check_t0))
+            if abs(corr) <= CHECK_RIGHT:
+                every = min(2.0 * every, CHECK_BACKOFF * p.check_period)
             elif abs(corr) > CHECK_WRONG:
-                every = 0.5 * p.check_cycle
+                every = 0.5 * p.check_period
             else:
-                every = p.check_cycle
+                every = p.check_period
         clock -= ended
         check_v0 = math.nan
     release = checking and clock >= every - p.check_time
     if release and st.mode_id != M_SPEED_CHECK:
         check_v0, check_a0, check_t0 = v, v_rate, clock
-        check_dv = 0.0
     # the seeking law learns nothing from a release and the wheel's return (one check time)
     quiet = p.check_period > 0 and (release or clock < p.check_time)
     # with seeking, s_ref and |v_s_ref| are the highest references it may choose
@@ -1101,8 +1038,6 @@ def controller_step(
             slide_time=slide_time,
             ramp=ramp,
             check_hold=hold,
-            check_dv=check_dv,
-            check_lag=lag,
             check_every=every,
             check_v0=check_v0,
             check_a0=check_a0,

@@ -18,9 +18,7 @@ from typing import Any, Mapping
 
 from .actuators import ActuatorParams
 from .adhesion import DRIVE_SEEK, SeekParams
-from .controller import (
-    APPLY_BELOW_V, CHECK_RIGHT, CHECK_SDBMS_MAX, ControllerParams, LoopParams, SOFT_RETURN_V,
-)
+from .controller import APPLY_BELOW_V, ControllerParams, LoopParams, SOFT_RETURN_V
 from .creep import PolachParams
 from .errors import ConfigError
 from .vehicle import VehicleParams
@@ -507,18 +505,6 @@ NODE_PARAMS: dict[str, list[ParamSpec]] = {
             's',
             0.01,
             10.0,
-        ),
-        ParamSpec(
-            'check_sdbms',
-            1,
-            'reference-speed check: the SDBMs that share one reference speed check in turn, one '
-            'every check_period, each every check_sdbms periods; a check that corrected the '
-            f"estimate by more than {CHECK_RIGHT:g} m/s is followed by the same SDBM's after "
-            'check_period / check_sdbms (a vehicle launch with the estimator sets its SDBM '
-            'count; 1: every SDBM every period)',
-            '',
-            1,
-            CHECK_SDBMS_MAX,
         ),
         ParamSpec(
             'held_band',
@@ -1094,7 +1080,6 @@ def controller_from(vals: Mapping[str, Any]) -> ControllerParams:
                     'held_band',
                     'check_period',
                     'check_time',
-                    'check_sdbms',
                     'ref_rate',
                     'v_s_ref_rate',
                     'brake_apply_rate',

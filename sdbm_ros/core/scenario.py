@@ -305,7 +305,6 @@ def node_overrides(
             from .controller import ESTIMATE_CHECK_PERIOD_S
 
             out['controller']['check_period'] = ESTIMATE_CHECK_PERIOD_S
-            out['controller']['check_sdbms'] = nv
     return out
 
 

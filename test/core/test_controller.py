@@ -368,22 +368,20 @@ def test_near_standstill_the_wsp_takes_over_only_from_a_creep_velocity():
     assert _engages(1.1 * ENGAGE_V_S_MIN / s, s)  # the premise: a real creep velocity does
 
 
-def _check_starts(stray, sdbms=1, seconds=40.0):
+def _check_starts(stray):
     """
-    Return when the checks' releases begin in ``seconds`` of slide protection [s].
+    Return when the checks' releases begin in 40 s of slide protection [s].
 
     The train slows at 0.5 m/s^2 from 45 m/s; the reference speed the controller reads runs
     ahead of it at ``stray`` [m/s^2] (0: it is right), and each check's release brings it back
-    to the train's within the check time.  ``sdbms``: check_sdbms (SDBM 1's clock then starts
-    at its check_offset, FIRST_CHECK_S before its first check).
+    to the train's within the check time.
     """
     from dataclasses import replace as _replace
-    from sdbm_ros.core.controller import check_offset
 
-    p = _replace(CP, check_period=6.0, check_time=0.45, check_sdbms=sdbms)
-    st = ControllerState(check_clock=check_offset(1, p)) if sdbms > 1 else ControllerState()
+    p = _replace(CP, check_period=6.0, check_time=0.45)
+    st = ControllerState()
     modes, starts, err = [], [], 0.0
-    for k in range(int(seconds * p.rate_hz)):
+    for k in range(int(40.0 * p.rate_hz)):
         t = k * p.Ts
         in_release = modes[-1:] == ['speed_check']
         if in_release and modes[-2:-1] != ['speed_check']:
@@ -422,17 +420,16 @@ def test_checks_that_correct_it_by_much_come_twice_as_often():
     assert np.allclose(np.diff(starts), 3.0, atol=0.02)
 
 
-def _release_starts(index, v0, decel=0.5, seconds=6.0, sdbms=1):
+def _release_starts(index, v0, decel=0.5, seconds=6.0):
     """
     Return when the checks' releases of SDBM ``index`` begin [s] as the train slows.
 
     In slide protection from ``v0`` [m/s] at ``decel`` [m/s^2]; each release lets the wheel roll.
-    ``sdbms``: check_sdbms, the SDBMs that share the estimate.
     """
     from dataclasses import replace as _replace
     from sdbm_ros.core.controller import check_offset
 
-    p = _replace(CP, check_period=6.0, check_time=0.45, check_sdbms=sdbms)
+    p = _replace(CP, check_period=6.0, check_time=0.45)
     st = ControllerState(check_clock=check_offset(index, p), sdbm_index=index)
     modes, starts = [], []
     for k in range(int(seconds * p.rate_hz)):
@@ -480,57 +477,6 @@ def test_a_last_check_comes_as_the_speed_falls_towards_the_cut_off():
     # without the estimator's checks (check_period 0) nothing changes
     out, _ = controller_step(ControllerState(), -4000.0, v_final - 0.01, 0.35, 0.35, CP)
     assert out.mode != 'speed_check'
-
-
-def test_sdbms_that_share_one_estimate_check_in_turn_one_every_period():
-    """
-    Four SDBMs each checking every 6 s gave the vehicle's one estimate a check every 1.5 s.
-
-    Each check costs its wheel half a second of braking (0.15.0: 3-6 % of fig6's stop).
-
-    With check_sdbms = 4 SDBM K's first check comes FIRST_CHECK_S + (K - 1) periods into the
-    slide protection and its next a cycle (4 periods) later: the vehicle checks once a period.
-    """
-    from sdbm_ros.core.controller import FIRST_CHECK_S
-
-    starts = {k: _release_starts(k, 45.0, decel=0.2, seconds=31.0, sdbms=4) for k in (1, 2, 3, 4)}
-    for k, ts in starts.items():
-        assert ts[0] == pytest.approx(FIRST_CHECK_S + (k - 1) * 6.0, abs=2 * CP.Ts), (k, ts)
-    assert starts[1][1] == pytest.approx(FIRST_CHECK_S + 24.0, abs=0.02), starts[1]
-    assert [len(ts) for ts in starts.values()] == [2, 1, 1, 1]
-    every = sorted(t for ts in starts.values() for t in ts)
-    assert np.allclose(np.diff(every), 6.0, atol=0.02), every
-    # the premise of the cost: each SDBM on its own (check_sdbms 1) checks every period, or
-    # every two once its checks find the estimate right
-    alone = _release_starts(2, 45.0, decel=0.2, seconds=31.0)
-    assert len(alone) == 3 and len(starts[2]) == 1
-
-
-def test_an_sdbm_in_turn_follows_a_check_that_corrected_the_estimate_and_keeps_its_turns():
-    """
-    A check in turn that corrected the estimate is followed by the same SDBM's 1.5 s later.
-
-    By more than CHECK_RIGHT: the next after check_period / check_sdbms (1.5 s), as the
-    estimate's checks came with every SDBM checking every period; once one finds it right, the
-    SDBM's turns come where they were (every 24 s from its first), between the others' turns.
-    """
-    from sdbm_ros.core.controller import FIRST_CHECK_S
-
-    follow = 6.0 / 4 + 0.45  # from one release's start to the next's
-    # right from the start: its turns alone
-    starts = _check_starts(0.0, sdbms=4, seconds=50.0)
-    # (a sample of slip a cycle, as with every SDBM checking every period)
-    slip = 0.04
-    assert np.allclose(starts, [FIRST_CHECK_S, FIRST_CHECK_S + 24.0, FIRST_CHECK_S + 48.0],
-                       atol=slip), starts
-    # 0.03 m/s^2: 0.72 m/s after a turn, 0.06 m/s after a follow-up
-    starts = _check_starts(0.03, sdbms=4, seconds=50.0)
-    expect = [FIRST_CHECK_S, FIRST_CHECK_S + 24.0, FIRST_CHECK_S + 24.0 + follow,
-              FIRST_CHECK_S + 48.0]
-    assert np.allclose(starts, expect, atol=slip), starts
-    # 0.2 m/s^2: 0.39 m/s between follow-ups, each corrects: one every 1.95 s
-    starts = _check_starts(0.2, sdbms=4, seconds=12.0)
-    assert len(starts) >= 5 and np.allclose(np.diff(starts), follow, atol=0.02), starts
 
 
 def _handover_speed(decel, v0=1.2):
