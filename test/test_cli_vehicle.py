@@ -112,7 +112,7 @@ def test_the_checks_share_of_the_braking_left_on_the_rail_is_what_they_left():
     where it brakes with nothing, and in the 1 s after it (CHECK_RETURN_S), where it brakes
     with half the peak: what it left on the rail is 0.5 s + 0.5 x 1 s of the peak, every bit
     of it in the check; a second wheel that also leaves 10 % of the peak for 2 s elsewhere
-    halves the share.
+    leaves that much more in all, and no more in the check.
     """
     from types import SimpleNamespace
 

@@ -192,7 +192,7 @@ def _check_loss(tr, sc, p) -> tuple[int, float, float]:
     coefficient, times the distance, summed over the braking above the cut-off; in the checks:
     from each release's start to CHECK_RETURN_S after its end.
     """
-    from ..core.creep import peaks
+    from ..core.montecarlo import _peaks
     from ..core.track import Track
 
     chk = tr.mode == 'speed_check'
@@ -208,7 +208,7 @@ def _check_loss(tr, sc, p) -> tuple[int, float, float]:
     for e in ends:
         window[e:e + k_ret] = True
     idx = np.flatnonzero(sel)
-    v = np.round(np.maximum(tr.v[idx], 0.05), 1)
+    v = tr.v[idx]
     if isinstance(sc.track, Track):
         keys = [sc.track.creep_at(float(x)) for x in np.round(tr.x[idx])]
     else:
@@ -218,9 +218,7 @@ def _check_loss(tr, sc, p) -> tuple[int, float, float]:
     for j, key in enumerate(keys):
         groups.setdefault(key, []).append(j)
     for cp, js in groups.items():
-        js = np.asarray(js)
-        speeds, where = np.unique(v[js], return_inverse=True)
-        peak[js] = peaks(speeds, cp, sign=1.0)[1][where.reshape(-1)]
+        peak[js] = _peaks(v[js], cp, 1.0)
     left = np.maximum(peak - tr.f_x[idx], 0.0) * dx[idx]
     return n_chk, float(left[window[idx]].sum()), float(left.sum())
 
