@@ -48,7 +48,10 @@ do:
   ``bias_max``: the sum of an episode's corrections (those of
   the ``bias_gap`` after a quiet spell) over the time the error gathered (the quiet spell and
   the episode up to its last correction) counts once, when a wheel was free in it, and it
-  applies while a brake is held below ``PROTECTING_SHARE`` (90 %) of its demand.
+  applies while a brake is held below ``PROTECTING_SHARE`` (90 %) of its demand.  A pull
+  that left at least ``LEFT_MIN`` of its gap (a check whose wheel rolled up too late to be
+  taken as rolling for long) hands what it left to the next episode: that one's rate is its
+  corrections plus what its own pull left, less what the previous one left.
   Corrections less than ``bias_gap`` after the previous ones (wheels that roll, and the noise
   of their sensors) teach it nothing.  Measured on leaves with a 20 per mille downhill
   gradient (``sdbm acceptance``, downhill_100): without it the estimate fell 0.2 m/s behind
@@ -199,6 +202,11 @@ class Estimate:
     #: of the corrections the published one (``v_ref``) has yet to take [m/s]
     v_raw: float = math.nan
     lag: float = 0.0
+    #: what the latest free wheel's pull left of the gap between it and the estimate (its
+    #: speed less the estimate after the pull [m/s]; 0 after a correction by the braking or
+    #: traction bound), and what it had left when the latest episode began (LEFT_MIN)
+    left: float = 0.0
+    left0: float = 0.0
 
 
 #: the settle test's two pairs of low-passes of each wheel's speed [s]: a wheel has settled
@@ -226,6 +234,22 @@ SETTLE_FILTERS = ((0.01, 0.04), (0.02, 0.08))
 #: those stops are 0.12.4's (0.938, 0.965); this package's numbers
 SLOW_DECEL_MIN = 0.2
 SLOW_RATE_SHARE = 0.5
+
+#: a free wheel's pull that leaves at least this much [m/s] of the gap between it and the
+#: estimate (the check's release ended first) has not corrected the whole error: the next
+#: episode's corrections include what it left, and the learned offset takes the error gathered
+#: between the two, the new gap less the one left.  Without it the rest of an error gathered
+#: over 40 s was taken for a rate of the 9 s since the partial correction (measured with
+#: 0.02 rad/s of encoder noise on mu0 = 0.03, A = 0.7, B = 0.15 from 160 km/h, 20 per mille
+#: uphill: at 160 km/h the released wheels roll up too late for the estimator to take them as
+#: rolling for more than a few samples, the estimate ran up to 8 m/s ahead of the train, and
+#: the offset learned -0.26 m/s^2 against the gradient's -0.196; the estimate fell behind the
+#: train at 0.06 m/s^2 and every wheel locked at 3.3 km/h; with it the offset learns -0.196
+#: from the first check and no wheel locks).  Below it the gap left is the wheel's noise
+#: (the encoder's 0.02 rad/s: a few cm/s), which taught the offset nothing but its noise
+#: (track_sudden_drop with that noise: 5.7 -> 6.8 % over the ideal stop without the floor);
+#: this package's number
+LEFT_MIN = 0.1
 
 
 def estimator_step(
@@ -266,6 +290,8 @@ def estimator_step(
     ep_done = prev.ep_done if prev is not None else True
     learned = prev.learned if prev is not None else 0
     ep_last = prev.ep_last if prev is not None else 0.0
+    left = prev.left if prev is not None else 0.0
+    left0 = prev.left0 if prev is not None else 0.0
     free_prev = prev.free if prev is not None and len(prev.free) == len(ws) else (0.0,) * len(ws)
     settled_prev = (
         prev.settled if prev is not None and len(prev.settled) == len(ws) else (0.0,) * len(ws)
@@ -368,7 +394,10 @@ def estimator_step(
         if rolling and p.free_gain > 0:
             target = max(rolling) if demand <= 0.0 else min(rolling)
             v += min(p.free_gain * dt, 1.0) * (target - v)
+            left = target - v  # what the pull has yet to correct
         corr = v - pred
+        if not rolling and abs(corr) > 1e-12:
+            left = 0.0  # the braking (traction) bound took the estimate to a wheel
     # the learned offset: the corrections after the prediction ran alone measure its error
     # (an episode: the corrections of the bias_gap after a quiet spell of at least bias_gap,
     # e.g. a check's wheel rolling up; later ones are the rolling wheels' and their noise's).
@@ -379,6 +408,7 @@ def estimator_step(
     if abs(corr) > 1e-12:
         if since >= p.bias_gap:  # the first correction after a quiet spell
             alone, episode, ep_corr, ep_free, ep_done = since, 0.0, 0.0, False, False
+            left0 = prev.left if prev is not None else 0.0
         if episode < p.bias_gap:
             ep_corr += corr
             ep_last = episode
@@ -396,8 +426,12 @@ def estimator_step(
             # the rate: the episode's corrections over the time the error gathered in, the
             # quiet spell and the episode up to its last correction (the free wheel also
             # corrects what the prediction gathers while it pulls: over the quiet spell alone,
-            # 2 s before a check took a 20 per mille gradient for 25 per mille)
-            rate = ep_corr / (alone + ep_last)
+            # 2 s before a check took a 20 per mille gradient for 25 per mille); a pull that
+            # left LEFT_MIN or more of its gap counts what it left as error still to come, and
+            # the gap the previous one left as error gathered before (not in this time)
+            now = left if abs(left) >= LEFT_MIN else 0.0
+            before = left0 if abs(left0) >= LEFT_MIN else 0.0
+            rate = (ep_corr + now - before) / (alone + ep_last)
             first = learned == 0 and abs(rate) >= FIRST_RATE_MIN
             step = (1.0 if first else p.bias_gain) * rate
             cap = FIRST_STEP_MAX if first else BIAS_STEP_MAX
@@ -419,7 +453,7 @@ def estimator_step(
     v_s = tuple(v - w for w in ws)  # eq. (3) with the estimate
     return Estimate(
         v_ref=v, v_s=v_s, s=tuple(x / nu for x in v_s),  # eq. (4), regularised
-        v_raw=v_raw, lag=lag,
+        v_raw=v_raw, lag=lag, left=left, left0=left0,
         bias=bias, since=since, alone=alone, episode=episode, free=free,
         ep_corr=ep_corr, ep_free=ep_free, ep_done=ep_done, w_fast=w_fast, w_slow=w_slow,
         w_fast2=w_fast2, w_slow2=w_slow2,

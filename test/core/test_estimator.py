@@ -464,3 +464,70 @@ def test_a_correction_reaches_the_published_estimate_through_its_lag():
     k5 = int(round(5 * p.corr_tau / DT))
     assert 0.0 <= at_once[k5].v_ref - lagged[k5].v_ref < 0.03 * math.exp(-4.0)
     assert abs(lagged[-1].v_ref - at_once[-1].v_ref) < 1e-4
+
+
+def _late_partial_checks(a_grad=0.15, alone_s=20.0, free_s=0.05, gap_s=8.0):
+    """
+    Every wheel slides on an uphill for ``alone_s``; then two checks, ``gap_s`` apart.
+
+    Each check's wheel rolls with the train for ``free_s`` only, once its brake is free (the
+    release ended as it does at 160 km/h, where a released wheel rolls up late), so its pull
+    corrects only part of the error the prediction gathered.  Returns (the learned offset after
+    each check's episode, the estimate's error [m/s] after the first check).
+    """
+    net = 0.5 * VP.R * VP.k * VP.M / 4
+    checks = (int(alone_s / DT), int((alone_s + gap_s) / DT))
+    n_rel = int(0.3 / DT)  # the brake decays below free_torque, then the wheel rolls
+    n_free = int(free_s / DT)
+
+    def released(k):
+        return next((k - c for c in checks if 0 <= k - c < n_rel + n_free), None)
+
+    def wheels(k, vt):
+        r = released(k)
+        return ((vt if r is not None and r >= 10 else vt - 0.3), vt - 0.3, vt - 0.3, vt - 0.3)
+
+    def torques(k):
+        r = released(k)
+        tb1 = net if r is None else (net * math.exp(-r * DT / 0.07) if r < n_rel else 0.0)
+        return ((0.0, tb1), (0.0, net), (0.0, net), (0.0, net))
+
+    ws0 = wheels(0, 30.0)
+    first = replace(estimator_step(None, ws0, -4000.0, None, P, DT), v_ref=30.0, v_raw=30.0)
+    train = [30.0]
+
+    def v_of(k):
+        # the train as the torques and the gradient slow it (as _first_check_on_an_uphill)
+        train[0] -= DT * (_decel(sum(tb for _, tb in torques(k))) + a_grad) / (
+            1.0 + (VP.lam - 1.0) / VP.k)
+        return train[0]
+
+    trains = []
+    out = _stepped(first, ws0, wheels, torques, lambda k: trains.append(v_of(k)) or trains[-1],
+                   checks[1] + int(1.0 / DT))
+    after_first = checks[0] + int(1.0 / DT)
+    return ((out[after_first].bias, out[-1].bias),
+            out[after_first].v_ref - trains[after_first - 1])
+
+
+def test_a_check_that_corrects_part_of_a_late_error_still_teaches_the_whole_gradient():
+    """
+    0.15.1: the rest of an error gathered over 20 s was taken for a rate of the 8 s since.
+
+    At 160 km/h the released wheels roll up too late for the estimator to take them as rolling
+    for more than a few samples; their pull corrects part of the error, and the next check the
+    rest.  The offset must learn the gradient from both (measured on the rail grid with encoder
+    noise, 20 per mille uphill from 160 km/h: -0.26 m/s^2 learned against -0.196, the estimate
+    fell behind the train and every wheel locked at 3.3 km/h).
+    """
+    (b1, b2), err = _late_partial_checks()
+    assert err > 0.5, err  # the premise: the first check corrected only part of the error
+    assert abs(-b1 - 0.15) < 0.02, b1  # the first teaches the whole gradient, and no more
+    assert abs(-b2 - 0.15) < 0.02, b2  # the second finds it right (what the first left counts)
+
+
+def test_without_counting_what_a_pull_left_those_checks_would_have_learned_it_wrong(monkeypatch):
+    """The premise: the partial correction took its part of the error for the whole."""
+    monkeypatch.setattr('sdbm_ros.core.estimator.LEFT_MIN', math.inf)
+    (b1, _), _ = _late_partial_checks()
+    assert -b1 < 0.12, b1  # two thirds of the gradient

@@ -140,16 +140,17 @@ def test_with_sensors_and_the_estimator_the_stop_is_stable_and_at_most_8_percent
 
 
 @pytest.mark.long
-@pytest.mark.parametrize('mu0,A,B,v_kmh,gradient,least', [
-    (0.05, 0.7, 0.15, 160.0, 20.0, 0.8),
-    (0.12, 0.3, 0.8, 40.0, -20.0, 0.8),
-    (0.03, 0.3, 0.8, 40.0, -20.0, 0.7),
+@pytest.mark.parametrize('mu0,A,B,v_kmh,gradient,least,noise', [
+    (0.05, 0.7, 0.15, 160.0, 20.0, 0.8, None),
+    (0.12, 0.3, 0.8, 40.0, -20.0, 0.8, None),
+    (0.03, 0.3, 0.8, 40.0, -20.0, 0.7, None),
+    (0.03, 0.7, 0.15, 160.0, 20.0, 0.9, 0.02),
 ])
 def test_no_wheel_locks_at_the_end_of_a_stop_on_the_grid_rails_that_locked_them(
-    tmp_path, mu0, A, B, v_kmh, gradient, least
+    tmp_path, mu0, A, B, v_kmh, gradient, least, noise
 ):
     """
-    Three rails of bench/rail_grid.py that locked every wheel on 0.11.1.
+    Four rails of bench/rail_grid.py that locked every wheel: three on 0.11.1, one on 0.15.1.
 
     The first two: the estimate ran 0.2 m/s behind the train at the end of the stop, so the
     hand-over to the full demand came at 3.7 km/h and the wheels locked above the cut-off
@@ -157,12 +158,20 @@ def test_no_wheel_locks_at_the_end_of_a_stop_on_the_grid_rails_that_locked_them(
     corrects it.  The third: the train reached the cut-off slowing at 0.05 m/s^2 after 372 s,
     the full demand locked every wheel and their sliding friction let it gather speed again on
     the 20 per mille downhill; the protection now holds on while the train does not slow
-    (controller.HANDOVER_DECEL) and the train stops.
+    (controller.HANDOVER_DECEL) and the train stops.  The fourth, with 0.02 rad/s of encoder
+    noise: the checks' wheels rolled up too late to correct more than part of an estimate that
+    ran 8 m/s ahead, the learned offset took the rest for a rate (-0.26 m/s^2 against the
+    gradient's -0.196), the estimate fell behind the train and the hand-over came at a true
+    0.93 m/s; what a pull left now counts (estimator.LEFT_MIN).
     """
+    from dataclasses import replace
+
     import yaml
     from sdbm_ros.tools.vehicle_study import _setup, measures, param_files
 
     setup, sensors, estimator = _setup(param_files(None))  # the shipped sensors and estimator
+    if noise is not None:
+        sensors = replace(sensors, encoder=replace(sensors.encoder, noise=noise))
     track = tmp_path / 'rail.yaml'
     track.write_text(yaml.safe_dump({'name': 'rail', 'segments': [
         {'from': 0.0, 'condition': {'mu0': mu0, 'A': A, 'B': B}, 'gradient': gradient}]}))
