@@ -364,3 +364,38 @@ def test_param_keeps_looking_while_a_participant_here_has_not_shown_itself(tmp_p
         for sk in held:
             sk.close()
         obs.close()
+
+
+def test_param_calls_at_once_count_each_other_and_answer_before_the_quiet_cap(
+    tmp_path, domain_id
+):
+    """
+    Four `sdbm param` calls at once on a node that is not there: each answers on the count.
+
+    The calls have no endpoints, so each counted only itself among the participants bound here:
+    beside the others the count never matched, and every call waited for ``QUIET_CAP_S`` of
+    quiet (12 s), once answering from a graph that had not yet shown the node it asked for
+    (CI, 2026-12-24). They count by their nodes now: complete after the 4.5 s of quiet.
+    """
+    from graph_helpers import Observer
+    from sdbm_ros.tools.param import QUIET_CAP_S
+
+    env = env_for(domain_id, tmp_path)
+    obs = Observer(['/sdbm2'], domain_id)  # a node with endpoints on the graph
+    try:
+        t0 = time.monotonic()
+        calls = [subprocess.Popen(
+            [str(BIN / 'sdbm'), 'param', 'get', '/sdbm1/controller', 's_ref', '--timeout', '30'],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        ) for _ in range(4)]
+        for c in calls:
+            _, err = c.communicate(timeout=60)
+            assert c.returncode == 2 and err.startswith(
+                'sdbm param: node /sdbm1/controller is not on the graph'), err
+        took = time.monotonic() - t0
+        # four starting together on 2 cores: about 2 s to start rclpy, then 4.5 s of quiet
+        # (measured 6.5-7 s beside the rail grid's two processes); counted as one, the quiet
+        # cap after the start: 15.8 s
+        assert took < QUIET_CAP_S, took
+    finally:
+        obs.close()

@@ -98,8 +98,8 @@ def _unnamed_endpoints(node) -> int:
 
 
 #: how long the graph must show nothing new before it counts as complete although a
-#: participant bound here was not discovered with endpoints [s] (one without any, another
-#: `sdbm param` call, is never discovered so)
+#: participant bound here was not discovered with endpoints [s] (one without any is never
+#: discovered so; other `sdbm param` calls count by their nodes, :func:`_all_seen`)
 QUIET_CAP_S = 12.0
 
 
@@ -111,10 +111,18 @@ def _all_seen(node, here: int | None) -> bool:
     participant counted. A count of None (discovery beyond this machine) cannot tell: True.
     Beside a busy loop a participant of the graph was found only after the 4.5 s of quiet
     (CI, 2026-12-21: "/sdbm1/controller is not on the graph; did you mean /sdbm2/controller").
+    The other `sdbm param` calls count by their nodes (they have no endpoints).
     """
     from .launch import participants_seen
 
-    return here is None or participants_seen(node, ('sdbm_param_cli',)) + 1 >= here
+    # `sdbm param` calls (this one among them) have no endpoints: they count by their nodes
+    # on the graph now (calls gone leave it).  Counted as one, five calls at once never
+    # matched, and the call answered only after QUIET_CAP_S, once from a graph that had not
+    # yet shown the node asked for (CI, 2026-12-24: "node /sdbm1/controller is not on the
+    # graph" while it ran)
+    calls = sum(1 for n, ns in node.get_node_names_and_namespaces()
+                if n == 'sdbm_param_cli' and ns == '/')
+    return here is None or participants_seen(node, ('sdbm_param_cli',)) + max(calls, 1) >= here
 
 
 def _find_node(node, fqn: str, timeout: float, domain: int | None = None) -> str | None:
