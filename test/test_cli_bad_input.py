@@ -375,7 +375,7 @@ def test_param_calls_at_once_count_each_other_and_answer_before_the_quiet_cap(
     The calls have no endpoints, so each counted only itself among the participants bound here:
     beside the others the count never matched, and every call waited for ``QUIET_CAP_S`` of
     quiet (12 s), once answering from a graph that had not yet shown the node it asked for
-    (CI, 2026-12-24). They count by their nodes now: complete after the 4.5 s of quiet.
+    (seen once in CI). They count by their nodes now: complete after the 4.5 s of quiet.
     """
     from graph_helpers import Observer
     from sdbm_ros.tools.param import QUIET_CAP_S

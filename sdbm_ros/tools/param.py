@@ -118,7 +118,7 @@ def _all_seen(node, here: int | None) -> bool:
     # `sdbm param` calls (this one among them) have no endpoints: they count by their nodes
     # on the graph now (calls gone leave it).  Counted as one, five calls at once never
     # matched, and the call answered only after QUIET_CAP_S, once from a graph that had not
-    # yet shown the node asked for (CI, 2026-12-24: "node /sdbm1/controller is not on the
+    # yet shown the node asked for (seen once in CI: "node /sdbm1/controller is not on the
     # graph" while it ran)
     calls = sum(1 for n, ns in node.get_node_names_and_namespaces()
                 if n == 'sdbm_param_cli' and ns == '/')
