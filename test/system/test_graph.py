@@ -12,7 +12,7 @@ import signal
 import subprocess
 import time
 
-from graph_helpers import aligned, BIN, env_for, launch, Observer, RELAXED_WATCHDOGS
+from graph_helpers import BIN, env_for, launch, Observer, RELAXED_WATCHDOGS
 import numpy as np
 import pytest
 from sdbm_ros.bag.reader import read_bag
@@ -99,36 +99,43 @@ end: {standstill_hold: 0.5, max_duration: 20.0}
 
 @pytest.mark.walltime
 def test_low_demand_gets_exactly_the_demand_composed(tmp_path, domain_id):
+    """
+    Judged from the bag, not from an observer in the test's process.
+
+    The observer (a Python node beside the graph, discovered late and starved by the suite's
+    other processes) saw 95 of the 300 driving samples in a clean-clone CI run (2026-12-25); the
+    recorder keeps every one.
+    """
     sc = tmp_path / 'short_good.yaml'
     sc.write_text(SHORT_GOOD.replace('v: 3.0', 'v: 1.5'))  # about 4 s of braking, not 8
     pf = tmp_path / 'relaxed.yaml'
     pf.write_text(RELAXED_WATCHDOGS)
-    obs = Observer(['/sdbm1'], domain_id)
-    try:
-        p = launch(['--scenario', str(sc), '--composed', '--wall-time', '--params', str(pf)],
-                   domain_id, tmp_path)
-        out, _ = p.communicate(timeout=120)
-        assert p.returncode == 0, out
-        time.sleep(0.3)
-        a = aligned(
-            obs,
-            '/sdbm1',
-            ['brake/torque_ref', 'driver/torque_demand', 'drive/torque_ref', 'vehicle/velocity'],
-        )
-        dem = a['driver/torque_demand'][:, 1]
-        ref_b, ref_d = a['brake/torque_ref'][:, 1], a['drive/torque_ref'][:, 1]
-        drive = dem == 800.0
-        brake = dem == -1500.0
-        assert drive.sum() > 100 and brake.sum() > 100
-        assert np.all(ref_d[drive][5:] == 800.0)  # after the pipeline delay, exactly the demand
-        assert np.all(ref_b[brake][5:] == 1500.0)
-        tb = obs.array('/sdbm1', 'brake/torque')
-        assert abs(tb[-1, 1] - 1500.0) < 1.0  # the brake's lag has settled on the demand
-        assert not {'skid_protection', 'slide_protection', 'fault'} & {
-            m for _, m in obs.modes['/sdbm1']
-        }
-    finally:
-        obs.close()
+    bag = tmp_path / 'run'
+    p = launch(['--scenario', str(sc), '--composed', '--wall-time', '--params', str(pf),
+                '--record', str(bag)], domain_id, tmp_path)
+    out, _ = p.communicate(timeout=120)
+    assert p.returncode == 0, out
+    run = read_bag(bag).runs['/sdbm1']
+    dem_s, ref_b_s, ref_d_s = (run.series[t] for t in
+                               ('driver/torque_demand', 'brake/torque_ref', 'drive/torque_ref'))
+
+    def at(s, col, t):  # the latest sample of a topic at or before each stamp t (zero-order hold)
+        i = np.clip(np.searchsorted(s.t, t, side='right') - 1, 0, s.t.size - 1)
+        return s.cols[col][i]
+
+    t = ref_b_s.t
+    dem = at(dem_s, 'demand', t)
+    ref_b, ref_d = ref_b_s.cols['T_B_ref'], at(ref_d_s, 'T_D_ref', t)
+    drive = dem == 800.0
+    brake = dem == -1500.0
+    # 1.5 s of driving at 200 Hz is 300 ticks; the braking at 1500 N m lasts longer
+    assert drive.sum() > 250 and brake.sum() > 250, (drive.sum(), brake.sum())
+    assert np.all(ref_d[drive][5:] == 800.0)  # after the pipeline delay, exactly the demand
+    assert np.all(ref_b[brake][5:] == 1500.0)
+    tb = run.series['brake/torque'].cols['T_B']
+    assert abs(tb[-1] - 1500.0) < 1.0  # the brake's lag has settled on the demand
+    modes = set(run.series['controller/mode'].cols['mode'])
+    assert not {'skid_protection', 'slide_protection', 'fault'} & modes, modes
 
 
 @pytest.mark.walltime
