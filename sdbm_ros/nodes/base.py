@@ -534,8 +534,8 @@ class SdbmNode(Node):
 
         handler = guarded(lambda self_, d: cb(d)).__get__(self)
 
-        def dds():
-            self.create_subscription(msgtype, topic, handler, PERIODIC_SUB_QOS, raw=True)
+        def dds(callback=handler):
+            return self.create_subscription(msgtype, topic, callback, PERIODIC_SUB_QOS, raw=True)
 
         if BUS.enabled:  # a composed process: from the nodes beside it without DDS (intra.py)
             BUS.subscribe(self, self.resolve_topic_name(topic), handler, dds)

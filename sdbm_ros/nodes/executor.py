@@ -73,6 +73,7 @@ class LeanExecutor:
         self._next_slow = 0
         self._slow_n = -1  # the first slow pass looks at everything
         self._sig = None
+        self._bus_gen = BUS.generation
 
     def _signature(self):
         # rclpy's Node keeps its entities in these lists (the public properties are generators);
@@ -133,6 +134,7 @@ class LeanExecutor:
             self.context.handle,
         )
         self._sig = self._signature()
+        self._bus_gen = BUS.generation
 
     def spin_once(self, timeout_ns: int | None = None) -> None:
         if self._sig is None:
@@ -192,6 +194,8 @@ class LeanExecutor:
                         cb(got[0])
         if bus:
             BUS.drain()
+        if BUS.generation != self._bus_gen:
+            self._build()  # a subscriber of the bus took a DDS reader: wait on it from now on
         if time.monotonic_ns() >= self._next_slow:
             self._next_slow = time.monotonic_ns() + self.slow_period_ns
             self._slow_n += 1

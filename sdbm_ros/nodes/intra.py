@@ -17,7 +17,9 @@ wake-up, a wait and a take), which is most of a composed graph's CPU
 * a subscriber creates its DDS subscription only when the topic has a publisher
   outside the process (or none inside): a standard tool can still feed a
   composed node (found within a second), and the in-process delivery to that
-  subscriber then stops, so no sample arrives twice.
+  subscriber stops once the DDS reader has matched every publisher of the topic (the
+  process's own among them), so no sample is missed in the hand-over and none arrives
+  twice after it (those of the hand-over come twice, and the node takes a stamp once).
 
 The public interface (topics, types, QoS of the publishers) is unchanged.
 """
@@ -34,12 +36,27 @@ from typing import Callable
 #: publish without a reader, more with the DDS threads busy)
 READERS_CHECK_NS = 200_000_000
 
+#: a subscriber handed over to DDS takes its samples from the bus too until its DDS reader brings
+#: one of the last this many the bus sent it (200 ms at 200 Hz): the reader's samples are then
+#: the process's publishers' own
+HANDOVER_KEEP = 40
+
 
 class _Entry:
-    __slots__ = ('node', 'topic', 'cb', 'make_dds', 'dds')
+    __slots__ = ('node', 'topic', 'cb', 'make_dds', 'dds', 'sub', 'recent')
 
     def __init__(self, node, topic: str, cb: Callable[[bytes], None], make_dds: Callable):
         self.node, self.topic, self.cb, self.make_dds, self.dds = node, topic, cb, make_dds, False
+        self.sub = None  # the DDS subscription, once made (the hand-over lasts until dds)
+        #: the latest samples the bus delivered during the hand-over (raw CDR)
+        self.recent: deque = deque(maxlen=HANDOVER_KEEP)
+
+    def on_dds(self, data: bytes) -> None:
+        """Take a sample from the DDS reader; one the bus also sent ends the hand-over."""
+        if not self.dds and data in self.recent:
+            self.dds = True
+            self.recent.clear()
+        self.cb(data)
 
 
 class IntraBus:
@@ -56,6 +73,9 @@ class IntraBus:
         #: topic -> the callbacks that see every sample sent on it here (an in-process recorder)
         self._taps: dict[str, list[Callable[[bytes], None]]] = {}
         self._readers: dict[int, tuple[int, bool]] = {}  # id(pub) -> (next look [ns], any)
+        #: counts the DDS readers made for subscribers here: an executor that sees it change
+        #: waits on its nodes' new entities at once
+        self.generation = 0
 
     def add_publisher(self, pub, emitted: bool = False) -> None:
         """Register a publisher of a node in this process (``emitted``: it sends via deliver)."""
@@ -102,12 +122,16 @@ class IntraBus:
             self._taps.setdefault(topic, []).append(cb)
 
     def subscribe(self, node, topic: str, cb: Callable[[bytes], None], make_dds: Callable) -> None:
-        """Register a subscriber; ``make_dds()`` creates its DDS subscription when needed."""
+        """
+        Register a subscriber.
+
+        ``make_dds(callback)`` creates its DDS subscription when needed and returns it.
+        """
         self._subs[topic].append(_Entry(node, topic, cb, make_dds))
 
     def local_subscribers(self, topic: str) -> int:
         """Count the subscribers of ``topic`` (resolved) served here: no graph query sees them."""
-        return sum(1 for e in self._subs.get(topic, ()) if not e.dds)
+        return sum(1 for e in self._subs.get(topic, ()) if e.sub is None)
 
     def deliver(self, pub, data: bytes) -> None:
         """Queue a sample a local publisher has just published for its local subscribers."""
@@ -117,6 +141,8 @@ class IntraBus:
         for e in self._subs.get(t, ()):
             if not e.dds:
                 self.queue.append((e.cb, data))
+                if e.sub is not None:
+                    e.recent.append(data)  # the hand-over to DDS
         taps = self._taps.get(t)
         if taps:
             for cb in taps:
@@ -144,16 +170,25 @@ class IntraBus:
         Give a DDS subscription to every subscriber (of ``node``) whose topic needs one.
 
         A topic needs one when it has no publisher in this process, or more publishers on the
-        graph than in this process (a publisher elsewhere).
+        graph than in this process (a publisher elsewhere).  The bus goes on delivering to it
+        until the new reader brings a sample the bus sent it (:meth:`_Entry.on_dds`): until the
+        executor waits on the new reader (its next look at the nodes' entities, up to 50 ms
+        later until 0.15.3), and while a publisher whose topic an in-process recorder takes
+        has yet to see the reader (READERS_CHECK_NS), nothing comes through DDS.  Until 0.15.3
+        the bus stopped at once: twice in clean-clone CI runs (2026-12-24, 2026-12-25) the
+        controller of a composed process missed its inputs for its 50 ms watchdog as an outside
+        publisher appeared, faulted for 8 ms, and the chain stopped every node behind it.
         """
         for entries in self._subs.values():
             for e in entries:
-                if e.dds or (node is not None and e.node is not node):
+                if e.sub is not None or (node is not None and e.node is not node):
                     continue
                 local = self._local_pubs[e.topic]
-                if local == 0 or e.node.count_publishers(e.topic) > local:
-                    e.make_dds()
-                    e.dds = True
+                n = e.node.count_publishers(e.topic)
+                if local == 0 or n > local:
+                    e.sub = e.make_dds(e.cb if local == 0 else e.on_dds)
+                    e.dds = local == 0  # nothing here to hand over from
+                    self.generation += 1  # an executor takes the new reader at once
                     e.node.get_logger().info(
                         f'{e.topic}: a publisher outside this process; taking it from DDS'
                         if local

@@ -707,6 +707,98 @@ def test_an_in_process_recorder_taps_the_bus_then_takes_dds_when_a_publisher_app
                                       + [f'o{k}' for k in range(50, 80)])
 
 
+def test_a_composed_subscriber_handed_over_to_dds_misses_no_sample_and_gets_none_twice_after(
+    ctx, domain_id
+):
+    """
+    A publisher outside the process appears: the subscriber takes DDS, and the bus hands over.
+
+    Until 0.15.3 the bus stopped delivering at once, while the executor waited on the new
+    reader only at its next look at the nodes' entities (up to 50 ms): a controller missed its
+    inputs for its watchdog and faulted (clean-clone CI, twice).  Here the executor never takes
+    that look by itself (slow_period 1 h), and a burst is sent straight after the hand-over
+    began, more than the reader keeps (depth 10).
+    """
+    from rclpy.serialization import serialize_message
+    from sdbm_ros.nodes.base import PERIODIC_PUB_QOS, PERIODIC_SUB_QOS
+    from sdbm_ros.nodes.executor import LeanExecutor
+    from sdbm_ros.nodes.intra import BUS
+    from std_msgs.msg import Header
+
+    topic = '/sdbm1/handover_probe'
+    BUS.__init__()
+    BUS.enabled = True
+    other = rclpy.Context()
+    rclpy.init(context=other, domain_id=domain_id)
+    got = []
+    try:
+        tx = rclpy.create_node('tx', context=ctx)
+        rx = rclpy.create_node('rx', context=ctx)
+        tx.create_timer(3600.0, lambda: None)  # a node's timers: the executor's wait set
+        pub = tx.create_publisher(Header, topic, PERIODIC_PUB_QOS)
+        BUS.add_publisher(pub, emitted=True)
+
+        def cb(data):
+            got.append(data)
+
+        BUS.subscribe(rx, topic, cb, lambda callback: rx.create_subscription(
+            Header, topic, callback, PERIODIC_SUB_QOS, raw=True))
+        entry = BUS._subs[topic][0]
+        ex = LeanExecutor([tx, rx], slow_period=3600.0)
+
+        def emit(k):  # as SdbmNode.emit does
+            data = serialize_message(Header(frame_id=str(k)))
+            if BUS.dds_readers(pub):
+                pub.publish(data)
+            BUS.deliver(pub, data)
+
+        for k in range(20):
+            emit(k)
+            ex.spin_once(0)
+        BUS.connect()  # every input has a publisher here: nothing to take from DDS
+        assert entry.sub is None and len(got) == 20
+        outside = rclpy.create_node('outside', context=other)
+        opub = outside.create_publisher(Header, topic, PERIODIC_PUB_QOS)
+        deadline = time.monotonic() + 15
+        while rx.count_publishers(topic) < 2 and time.monotonic() < deadline:
+            ex.spin_once(10_000_000)
+        BUS.connect()  # as a node's diagnostics timer does
+        assert entry.sub is not None
+        for k in range(20, 60):  # a burst, no spin between
+            emit(k)
+        deadline = time.monotonic() + 5
+        k = 60
+        while not entry.dds and time.monotonic() < deadline:
+            emit(k)
+            k += 1
+            ex.spin_once(1_000_000)
+        assert entry.dds, 'the hand-over never ended: the executor did not wait on the new reader'
+        n_handover = k
+        for k in range(n_handover, n_handover + 30):
+            emit(k)
+            ex.spin_once(1_000_000)
+        o = serialize_message(Header(frame_id='outside'))
+        deadline = time.monotonic() + 15
+        while o not in got and time.monotonic() < deadline:  # once the reader is discovered
+            opub.publish(Header(frame_id='outside'))
+            for _ in range(10):
+                ex.spin_once(10_000_000)
+        outside.destroy_node()
+        rx.destroy_node()
+        tx.destroy_node()
+    finally:
+        BUS.__init__()
+        other.try_shutdown()
+    from rclpy.serialization import deserialize_message
+
+    ids = [deserialize_message(d, Header).frame_id for d in got]
+    assert 'outside' in ids  # what the outside publisher sent reaches the subscriber
+    local = [int(i) for i in ids if i != 'outside']
+    assert sorted(set(local)) == list(range(n_handover + 30))  # not one sample missed
+    after = [i for i in local if i >= n_handover]
+    assert sorted(after) == list(range(n_handover, n_handover + 30))  # once each after it
+
+
 def test_a_node_pays_the_first_log_lines_cost_at_start_not_at_its_first_warning(domain_id):
     """
     Issue #21: rclpy's first log call maps every imported module to its file (inspect).
