@@ -642,10 +642,16 @@ ENGAGE_V_S_MIN = 0.05
 #: the next comes after half the period (the learned offset of the estimator is then still
 #: converging: on ``sdbm acceptance``'s 20 per mille downhill the estimate lagged the train by
 #: up to 0.8 m/s between the first checks, and the stop reached 0.898 of the ideal; 0.903 with
-#: it, the other seven runs unchanged); this package's numbers
+#: it, the other seven runs unchanged).  CHECK_BACKOFF 3 since 0.15.3 (was 2): measured on 18
+#: whole-vehicle scenario rows (the six scenarios with and without 0.02 rad/s of encoder noise,
+#: and fig6/fig7 with it, four seeds each) the extensions over the ideal stop summed 1.341 ->
+#: 1.309, and 12 hard rails with and without the noise 20.38 -> 21.46 of utilisation; 4 gave
+#: 1.300 and 21.71, but 18 mode changes on ``sdbm acceptance``'s patches_160 (limit 12: the
+#: estimate 0.04 m/s off for 17 s flapped two wheels in and out of slide protection at 5-8 m/s);
+#: 3 and 8 locked wheels on noisy downhills until VENT_CHECK_S; this package's numbers
 CHECK_RIGHT = 0.1
 CHECK_WRONG = 0.3
-CHECK_BACKOFF = 2.0
+CHECK_BACKOFF = 3.0
 
 #: the low-pass of the reference speed's rate the check's correction is measured against [s]
 RATE_TAU = 0.5
@@ -709,6 +715,16 @@ FIRST_CHECK_S = 1.0
 CHECK_EXTEND_S = 0.2
 CHECK_RISE = 0.3
 CHECK_FREE_TORQUE = 50.0
+
+#: a wheel in slide protection whose brake the safety timer has counted as vented for this long
+#: [s] checks the reference speed at once (its slot, as the final check).  Measured at the end
+#: of a stop on 20 per mille downhill (mu0 = 0.05, A = 0.7, B = 1.2 from 160 km/h, encoder
+#: noise 0.02 rad/s, CHECK_BACKOFF 3): the stop's last check left the estimate 0.29 m/s above a
+#: train crawling at 1.2-1.5 m/s, the measured creepage read 0.19 and every brake was vented
+#: while the wheels truly rolled (s = 0.001); braked wheels that roll correct nothing, the
+#: train gathered speed to 1.9 m/s, the safety timer tripped (release_lockout) and the full
+#: demand locked the wheels; this package's number
+VENT_CHECK_S = 1.0
 
 #: the cut-off hands a wheel in slide protection the full demand only while the train slows
 #: by at least this much [m/s^2] (its reference speed's rate, low-passed over RATE_TAU), or
@@ -860,6 +876,16 @@ def controller_step(
         and clock < final_at
     ):
         clock = final_at
+    # a wheel whose brake the safety timer has counted as vented for VENT_CHECK_S (the wheel
+    # rolls, or its creepage stays above the reference's band: the venting does not bring it
+    # back) checks now, in its slot, as the final check does: the release costs no braking (the
+    # brake is vented), and a wheel that rolls with the train corrects an estimate that ran
+    # ahead of it
+    if (
+        checking and st.vent_time >= VENT_CHECK_S and clock >= VENT_CHECK_S
+        and clock < final_at
+    ):
+        clock = final_at
     # the reference speed's rate, low-passed, outside the releases (what it would have done
     # without a check's correction)
     v_rate = st.v_rate
@@ -978,9 +1004,11 @@ def controller_step(
     # the wheel (its output contradicts the wheel: a stuck valve, a wrong sensor)
     held = ok and p.slide_fraction * s_R <= s <= s_R + p.held_band
     vented = brake_dem > 0.0 and T_B < p.vent_fraction * brake_dem
-    vent = st.vent_time + Ts if (vented and not held and not release) else (
-        st.vent_time if release else 0.0
-    )
+    # a check's release counts only within an episode the timer already counts (the releases
+    # of VENT_CHECK_S, which must not put the trip off past max_vent_time)
+    vent = st.vent_time + Ts if (
+        (vented and not held and not release) or (release and st.vent_time > 0.0)
+    ) else 0.0
     if vent > p.max_vent_time and not lockout:
         lockout = True  # the brake was vented too long: full demand from the next sample
     if not ok or not dem_ok:

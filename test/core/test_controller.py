@@ -198,6 +198,45 @@ def test_a_brake_vented_too_long_gets_the_full_demand_until_the_driver_releases(
     assert out.mode != 'release_lockout'
 
 
+def test_a_wheel_vented_without_coming_back_checks_the_reference_speed_at_once():
+    """
+    0.15.3: the creepage read far above the reference while every brake was vented.
+
+    The estimate 0.29 m/s above a train crawling downhill at 1.2-1.5 m/s: the wheels truly
+    rolled, braked wheels that roll correct nothing, and the safety timer locked them.  Now a
+    wheel the timer has counted for VENT_CHECK_S releases for a check at once (and again, while
+    it lasts); the timer still trips at max_vent_time for a wheel that never comes back (a
+    stuck valve).  Without the estimator's checks (check_period 0) nothing changes.
+    """
+    from dataclasses import replace as _replace
+    from sdbm_ros.core.controller import VENT_CHECK_S
+
+    def run(p, seconds=9.0):
+        st = ControllerState(sdbm_index=1)
+        refs, modes = [], []
+        for _ in range(int(seconds * p.rate_hz)):
+            out, st = controller_step(st, -4000.0, 1.5, 0.8, 1.2, p)  # s stuck far above s_R
+            refs.append(out.T_B_ref)
+            modes.append(out.mode)
+        return np.array(refs), modes
+
+    p = _replace(CP, check_period=6.0, check_time=0.45)
+    refs, modes = run(p)
+    vented = refs < p.vent_fraction * 4000.0
+    first = int(np.argmax(vented))
+    starts = [k for k in range(1, len(modes))
+              if modes[k] == 'speed_check' and modes[k - 1] != 'speed_check']
+    assert starts, sorted(set(modes))
+    assert (starts[0] - first) * p.Ts == pytest.approx(VENT_CHECK_S, abs=3 * p.Ts)
+    assert len(starts) >= 3  # while the timer counts, once every VENT_CHECK_S and a release
+    assert (starts[1] - starts[0]) * p.Ts < VENT_CHECK_S + 0.45 + 0.2 + 3 * p.Ts
+    trip = modes.index('release_lockout')
+    assert (trip - first) * p.Ts == pytest.approx(p.max_vent_time, abs=3 * p.Ts)
+    assert np.all(refs[trip + 1:] == 4000.0) and all(m == 'release_lockout' for m in modes[trip:])
+    _, modes0 = run(CP)  # no checks configured: venting is timed as before, no release
+    assert 'speed_check' not in modes0 and 'release_lockout' in modes0
+
+
 def test_a_lost_or_invalid_demand_brakes_with_the_last_braking_demand_never_less():
     st = ControllerState()
     for _ in range(50):
@@ -368,9 +407,9 @@ def test_near_standstill_the_wsp_takes_over_only_from_a_creep_velocity():
     assert _engages(1.1 * ENGAGE_V_S_MIN / s, s)  # the premise: a real creep velocity does
 
 
-def _check_starts(stray):
+def _check_starts(stray, seconds=40.0):
     """
-    Return when the checks' releases begin in 40 s of slide protection [s].
+    Return when the checks' releases begin in ``seconds`` of slide protection [s].
 
     The train slows at 0.5 m/s^2 from 45 m/s; the reference speed the controller reads runs
     ahead of it at ``stray`` [m/s^2] (0: it is right), and each check's release brings it back
@@ -381,7 +420,7 @@ def _check_starts(stray):
     p = _replace(CP, check_period=6.0, check_time=0.45)
     st = ControllerState()
     modes, starts, err = [], [], 0.0
-    for k in range(int(40.0 * p.rate_hz)):
+    for k in range(int(seconds * p.rate_hz)):
         t = k * p.Ts
         in_release = modes[-1:] == ['speed_check']
         if in_release and modes[-2:-1] != ['speed_check']:
@@ -397,10 +436,13 @@ def _check_starts(stray):
 def test_checks_that_find_the_reference_speed_right_come_less_often():
     from sdbm_ros.core.controller import CHECK_BACKOFF
 
-    starts = _check_starts(0.0)
+    starts = _check_starts(0.0, seconds=80.0)  # from 45 m/s to 5 m/s
     assert starts[0] == pytest.approx(6.0 - 0.45, abs=0.02)  # the first after one period
-    assert len(starts) >= 3
-    assert np.allclose(np.diff(starts), 6.0 * CHECK_BACKOFF, atol=0.02)
+    assert len(starts) >= 4
+    # each right check doubles the period, up to CHECK_BACKOFF times it
+    want = [min(6.0 * 2.0 ** (i + 1), 6.0 * CHECK_BACKOFF) for i in range(len(starts) - 1)]
+    assert CHECK_BACKOFF * 6.0 in want  # the premise: the cap is reached
+    assert np.allclose(np.diff(starts), want, atol=0.02), (np.diff(starts), want)
 
 
 def test_checks_that_correct_it_keep_the_configured_period():
