@@ -58,8 +58,8 @@ def add_parser(sub) -> None:
         q.add_argument(
             '--timeout',
             type=number(0.0, 3600.0, lo_open=True, unit='s'),
-            default=5.0,
-            help='seconds to wait for the node (default 5)',
+            default=10.0,
+            help='seconds to wait for the node, and then for its parameter services (default 10)',
         )
         q.set_defaults(func=cmd_param)
 
@@ -166,6 +166,12 @@ def _find_node(node, fqn: str, timeout: float, domain: int | None = None) -> str
         # too short beside a busy loop; the count alone, of the nodes seen since the start,
         # answered a typo early: the nodes of `sdbm param` calls gone count as seen. CI)
         alone = counted[1] is not None and counted[1] <= 1
+        if not alone and bool(seen) and 4.5 < quiet <= QUIET_CAP_S and domain is not None:
+            # counted again now: the other calls' nodes (_all_seen) are those on the graph now,
+            # and a count of the ports from before some of them began let them stand in for a
+            # participant not yet discovered (CI, 2026-12-25: five calls at once, one answered
+            # "node /sdbm1/controller is not on the graph; did you mean '/sdbm2/driver'")
+            counted[:] = [time.monotonic(), participants_here(domain)]
         complete = alone or (bool(seen) and (
             quiet > QUIET_CAP_S or (quiet > 4.5 and _all_seen(node, counted[1]))))
         if complete:
