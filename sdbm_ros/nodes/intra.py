@@ -17,9 +17,9 @@ wake-up, a wait and a take), which is most of a composed graph's CPU
 * a subscriber creates its DDS subscription only when the topic has a publisher
   outside the process (or none inside): a standard tool can still feed a
   composed node (found within a second), and the in-process delivery to that
-  subscriber stops once the DDS reader has matched every publisher of the topic (the
-  process's own among them), so no sample is missed in the hand-over and none arrives
-  twice after it (those of the hand-over come twice, and the node takes a stamp once).
+  subscriber stops once its DDS reader brings one of the samples the bus sent it, so no
+  sample is missed in the hand-over and none arrives twice after it (those of the
+  hand-over come twice, and the node takes a stamp once).
 
 The public interface (topics, types, QoS of the publishers) is unchanged.
 """
@@ -184,8 +184,7 @@ class IntraBus:
                 if e.sub is not None or (node is not None and e.node is not node):
                     continue
                 local = self._local_pubs[e.topic]
-                n = e.node.count_publishers(e.topic)
-                if local == 0 or n > local:
+                if local == 0 or e.node.count_publishers(e.topic) > local:
                     e.sub = e.make_dds(e.cb if local == 0 else e.on_dds)
                     e.dds = local == 0  # nothing here to hand over from
                     self.generation += 1  # an executor takes the new reader at once

@@ -167,10 +167,12 @@ def _find_node(node, fqn: str, timeout: float, domain: int | None = None) -> str
         # answered a typo early: the nodes of `sdbm param` calls gone count as seen. CI)
         alone = counted[1] is not None and counted[1] <= 1
         if not alone and bool(seen) and 4.5 < quiet <= QUIET_CAP_S and domain is not None:
-            # counted again now: the other calls' nodes (_all_seen) are those on the graph now,
-            # and a count of the ports from before some of them began let them stand in for a
-            # participant not yet discovered (CI, 2026-12-25: five calls at once, one answered
-            # "node /sdbm1/controller is not on the graph; did you mean '/sdbm2/driver'")
+            # counted again now (not up to COUNT_EVERY_S ago): the other calls' nodes
+            # (_all_seen) are those on the graph now.  CI, 2026-12-25: one of five calls at once
+            # answered "node /sdbm1/controller is not on the graph; did you mean
+            # '/sdbm2/driver'"; the path is not proven (a call that has ended frees its ports at
+            # once but may still show its node for a moment, and stand in for a participant
+            # not yet discovered)
             counted[:] = [time.monotonic(), participants_here(domain)]
         complete = alone or (bool(seen) and (
             quiet > QUIET_CAP_S or (quiet > 4.5 and _all_seen(node, counted[1]))))
