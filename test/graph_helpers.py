@@ -33,9 +33,9 @@ TOPICS = {  # relative name -> (type, fields to keep)
     'brake/torque_ref': ('geometry_msgs/msg/WrenchStamped', lambda m: (m.wrench.torque.y,)),
     'drive/torque': ('geometry_msgs/msg/WrenchStamped', lambda m: (m.wrench.torque.y,)),
     'brake/torque': ('geometry_msgs/msg/WrenchStamped', lambda m: (m.wrench.torque.y,)),
-    'controller/reference': (
+    'controller/reference': (  # s_R, v_s,R and the mode's number (docs/interface.md)
         'geometry_msgs/msg/Vector3Stamped',
-        lambda m: (m.vector.x, m.vector.y),
+        lambda m: (m.vector.x, m.vector.y, m.vector.z),
     ),
 }
 

@@ -16,6 +16,7 @@ import pytest
 from sdbm_ros.bag.reader import read_bag
 from sdbm_ros.core.closed_loop import SdbmSetup, Sensors, simulate_vehicle
 from sdbm_ros.core.config import config_path
+from sdbm_ros.core.controller import MODES
 from sdbm_ros.core.param_specs import (
     actuator_from,
     controller_from,
@@ -358,12 +359,26 @@ def test_a_hung_estimator_leaves_every_controller_braking_with_the_full_demand(
         os.kill(est[0], signal.SIGSTOP)
         t_stop = time.time()
         time.sleep(3.0)
+        fault = MODES.index('fault') + 1  # the mode's number on controller/reference
         for ns in ('/sdbm1', '/sdbm2'):
             ref = obs.array(ns, 'brake/torque_ref')
             late = ref[ref[:, 0] > t_stop + 0.3]
             # the watchdog's references (every 25 ms): the full demand
             assert len(late) > 20 and np.all(late[:, 1] == 7000.0), (ns, len(late), ref[-3:])
-            assert obs.modes[ns][-1][1] == 'fault', ns
+            # ... in fault, tick for tick (the stream)
+            used = obs.array(ns, 'controller/reference')
+            late = used[used[:, 0] > t_stop + 0.3]
+            assert len(late) > 20 and np.all(late[:, 3] == fault), (ns, len(late), used[-3:])
+        # the latched controller/mode says so too. It is sent once: a sample the observer's
+        # reader lost (this process is not on SCHED_FIFO, the ten node processes are) is sent
+        # again only at the writer's next heartbeat, up to 3 s later (Fast DDS's default
+        # period), so wait for it while the launcher still runs the graph (6 s)
+        obs.wait_for(
+            lambda: all(obs.modes[ns] and obs.modes[ns][-1][1] == 'fault'
+                        for ns in ('/sdbm1', '/sdbm2')),
+            max(0.5, t_stop + 5.5 - time.time()),
+            'controller/mode: fault',
+        )
         out, _ = p.communicate(timeout=60)
         assert p.returncode == 1 and '/vehicle/estimator stopped reporting' in out, out
     finally:
