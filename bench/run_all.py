@@ -124,20 +124,26 @@ def bench_batch(total: int = 10_000, chunk: int = 500):
     t0 = time.perf_counter()
     batch.simulate_lanes(setup, [sc])
     first = time.perf_counter() - t0
-    lanes = 1000
-    figs = []
-    for _ in range(3):  # the first batch also pays for its fresh record pages
+    # 10 000 lanes in one process, in batches of 1000 (a batch's records: 1000 x 4400 rows x 15
+    # columns, 0.5 GB; 10 000 at once would be 5 GB); the first batch pays for its fresh record
+    # pages and is reported apart
+    lanes, batches = 1000, 10
+    batch.simulate_lanes(setup, [sc] * lanes)
+    first_batch = batch.LAST['lane_ticks'] / batch.LAST['run_s']
+    ticks = run_s = wall = 0.0
+    for _ in range(batches):
         t0 = time.perf_counter()
         batch.simulate_lanes(setup, [sc] * lanes)
-        wall = time.perf_counter() - t0
-        figs.append((batch.LAST['lane_ticks'] / batch.LAST['run_s'],
-                     batch.LAST['lane_ticks'] / wall))
-    eng, tot = max(figs[1:])
+        wall += time.perf_counter() - t0
+        ticks += batch.LAST['lane_ticks']
+        run_s += batch.LAST['run_s']
+    eng, tot = ticks / run_s, ticks / wall
     print(f'batch engine ({"numba" if batch.available() else "Python, no numba"}), fig6, '
-          f'{lanes} lanes in one process: {eng:,.0f} lane-ticks/s in the lanes, '
-          f'{tot:,.0f} with the traces (the first batch: {figs[0][0]:,.0f}; target 2e6 per '
-          f'core); the scalar loop: {scalar:,.0f} ticks/s ({eng / scalar:.0f}x); first call '
-          f'{first:.1f} s (compile or disk cache)')
+          f'{lanes * batches} lanes in one process ({batches} batches of {lanes}): '
+          f'{eng:,.0f} lane-ticks/s in the lanes, {tot:,.0f} with the traces (the batch '
+          f'before them: {first_batch:,.0f}; target 2e6 per core); the scalar loop: '
+          f'{scalar:,.0f} ticks/s ({eng / scalar:.0f}x); first call {first:.1f} s (compile or '
+          'disk cache)')
     from dask.distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host='127.0.0.1',
