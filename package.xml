@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>sdbm_ros</name>
-  <version>0.15.3</version>
+  <version>0.15.4</version>
   <description>Simulation, analysis and wheelslide/wheelskid protection of a rail vehicle's single-wheel drive and brake module (SDBM).</description>
   <maintainer email="maintainers@users.noreply.sdbmros.example">Sdbmros maintainers</maintainer>
   <license>Apache-2.0</license>

@@ -14,7 +14,7 @@ from sdbm_ros.nodes import EXECUTABLES  # noqa: E402, I100 - a plain dict, impor
 
 setup(
     name=package_name,
-    version='0.15.3',
+    version='0.15.4',
     packages=find_packages(exclude=['test', 'test.*', 'bench']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),

@@ -119,8 +119,11 @@ class Criteria:
     min_adhesion_utilisation: float | None = 0.85
     #: command activity (issue #17): the brake reference's p99 step from one sample to the next
     #: in slide protection [N m]; reported, judged only when set (``sdbm acceptance`` judges
-    #: 200 N m, this package's target, which measured speeds miss near the cut-off on fig6 and
-    #: in the first catch on track_low_adhesion_recovery: docs/vehicle.md)
+    #: 200 N m, this package's target). The shipped tracks meet it with the shipped encoder
+    #: (0.15.3, whole vehicle with measured speeds: 121-182 N m), but a healthy stop on another
+    #: rail need not: the trailing wheels of the tests' early-drop track with conditioning, on
+    #: rail the wheels ahead half cleaned, 236 and 485 N m with no lock-up; 0.02 rad/s of
+    #: encoder noise 350-410 N m on the shipped tracks
     max_brake_ref_step_p99: float | None = None
     #: traction force over the rail's traction peak in settled skid protection (issue #17's
     #: target on fig7's rails: 0.9); reported, judged only when set (a rail the skid
