@@ -296,16 +296,28 @@ def run_track(run: SdbmRun, t: np.ndarray, v: np.ndarray):
 
 
 def _adhesion_utilisation(run, crit, t, v, f_x, slide_all, sign=1.0,
-                          what='slide protection') -> dict:
+                          what='slide protection', f_dem=None) -> dict:
     """
     Mean of f_x / f_x,peak(v) over the slide-protection samples ``slide_all``.
 
     f_x,peak from the run's rail condition (Polach peak at the sample's speed).  With
     ``sign=-1`` the same for driving: f_x over the rail's traction peak (the curve's minimum)
-    over the skid-protection samples (``what`` names them in the result).
+    over the skid-protection samples (``what`` names them in the result).  ``f_dem`` (braking):
+    the f_x the driver's demand asks at each sample; where it is below the peak it is the
+    yardstick (the ideal stop's: the wheel at the peak only where the demand exceeds it).
+    0.15.4: with 0.02 rad/s of encoder noise, half the slide-protection samples of
+    track_low_adhesion_recovery's leading wheel had the brake at 0.9 of the demand or more on
+    rail that carried the demand: against the peak they read 0.73 and the wheel 0.85 (the stop
+    +2.7 %), the samples the loop truly limited 0.96 (without noise 0.96 too).
 
     One definition everywhere (``sdbm sweep`` reports the same).
     """
+
+    def yard(f_pk):  # the yardstick: the peak, or what the demand asks where that is less
+        if f_dem is None or sign < 0:
+            return f_pk
+        return np.where(np.isfinite(f_dem) & (f_dem > 0), np.minimum(f_pk, f_dem), f_pk)
+
     if not slide_all.any():
         return {
             'mean': None,
@@ -341,6 +353,7 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all, sign=1.0,
                     'rail)',
                 }
         if ok.any():
+            f_pk = yard(f_pk)
             return {
                 'mean': float(np.mean(f_x[ok] / f_pk[ok])),
                 'samples': int(ok.sum()),
@@ -368,6 +381,7 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all, sign=1.0,
             'mean': None,
             'not_measurable': f'no {what} sample with a creep-force peak of its sign',
         }
+    f_pk = yard(f_pk)
     return {
         'mean': float(np.mean(f_x[ok] / f_pk[ok])),
         'samples': int(ok.sum()),
@@ -378,10 +392,26 @@ def _adhesion_utilisation(run, crit, t, v, f_x, slide_all, sign=1.0,
 
 def _definition(sign: float, what: str) -> str:
     if sign > 0:
-        return (f'mean f_x / f_x,peak(v) over {what} above the cut-off; f_x,peak: the Polach '
-                "peak of the rail condition at the sample's speed")
+        return (f'mean f_x / min(f_x,peak(v), f_x,demand) over {what} above the cut-off; '
+                "f_x,peak: the Polach peak of the rail condition at the sample's speed; "
+                'f_x,demand: what the demand asks (demand / (R k M g / n), eq. 2), where the '
+                'plant parameters are recorded')
     return (f'mean f_x / f_x,peak(v) over settled {what}; f_x,peak: the Polach traction peak '
             "(the curve's minimum) of the rail condition at the sample's speed")
+
+
+def _demand_f_x(run, dem):
+    """Return the f_x the braking demand asks at each sample (eq. 2), or None."""
+    from ..core.param_specs import vehicle_from
+
+    snaps = simulator_params(run)
+    try:
+        vp = vehicle_from(dict(snaps[-1][1])) if snaps else None
+    except ConfigError:
+        return None
+    if vp is None:
+        return None
+    return np.where(dem < 0, -dem / vp.creep_torque_gain, np.nan)
 
 
 def _ideal(run, crit, t, v, dem, x, track, st) -> dict:
@@ -630,7 +660,7 @@ def check_run(run: SdbmRun, crit: Criteria, topics_stats: dict) -> dict:
         res['track'] = {'note': note}
     # adhesion utilisation
     res['adhesion_utilisation'] = _adhesion_utilisation(
-        run, crit, t, v, f_x, (mode == 'slide_protection') & above
+        run, crit, t, v, f_x, (mode == 'slide_protection') & above, f_dem=_demand_f_x(run, dem)
     )
     # command activity: what the brake valve is asked to do in slide protection (one definition:
     # core.montecarlo.brake_command_activity), and how often the mode changed (the reference-speed

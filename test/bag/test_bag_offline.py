@@ -139,6 +139,41 @@ def test_mcap_reader_with_ros2_decoder_reads_schemas_and_times(fig6_bag):
         assert n == tr.t.size
 
 
+def test_the_adhesion_utilisation_takes_the_demand_where_the_rail_carries_more(tmp_path):
+    """
+    Where the demand asks less than the rail's peak, the demand is the yardstick (0.15.4).
+
+    The ideal stop holds a wheel at the peak only where the demand exceeds it; against the peak
+    alone a wheel in slide protection on rail that carries its demand read low (measured with
+    encoder noise: 0.85 of the peak, the stop +2.7 %). fig6's run with the demand of its
+    second half of slide protection written as 60 % of what the rail carries there.
+    """
+    from sdbm_ros.bag.check import check_bag, Criteria
+    from sdbm_ros.bag.from_trace import setup_parameters
+    from sdbm_ros.bag.reader import read_bag
+    from sdbm_ros.core.creep import NAMED_SETS, peak
+
+    sc = load_scenario('fig6')
+    tr = simulate_scenario(SETUP, sc)
+    sl = (tr.mode == 'slide_protection') & (tr.v > 3 / 3.6)
+    idx = np.nonzero(sl)[0]
+    gain = SETUP.vehicle.creep_torque_gain
+    f_pk = np.array([peak(float(v), NAMED_SETS['fig6'])[1] for v in tr.v])
+    low = idx[idx.size // 2:]
+    dem = tr.demand.copy()
+    dem[low] = -0.6 * f_pk[low] * gain
+    tr2 = replace(tr, demand=dem)
+    r = check_bag(read_bag(trace_to_bag(tr2, tmp_path / 'b',
+                                        params=setup_parameters(SETUP, sc.creep))),
+                  Criteria())['sdbms'][0]['adhesion_utilisation']
+    yard = np.minimum(f_pk[sl], -dem[sl] / gain)
+    want = np.mean(tr.f_x[sl] / yard)
+    against_peak = np.mean(tr.f_x[sl] / f_pk[sl])
+    assert want > against_peak + 0.2  # premise: the yardstick matters here
+    assert r['mean'] == pytest.approx(want, rel=2e-3), (r, want, against_peak)
+    assert 'min(f_x,peak(v), f_x,demand)' in r['definition']
+
+
 @pytest.mark.long
 def test_check_passes_on_the_core_loop_and_plot_export_work(fig6_bag, tmp_path):
     bag, tr = fig6_bag
@@ -155,8 +190,10 @@ def test_check_passes_on_the_core_loop_and_plot_export_work(fig6_bag, tmp_path):
 
     sl = (tr.mode == 'slide_protection') & (tr.v > 3 / 3.6)
     f_pk = np.array([peak(float(v), NAMED_SETS['fig6'])[1] for v in tr.v[sl]])
+    # the yardstick: the peak, or what the demand asks where that is less (eq. 2)
+    f_dem = -tr.demand[sl] / SETUP.vehicle.creep_torque_gain
     assert rep['adhesion_utilisation']['mean'] == pytest.approx(
-        np.mean(tr.f_x[sl] / f_pk), rel=2e-3
+        np.mean(tr.f_x[sl] / np.minimum(f_pk, f_dem)), rel=2e-3
     )
     r = sdbm('bag', 'plot', str(bag), '-o', str(tmp_path / 'p.png'))
     assert r.returncode == 0 and (tmp_path / 'p.png').stat().st_size > 20000
