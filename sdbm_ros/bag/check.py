@@ -394,14 +394,15 @@ def _definition(sign: float, what: str) -> str:
     if sign > 0:
         return (f'mean f_x / min(f_x,peak(v), f_x,demand) over {what} above the cut-off; '
                 "f_x,peak: the Polach peak of the rail condition at the sample's speed; "
-                'f_x,demand: what the demand asks (demand / (R k M g / n), eq. 2), where the '
-                'plant parameters are recorded')
+                'f_x,demand: what the demand asks of a wheel rolling with the vehicle (the ideal '
+                "stop's: demand / (R k M g / n) / (1 + (lambda - 1) / k), eqs. 1, 2, 9), where "
+                'the plant parameters are recorded')
     return (f'mean f_x / f_x,peak(v) over settled {what}; f_x,peak: the Polach traction peak '
             "(the curve's minimum) of the rail condition at the sample's speed")
 
 
 def _demand_f_x(run, dem):
-    """Return the f_x the braking demand asks at each sample (eq. 2), or None."""
+    """Return the f_x the braking demand asks at each sample (the ideal stop's), or None."""
     from ..core.param_specs import vehicle_from
 
     snaps = simulator_params(run)
@@ -411,7 +412,7 @@ def _demand_f_x(run, dem):
         return None
     if vp is None:
         return None
-    return np.where(dem < 0, -dem / vp.creep_torque_gain, np.nan)
+    return np.where(dem < 0, -dem / vp.rolling_torque_gain, np.nan)
 
 
 def _ideal(run, crit, t, v, dem, x, track, st) -> dict:

@@ -333,7 +333,7 @@ def ideal_stop(
     cache: dict = {}
     top = int(round(float(v0), 1) * 10) + 2
     speeds = np.maximum(np.round(np.arange(top) / 10.0, 1), 0.05)
-    c = vp.creep_torque_gain * (1.0 + (vp.lam - 1.0) / vp.k)
+    c = vp.rolling_torque_gain
     t = x = 0.0
     v = float(v0)
     m = len(offsets)

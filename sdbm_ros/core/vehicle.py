@@ -143,6 +143,17 @@ class VehicleParams:
         """R k M g / n [N m]: wheel torque per unit f_x, eq. (2)."""
         return self.R * self.k * self.M * self.g / self.n
 
+    @property
+    def rolling_torque_gain(self) -> float:
+        """
+        Brake torque per unit f_x of a wheel that rolls with the vehicle [N m] (eqs. 1, 2, 9).
+
+        R k M g / n (1 + (lambda - 1) / k): part of the torque decelerates the wheel's own
+        rotation.  The demand T asks the creep force T / this of the rail (the ideal stop's and
+        ``bag check``'s yardstick).
+        """
+        return self.creep_torque_gain * (1.0 + (self.lam - 1.0) / self.k)
+
 
 @dataclass(frozen=True)
 class VehicleState:

@@ -157,7 +157,7 @@ def test_the_adhesion_utilisation_takes_the_demand_where_the_rail_carries_more(t
     tr = simulate_scenario(SETUP, sc)
     sl = (tr.mode == 'slide_protection') & (tr.v > 3 / 3.6)
     idx = np.nonzero(sl)[0]
-    gain = SETUP.vehicle.creep_torque_gain
+    gain = SETUP.vehicle.rolling_torque_gain
     f_pk = np.array([peak(float(v), NAMED_SETS['fig6'])[1] for v in tr.v])
     low = idx[idx.size // 2:]
     dem = tr.demand.copy()
@@ -190,8 +190,8 @@ def test_check_passes_on_the_core_loop_and_plot_export_work(fig6_bag, tmp_path):
 
     sl = (tr.mode == 'slide_protection') & (tr.v > 3 / 3.6)
     f_pk = np.array([peak(float(v), NAMED_SETS['fig6'])[1] for v in tr.v[sl]])
-    # the yardstick: the peak, or what the demand asks where that is less (eq. 2)
-    f_dem = -tr.demand[sl] / SETUP.vehicle.creep_torque_gain
+    # the yardstick: the peak, or what the demand asks where that is less (the ideal stop's)
+    f_dem = -tr.demand[sl] / SETUP.vehicle.rolling_torque_gain
     assert rep['adhesion_utilisation']['mean'] == pytest.approx(
         np.mean(tr.f_x[sl] / np.minimum(f_pk, f_dem)), rel=2e-3
     )
