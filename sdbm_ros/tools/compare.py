@@ -167,7 +167,7 @@ def markdown(res: dict) -> str:
         )
         row(f'{s}: share of braking above cut-off with s > 0.1', get('share_s_above_0p1', '.1%'))
         row(
-            f'{s}: adhesion utilisation (mean f_x / peak in slide protection)',
+            f'{s}: adhesion utilisation (mean f_x / min(peak, demand) in slide protection)',
             get('adhesion_utilisation', '.3f', 'not limiting'),
         )
         row(
