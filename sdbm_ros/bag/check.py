@@ -401,30 +401,29 @@ def _definition(sign: float, what: str) -> str:
             "(the curve's minimum) of the rail condition at the sample's speed")
 
 
-def _demand_f_x(run, dem):
-    """Return the f_x the braking demand asks at each sample (the ideal stop's), or None."""
+def _vehicle_params(run):
+    """Return the simulator's recorded VehicleParams (the latest), or None."""
     from ..core.param_specs import vehicle_from
 
     snaps = simulator_params(run)
     try:
-        vp = vehicle_from(dict(snaps[-1][1])) if snaps else None
+        return vehicle_from(dict(snaps[-1][1])) if snaps else None
     except ConfigError:
         return None
-    if vp is None:
-        return None
-    return np.where(dem < 0, -dem / vp.rolling_torque_gain, np.nan)
+
+
+def _demand_f_x(run, dem):
+    """Return the f_x the braking demand asks at each sample (the ideal stop's), or None."""
+    vp = _vehicle_params(run)
+    return None if vp is None else np.where(dem < 0, -dem / vp.rolling_torque_gain, np.nan)
 
 
 def _ideal(run, crit, t, v, dem, x, track, st) -> dict:
     """Compute the ideal stop on the same rail from the same brake onset, and the extension."""
-    from ..core.param_specs import vehicle_from
     from ..core.track import ideal_stop
 
     snaps = simulator_params(run)
-    try:
-        vp = vehicle_from(dict(snaps[-1][1])) if snaps else None
-    except ConfigError:
-        vp = None
+    vp = _vehicle_params(run)
     if vp is None:
         return {'ideal_note': 'not measurable: no simulator parameters in the bag'}
     i0 = int(np.searchsorted(t, st['brake_onset_s']))

@@ -58,9 +58,9 @@ KERNELS = (
 #: LLVM's fast-math flags for the compiled lanes: fused multiply-adds, reciprocals and library
 #: functions as fast as LLVM likes, the sign of zero not kept.  Not ``nnan``/``ninf``: the
 #: controller's nan means unset and its checks test for it (they would be compiled away), and
-#: not ``reassoc`` (sums in another order).  Measured (bench/run_all.py, fig6, 1000 lanes):
-#: about 8 % more lane-ticks per second; one lane still equals the scalar loop to 1e-12
-#: (test_batch).  This package's choice
+#: not ``reassoc`` (sums in another order).  Measured (bench/run_all.py, fig6, 10 000 lanes,
+#: runs with and without in turn): 15-21 % more lane-ticks per second; one lane still equals
+#: the scalar loop to 1e-12 (test_batch).  This package's choice
 FASTMATH = frozenset({'contract', 'arcp', 'afn', 'nsz'})
 #: properties the compiled code reads as fields
 _PROPERTIES = {'ControllerParams': ('Ts',), 'VehicleParams': ('I_C', 'creep_torque_gain'),
